@@ -1,0 +1,95 @@
+cmake_minimum_required(VERSION 3.18...3.31)
+project(blendcore VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Structure-aware transfer of facial blendshapes")
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+# scikit-build-core sets SKBUILD (to "2"); it is not a boolean, so test DEFINED.
+if(DEFINED SKBUILD)
+  set(_blendcore_default_python ON)
+  set(_blendcore_default_tests OFF)
+else()
+  set(_blendcore_default_python OFF)
+  set(_blendcore_default_tests ON)
+endif()
+option(BLENDCORE_BUILD_PYTHON "Build the pybind11 module blendcore._core" ${_blendcore_default_python})
+option(BLENDCORE_BUILD_TESTS "Build the C++ tests (GoogleTest, run with ctest)" ${_blendcore_default_tests})
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# Debian's OpenMesh 9 config has no version file: no version here.
+find_package(OpenMesh CONFIG REQUIRED)
+
+configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/blendcore/version.hpp @ONLY)
+
+# ---- the C++ library -------------------------------------------------------------------
+add_library(blendcore
+  cpp/src/validation.cpp
+  cpp/src/cdf_table.cpp
+  cpp/src/hat_gradients.cpp
+  cpp/src/gradient_operator.cpp
+  cpp/src/structure_aware_transfer.cpp
+  cpp/src/transfer_error.cpp
+  cpp/src/mesh_io.cpp
+)
+add_library(blendcore::blendcore ALIAS blendcore)
+target_compile_features(blendcore PUBLIC cxx_std_17)
+set_target_properties(blendcore PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME blendcore)
+target_include_directories(blendcore
+  PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE
+    ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
+# Eigen is in the public headers; OpenMesh is an implementation detail of mesh_io.cpp.
+target_link_libraries(blendcore PUBLIC Eigen3::Eigen PRIVATE OpenMeshCore)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(blendcore PRIVATE -Wall -Wextra -Wpedantic)
+endif()
+
+# ---- install: library, headers and a CMake package for find_package(blendcore CONFIG) -----
+if(NOT DEFINED SKBUILD)
+  install(TARGETS blendcore EXPORT blendcoreTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(DIRECTORY cpp/include/blendcore DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/generated/blendcore/version.hpp
+          DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/blendcore)
+  set(BLENDCORE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/blendcore)
+  install(EXPORT blendcoreTargets NAMESPACE blendcore:: DESTINATION ${BLENDCORE_CMAKE_DIR})
+  configure_package_config_file(cmake/blendcoreConfig.cmake.in
+    ${CMAKE_CURRENT_BINARY_DIR}/blendcoreConfig.cmake INSTALL_DESTINATION ${BLENDCORE_CMAKE_DIR})
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/blendcoreConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/blendcoreConfig.cmake
+                ${CMAKE_CURRENT_BINARY_DIR}/blendcoreConfigVersion.cmake
+          DESTINATION ${BLENDCORE_CMAKE_DIR})
+endif()
+
+# ---- Python module (built by scikit-build-core) -----------------------------------------
+if(BLENDCORE_BUILD_PYTHON)
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core MODULE
+    python/bindings/module.cpp
+    python/bindings/conversions.cpp
+    python/bindings/bind_mesh_io.cpp
+    python/bindings/bind_operators.cpp
+    python/bindings/bind_transfer.cpp
+  )
+  target_link_libraries(_core PRIVATE blendcore::blendcore)
+  target_compile_definitions(_core PRIVATE BLENDCORE_VERSION_INFO="${PROJECT_VERSION}")
+  install(TARGETS _core LIBRARY DESTINATION blendcore COMPONENT python)
+endif()
+
+# ---- C++ tests ---------------------------------------------------------------------------
+if(BLENDCORE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()

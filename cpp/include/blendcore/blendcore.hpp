@@ -1,0 +1,18 @@
+// blendcore/blendcore.hpp — everything, for `#include <blendcore/blendcore.hpp>`.
+//
+// blendcore transfers facial blendshapes from a reference rig onto a new face mesh with the
+// structure-aware method of Mousas & Anagnostopoulos: a per-axis distribution transfer
+// (cdf_table.hpp, Eq. 2–4) followed by gradient maintenance (structure_aware_transfer.hpp,
+// Eq. 5–7) on the source's gradient operator (gradient_operator.hpp), scored by the metric
+// of Eq. 8 (transfer_error.hpp).
+#pragma once
+
+#include "blendcore/cdf_table.hpp"
+#include "blendcore/errors.hpp"
+#include "blendcore/gradient_operator.hpp"
+#include "blendcore/mesh_io.hpp"
+#include "blendcore/structure_aware_transfer.hpp"
+#include "blendcore/transfer_error.hpp"
+#include "blendcore/types.hpp"
+#include "blendcore/validation.hpp"
+#include "blendcore/version.hpp"

@@ -1,0 +1,34 @@
+// blendcore/mesh_io.hpp — reading and writing triangle meshes through OpenMesh.
+//
+// Formats: OBJ, PLY, OFF, STL (chosen by the file's extension). Vertex order is kept
+// exactly as in the file (blendshape sets depend on it). Polygons are triangulated on
+// read as fans around their first corner: the polygon (v0, v1, ..., vk) becomes
+// (v0, v1, v2), (v0, v2, v3), ..., in file order. Coordinates come back as float64 (OBJ
+// text is read with the precision OpenMesh's readers give: single precision for OBJ).
+#pragma once
+
+#include <string>
+
+#include "blendcore/types.hpp"
+
+namespace blendcore {
+
+struct TriangleMesh {
+  Vertices V;  ///< n by 3
+  Faces F;     ///< m by 3, triangulated
+};
+
+/// Reads a mesh file. Throws FileNotFoundError when the file does not exist or cannot be
+/// opened, MeshFileError (an std::invalid_argument) when it is not a readable mesh, has no
+/// vertices or faces, or when OpenMesh would have to change its vertices (non-manifold
+/// faces), each message naming the path.
+TriangleMesh read_mesh(const std::string& path);
+
+/// Writes V (n by 3) and F (m by 3) to `path` (format by extension), atomically: the data
+/// goes to a temporary file beside the target, which is renamed over it only once complete,
+/// so a failed write never leaves a partial file. Coordinates are written with 17
+/// significant digits. Throws std::invalid_argument for bad arrays or an unknown extension,
+/// MeshFileError when the file cannot be written.
+void write_mesh(const std::string& path, const VerticesRef& V, const FacesRef& F);
+
+}  // namespace blendcore

@@ -1,0 +1,77 @@
+// blendcore/structure_aware_transfer.hpp — the paper's method (section 3) as a solver
+// object built once per source mesh.
+//
+// For a source mesh s (V, F) and a reference blendshape r the output o solves Eq. 6:
+//     (I + λK) o = f + λ K s,      K = Dxᵀ W Dx + Dyᵀ W Dy + Dzᵀ W Dz   (Eq. 7)
+// where f is the distribution transfer of s onto r (Eq. 4, see cdf_table.hpp).
+//
+// Relative mode (beyond the paper): when the reference neutral n is given,
+//     f = s + T_r(s) − T_n(s),
+// so transferring the neutral itself returns s and only the change from the reference's
+// neutral to its blendshape is carried over.
+//
+// Everything that depends only on the source and λ is computed in the constructor and
+// kept: the source's CDF levels, λKs and the LDLᵀ factorization of I + λK (Eigen's
+// SimplicialLDLT, AMD ordering). A transfer is then table look-ups and one back-substitution;
+// transfer_many solves all blendshapes as one multi-column right-hand side. The object is
+// immutable after construction: every const member is safe to call from several threads
+// at once.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "blendcore/gradient_operator.hpp"
+#include "blendcore/types.hpp"
+
+namespace blendcore {
+
+class StructureAwareTransfer {
+ public:
+  /// V  n by 3 source vertices; F  m by 3 source triangles; lam  λ > 0 (Eq. 1's weight of
+  /// gradient maintenance). Throws std::invalid_argument for bad input and NumericalError if
+  /// the factorization fails.
+  StructureAwareTransfer(const VerticesRef& V, const FacesRef& F, double lam = 1.0,
+                         GradientWeighting weighting = GradientWeighting::uniform);
+  ~StructureAwareTransfer();
+  StructureAwareTransfer(StructureAwareTransfer&&) noexcept;
+  StructureAwareTransfer& operator=(StructureAwareTransfer&&) noexcept;
+  StructureAwareTransfer(const StructureAwareTransfer&) = delete;
+  StructureAwareTransfer& operator=(const StructureAwareTransfer&) = delete;
+
+  /// One blendshape: reference_V is n_r by 3 (any n_r >= 1, no correspondence needed).
+  /// Returns o, n by 3.
+  Vertices transfer(const VerticesRef& reference_V) const;
+  /// Relative mode: reference_neutral has the same number of rows as reference_V.
+  Vertices transfer(const VerticesRef& reference_V, const VerticesRef& reference_neutral) const;
+
+  /// Many blendshapes at once: `references` stacks shape_count blendshapes of n_r vertices
+  /// each, (shape_count·n_r) by 3; returns the outputs stacked the same way,
+  /// (shape_count·n) by 3. Equal to calling transfer() for each. An empty batch
+  /// (shape_count 0, no rows) gives an empty result.
+  Vertices transfer_many(const VerticesRef& references, Index shape_count) const;
+  Vertices transfer_many(const VerticesRef& references, Index shape_count,
+                         const VerticesRef& reference_neutral) const;
+  /// The same for a list of blendshapes (each n_r by 3, all with the same n_r).
+  std::vector<Vertices> transfer_many(const std::vector<Eigen::MatrixXd>& references) const;
+
+  /// The gradient-maintenance step alone (Eq. 6) for a given intermediate f (n by 3).
+  Vertices maintain_gradients(const VerticesRef& f) const;
+
+  Index vertex_count() const;
+  Index face_count() const;
+  double lam() const;
+  GradientWeighting weighting() const;
+  /// The source vertices the solver was built from.
+  const Vertices& source_vertices() const;
+  /// I + λK, the matrix that is factorized (for inspection and tests).
+  const SparseMatrix& system_matrix() const;
+  /// Non-zeros of the factor L (strictly lower part) — the work of one back-substitution.
+  Index factor_nonzeros() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<const Impl> impl_;
+};
+
+}  // namespace blendcore

@@ -1,0 +1,93 @@
+// Bindings for blendcore/structure_aware_transfer.hpp. The solver is built (and factorized)
+// and every transfer runs with the GIL released, so Python threads can share one solver.
+#include <pybind11/eigen.h>
+
+#include <blendcore/structure_aware_transfer.hpp>
+#include <memory>
+#include <optional>
+
+#include "conversions.hpp"
+#include "docstrings.hpp"
+
+namespace blendcore::python {
+
+void bind_transfer(py::module_& m) {
+  py::class_<StructureAwareTransfer>(m, "StructureAwareTransfer", doc::solver)
+      .def(py::init([](const py::handle& V, const py::handle& F, double lam,
+                       const std::string& weighting) {
+             const GradientWeighting w = parse_gradient_weighting(weighting);
+             const VerticesView vertices = as_vertices(V, "V");
+             const RowMatrixXi faces = as_faces(F, "F");
+             py::gil_scoped_release release;
+             return std::make_unique<StructureAwareTransfer>(vertices.map, faces, lam, w);
+           }),
+           py::arg("V"), py::arg("F"), py::arg("lam") = 1.0, py::arg("weighting") = "uniform")
+      .def(
+          "transfer",
+          [](const StructureAwareTransfer& self, const py::handle& reference_V,
+             const py::object& reference_neutral) {
+            const VerticesView reference = as_vertices(reference_V, "reference_V");
+            Vertices o;
+            if (reference_neutral.is_none()) {
+              py::gil_scoped_release release;
+              o = self.transfer(reference.map);
+            } else {
+              const VerticesView neutral = as_vertices(reference_neutral, "reference_neutral");
+              py::gil_scoped_release release;
+              o = self.transfer(reference.map, neutral.map);
+            }
+            return to_numpy(std::move(o));
+          },
+          py::arg("reference_V"), py::arg("reference_neutral") = py::none(), doc::transfer)
+      .def(
+          "transfer_many",
+          [](const StructureAwareTransfer& self, const py::handle& references,
+             const py::object& reference_neutral) {
+            Index count = 0;
+            const VerticesView stack = as_vertex_stack(references, "references", count);
+            Vertices o;
+            if (reference_neutral.is_none()) {
+              py::gil_scoped_release release;
+              o = self.transfer_many(stack.map, count);
+            } else {
+              const VerticesView neutral = as_vertices(reference_neutral, "reference_neutral");
+              py::gil_scoped_release release;
+              o = self.transfer_many(stack.map, count, neutral.map);
+            }
+            return to_numpy_stack(std::move(o), count);
+          },
+          py::arg("references"), py::arg("reference_neutral") = py::none(), doc::transfer_many)
+      .def(
+          "maintain_gradients",
+          [](const StructureAwareTransfer& self, const py::handle& f) {
+            const VerticesView intermediate = as_vertices(f, "f");
+            Vertices o;
+            {
+              py::gil_scoped_release release;
+              o = self.maintain_gradients(intermediate.map);
+            }
+            return to_numpy(std::move(o));
+          },
+          py::arg("f"), doc::maintain_gradients)
+      .def_property_readonly("vertex_count", &StructureAwareTransfer::vertex_count)
+      .def_property_readonly("face_count", &StructureAwareTransfer::face_count)
+      .def_property_readonly("lam", &StructureAwareTransfer::lam)
+      .def_property_readonly("weighting",
+                             [](const StructureAwareTransfer& self) {
+                               return std::string(to_string(self.weighting()));
+                             })
+      .def_property_readonly(
+          "source_vertices",
+          [](const StructureAwareTransfer& self) { return Vertices(self.source_vertices()); })
+      .def_property_readonly("factor_nonzeros", &StructureAwareTransfer::factor_nonzeros)
+      .def("system_matrix",
+           [](const StructureAwareTransfer& self) { return SparseMatrix(self.system_matrix()); })
+      .def("__repr__", [](const StructureAwareTransfer& self) {
+        return "StructureAwareTransfer(vertex_count=" + std::to_string(self.vertex_count()) +
+               ", face_count=" + std::to_string(self.face_count()) +
+               ", lam=" + std::to_string(self.lam()) + ", weighting=\"" +
+               to_string(self.weighting()) + "\")";
+      });
+}
+
+}  // namespace blendcore::python

@@ -1,0 +1,101 @@
+#include "conversions.hpp"
+
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace blendcore::python {
+namespace {
+
+std::string shape_of(const py::array& a) {
+  std::ostringstream out;
+  out << "(";
+  for (py::ssize_t d = 0; d < a.ndim(); ++d) out << (d ? ", " : "") << a.shape(d);
+  if (a.ndim() == 1) out << ",";
+  out << ")";
+  return out.str();
+}
+
+py::array as_array(const py::handle& obj, const char* name, const char* expected) {
+  py::array a = py::array::ensure(obj);
+  if (!a) {
+    throw std::invalid_argument(std::string(name) + " must be an array of shape " + expected +
+                                ", got an object of type " +
+                                std::string(py::str(py::type::of(obj).attr("__name__"))));
+  }
+  return a;
+}
+
+void require_kind(const py::array& a, const char* name, const char* kinds, const char* what) {
+  const char kind = a.dtype().kind();
+  if (std::string(kinds).find(kind) == std::string::npos) {
+    throw std::invalid_argument(std::string(name) + " must hold " + what + ", got dtype " +
+                                std::string(py::str(a.dtype())));
+  }
+}
+
+VerticesView view_of(const py::array& a, Index rows, Index cols) {
+  auto converted = VerticesView::Array::ensure(a);
+  if (!converted) throw std::invalid_argument("array could not be converted to float64");
+  return VerticesView(std::move(converted), rows, cols);
+}
+
+}  // namespace
+
+VerticesView as_vertices(const py::handle& obj, const char* name) {
+  py::array a = as_array(obj, name, "(n, 3)");
+  require_kind(a, name, "fiu", "real numbers (float or int)");
+  if (a.ndim() != 2) {
+    throw std::invalid_argument(std::string(name) + " must have shape (n, 3), got " + shape_of(a));
+  }
+  return view_of(a, a.shape(0), a.shape(1));
+}
+
+VerticesView as_vertex_stack(const py::handle& obj, const char* name, Index& count) {
+  py::array a = as_array(obj, name, "(k, n, 3)");
+  require_kind(a, name, "fiu", "real numbers (float or int)");
+  if (a.ndim() != 3 || a.shape(2) != 3) {
+    throw std::invalid_argument(std::string(name) + " must have shape (k, n, 3), got " +
+                                shape_of(a));
+  }
+  count = a.shape(0);
+  return view_of(a, a.shape(0) * a.shape(1), 3);
+}
+
+RowMatrixXi as_faces(const py::handle& obj, const char* name) {
+  py::array a = as_array(obj, name, "(m, 3)");
+  require_kind(a, name, "iu", "integer vertex indices");
+  if (a.ndim() != 2) {
+    throw std::invalid_argument(std::string(name) + " must have shape (m, 3), got " + shape_of(a));
+  }
+  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
+  RowMatrixXi F(a.shape(0), a.shape(1));
+  const long long* data = wide.data();
+  for (Index i = 0; i < F.size(); ++i) {
+    const long long v = data[i];
+    if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max()) {
+      std::ostringstream out;
+      out << name << " has vertex index " << v << " at face " << i / std::max<Index>(F.cols(), 1)
+          << ", which is out of range";
+      throw std::invalid_argument(out.str());
+    }
+    F.data()[i] = static_cast<int>(v);
+  }
+  return F;
+}
+
+py::array to_numpy(Vertices&& V) {
+  auto* owned = new Vertices(std::move(V));
+  py::capsule free_when_done(owned, [](void* p) { delete static_cast<Vertices*>(p); });
+  return py::array_t<double>({owned->rows(), Index(3)}, owned->data(), free_when_done);
+}
+
+py::array to_numpy_stack(Vertices&& V, Index count) {
+  const Index n = count > 0 ? V.rows() / count : 0;
+  auto* owned = new Vertices(std::move(V));
+  py::capsule free_when_done(owned, [](void* p) { delete static_cast<Vertices*>(p); });
+  return py::array_t<double>({count, n, Index(3)}, owned->data(), free_when_done);
+}
+
+}  // namespace blendcore::python

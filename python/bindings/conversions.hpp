@@ -1,0 +1,41 @@
+// NumPy <-> Eigen conversions for the bindings: checked once at the edge, then handed to the
+// C++ core as zero-copy views where the layout allows (C-contiguous float64 vertices).
+#pragma once
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <blendcore/types.hpp>
+
+namespace blendcore::python {
+
+namespace py = pybind11;
+
+/// An (n, 3)-like float64 view of a Python array; keeps the converted array alive.
+struct VerticesView {
+  using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+  VerticesView(Array owner, Index rows, Index cols)
+      : array(std::move(owner)), map(array.data(), rows, cols) {}
+  Array array;  // owner of the data; declared first so it outlives nothing it backs
+  Eigen::Map<const RowMatrixXd> map;
+};
+
+/// Converts any real-valued array-like with ndim == 2 (dtype float or int) to float64,
+/// without a copy when it already is C-contiguous float64. Shapes other than (n, 3) pass
+/// through to the core, which names the problem. Raises ValueError naming `name` for
+/// other dtypes or ndim.
+VerticesView as_vertices(const py::handle& obj, const char* name);
+
+/// A stack of k blendshapes, (k, n_r, 3), viewed as (k·n_r, 3); returns k in `count`.
+VerticesView as_vertex_stack(const py::handle& obj, const char* name, Index& count);
+
+/// Converts an integer array-like with ndim == 2 to int32 triangle indices. Raises
+/// ValueError naming `name` for a non-integer dtype or indices that do not fit in int32.
+RowMatrixXi as_faces(const py::handle& obj, const char* name);
+
+/// Hands a result to NumPy without copying: (n, 3) float64.
+py::array to_numpy(Vertices&& V);
+/// Hands a stacked result (k·n, 3) to NumPy as (k, n, 3) without copying.
+py::array to_numpy_stack(Vertices&& V, Index count);
+
+}  // namespace blendcore::python

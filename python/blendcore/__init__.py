@@ -1,0 +1,51 @@
+"""blendcore — structure-aware transfer of facial blendshapes.
+
+Implements Mousas & Anagnostopoulos, "Structure-Aware Transfer of Facial Blendshapes":
+a per-axis distribution transfer ``T(x) = G⁻¹(P(x))`` (Eq. 2–4) followed by gradient
+maintenance ``(I + λK) o = f + λ K s`` (Eq. 5–7) on the source mesh's gradient operator, and
+the paper's error metric (Eq. 8). The numerics live in the C++ core (``blendcore._core``);
+this package re-exports it with documentation.
+
+Conventions: vertices are float64 arrays of shape (n, 3) (other real dtypes are converted
+once); faces are integer arrays of shape (m, 3) (triangles, counter-clockwise). Bad input
+raises ValueError naming the argument; a missing mesh file raises FileNotFoundError.
+
+Example::
+
+    import blendcore as bc
+    V, F = bc.read_mesh("source_face.obj")
+    r, _ = bc.read_mesh("reference/jawOpen.obj")
+    n, _ = bc.read_mesh("reference/neutral.obj")
+    solver = bc.StructureAwareTransfer(V, F, lam=1.0)       # factorizes once
+    o = solver.transfer(r, reference_neutral=n)             # (n, 3)
+    e, e_distribution, e_gradient = bc.transfer_error(o, r, V, F)
+"""
+
+from ._core import (
+    CdfTable,
+    StructureAwareTransfer,
+    TransferError,
+    __version__,
+    cdf_transfer,
+    distribution_error,
+    face_areas,
+    gradient_energy,
+    gradient_operator,
+    read_mesh,
+    transfer_error,
+    write_mesh,
+)
+__all__ = [
+    "CdfTable",
+    "StructureAwareTransfer",
+    "TransferError",
+    "__version__",
+    "cdf_transfer",
+    "distribution_error",
+    "face_areas",
+    "gradient_energy",
+    "gradient_operator",
+    "read_mesh",
+    "transfer_error",
+    "write_mesh",
+]

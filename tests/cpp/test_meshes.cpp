@@ -1,0 +1,44 @@
+#include "test_meshes.hpp"
+
+#include <blendcore/mesh_io.hpp>
+#include <cmath>
+
+namespace blendcore::testing {
+
+Mesh grid(int rows, int cols, double width, double height, double wave) {
+  Mesh mesh;
+  mesh.V.resize((rows + 1) * (cols + 1), 3);
+  for (int i = 0; i <= rows; ++i) {
+    for (int j = 0; j <= cols; ++j) {
+      const double x = width * j / cols;
+      const double y = height * i / rows;
+      mesh.V.row(i * (cols + 1) + j) << x, y, wave * std::sin(3.0 * x) * std::cos(2.0 * y);
+    }
+  }
+  mesh.F.resize(2 * rows * cols, 3);
+  int f = 0;
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) {
+      const int a = i * (cols + 1) + j, b = a + 1, c = a + cols + 1, d = c + 1;
+      mesh.F.row(f++) << a, b, d;
+      mesh.F.row(f++) << a, d, c;
+    }
+  }
+  return mesh;
+}
+
+Mesh tetrahedron() {
+  Mesh mesh;
+  mesh.V.resize(4, 3);
+  mesh.V << 1, 1, 1, 1, -1, -1, -1, 1, -1, -1, -1, 1;
+  mesh.F.resize(4, 3);
+  mesh.F << 0, 1, 2, 0, 3, 1, 0, 2, 3, 1, 3, 2;
+  return mesh;
+}
+
+Mesh sample_neutral() {
+  const TriangleMesh m = read_mesh(std::string(BLENDCORE_SOURCE_DIR) + "/data/sample/neutral.obj");
+  return Mesh{m.V, m.F};
+}
+
+}  // namespace blendcore::testing
