@@ -31,6 +31,7 @@ add_library(blendcore
   cpp/src/validation.cpp
   cpp/src/cdf_table.cpp
   cpp/src/hat_gradients.cpp
+  cpp/src/cholesky_solver.cpp
   cpp/src/gradient_operator.cpp
   cpp/src/structure_aware_transfer.cpp
   cpp/src/transfer_error.cpp

@@ -1,11 +1,10 @@
 #include "blendcore/structure_aware_transfer.hpp"
 
-#include <Eigen/SparseCholesky>
 #include <sstream>
 #include <stdexcept>
 
 #include "blendcore/cdf_table.hpp"
-#include "blendcore/errors.hpp"
+#include "blendcore/cholesky_solver.hpp"
 #include "blendcore/validation.hpp"
 
 namespace blendcore {
@@ -20,7 +19,7 @@ struct StructureAwareTransfer::Impl {
   /// λ K s, the constant part of Eq. 6's right-hand side.
   Vertices lam_K_source;
   SparseMatrix system;  // I + λK
-  Eigen::SimplicialLDLT<SparseMatrix> factor;
+  std::unique_ptr<CholeskySolver> factor;
 
   /// Eq. 4 (or the relative form) for one blendshape, written into `out` (n by 3 block).
   template <typename Out>
@@ -54,13 +53,7 @@ struct StructureAwareTransfer::Impl {
   }
 
   /// Solves (I + λK) X = B for an n by c right-hand side (columns independent).
-  Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const {
-    Eigen::MatrixXd x = factor.solve(rhs);
-    if (!x.allFinite()) {
-      throw NumericalError("blendcore: the gradient-maintenance solve produced non-finite values");
-    }
-    return x;
-  }
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const { return factor->solve(rhs); }
 };
 
 namespace {
@@ -112,11 +105,7 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   impl->system = identity + lam * K;
   impl->lam_K_source = lam * (K * impl->source);
 
-  impl->factor.compute(impl->system);
-  if (impl->factor.info() != Eigen::Success) {
-    throw NumericalError("blendcore: the LDLT factorization of I + lam*K failed (info " +
-                         std::to_string(static_cast<int>(impl->factor.info())) + ")");
-  }
+  impl->factor = std::make_unique<CholeskySolver>(impl->system);
   impl_ = std::move(impl);
 }
 
@@ -190,7 +179,7 @@ GradientWeighting StructureAwareTransfer::weighting() const { return impl_->weig
 const Vertices& StructureAwareTransfer::source_vertices() const { return impl_->source; }
 const SparseMatrix& StructureAwareTransfer::system_matrix() const { return impl_->system; }
 Index StructureAwareTransfer::factor_nonzeros() const {
-  return impl_->factor.matrixL().nestedExpression().nonZeros();
+  return impl_->factor->factor_nonzeros();
 }
 
 }  // namespace blendcore

@@ -8,6 +8,7 @@
 #pragma once
 
 #include "blendcore/cdf_table.hpp"
+#include "blendcore/cholesky_solver.hpp"
 #include "blendcore/errors.hpp"
 #include "blendcore/gradient_operator.hpp"
 #include "blendcore/mesh_io.hpp"
