@@ -14,6 +14,7 @@ CdfTable::CdfTable(const VerticesRef& V) {
   const Index n = V.rows();
   sorted_.resize(n, 3);
   levels_.resize(n, 3);
+  mid_ranks_.resize(n, 3);
   std::vector<Index> order(static_cast<size_t>(n));
   for (int axis = 0; axis < 3; ++axis) {
     std::iota(order.begin(), order.end(), Index(0));
@@ -25,16 +26,28 @@ CdfTable::CdfTable(const VerticesRef& V) {
     while (start < n) {
       Index end = start;
       while (end + 1 < n && sorted_(end + 1, axis) == sorted_(start, axis)) ++end;
-      const double level = (0.5 * static_cast<double>(start + end) + 0.5) / static_cast<double>(n);
-      for (Index r = start; r <= end; ++r) levels_(order[r], axis) = level;
+      const double mid_rank = 0.5 * static_cast<double>(start + end);
+      const double level = (mid_rank + 0.5) / static_cast<double>(n);
+      for (Index r = start; r <= end; ++r) {
+        mid_ranks_(order[r], axis) = mid_rank;
+        levels_(order[r], axis) = level;
+      }
       start = end + 1;
     }
   }
 }
 
 double CdfTable::quantile(int axis, double u) const {
+  return value_at_position(axis, u * static_cast<double>(sorted_.rows()) - 0.5);
+}
+
+double CdfTable::quantile_of_rank(int axis, double mid_rank, Index count) const {
+  const double n = static_cast<double>(sorted_.rows());
+  return value_at_position(axis, ((mid_rank + 0.5) * n) / static_cast<double>(count) - 0.5);
+}
+
+double CdfTable::value_at_position(int axis, double position) const {
   const Index n = sorted_.rows();
-  double position = u * static_cast<double>(n) - 0.5;
   if (!(position > 0.0)) return sorted_(0, axis);  // also maps NaN to the minimum
   if (position >= static_cast<double>(n - 1)) return sorted_(n - 1, axis);
   const Index below = static_cast<Index>(position);
@@ -75,7 +88,13 @@ Vertices cdf_transfer(const VerticesRef& source_V, const VerticesRef& reference_
   validate_vertices(reference_V, "reference_V");
   const CdfTable source(source_V);
   const CdfTable reference(reference_V);
-  return reference.quantiles(source.levels());
+  Vertices f(source_V.rows(), 3);
+  for (Index i = 0; i < f.rows(); ++i) {
+    for (int axis = 0; axis < 3; ++axis) {
+      f(i, axis) = reference.quantile_of_rank(axis, source.mid_ranks()(i, axis), source.size());
+    }
+  }
+  return f;
 }
 
 }  // namespace blendcore

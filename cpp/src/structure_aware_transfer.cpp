@@ -14,8 +14,9 @@ struct StructureAwareTransfer::Impl {
   Index face_count = 0;
   double lam = 1.0;
   GradientWeighting weighting = GradientWeighting::uniform;
-  /// P of Eq. 4 for every source vertex and axis: the source's half of the lookup table.
-  Vertices source_levels;
+  /// P of Eq. 4 for every source vertex and axis, as mid-ranks: the source's half of the
+  /// lookup table.
+  Vertices source_ranks;
   /// λ K s, the constant part of Eq. 6's right-hand side.
   Vertices lam_K_source;
   SparseMatrix system;  // I + λK
@@ -27,9 +28,9 @@ struct StructureAwareTransfer::Impl {
     const Index n = source.rows();
     for (Index i = 0; i < n; ++i) {
       for (int axis = 0; axis < 3; ++axis) {
-        const double u = source_levels(i, axis);
-        double f = reference.quantile(axis, u);
-        if (neutral != nullptr) f += source(i, axis) - neutral->quantile(axis, u);
+        const double r = source_ranks(i, axis);
+        double f = reference.quantile_of_rank(axis, r, n);
+        if (neutral != nullptr) f += source(i, axis) - neutral->quantile_of_rank(axis, r, n);
         out(i, axis) = f + lam_K_source(i, axis);
       }
     }
@@ -58,6 +59,8 @@ struct StructureAwareTransfer::Impl {
 
 namespace {
 
+// A stack of shape_count blendshapes; each is checked on its own so that a bad one is
+// named by its index ("references[7] has a non-finite coordinate ...").
 void validate_reference_block(const VerticesRef& references, Index shape_count,
                               const char* name) {
   if (references.cols() != 3) {
@@ -72,7 +75,11 @@ void validate_reference_block(const VerticesRef& references, Index shape_count,
         << " blendshapes of equal vertex count (>= 1), got " << references.rows() << " rows";
     throw std::invalid_argument(out.str());
   }
-  validate_vertices(references, name);
+  const Index n_r = references.rows() / shape_count;
+  for (Index k = 0; k < shape_count; ++k) {
+    const std::string item = std::string(name) + "[" + std::to_string(k) + "]";
+    validate_vertices(references.middleRows(k * n_r, n_r), item.c_str());
+  }
 }
 
 void validate_neutral(const VerticesRef& reference_neutral, Index reference_rows) {
@@ -96,7 +103,7 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   impl->face_count = F.rows();
   impl->lam = lam;
   impl->weighting = weighting;
-  impl->source_levels = CdfTable(V).levels();
+  impl->source_ranks = CdfTable(V).mid_ranks();
 
   const Index n = V.rows();
   const SparseMatrix K = gradient_energy(V, F, weighting);
@@ -115,23 +122,27 @@ StructureAwareTransfer& StructureAwareTransfer::operator=(StructureAwareTransfer
     default;
 
 Vertices StructureAwareTransfer::transfer(const VerticesRef& reference_V) const {
-  return transfer_many(reference_V, 1);
+  validate_vertices(reference_V, "reference_V");
+  return impl_->transfer_stacked(reference_V, 1, nullptr);
 }
 
 Vertices StructureAwareTransfer::transfer(const VerticesRef& reference_V,
                                           const VerticesRef& reference_neutral) const {
-  return transfer_many(reference_V, 1, reference_neutral);
+  validate_vertices(reference_V, "reference_V");
+  validate_neutral(reference_neutral, reference_V.rows());
+  const CdfTable neutral(reference_neutral);
+  return impl_->transfer_stacked(reference_V, 1, &neutral);
 }
 
 Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references,
                                                Index shape_count) const {
-  validate_reference_block(references, shape_count, "reference_V");
+  validate_reference_block(references, shape_count, "references");
   return impl_->transfer_stacked(references, shape_count, nullptr);
 }
 
 Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references, Index shape_count,
                                                const VerticesRef& reference_neutral) const {
-  validate_reference_block(references, shape_count, "reference_V");
+  validate_reference_block(references, shape_count, "references");
   validate_neutral(reference_neutral, shape_count > 0 ? references.rows() / shape_count
                                                      : reference_neutral.rows());
   const CdfTable neutral(reference_neutral);

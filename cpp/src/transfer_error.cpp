@@ -16,9 +16,9 @@ double distribution_error(const VerticesRef& output_V, const VerticesRef& refere
   const Index n = output.size();
   double sum = 0.0;
   for (Index k = 0; k < n; ++k) {
-    const double u = (static_cast<double>(k) + 0.5) / static_cast<double>(n);
     for (int axis = 0; axis < 3; ++axis) {
-      const double d = output.sorted()(k, axis) - reference.quantile(axis, u);
+      const double d = output.sorted()(k, axis) -
+                       reference.quantile_of_rank(axis, static_cast<double>(k), n);
       sum += d * d;
     }
   }

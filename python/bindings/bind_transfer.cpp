@@ -54,7 +54,7 @@ void bind_transfer(py::module_& m) {
               py::gil_scoped_release release;
               o = self.transfer_many(stack.map, count, neutral.map);
             }
-            return to_numpy_stack(std::move(o), count);
+            return to_numpy_stack(std::move(o), count, self.vertex_count());
           },
           py::arg("references"), py::arg("reference_neutral") = py::none(), doc::transfer_many)
       .def(

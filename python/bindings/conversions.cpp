@@ -91,8 +91,7 @@ py::array to_numpy(Vertices&& V) {
   return py::array_t<double>({owned->rows(), Index(3)}, owned->data(), free_when_done);
 }
 
-py::array to_numpy_stack(Vertices&& V, Index count) {
-  const Index n = count > 0 ? V.rows() / count : 0;
+py::array to_numpy_stack(Vertices&& V, Index count, Index n) {
   auto* owned = new Vertices(std::move(V));
   py::capsule free_when_done(owned, [](void* p) { delete static_cast<Vertices*>(p); });
   return py::array_t<double>({count, n, Index(3)}, owned->data(), free_when_done);

@@ -36,6 +36,6 @@ RowMatrixXi as_faces(const py::handle& obj, const char* name);
 /// Hands a result to NumPy without copying: (n, 3) float64.
 py::array to_numpy(Vertices&& V);
 /// Hands a stacked result (k·n, 3) to NumPy as (k, n, 3) without copying.
-py::array to_numpy_stack(Vertices&& V, Index count);
+py::array to_numpy_stack(Vertices&& V, Index count, Index n);
 
 }  // namespace blendcore::python

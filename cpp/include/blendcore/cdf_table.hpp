@@ -39,6 +39,14 @@ class CdfTable {
   /// n by 3: levels()(i, k) = P_k(V(i, k)), the mid-rank CDF level of point i on axis k.
   const Vertices& levels() const { return levels_; }
 
+  /// n by 3: the 0-based mid-rank r of each point per axis (levels() = (r + 0.5) / n).
+  const Vertices& mid_ranks() const { return mid_ranks_; }
+
+  /// G⁻¹_k at the level of mid-rank r in a set of `count` points, i.e. quantile(axis,
+  /// (r + 0.5) / count), computed as position ((r + 0.5)·n) / count − 0.5 so that equal
+  /// counts give exactly the rank-r entry (no rounding through the level).
+  double quantile_of_rank(int axis, double mid_rank, Index count) const;
+
   /// The quantile function G⁻¹_k(u) for u in [0, 1] (clamped), linear between entries.
   double quantile(int axis, double u) const;
 
@@ -51,12 +59,16 @@ class CdfTable {
   Vertices quantiles(const Vertices& levels) const;
 
  private:
+  double value_at_position(int axis, double position) const;
+
   Vertices sorted_;
   Vertices levels_;
+  Vertices mid_ranks_;
 };
 
 /// Eq. 4 for one source and one reference point set: returns f with f(i, k) =
-/// G⁻¹_k(P_k(source_V(i, k))), P from source_V and G from reference_V. The point counts may
+/// G⁻¹_k(P_k(source_V(i, k))), P from source_V and G from reference_V (evaluated through
+/// quantile_of_rank, so a set transferred onto itself is returned exactly). The point counts may
 /// differ (no correspondence is needed). Shape of source_V.
 Vertices cdf_transfer(const VerticesRef& source_V, const VerticesRef& reference_V);
 
