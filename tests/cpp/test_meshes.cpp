@@ -3,7 +3,7 @@
 #include <blendcore/mesh_io.hpp>
 #include <cmath>
 
-namespace blendcore::testing {
+namespace blendcore::test_meshes {
 
 Mesh grid(int rows, int cols, double width, double height, double wave) {
   Mesh mesh;
@@ -37,8 +37,8 @@ Mesh tetrahedron() {
 }
 
 Mesh sample_neutral() {
-  const TriangleMesh m = read_mesh(std::string(BLENDCORE_SOURCE_DIR) + "/data/sample/neutral.obj");
+  const TriangleMesh m = read_mesh(std::string(BLENDCORE_SOURCE_DIR) + "/data/sample/reference/neutral.obj");
   return Mesh{m.V, m.F};
 }
 
-}  // namespace blendcore::testing
+}  // namespace blendcore::test_meshes

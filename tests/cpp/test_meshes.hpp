@@ -3,7 +3,7 @@
 
 #include <blendcore/types.hpp>
 
-namespace blendcore::testing {
+namespace blendcore::test_meshes {
 
 struct Mesh {
   Vertices V;
@@ -20,4 +20,4 @@ Mesh tetrahedron();
 /// The sample face shipped in data/sample (reference neutral), read through read_mesh.
 Mesh sample_neutral();
 
-}  // namespace blendcore::testing
+}  // namespace blendcore::test_meshes

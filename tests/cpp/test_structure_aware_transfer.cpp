@@ -1,2 +1,99 @@
+#include <blendcore/cdf_table.hpp>
+#include <blendcore/structure_aware_transfer.hpp>
 #include <gtest/gtest.h>
-TEST(Placeholder, Compiles) {}
+
+#include <thread>
+#include <vector>
+
+#include "test_meshes.hpp"
+
+using namespace blendcore;
+
+namespace {
+
+Vertices bulge(const Vertices& V, double amount) {
+  Vertices out = V;
+  for (Index i = 0; i < V.rows(); ++i) {
+    out(i, 2) += amount * std::exp(-8.0 * ((V(i, 0) - 0.5) * (V(i, 0) - 0.5) +
+                                           (V(i, 1) - 0.5) * (V(i, 1) - 0.5)));
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(StructureAwareTransfer, SolvesEquationSix) {
+  const auto mesh = test_meshes::grid(8, 9, 1.0, 1.0, 0.3);
+  const Vertices reference = bulge(test_meshes::grid(7, 6).V, 0.4);  // other vertex count
+  for (const auto weighting : {GradientWeighting::uniform, GradientWeighting::area}) {
+    for (const double lam : {0.2, 1.0, 30.0}) {
+      const StructureAwareTransfer solver(mesh.V, mesh.F, lam, weighting);
+      const Vertices o = solver.transfer(reference);
+      const SparseMatrix K = gradient_energy(mesh.V, mesh.F, weighting);
+      const Vertices f = cdf_transfer(mesh.V, reference);
+      SparseMatrix A(mesh.V.rows(), mesh.V.rows());
+      A.setIdentity();
+      A += lam * K;
+      const Eigen::MatrixXd rhs = f + lam * (K * mesh.V);
+      const Eigen::MatrixXd residual = A * o - rhs;
+      EXPECT_LT(residual.norm(), 1e-12 * rhs.norm()) << "lam " << lam;
+    }
+  }
+}
+
+TEST(StructureAwareTransfer, NeutralReturnsSourceInRelativeMode) {
+  const auto mesh = test_meshes::grid(6, 6, 1.0, 1.0, 0.2);
+  const Vertices neutral = test_meshes::grid(5, 7).V;
+  const StructureAwareTransfer solver(mesh.V, mesh.F);
+  EXPECT_LT((solver.transfer(neutral, neutral) - mesh.V).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((solver.transfer(mesh.V) - mesh.V).cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(StructureAwareTransfer, ManyEqualsOneByOneAndAcceptsPlainEigen) {
+  const auto mesh = test_meshes::grid(5, 5, 1.0, 1.0, 0.2);
+  const Eigen::MatrixXd V = mesh.V;  // column-major inputs work too
+  const Eigen::MatrixXi F = mesh.F;
+  const StructureAwareTransfer solver(V, F, 2.0, GradientWeighting::area);
+  std::vector<Eigen::MatrixXd> references;
+  for (int k = 0; k < 4; ++k) references.push_back(bulge(mesh.V, 0.1 * (k + 1)));
+  const std::vector<Vertices> many = solver.transfer_many(references);
+  ASSERT_EQ(many.size(), 4u);
+  for (size_t k = 0; k < 4; ++k) {
+    const Eigen::MatrixXd one = solver.transfer(references[k]);
+    EXPECT_LT((many[k] - one).cwiseAbs().maxCoeff(), 1e-13);
+  }
+  EXPECT_EQ(solver.vertex_count(), V.rows());
+  EXPECT_EQ(solver.face_count(), F.rows());
+  EXPECT_EQ(solver.lam(), 2.0);
+  EXPECT_EQ(solver.weighting(), GradientWeighting::area);
+  EXPECT_GT(solver.factor_nonzeros(), 0);
+}
+
+TEST(StructureAwareTransfer, ConcurrentTransfersAreIdentical) {
+  const auto mesh = test_meshes::grid(20, 20, 1.0, 1.0, 0.2);
+  const StructureAwareTransfer solver(mesh.V, mesh.F);
+  std::vector<Vertices> references, serial;
+  for (int k = 0; k < 8; ++k) {
+    references.push_back(bulge(mesh.V, 0.05 * k));
+    serial.push_back(solver.transfer(references.back(), mesh.V));
+  }
+  std::vector<Vertices> parallel(8);
+  std::vector<std::thread> threads;
+  for (int k = 0; k < 8; ++k) {
+    threads.emplace_back([&, k] { parallel[k] = solver.transfer(references[k], mesh.V); });
+  }
+  for (auto& t : threads) t.join();
+  for (int k = 0; k < 8; ++k) EXPECT_EQ((parallel[k] - serial[k]).cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(StructureAwareTransfer, RejectsBadInput) {
+  const auto mesh = test_meshes::grid(3, 3);
+  EXPECT_THROW(StructureAwareTransfer(mesh.V, mesh.F, 0.0), std::invalid_argument);
+  EXPECT_THROW(StructureAwareTransfer(mesh.V, mesh.F, -1.0), std::invalid_argument);
+  EXPECT_THROW(StructureAwareTransfer(mesh.V.leftCols(2), mesh.F), std::invalid_argument);
+  const StructureAwareTransfer solver(mesh.V, mesh.F);
+  EXPECT_THROW(solver.transfer(Eigen::MatrixXd::Zero(5, 2)), std::invalid_argument);
+  EXPECT_THROW(solver.transfer(mesh.V, mesh.V.topRows(3)), std::invalid_argument);
+  EXPECT_THROW(solver.transfer_many(mesh.V, 3), std::invalid_argument);  // 16 rows, 3 shapes
+  EXPECT_THROW(solver.maintain_gradients(mesh.V.topRows(4)), std::invalid_argument);
+}
