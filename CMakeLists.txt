@@ -32,10 +32,16 @@ add_library(blendcore
   cpp/src/cdf_table.cpp
   cpp/src/hat_gradients.cpp
   cpp/src/cholesky_solver.cpp
+  cpp/src/radix_sort.cpp
+  cpp/src/triangular_solve.cpp
   cpp/src/gradient_operator.cpp
   cpp/src/structure_aware_transfer.cpp
   cpp/src/transfer_error.cpp
   cpp/src/mesh_io.cpp
+  cpp/src/closest_point.cpp
+  cpp/src/rbf_warp.cpp
+  cpp/src/expression_cloning.cpp
+  cpp/src/example_based_cloning.cpp
 )
 add_library(blendcore::blendcore ALIAS blendcore)
 target_compile_features(blendcore PUBLIC cxx_std_17)

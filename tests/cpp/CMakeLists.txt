@@ -9,6 +9,7 @@ set(BLENDCORE_CPP_TESTS
   test_structure_aware_transfer
   test_transfer_error
   test_mesh_io
+  test_expression_cloning
 )
 foreach(name IN LISTS BLENDCORE_CPP_TESTS)
   add_executable(${name} ${name}.cpp test_meshes.cpp)

@@ -1,0 +1,78 @@
+// blendcore/closest_point.hpp — closest points on a triangle mesh, with barycentric
+// coordinates, through an axis-aligned bounding-box (AABB) tree.
+//
+// Used by ExpressionCloning (Noh & Neumann 2001) for its dense correspondence: every source
+// vertex is projected onto the warped reference surface, and the barycentric coordinates of
+// the projection say how to interpolate the reference's motion vectors there.
+//
+// The tree is built once in O(m log m) (median split of the face centroids along the longest
+// axis, leaves of at most 4 triangles) and each query is a depth-first descent, nearer child
+// first, pruning boxes farther away than the best point found so far: O(log m) for points
+// near the surface. The tree is immutable after construction; queries are const and safe to
+// run from several threads at once.
+#pragma once
+
+#include <vector>
+
+#include "blendcore/types.hpp"
+
+namespace blendcore {
+
+/// The closest point of a query point on a mesh.
+struct SurfacePoint {
+  /// Index of the triangle the closest point lies on (ties: any of them).
+  Index face = -1;
+  /// Barycentric coordinates (w0, w1, w2) w.r.t. the triangle's corners F(face, 0..2):
+  /// each >= 0, summing to 1; point = w0·V(F(face,0)) + w1·V(F(face,1)) + w2·V(F(face,2)).
+  Eigen::Vector3d barycentric = Eigen::Vector3d::Zero();
+  /// The closest point itself.
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();
+  /// Squared Euclidean distance from the query point to `point`.
+  double squared_distance = 0.0;
+};
+
+/// The closest point to p on the triangle (a, b, c), with its barycentric coordinates
+/// (exact case analysis over the triangle's Voronoi regions; degenerate triangles are
+/// handled as their longest edge).
+SurfacePoint closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c);
+
+/// An AABB tree over the triangles of a mesh, answering closest-point queries.
+class TriangleTree {
+ public:
+  /// V  n by 3 vertices;  F  m by 3 triangles (validated: finite, indices in range; degenerate
+  /// triangles are allowed). The tree keeps its own copy of the mesh.
+  TriangleTree(const VerticesRef& V, const FacesRef& F);
+
+  /// The closest point of the surface to p.
+  SurfacePoint closest_point(const Eigen::Vector3d& p) const;
+  /// closest_point() for every row of P (q by 3).
+  std::vector<SurfacePoint> closest_points(const VerticesRef& P) const;
+
+  Index vertex_count() const { return V_.rows(); }
+  Index face_count() const { return F_.rows(); }
+
+ private:
+  struct Node {
+    Eigen::Vector3d lo, hi;  // bounding box of the node's triangles
+    int left = -1;           // child nodes (-1 in a leaf)
+    int right = -1;
+    int begin = 0;  // leaf: faces order_[begin, end)
+    int end = 0;
+  };
+  int build(int begin, int end);
+  void descend(int node, const Eigen::Vector3d& p, SurfacePoint& best) const;
+
+  Vertices V_;
+  Faces F_;
+  std::vector<int> order_;  // face indices, permuted so that every node owns a range
+  std::vector<Node> nodes_;
+  std::vector<Eigen::Vector3d> centroids_;  // used only while building
+};
+
+/// One-off form: closest points of the rows of P (q by 3) on the mesh (V, F). Builds a
+/// TriangleTree; keep one yourself for repeated queries.
+std::vector<SurfacePoint> closest_points(const VerticesRef& V, const FacesRef& F,
+                                         const VerticesRef& P);
+
+}  // namespace blendcore
