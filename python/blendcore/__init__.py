@@ -49,3 +49,10 @@ __all__ = [
     "transfer_error",
     "write_mesh",
 ]
+
+# Rigs in files — OBJ folders, glTF 2.0 morph targets, USD blend shapes (pure-Python I/O glue;
+# rig.py, rig_io.py, obj_folder.py, gltf.py, usd.py). The command line is blendcore.cli.
+from .rig import BlendshapeSet, RigFileError
+from .rig_io import read_blendshapes, write_blendshapes
+
+__all__ += ["BlendshapeSet", "RigFileError", "read_blendshapes", "write_blendshapes"]

@@ -1,0 +1,304 @@
+"""The ``blendcore`` command line: ``transfer``, ``info``, ``preview`` and ``evaluate``.
+
+Exit codes: 0 success; 2 bad usage (argparse); 1 bad input, with one line on stderr naming
+the file and the problem (a Python traceback only with ``--debug``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+EXIT_OK, EXIT_INPUT, EXIT_USAGE = 0, 1, 2
+
+
+class CliError(Exception):
+    """A problem with the command's input, reported as one line and exit code 1."""
+
+
+def _shape_list(text: str) -> List[str]:
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("expected a comma-separated list of shape names")
+    return names
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0 or not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return value
+
+
+def _read_indices(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    text = path.read_text().replace(",", " ")
+    try:
+        return np.array([int(t) for t in text.split() if not t.startswith("#")], dtype=np.int64)
+    except ValueError:
+        raise CliError(f"{path}: landmark files hold whitespace- or comma-separated vertex indices") from None
+
+
+# --- transfer ----------------------------------------------------------------------------
+def _cmd_transfer(args: argparse.Namespace) -> int:
+    from . import methods as registry
+    from .rig_io import read_blendshapes, rig_format, write_blendshapes
+
+    available = registry.available_methods()
+    if args.method not in available:  # the choices list is built at import; re-check for safety
+        raise CliError(f"unknown method {args.method!r} (available: {', '.join(available)})")
+    out_kind = rig_format(args.output, for_writing=True)  # unknown extension: fail before any work
+    if out_kind == "mesh":
+        raise CliError(f"{args.output}: a single mesh file cannot hold blendshapes; "
+                       "write a folder, .gltf/.glb or .usd/.usda/.usdc")
+    if out_kind == "usd":
+        from .usd import _pxr
+        _pxr()  # MissingExtraError naming blendcore[usd] before the work, not after
+
+    start = time.perf_counter()
+    reference = read_blendshapes(args.reference_rig, neutral=args.neutral, shapes=args.shapes)
+    if len(reference) == 0:
+        raise CliError(f"{args.reference_rig}: the reference rig has no blendshapes")
+    source_rig = read_blendshapes(args.source_mesh)
+    source = source_rig.with_targets([], np.zeros((0, source_rig.vertex_count, 3)))
+    read_time = time.perf_counter() - start
+
+    options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute)
+    if args.landmarks is not None:
+        options.source_landmarks = _read_indices(args.landmarks)
+    if args.source_landmarks is not None:
+        options.source_landmarks = _read_indices(args.source_landmarks)
+    if args.reference_landmarks is not None:
+        options.reference_landmarks = _read_indices(args.reference_landmarks)
+    if args.source_keys is not None:
+        keys = read_blendshapes(args.source_keys)
+        common = [n for n in keys.names if n in reference.names]
+        if not common:
+            raise CliError(f"{args.source_keys}: no key shape is named like a reference target")
+        options.extra["source_keys"] = keys.select(common).targets
+        options.extra["reference_keys"] = reference.select(common).targets
+
+    start = time.perf_counter()
+    try:
+        transfer = registry.build_transfer(args.method, source, reference, options)
+    except ValueError as err:
+        raise CliError(f"{args.source_mesh}: {err}") from err
+    setup_time = time.perf_counter() - start
+
+    from tqdm import tqdm
+
+    show = not args.no_progress and sys.stderr.isatty()
+    outputs = np.empty((len(reference), source.vertex_count, 3))
+    start = time.perf_counter()
+    with tqdm(total=len(reference), disable=not show, file=sys.stderr, unit="shape", desc="transfer") as bar:
+        for first in range(0, len(reference), args.batch):
+            block = slice(first, min(first + args.batch, len(reference)))
+            outputs[block] = transfer(reference.targets[block])
+            bar.update(block.stop - block.start)
+    transfer_time = time.perf_counter() - start
+    if not np.isfinite(outputs).all():
+        raise CliError(f"{args.source_mesh}: the transfer produced non-finite vertices")
+
+    start = time.perf_counter()
+    result = source.with_targets(reference.names, outputs)
+    write_blendshapes(args.output, result, sparse={"auto": "auto", "on": True, "off": False}[args.sparse])
+    write_time = time.perf_counter() - start
+
+    mode = ""
+    if args.method == "structure-aware":
+        mode = f", {'absolute' if args.absolute else 'relative'}, lam={args.lam:g}, {args.weighting} weighting"
+    k = len(reference)
+    print(f"wrote {k} shape{'s' if k != 1 else ''} to {args.output} ({args.method}{mode})")
+    print(f"  source {source.vertex_count} vertices, {len(source.triangles)} triangles; "
+          f"reference {reference.vertex_count} vertices")
+    print(f"  set-up {setup_time:.3f} s; transfer {transfer_time / k * 1e3:.2f} ms per shape "
+          f"({transfer_time:.3f} s in all); reading {read_time:.3f} s, writing {write_time:.3f} s")
+    return EXIT_OK
+
+
+# --- info --------------------------------------------------------------------------------
+def _cmd_info(args: argparse.Namespace) -> int:
+    from .mesh_info import mesh_info
+    from .rig_io import read_blendshapes, rig_format
+
+    rig = read_blendshapes(args.file, neutral=args.neutral)
+    info = mesh_info(rig)
+    if args.json:
+        print(json.dumps({"file": str(args.file), "format": rig_format(args.file), **info.as_dict()}, indent=2))
+        return EXIT_OK
+    sizes = ", ".join(f"{c} {({3: 'triangles', 4: 'quads'}).get(s, f'{s}-gons')}" for s, c in info.polygon_sizes.items())
+    print(f"{args.file} ({rig_format(args.file)})")
+    print(f"  vertices        {info.vertices}" + (f" ({info.unused_vertices} in no face)" if info.unused_vertices else ""))
+    print(f"  polygons        {info.polygons} ({sizes}); {info.triangles} triangles for the solver")
+    print(f"  components      {info.components}")
+    print(f"  boundary loops  {info.boundary_loops} ({info.boundary_edges} boundary edges)")
+    lo, hi = info.bounding_box_min, info.bounding_box_max
+    print(f"  bounding box    [{lo[0]:.4g}, {lo[1]:.4g}, {lo[2]:.4g}] .. [{hi[0]:.4g}, {hi[1]:.4g}, {hi[2]:.4g}]")
+    print(f"  shapes          {len(info.shapes)}" + (": " + ", ".join(info.shapes) if info.shapes else ""))
+    for name in info.shapes:
+        print(f"    {name:<24} max displacement {info.max_displacement[name]:.4g}")
+    return EXIT_OK
+
+
+# --- preview -----------------------------------------------------------------------------
+def _cmd_preview(args: argparse.Namespace) -> int:
+    from .preview import render_preview
+    from .rig_io import read_blendshapes
+
+    rig = read_blendshapes(args.rig, neutral=args.neutral)
+    other = read_blendshapes(args.compare) if args.compare is not None else None
+    if other is not None and other.vertex_count != rig.vertex_count:
+        raise CliError(f"{args.compare}: has {other.vertex_count} vertices, {args.rig} has {rig.vertex_count} "
+                       "(--compare needs the same vertices)")
+    shown = render_preview(args.output, rig, other, shapes=args.shapes, max_shapes=args.max_shapes, view=args.view,
+                           labels=(Path(args.rig).name, Path(args.compare).name if args.compare else ""))
+    print(f"wrote {args.output} ({', '.join(shown)})")
+    return EXIT_OK
+
+
+# --- evaluate ----------------------------------------------------------------------------
+def _find_evaluation(explicit: Optional[Path]) -> Optional[Path]:
+    if explicit is not None:
+        return explicit if explicit.is_file() else None
+    candidates = [Path.cwd() / "benchmarks" / "paper_tables.py",
+                  Path(__file__).resolve().parents[2] / "benchmarks" / "paper_tables.py"]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    script = _find_evaluation(args.script)
+    if script is None:
+        where = args.script or "benchmarks/paper_tables.py"
+        raise CliError(f"{where}: the evaluation script is not there (it comes with the baselines of the "
+                       "paper's comparison); run from a blendcore source checkout or pass --script PATH")
+    extra = list(args.args)
+    if extra[:1] == ["--"]:
+        extra = extra[1:]
+    return subprocess.call([sys.executable, str(script), *extra])
+
+
+# --- parser ------------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of the ``blendcore`` command (all sub-commands)."""
+    from . import __version__
+    from .methods import available_methods
+
+    formats = "OBJ folder, .gltf/.glb, .usd/.usda/.usdc (with blendcore[usd])"
+    parser = argparse.ArgumentParser(
+        prog="blendcore",
+        description="Transfer facial blendshapes onto a new character, and inspect and preview rigs. "
+                    f"Rig formats (by extension; a path without one is an OBJ folder): {formats}.",
+        epilog="exit codes: 0 success, 1 bad input (one line naming the file), 2 bad usage")
+    parser.add_argument("--version", action="version", version=f"blendcore {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show Python tracebacks for errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    methods = list(available_methods())
+    p = sub.add_parser("transfer", help="transfer a reference rig's blendshapes onto a source mesh",
+                       description="Transfer every blendshape of REFERENCE_RIG onto SOURCE_MESH and write the new "
+                                   f"rig to OUTPUT, in the format its extension names ({formats}). The output has "
+                                   "the source's topology (an OBJ source's UVs, normals and groups are kept).")
+    p.add_argument("reference_rig", type=Path, metavar="REFERENCE_RIG", help="the reference rig (neutral + targets)")
+    p.add_argument("source_mesh", type=Path, metavar="SOURCE_MESH",
+                   help="the new character's neutral (.obj/.ply/.off/.stl, or a rig whose neutral is used)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTPUT", help="where to write the new rig")
+    p.add_argument("--method", choices=methods, default="structure-aware",
+                   help="transfer method (default structure-aware); " +
+                        "; ".join(f"{m.name}: {m.description}" for m in available_methods().values()))
+    p.add_argument("--lam", type=_positive, default=1.0, help="lambda, weight of gradient maintenance (default 1)")
+    p.add_argument("--weighting", choices=["uniform", "area"], default="uniform",
+                   help="gradient weighting (default uniform, the paper's)")
+    p.add_argument("--shapes", type=_shape_list, metavar="a,b,c", help="only these blendshapes, in this order")
+    p.add_argument("--absolute", action="store_true",
+                   help="structure-aware: the paper's plain mode (ignore the reference neutral)")
+    p.add_argument("--neutral", metavar="NAME", help="OBJ-folder reference: the neutral's file (default neutral.obj)")
+    p.add_argument("--landmarks", type=Path, metavar="FILE", help="vertex indices used as landmarks on both meshes")
+    p.add_argument("--source-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the source")
+    p.add_argument("--reference-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the reference")
+    p.add_argument("--source-keys", type=Path, metavar="RIG", help="example-based: key shapes sculpted for the source")
+    p.add_argument("--sparse", choices=["auto", "on", "off"], default="auto",
+                   help="glTF output: sparse morph-target accessors (default auto: when smaller)")
+    p.add_argument("--batch", type=int, default=8, metavar="K", help="blendshapes solved together (default 8)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is "
+                                                              "not a terminal)")
+    p.set_defaults(run=_cmd_transfer)
+
+    p = sub.add_parser("info", help="what a mesh or rig holds",
+                       description="Print what a mesh or rig holds: vertices, polygons, connected components, "
+                                   "boundary loops, bounding box and blendshape names.")
+    p.add_argument("file", type=Path, metavar="FILE", help="a mesh or rig (any supported format, or an OBJ folder)")
+    p.add_argument("--neutral", metavar="NAME", help="OBJ folder: the neutral's file (default neutral.obj)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(run=_cmd_info)
+
+    p = sub.add_parser("preview", help="a PNG grid of a rig's shapes (and error heat maps with --compare)",
+                       description="Render the neutral and the targets of a rig or mesh headlessly into one image; "
+                                   "with --compare OTHER also OTHER's shapes and a per-vertex error heat map with a "
+                                   "colour bar.")
+    p.add_argument("rig", type=Path, metavar="RIG_OR_MESH", help="the rig or mesh to show")
+    p.add_argument("--compare", type=Path, metavar="OTHER", help="a rig or mesh with the same vertices to compare")
+    p.add_argument("-o", "--output", type=Path, required=True, help="image to write (.png, .jpg, .pdf, .svg)")
+    p.add_argument("--shapes", type=_shape_list, metavar="a,b,c", help="only these targets")
+    p.add_argument("--max-shapes", type=int, default=7, metavar="K", help="at most K targets (default 7)")
+    p.add_argument("--view", choices=["front", "side", "top"], default="front", help="camera (default front)")
+    p.add_argument("--neutral", metavar="NAME", help="OBJ folder: the neutral's file (default neutral.obj)")
+    p.set_defaults(run=_cmd_preview)
+
+    p = sub.add_parser("evaluate", help="run the paper's comparison (benchmarks/paper_tables.py)",
+                       description="Run benchmarks/paper_tables.py (the evaluation of the transfer methods against "
+                                   "each other) with any further arguments; it lives in a source checkout.")
+    p.add_argument("--script", type=Path, metavar="PATH", help="the evaluation script (default: "
+                                                               "benchmarks/paper_tables.py)")
+    p.add_argument("args", nargs="*", metavar="ARG", help="arguments passed on to the script (put -- before "
+                                                         "options meant for it, e.g. evaluate -- --quick)")
+    p.set_defaults(run=_cmd_evaluate)
+    return parser
+
+
+def _message(err: BaseException) -> str:
+    if isinstance(err, KeyError) and err.args:
+        return str(err.args[0])
+    text = str(err) or type(err).__name__
+    return " ".join(text.split())  # one line
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of the ``blendcore`` console script; returns the exit code."""
+    parser = build_parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        if getattr(args, "command", None) != "evaluate":
+            parser.error(f"unrecognized arguments: {' '.join(unknown)}")
+        args.args = list(args.args) + unknown  # evaluate passes unknown options on to the script
+    if getattr(args, "batch", 1) < 1:
+        parser.error("--batch must be at least 1")
+    from .rig import RigFileError
+    from .usd import MissingExtraError
+
+    try:
+        return args.run(args)
+    except (CliError, RigFileError, MissingExtraError, FileNotFoundError, ValueError, KeyError, OSError,
+            RuntimeError) as err:
+        if args.debug:
+            raise
+        print(f"blendcore {args.command}: error: {_message(err)}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("blendcore: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

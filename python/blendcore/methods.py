@@ -1,0 +1,151 @@
+"""The registry of transfer methods the command line (and scripts) can pick by name.
+
+Each entry is one :class:`Method`: a name, the ``blendcore`` class it needs, a one-line
+description and a factory that builds a ready-to-use transfer function from the source mesh,
+the reference rig and the options. A method is listed by :func:`available_methods` only when
+its class exists in ``blendcore`` at import time, so methods added to the library appear in
+``blendcore transfer --method`` without touching the command line. To add one, append a
+``Method`` to ``METHODS``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, Optional, Sequence
+
+import numpy as np
+
+from .rig import BlendshapeSet
+
+#: ``transfer(references (k, n_r, 3)) -> outputs (k, n, 3)``
+TransferFunction = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class TransferOptions:
+    """Options shared by the methods; each method reads the ones it understands.
+
+    Attributes:
+        lam: λ, the weight of gradient maintenance (structure-aware).
+        weighting: ``"uniform"`` or ``"area"`` gradient weighting (structure-aware).
+        absolute: structure-aware only: the paper's plain mode (no reference neutral).
+        source_landmarks / reference_landmarks: vertex indices for landmark-based methods.
+        extra: further method-specific keyword arguments passed to the class.
+    """
+
+    lam: float = 1.0
+    weighting: str = "uniform"
+    absolute: bool = False
+    source_landmarks: Optional[np.ndarray] = None
+    reference_landmarks: Optional[np.ndarray] = None
+    extra: Dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Method:
+    """One registry entry. ``build(source, reference, options)`` returns a TransferFunction;
+    ``class_name`` is the attribute of ``blendcore`` the method needs."""
+
+    name: str
+    class_name: str
+    description: str
+    build: Callable[[BlendshapeSet, BlendshapeSet, TransferOptions], TransferFunction]
+    needs_same_topology: bool = False
+
+
+def _bc():
+    import blendcore
+    return blendcore
+
+
+def _structure_aware(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
+    solver = _bc().StructureAwareTransfer(source.neutral, source.triangles, lam=o.lam, weighting=o.weighting)
+    neutral = None if o.absolute else reference.neutral
+    return lambda refs: solver.transfer_many(refs, reference_neutral=neutral)
+
+
+def _with_transfer_many(solver: Any) -> TransferFunction:
+    if hasattr(solver, "transfer_many"):
+        return lambda refs: np.asarray(solver.transfer_many(refs))
+    return lambda refs: np.stack([solver.transfer(r) for r in refs])
+
+
+def _delta(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
+    return _with_transfer_many(_bc().DeltaTransfer(source.neutral, source.triangles, reference.neutral, **o.extra))
+
+
+def _deformation(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
+    return _with_transfer_many(_bc().DeformationTransfer(source.neutral, source.triangles, reference.neutral,
+                                                         reference.triangles, **o.extra))
+
+
+def _contact_aware(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
+    return _with_transfer_many(_bc().ContactAwareTransfer(source.neutral, source.triangles, reference.neutral,
+                                                          reference.triangles, **o.extra))
+
+
+def _landmarks(o: TransferOptions, source: BlendshapeSet, reference: BlendshapeSet):
+    if o.source_landmarks is None:
+        raise ValueError("this method needs landmarks: pass --landmarks FILE (vertex indices, one set for both "
+                         "meshes) or --source-landmarks and --reference-landmarks")
+    src = np.asarray(o.source_landmarks, dtype=np.int64)
+    ref = np.asarray(o.reference_landmarks if o.reference_landmarks is not None else src, dtype=np.int64)
+    if src.shape != ref.shape:
+        raise ValueError(f"{len(src)} source landmarks but {len(ref)} reference landmarks")
+    if src.max() >= source.vertex_count or ref.max() >= reference.vertex_count or min(src.min(), ref.min()) < 0:
+        raise ValueError("a landmark index is out of range of its mesh")
+    return src, ref
+
+
+def _expression_cloning(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
+    src, ref = _landmarks(o, source, reference)
+    return _with_transfer_many(_bc().ExpressionCloning(source.neutral, source.triangles, reference.neutral,
+                                                       reference.triangles, src, ref, **o.extra))
+
+
+def _example_based(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
+    # Pyun et al. need key shapes sculpted for the source: pass them through options.extra
+    # (the command line's --source-keys RIG gives source_keys and reference_keys).
+    if "source_keys" not in o.extra:
+        raise ValueError("example-based needs --source-keys RIG: key shapes sculpted for the source, "
+                         "named like reference targets")
+    return _with_transfer_many(_bc().ExampleBasedCloning(source.neutral, source.triangles, reference.neutral,
+                                                         reference.triangles, **o.extra))
+
+
+METHODS: Sequence[Method] = (
+    Method("structure-aware", "StructureAwareTransfer",
+           "the paper's method: distribution transfer + gradient maintenance (relative to the reference "
+           "neutral unless --absolute)", _structure_aware),
+    Method("delta", "DeltaTransfer", "copy displacements s + (r - n) (same topology)", _delta,
+           needs_same_topology=True),
+    Method("deformation", "DeformationTransfer", "Sumner & Popovic 2004 deformation transfer (same topology)",
+           _deformation, needs_same_topology=True),
+    Method("contact-aware", "ContactAwareTransfer",
+           "Saito 2013: deformation transfer that keeps lids and lips closing (same topology)", _contact_aware,
+           needs_same_topology=True),
+    Method("expression-cloning", "ExpressionCloning", "Noh & Neumann 2001 expression cloning (needs landmarks)",
+           _expression_cloning),
+    Method("example-based", "ExampleBasedCloning", "Pyun et al. 2003 example-based cloning (needs --source-keys)",
+           _example_based),
+)
+
+
+def available_methods() -> Dict[str, Method]:
+    """``{name: Method}`` for every registry entry whose class exists in ``blendcore`` now."""
+    bc = _bc()
+    return {m.name: m for m in METHODS if hasattr(bc, m.class_name)}
+
+
+def build_transfer(name: str, source: BlendshapeSet, reference: BlendshapeSet,
+                   options: Optional[TransferOptions] = None) -> TransferFunction:
+    """Build the transfer function of method ``name`` (KeyError listing the available ones;
+    ValueError when the method cannot work on these meshes)."""
+    methods = available_methods()
+    if name not in methods:
+        raise KeyError(f"unknown method {name!r} (available: {', '.join(methods)})")
+    method = methods[name]
+    if method.needs_same_topology and not source.same_topology(reference):
+        raise ValueError(f"method {name} needs the source mesh and the reference rig to share one topology "
+                         f"(source {source.vertex_count} vertices, reference {reference.vertex_count})")
+    return method.build(source, reference, options or TransferOptions())

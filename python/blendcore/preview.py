@@ -1,0 +1,138 @@
+"""Headless preview images of rigs (matplotlib, Agg backend): a grid with the neutral and the
+targets, shaded, seen from the front (orthographic along −z, y up, as ICT-FaceKit), and with a
+second rig to compare, its shapes and a per-vertex error heat map (distance between matching
+vertices) with a colour bar."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from ._atomic import atomic_path
+from .rig import BlendshapeSet, RigFileError
+
+PathLike = Union[str, Path]
+# Orthographic cameras: (screen-right, screen-up, towards-the-viewer) as rows of a rotation
+# (right-handed, so counter-clockwise triangles seen from the camera stay counter-clockwise).
+VIEWS = {
+    "front": np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1]]),    # camera on +z, y up
+    "side": np.array([[0, 0, -1.0], [0, 1, 0], [1, 0, 0]]),    # camera on +x (the mesh's left), y up
+    "top": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),     # camera on +y, looking down
+}
+
+
+def _project(vertices: np.ndarray, view: str) -> Tuple[np.ndarray, np.ndarray]:
+    camera = vertices @ VIEWS[view].T
+    return camera[:, :2], camera[:, 2]
+
+
+def _draw(ax, vertices: np.ndarray, triangles: np.ndarray, view: str, values: Optional[np.ndarray] = None,
+          cmap=None, norm=None, title: str = "") -> None:
+    from matplotlib.collections import PolyCollection
+
+    xy, depth = _project(vertices, view)
+    tri_xy = xy[triangles]
+    # Screen-space facing: keep triangles whose projected winding is counter-clockwise (front faces).
+    e1 = tri_xy[:, 1] - tri_xy[:, 0]
+    e2 = tri_xy[:, 2] - tri_xy[:, 0]
+    facing = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] > 0
+    p = vertices[triangles]
+    normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-30)
+    light = VIEWS[view].T @ np.array([0.35, 0.45, 1.0])
+    light /= np.linalg.norm(light)
+    shade = np.clip(np.abs(normal @ light), 0.0, 1.0)
+    order = np.argsort(depth[triangles].mean(axis=1))
+    order = order[facing[order]]
+    if values is None:
+        base = np.array([0.86, 0.80, 0.74])
+        colours = np.clip(base[None] * (0.25 + 0.75 * shade[order, None]), 0, 1)
+        colours = np.concatenate([colours, np.ones((len(order), 1))], axis=1)
+    else:
+        face_values = values[triangles].mean(axis=1)
+        colours = cmap(norm(face_values[order]))
+        colours[:, :3] *= (0.55 + 0.45 * shade[order, None])
+    ax.add_collection(PolyCollection(tri_xy[order], facecolors=colours, edgecolors="none", antialiased=False))
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    pad = 0.03 * (hi - lo).max()
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    ax.set_title(title, fontsize=9)
+
+
+def _pick(rig: BlendshapeSet, shapes: Optional[Sequence[str]], max_shapes: int) -> List[str]:
+    names = list(shapes) if shapes is not None else list(rig.names)
+    missing = [n for n in names if n not in rig.names]
+    if missing:
+        raise KeyError(f"no target called {', '.join(missing)}")
+    return names[:max_shapes]
+
+
+def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[BlendshapeSet] = None,
+                   shapes: Optional[Sequence[str]] = None, max_shapes: int = 7, view: str = "front",
+                   labels: Tuple[str, str] = ("rig", "compare"), dpi: int = 110) -> List[str]:
+    """Write a PNG preview of ``rig`` to ``path`` (atomically) and return the shape names shown.
+
+    Without ``compare`` the image is one row: neutral, then up to ``max_shapes`` targets.
+    With ``compare`` (a rig or mesh with the same vertex count) there are three rows: ``rig``,
+    ``compare``, and the per-vertex distance ``|rig − compare|`` as a heat map with one colour
+    bar for all panels, for the neutral and every target name both have (or, when ``compare``
+    has no targets, ``rig``'s targets against ``compare``'s neutral).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    from matplotlib import colors
+
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    names = _pick(rig, shapes, max_shapes)
+    tri = np.asarray(rig.triangles)
+    columns: List[Tuple[str, np.ndarray, Optional[np.ndarray]]] = [("neutral", rig.neutral, None)]
+    if compare is not None:
+        if compare.vertex_count != rig.vertex_count:
+            raise ValueError(f"cannot compare a rig of {rig.vertex_count} vertices with one of "
+                             f"{compare.vertex_count} (per-vertex errors need the same vertices)")
+        columns = [("neutral", rig.neutral, compare.neutral)]
+        if len(compare):
+            common = [n for n in names if n in compare.names]
+            columns += [(n, rig[n], compare[n]) for n in common]
+        else:
+            columns += [(n, rig[n], compare.neutral) for n in names]
+    else:
+        columns += [(n, rig[n], None) for n in names]
+    rows = 1 if compare is None else 3
+    cols = len(columns)
+    fig = plt.figure(figsize=(2.3 * cols + (0.8 if compare is not None else 0), 2.6 * rows), dpi=dpi)
+    grid = fig.add_gridspec(rows, cols + (1 if compare is not None else 0),
+                            width_ratios=[1] * cols + ([0.06] if compare is not None else []))
+    errors = [np.linalg.norm(a - b, axis=1) for _, a, b in columns] if compare is not None else []
+    vmax = max([float(e.max()) for e in errors] + [1e-12]) if errors else 1.0
+    cmap = plt.get_cmap("inferno")
+    norm = colors.Normalize(vmin=0.0, vmax=vmax)
+    for c, (name, a, b) in enumerate(columns):
+        _draw(fig.add_subplot(grid[0, c]), a, tri, view, title=f"{labels[0]}: {name}" if compare is not None else name)
+        if compare is not None:
+            _draw(fig.add_subplot(grid[1, c]), b, tri, view, title=f"{labels[1]}: {name}")
+            e = errors[c]
+            _draw(fig.add_subplot(grid[2, c]), a, tri, view, values=e, cmap=cmap, norm=norm,
+                  title=f"error {name}\nmax {e.max():.3g}, mean {e.mean():.3g}")
+    if compare is not None:
+        bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_subplot(grid[2, cols]))
+        bar.set_label("per-vertex distance (mesh units)", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    if path.suffix.lower() not in (".png", ".jpg", ".jpeg", ".pdf", ".svg"):
+        plt.close(fig)
+        raise RigFileError(path, f"unknown image extension {path.suffix or '(none)'} (use .png, .jpg, .pdf or .svg)")
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=path.suffix.lower().lstrip(".").replace("jpg", "jpeg"))
+    finally:
+        plt.close(fig)
+    return [name for name, _, _ in columns]

@@ -1,0 +1,112 @@
+"""read_blendshapes / write_blendshapes: one entry point for every rig format, chosen by the
+path — a folder (OBJ folder), ``.gltf``/``.glb`` (glTF 2.0 morph targets), ``.usd``/``.usda``/
+``.usdc`` (UsdSkel blend shapes, needs ``blendcore[usd]``) — plus single meshes (``.obj``
+keeps its polygons; ``.ply``/``.off``/``.stl`` through the core's OpenMesh reader)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional, Sequence, Union
+
+from .rig import BlendshapeSet, RigFileError
+
+PathLike = Union[str, Path]
+
+GLTF_SUFFIXES = (".gltf", ".glb")
+USD_SUFFIXES = (".usd", ".usda", ".usdc")
+MESH_SUFFIXES = (".obj", ".ply", ".off", ".stl")
+RIG_SUFFIXES = GLTF_SUFFIXES + USD_SUFFIXES
+
+
+def rig_format(path: PathLike, for_writing: bool = False) -> str:
+    """The format of ``path``: ``"obj-folder"``, ``"gltf"``, ``"usd"`` or ``"mesh"`` (a single
+    mesh file). A path without an extension is an OBJ folder. RigFileError for anything else."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if path.is_dir() or (suffix == "" and (for_writing or not path.exists())):
+        return "obj-folder"
+    if suffix in GLTF_SUFFIXES:
+        return "gltf"
+    if suffix in USD_SUFFIXES:
+        return "usd"
+    if suffix in MESH_SUFFIXES:
+        return "mesh"
+    known = ", ".join(("folder",) + RIG_SUFFIXES + MESH_SUFFIXES)
+    raise RigFileError(path, f"unknown extension {suffix or '(none)'} (known: {known})")
+
+
+def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
+                     shapes: Optional[Sequence[str]] = None) -> BlendshapeSet:
+    """Read a rig (or a single mesh, as a rig without targets) from ``path``.
+
+    Args:
+        path: an OBJ folder, a ``.gltf``/``.glb`` file, a ``.usd``/``.usda``/``.usdc`` file,
+            or a single mesh (``.obj``, ``.ply``, ``.off``, ``.stl``).
+        neutral: OBJ folders only: the neutral's file name (default ``neutral.obj``).
+        shapes: only these targets, in this order (KeyError naming a missing one).
+
+    Raises FileNotFoundError for a missing path, RigFileError (a ValueError) naming the file
+    and the problem for unreadable or inconsistent data, ImportError naming the
+    ``blendcore[usd]`` extra when USD support is not installed.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file or folder")
+    kind = rig_format(path)
+    if kind == "obj-folder":
+        from .obj_folder import read_obj_folder
+        return read_obj_folder(path, neutral=neutral, shapes=shapes)
+    if kind == "gltf":
+        from .gltf import read_gltf
+        rig = read_gltf(path)
+    elif kind == "usd":
+        from .usd import read_usd
+        rig = read_usd(path)
+    elif path.suffix.lower() == ".obj":
+        from .obj_folder import read_obj
+        mesh = read_obj(path)
+        rig = BlendshapeSet(mesh.vertices, mesh.face_counts, mesh.face_indices, template=path)
+    else:
+        from . import _core
+        V, F = _core.read_mesh(path)
+        rig = BlendshapeSet.from_triangles(V, F)
+    return rig.select(list(shapes)) if shapes is not None else rig
+
+
+def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[PathLike] = None,
+                      sparse: Union[bool, str] = "auto") -> None:
+    """Write ``rig`` to ``path`` in the format its extension names (a path without extension is
+    an OBJ folder), atomically.
+
+    Args:
+        template: OBJ folders and single ``.obj`` files: an OBJ of the rig's topology whose UVs,
+            normals, groups and polygons are copied (only ``v`` lines change); default
+            ``rig.template``.
+        sparse: glTF only: ``"auto"`` (sparse accessors for targets that move few vertices),
+            ``True`` or ``False``.
+
+    A single mesh file (``.obj``, ``.ply`` …) can only hold a rig without targets.
+    """
+    path = Path(path)
+    kind = rig_format(path, for_writing=True)
+    if kind == "obj-folder":
+        from .obj_folder import write_obj_folder
+        write_obj_folder(path, rig, template=template)
+    elif kind == "gltf":
+        from .gltf import write_gltf
+        write_gltf(path, rig, sparse=sparse)
+    elif kind == "usd":
+        from .usd import write_usd
+        write_usd(path, rig)
+    else:
+        if len(rig):
+            raise RigFileError(path, f"a single mesh file cannot hold {len(rig)} blendshapes; "
+                                     "write a folder, .gltf/.glb or .usd/.usda/.usdc")
+        if path.suffix.lower() == ".obj":
+            from .obj_folder import write_obj
+            if template is None and rig.template is not None and Path(rig.template).is_file():
+                template = rig.template
+            write_obj(path, rig.neutral, rig.face_counts, rig.face_indices, template=template)
+        else:
+            from . import _core
+            _core.write_mesh(path, rig.neutral, rig.triangles)

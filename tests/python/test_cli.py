@@ -1,0 +1,180 @@
+"""The `blendcore` console script, run in a subprocess on the shipped sample: the files it
+writes, its summary, and its exit codes (0 success, 1 bad input with one line naming the
+file, 2 bad usage)."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import blendcore as bc
+from conftest import SAMPLE
+
+REFERENCE = SAMPLE / "reference"
+SOURCE = SAMPLE / "source_face.obj"
+SHAPES = ["eyeBlink_L", "eyeBlink_R", "jawOpen", "mouthClose", "mouthSmile_L"]
+
+
+def script() -> str:
+    found = shutil.which("blendcore", path=str(Path(sys.executable).parent))
+    assert found, "the blendcore console script is not installed beside this Python"
+    return found
+
+
+def run(*args, cwd=None):
+    return subprocess.run([script(), *map(str, args)], capture_output=True, text=True, timeout=600, cwd=cwd,
+                          stdin=subprocess.DEVNULL, check=False)
+
+
+def assert_input_error(result, *words):
+    assert result.returncode == 1, (result.stdout, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr  # one line, no traceback
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+@pytest.fixture(scope="module")
+def expected():
+    source = bc.read_blendshapes(SOURCE)
+    reference = bc.read_blendshapes(REFERENCE)
+    solver = bc.StructureAwareTransfer(source.neutral, source.triangles)
+    return source, reference, solver
+
+
+@pytest.mark.parametrize("command", [[], ["transfer"], ["info"], ["preview"], ["evaluate"]])
+def test_help_everywhere(command):
+    result = run(*command, "--help")
+    assert result.returncode == 0 and "usage: blendcore" in result.stdout
+
+
+def test_transfer_to_obj_folder(tmp_path, expected):
+    source, reference, solver = expected
+    out = tmp_path / "rig"
+    result = run("transfer", REFERENCE, SOURCE, "-o", out)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""  # no progress bar when stderr is not a terminal
+    assert f"wrote 5 shapes to {out}" in result.stdout
+    assert "set-up" in result.stdout and "ms per shape" in result.stdout
+    assert sorted(p.name for p in out.iterdir()) == sorted(["neutral.obj"] + [f"{n}.obj" for n in SHAPES])
+    written = bc.read_blendshapes(out)
+    assert written.names == SHAPES and written.same_topology(source)
+    np.testing.assert_array_equal(written.neutral, source.neutral)
+    want = solver.transfer_many(reference.targets, reference_neutral=reference.neutral)
+    np.testing.assert_allclose(written.targets, want, atol=1e-12)
+    # the source's own non-vertex lines are kept in every file
+    keep = [l for l in SOURCE.read_text().splitlines() if not l.startswith("v ")]
+    assert [l for l in (out / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")] == keep
+
+
+def test_transfer_to_glb_with_shapes_and_absolute(tmp_path, expected):
+    source, reference, solver = expected
+    out = tmp_path / "rig.glb"
+    result = run("transfer", REFERENCE, SOURCE, "-o", out, "--shapes", "jawOpen,eyeBlink_L", "--absolute",
+                 "--lam", "2", "--weighting", "area")
+    assert result.returncode == 0, result.stderr
+    assert "absolute, lam=2, area weighting" in result.stdout
+    rig = bc.read_blendshapes(out)
+    assert rig.names == ["jawOpen", "eyeBlink_L"]
+    area = bc.StructureAwareTransfer(source.neutral, source.triangles, lam=2.0, weighting="area")
+    want = area.transfer_many(reference.select(["jawOpen", "eyeBlink_L"]).targets)
+    np.testing.assert_allclose(rig.targets, want, atol=1e-5)  # glTF stores float32
+
+
+def test_transfer_to_usd_and_from_gltf(tmp_path, expected):
+    source, reference, solver = expected
+    bc.write_blendshapes(tmp_path / "reference.gltf", reference)
+    result = run("transfer", tmp_path / "reference.gltf", SOURCE, "-o", tmp_path / "out.usda", "--batch", "2")
+    assert result.returncode == 0, result.stderr
+    rig = bc.read_blendshapes(tmp_path / "out.usda")
+    assert rig.names == SHAPES
+    want = solver.transfer_many(reference.targets, reference_neutral=reference.neutral)
+    np.testing.assert_allclose(rig.targets, want, atol=1e-4)
+
+
+def test_bad_usage_exits_2(tmp_path):
+    assert run().returncode == 2
+    assert run("transfer", REFERENCE, SOURCE).returncode == 2  # no -o
+    assert run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x", "--lam", "-1").returncode == 2
+    assert run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x", "--method", "magic").returncode == 2
+    assert run("frobnicate").returncode == 2
+    assert not (tmp_path / "x").exists()
+
+
+def test_missing_file(tmp_path):
+    assert_input_error(run("transfer", tmp_path / "nope", SOURCE, "-o", tmp_path / "out.glb"), "nope")
+    assert_input_error(run("transfer", REFERENCE, tmp_path / "missing.obj", "-o", tmp_path / "out.glb"),
+                       "missing.obj", "no such file")
+    assert_input_error(run("info", tmp_path / "missing.glb"), "missing.glb")
+    assert not (tmp_path / "out.glb").exists()
+
+
+def test_mismatched_vertex_counts(tmp_path):
+    folder = tmp_path / "reference"
+    shutil.copytree(REFERENCE, folder)
+    (folder / "jawOpen.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    result = run("transfer", folder, SOURCE, "-o", tmp_path / "out")
+    assert_input_error(result, "jawOpen.obj", "has 3 vertices", "9409")
+    assert not (tmp_path / "out").exists()
+
+
+def test_unknown_extension(tmp_path):
+    assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "out.fbx"), "out.fbx", "unknown extension")
+    odd = tmp_path / "face.xyz"
+    odd.write_text("1 2 3\n")
+    assert_input_error(run("transfer", REFERENCE, odd, "-o", tmp_path / "out.glb"), "face.xyz", "unknown extension")
+    assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "out.obj"), "out.obj", "single mesh")
+
+
+@pytest.mark.parametrize("name, data", [
+    ("corrupt.glb", b"glTF\x02\x00\x00\x00\xff\xff\x00\x00garbage"),
+    ("corrupt.gltf", b"{\"asset\": {\"version\": \"2.0\"}, \"meshes\": [ broken"),
+    ("corrupt.usda", b"#usda 1.0\n(\n  this is not usd\n"),
+    ("corrupt.obj", b"v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n"),
+])
+def test_corrupt_file(tmp_path, name, data):
+    path = tmp_path / name
+    path.write_bytes(data)
+    assert_input_error(run("info", path), name)
+    assert_input_error(run("transfer", REFERENCE, path, "-o", tmp_path / "out.glb"), name)
+    assert not (tmp_path / "out.glb").exists()
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    result = run("--debug", "info", tmp_path / "missing.obj")
+    assert result.returncode == 1 and "Traceback" in result.stderr
+
+
+def test_info_json_on_the_sample():
+    result = run("info", REFERENCE, "--json")
+    assert result.returncode == 0, result.stderr
+    info = json.loads(result.stdout)
+    assert info["format"] == "obj-folder" and info["vertices"] == 9409 and info["polygons"] == 9230
+    assert info["components"] == 1 and info["boundary_loops"] == 4  # eyes, mouth, outer rim
+    assert info["shapes"] == SHAPES
+    text = run("info", SOURCE)
+    assert text.returncode == 0 and "boundary loops  4" in text.stdout and "shapes          0" in text.stdout
+
+
+def test_preview_writes_pngs(tmp_path):
+    result = run("preview", REFERENCE, "-o", tmp_path / "rig.png", "--max-shapes", "2")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "rig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bc.write_blendshapes(tmp_path / "copy.glb", bc.read_blendshapes(REFERENCE, shapes=["jawOpen"]))
+    result = run("preview", REFERENCE, "--compare", tmp_path / "copy.glb", "-o", tmp_path / "cmp.png")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "cmp.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert_input_error(run("preview", REFERENCE, "--compare", SAMPLE.parent.parent / "tests" / "python" /
+                           "conftest.py", "-o", tmp_path / "bad.png"), "conftest.py")
+
+
+def test_evaluate(tmp_path):
+    assert_input_error(run("evaluate", "--script", tmp_path / "none.py"), "none.py", "not there")
+    fake = tmp_path / "tables.py"
+    fake.write_text("import sys\nprint('args', sys.argv[1:])\nsys.exit(3)\n")
+    result = run("evaluate", "--script", fake, "--quick")
+    assert result.returncode == 3 and "args ['--quick']" in result.stdout

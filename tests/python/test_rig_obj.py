@@ -1,0 +1,279 @@
+"""OBJ files and OBJ-folder rigs: the numpy reader keeps the `v` order and the polygons of real
+ICT-FaceKit files (UV seams: more `vt` than `v`), the template writer changes only `v` lines,
+folder reads check every file's topology, and writes are atomic."""
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+import blendcore as bc
+from blendcore import _atomic, obj_folder
+from blendcore.rig import BlendshapeSet, RigFileError, fan_triangles, polygons_from_fan
+from conftest import FACE_POLYGONS, FACE_VERTICES, ICT, SAMPLE
+
+ICT_OBJ = ICT / "obj"
+ICT_NEUTRAL = ICT_OBJ / "generic_neutral_mesh.obj"
+
+
+def write(path, text):
+    path.write_text(text)
+    return path
+
+
+def ict_polygons(ict):
+    valid = ict.polygons >= 0
+    return valid.sum(axis=1), ict.polygons[valid]
+
+
+# --- single files, real data ---------------------------------------------------------------
+def test_reads_real_ict_obj_in_file_order(ict):
+    text = ICT_NEUTRAL.read_text()
+    assert text.count("\nvt ") > text.count("\nv ")  # UV seams: the reader must not split vertices
+    mesh = obj_folder.read_obj(ICT_NEUTRAL)
+    assert mesh.vertices.shape == (26719, 3) and mesh.vertices.dtype == np.float64
+    np.testing.assert_allclose(mesh.vertices, ict.neutral, atol=1e-5)
+    counts, indices = ict_polygons(ict)
+    np.testing.assert_array_equal(mesh.face_counts, counts)
+    np.testing.assert_array_equal(mesh.face_indices, indices)
+
+
+def test_triangles_match_the_core_reader():
+    rig = bc.read_blendshapes(SAMPLE / "source_face.obj")
+    V, F = bc.read_mesh(SAMPLE / "source_face.obj")
+    np.testing.assert_array_equal(rig.triangles, F)
+    np.testing.assert_allclose(rig.neutral, V, atol=1e-5)  # OpenMesh reads OBJ in single precision
+
+
+def test_first_vertex_is_parsed_exactly():
+    mesh = obj_folder.read_obj(ICT_NEUTRAL)
+    first = next(line for line in ICT_NEUTRAL.read_text().splitlines() if line.startswith("v "))
+    np.testing.assert_array_equal(mesh.vertices[0], [float(x) for x in first.split()[1:4]])
+
+
+def test_template_write_changes_only_v_lines(tmp_path):
+    mesh = obj_folder.read_obj(ICT_NEUTRAL)
+    moved = mesh.vertices + np.array([0.5, -0.25, 1e-7])
+    out = tmp_path / "moved.obj"
+    obj_folder.write_obj(out, moved, mesh.face_counts, mesh.face_indices, template=ICT_NEUTRAL)
+    original = ICT_NEUTRAL.read_text().splitlines()
+    written = out.read_text().splitlines()
+    assert len(original) == len(written)
+    for a, b in zip(original, written):
+        if a.startswith("v "):
+            assert b.startswith("v ")
+        else:
+            assert a == b  # vt, f with /uv indices, usemtl, mtllib, comments: byte for byte
+    np.testing.assert_array_equal(obj_folder.read_obj(out).vertices, moved)  # repr() round trip is exact
+
+
+def test_template_with_other_topology_is_refused(tmp_path):
+    mesh = obj_folder.read_obj(SAMPLE / "source_face.obj")
+    with pytest.raises(RigFileError, match="generic_neutral_mesh.obj: template has 26719 vertices"):
+        obj_folder.write_obj(tmp_path / "x.obj", mesh.vertices, mesh.face_counts, mesh.face_indices,
+                             template=ICT_NEUTRAL)
+    assert not (tmp_path / "x.obj").exists()
+
+
+# --- hand-made files ------------------------------------------------------------------------
+HAND = """# a hand-made file
+mtllib m.mtl
+o thing
+v 0 0 0
+v 1 0 0 1.0
+v 1 1 0 0.5 0.5 0.5
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vt 0.5 0.5
+vn 0 0 1
+g front
+usemtl red
+s 1
+v 0 1 0
+v 0.5 2 0
+f 1/1/1 2/2/1 3/3/1 4/4/1
+f -2//1 -1//1 -3//1
+f 1 2 3 5 4  # a comment
+"""
+
+
+def test_hand_made_obj_with_uvs_normals_relative_indices_and_comments(tmp_path):
+    path = write(tmp_path / "hand.obj", HAND.replace("\n", "\r\n"))
+    mesh = obj_folder.read_obj(path)
+    np.testing.assert_array_equal(mesh.vertices, [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 2, 0]])
+    np.testing.assert_array_equal(mesh.face_counts, [4, 3, 5])
+    np.testing.assert_array_equal(mesh.face_indices, [0, 1, 2, 3, 3, 4, 2, 0, 1, 2, 4, 3])
+
+
+def test_relative_indices_count_vertices_defined_so_far(tmp_path):
+    path = write(tmp_path / "rel.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 1 1 0\nf -3 -2 -1\n")
+    np.testing.assert_array_equal(obj_folder.read_obj(path).face_indices, [0, 1, 2, 1, 2, 3])
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("", "no vertices"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
+    ("v 0 0 zero\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "not a number"),
+    ("v 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "fewer than 3 coordinates"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "uses vertex 4"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "index 0"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\n", "2 corners"),
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n", "not an integer"),
+    ("v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "finite"),
+])
+def test_bad_obj_names_file_and_problem(tmp_path, text, problem):
+    path = write(tmp_path / "bad.obj", text)
+    with pytest.raises(RigFileError, match=problem) as info:
+        obj_folder.read_obj(path)
+    assert str(path) in str(info.value)
+
+
+def test_binary_and_missing_files(tmp_path):
+    path = tmp_path / "binary.obj"
+    path.write_bytes(b"\x00\x01\x02garbage")
+    with pytest.raises(RigFileError, match="binary"):
+        obj_folder.read_obj(path)
+    with pytest.raises(FileNotFoundError, match="missing.obj"):
+        obj_folder.read_obj(tmp_path / "missing.obj")
+
+
+def test_plain_write_round_trips_exactly(tmp_path):
+    rng = np.random.default_rng(1)
+    V = rng.normal(size=(5, 3))
+    counts, indices = np.array([4, 3, 5]), np.array([0, 1, 2, 3, 3, 4, 2, 0, 1, 2, 4, 3])
+    obj_folder.write_obj(tmp_path / "p.obj", V, counts, indices)
+    mesh = obj_folder.read_obj(tmp_path / "p.obj")
+    np.testing.assert_array_equal(mesh.vertices, V)
+    np.testing.assert_array_equal(mesh.face_counts, counts)
+    np.testing.assert_array_equal(mesh.face_indices, indices)
+
+
+# --- folders ----------------------------------------------------------------------------
+def test_reads_the_shipped_sample_folder():
+    rig = bc.read_blendshapes(SAMPLE / "reference")
+    assert rig.names == sorted(["jawOpen", "mouthSmile_L", "eyeBlink_L", "eyeBlink_R", "mouthClose"])
+    assert rig.vertex_count == FACE_VERTICES and rig.polygon_count == FACE_POLYGONS
+    assert rig.targets.shape == (5, FACE_VERTICES, 3)
+    assert rig.template == SAMPLE / "reference" / "neutral.obj"
+    V, _ = bc.read_mesh(SAMPLE / "reference" / "jawOpen.obj")
+    np.testing.assert_allclose(rig["jawOpen"], V, atol=1e-5)
+
+
+def test_reads_real_ict_folder_with_named_neutral(ict):
+    rig = bc.read_blendshapes(ICT_OBJ, neutral="generic_neutral_mesh")
+    assert rig.names == ["eyeBlink_L", "identity000", "identity001", "jawOpen", "mouthSmile_L"]
+    np.testing.assert_allclose(rig["jawOpen"], ict.expression("jawOpen"), atol=1e-5)
+    only = bc.read_blendshapes(ICT_OBJ, neutral="generic_neutral_mesh.obj", shapes=["jawOpen"])
+    assert only.names == ["jawOpen"]
+
+
+def test_folder_write_keeps_the_real_template(tmp_path):
+    rig = bc.read_blendshapes(ICT_OBJ, neutral="generic_neutral_mesh", shapes=["jawOpen", "eyeBlink_L"])
+    bc.write_blendshapes(tmp_path / "out", rig)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["eyeBlink_L.obj", "jawOpen.obj", "neutral.obj"]
+    original = [l for l in (ICT_OBJ / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")]
+    written = [l for l in (tmp_path / "out" / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")]
+    assert original == written
+    back = bc.read_blendshapes(tmp_path / "out", shapes=rig.names)
+    np.testing.assert_array_equal(back.targets, rig.targets)
+    np.testing.assert_array_equal(back.neutral, rig.neutral)
+    assert back.same_topology(rig)
+
+
+def test_folder_checks_vertex_counts_and_faces(tmp_path):
+    folder = tmp_path / "rig"
+    folder.mkdir()
+    write(folder / "neutral.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 4 3\n")
+    write(folder / "smile.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 1\nf 1 2 4 3\n")
+    assert bc.read_blendshapes(folder).names == ["smile"]
+    write(folder / "short.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(RigFileError, match=r"short.obj: has 3 vertices, the neutral neutral.obj has 4"):
+        bc.read_blendshapes(folder)
+    write(folder / "short.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+    with pytest.raises(RigFileError, match=r"short.obj: its faces differ"):
+        bc.read_blendshapes(folder)
+
+
+def test_folder_without_neutral(tmp_path):
+    folder = tmp_path / "rig"
+    folder.mkdir()
+    write(folder / "a.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(RigFileError, match="no neutral neutral.obj"):
+        bc.read_blendshapes(folder)
+    assert bc.read_blendshapes(folder, neutral="a").names == []
+
+
+# --- atomic writes ----------------------------------------------------------------------
+def test_failed_folder_write_leaves_nothing(tmp_path, monkeypatch):
+    rig = bc.read_blendshapes(SAMPLE / "reference")
+    calls = []
+
+    def failing(vertices, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise OSError("disk full (simulated)")
+        return real(vertices, *args, **kwargs)
+
+    real = obj_folder._fill_template
+    monkeypatch.setattr(obj_folder, "_fill_template", failing)
+    with pytest.raises(OSError, match="simulated"):
+        bc.write_blendshapes(tmp_path / "out", rig)
+    assert os.listdir(tmp_path) == []
+
+
+def test_failed_file_write_keeps_the_old_file(tmp_path, monkeypatch):
+    target = write(tmp_path / "mesh.obj", "old")
+
+    def failing_fsync(fd):
+        raise OSError("I/O error (simulated)")
+
+    monkeypatch.setattr(_atomic.os, "fsync", failing_fsync)
+    with pytest.raises(OSError, match="simulated"):
+        obj_folder.write_obj(target, np.eye(3), [3], [0, 1, 2])
+    assert target.read_text() == "old"
+    assert os.listdir(tmp_path) == ["mesh.obj"]
+
+
+def test_write_into_missing_folder_fails_cleanly(tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        obj_folder.write_obj(tmp_path / "nope" / "m.obj", np.eye(3), [3], [0, 1, 2])
+
+
+def test_folder_write_into_existing_folder_replaces_files(tmp_path):
+    shutil.copytree(SAMPLE / "reference", tmp_path / "out")
+    rig = bc.read_blendshapes(SAMPLE / "reference", shapes=["jawOpen"])
+    moved = rig.with_targets(["jawOpen"], rig.targets + 1.0)
+    bc.write_blendshapes(tmp_path / "out", moved)
+    np.testing.assert_array_equal(bc.read_blendshapes(tmp_path / "out")["jawOpen"], rig.targets[0] + 1.0)
+    assert not [p for p in (tmp_path).iterdir() if p.name.startswith(".")]
+
+
+# --- BlendshapeSet ----------------------------------------------------------------------
+def test_polygon_helpers_invert_each_other(ict):
+    counts, indices = ict_polygons(ict)
+    tri = fan_triangles(counts, indices)
+    np.testing.assert_array_equal(tri, ict.F)
+    np.testing.assert_array_equal(polygons_from_fan(tri, counts), indices)
+
+
+def test_blendshape_set_validates():
+    V = np.eye(3)
+    with pytest.raises(ValueError, match=r"neutral must have shape \(n, 3\)"):
+        BlendshapeSet(np.zeros((3, 2)), [3], [0, 1, 2])
+    with pytest.raises(ValueError, match="face_indices must lie in"):
+        BlendshapeSet(V, [3], [0, 1, 3])
+    with pytest.raises(ValueError, match=r"targets must have shape \(k, 3, 3\)"):
+        BlendshapeSet(V, [3], [0, 1, 2], ["a"], np.zeros((1, 4, 3)))
+    with pytest.raises(ValueError, match="unique"):
+        BlendshapeSet(V, [3], [0, 1, 2], ["a", "a"], np.zeros((2, 3, 3)))
+    with pytest.raises(ValueError, match="2 names for 1 targets"):
+        BlendshapeSet(V, [3], [0, 1, 2], ["a", "b"], np.zeros((1, 3, 3)))
+    rig = BlendshapeSet.from_polygons(V, [[0, 1, 2]], ["a"], V[None] + 1)
+    assert rig["a"][0, 0] == 2.0 and len(rig) == 1 and rig.deltas.max() == 1.0
+    with pytest.raises(KeyError):
+        rig.select(["b"])
+    with pytest.raises(ValueError, match="single mesh file cannot hold 1 blendshapes"):
+        bc.write_blendshapes("x.obj", rig)
