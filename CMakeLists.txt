@@ -36,6 +36,7 @@ add_library(blendcore
   cpp/src/structure_aware_transfer.cpp
   cpp/src/transfer_error.cpp
   cpp/src/mesh_io.cpp
+  cpp/src/mesh_file_check.cpp
   cpp/src/closest_point.cpp
   cpp/src/rbf_warp.cpp
   cpp/src/expression_cloning.cpp

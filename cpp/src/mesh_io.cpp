@@ -3,18 +3,30 @@
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
 
+#include <OpenMesh/Core/System/omstream.hh>
+
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <atomic>
 #include <cctype>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
+#include <limits>
+#include <mutex>
 #include <random>
+#include <sstream>
 #include <string>
 #include <system_error>
 #include <vector>
 
 #include "blendcore/errors.hpp"
 #include "blendcore/validation.hpp"
+#include "mesh_file_check.hpp"
 
 namespace blendcore {
 namespace {
@@ -43,25 +55,121 @@ void require_supported_extension(const std::string& path) {
   }
 }
 
-// OBJ only: the `v` and `f` line counts, to prove OpenMesh kept every vertex and face.
-struct ObjCounts {
-  Index vertices = 0;
-  Index faces = 0;
+/// Reads the whole file (bounded by its actual size, which was just measured).
+std::string read_file_bytes(const std::string& path, std::uintmax_t size) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw FileNotFoundError("mesh file " + path + " cannot be opened for reading");
+  std::string data(static_cast<size_t>(size), '\0');
+  in.read(data.data(), static_cast<std::streamsize>(size));
+  data.resize(static_cast<size_t>(in.gcount()));
+  return data;
+}
+
+/// OpenMesh's readers and writers are singletons with mutable state, and its omerr/omlog/
+/// omout streams are global: one blendcore I/O call at a time goes through OpenMesh.
+std::mutex& openmesh_mutex() {
+  static std::mutex m;
+  return m;
+}
+
+/// While alive (and with openmesh_mutex held), everything OpenMesh writes to omerr, omout
+/// and omlog goes into text() instead of the process's stderr/stdout, so that it can become
+/// part of an exception message rather than noise in a batch log.
+class CapturedOpenMeshLog {
+ public:
+  CapturedOpenMeshLog() {
+    err_to_cerr_ = omerr().disconnect(std::cerr);
+    out_to_cout_ = omout().disconnect(std::cout);
+    log_to_clog_ = omlog().disconnect(std::clog);
+    omerr().connect(buffer_);
+    omout().connect(buffer_);
+    omlog().connect(buffer_);
+  }
+  ~CapturedOpenMeshLog() {
+    release();
+  }
+  CapturedOpenMeshLog(const CapturedOpenMeshLog&) = delete;
+  CapturedOpenMeshLog& operator=(const CapturedOpenMeshLog&) = delete;
+
+  /// What OpenMesh said, on one line, shortened; empty if nothing.
+  std::string text() {
+    flush();
+    std::string s = buffer_.str();
+    for (char& c : s) {
+      if (c == '\n' || c == '\r' || c == '\t') c = ' ';
+    }
+    while (!s.empty() && s.back() == ' ') s.pop_back();
+    if (s.size() > 400) s = s.substr(0, 400) + "...";
+    return s;
+  }
+
+ private:
+  void flush() {
+    omerr().flush();
+    omout().flush();
+    omlog().flush();
+  }
+  void release() {
+    flush();
+    omerr().disconnect(buffer_);
+    omout().disconnect(buffer_);
+    omlog().disconnect(buffer_);
+    if (err_to_cerr_) omerr().connect(std::cerr);
+    if (out_to_cout_) omout().connect(std::cout);
+    if (log_to_clog_) omlog().connect(std::clog);
+  }
+  std::ostringstream buffer_;
+  bool err_to_cerr_ = false;
+  bool out_to_cout_ = false;
+  bool log_to_clog_ = false;
 };
 
-ObjCounts count_obj_elements(const std::string& path) {
-  std::ifstream in(path);
-  ObjCounts counts;
-  std::string line;
-  while (std::getline(in, line)) {
-    size_t i = line.find_first_not_of(" \t");
-    if (i == std::string::npos || i + 1 >= line.size()) continue;
-    const char next = line[i + 1];
-    if (next != ' ' && next != '\t') continue;
-    if (line[i] == 'v') ++counts.vertices;
-    if (line[i] == 'f') ++counts.faces;
+std::string with_log(const std::string& message, const std::string& log) {
+  return log.empty() ? message : message + " (OpenMesh: " + log + ")";
+}
+
+/// Writes `bytes` to a new temporary file beside `path` (same folder, so rename is atomic),
+/// fsyncs it and renames it over `path`. On any failure the temporary file is removed and
+/// MeshFileError names the target and the reason; the target is then untouched.
+void write_file_atomically(const std::string& path, const std::string& bytes) {
+  // A random token keeps concurrent writers (threads or processes) off each other's files.
+  static std::atomic<unsigned> counter{0};
+  const std::string token =
+      std::to_string(std::random_device{}()) + "-" + std::to_string(counter++);
+  const std::filesystem::path target(path);
+  const std::filesystem::path temporary =
+      target.parent_path() / ("." + target.filename().string() + ".tmp-" + token);
+  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+  if (fd < 0) {
+    throw MeshFileError("mesh file " + path + " could not be written: " +
+                        std::error_code(errno, std::generic_category()).message());
   }
-  return counts;
+  auto give_up = [&](int error) {
+    if (fd >= 0) ::close(fd);
+    ::unlink(temporary.c_str());
+    throw MeshFileError("mesh file " + path + " could not be written: " +
+                        std::error_code(error, std::generic_category()).message());
+  };
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) give_up(n < 0 ? errno : EIO);
+    done += static_cast<size_t>(n);
+  }
+  if (::fsync(fd) != 0) give_up(errno);
+  if (::close(fd) != 0) {
+    const int error = errno;
+    ::unlink(temporary.c_str());
+    throw MeshFileError("mesh file " + path + " could not be written: " +
+                        std::error_code(error, std::generic_category()).message());
+  }
+  if (::rename(temporary.c_str(), target.c_str()) != 0) {
+    const int error = errno;
+    ::unlink(temporary.c_str());
+    throw MeshFileError("mesh file " + path + " could not be written: " +
+                        std::error_code(error, std::generic_category()).message());
+  }
 }
 
 }  // namespace
@@ -75,16 +183,31 @@ TriangleMesh read_mesh(const std::string& path) {
     throw FileNotFoundError("mesh file " + path + " cannot be opened for reading");
   }
   require_supported_extension(path);
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) throw FileNotFoundError("mesh file " + path + " cannot be read: " + ec.message());
+  if (size == 0) throw MeshFileError("mesh file " + path + " is empty");
+  if (size > static_cast<std::uintmax_t>(std::numeric_limits<std::streamsize>::max() / 2)) {
+    throw MeshFileError("mesh file " + path + " is too large");
+  }
+
+  // Structural pre-check of the bytes (bounded counts, no truncation, nothing OpenMesh would
+  // misread); see mesh_file_check.hpp. OpenMesh then parses the same file.
+  const std::string extension = lowercase_extension(path);
+  const detail::ExpectedCounts expected =
+      detail::check_mesh_file(path, extension, read_file_bytes(path, size));
 
   PolyMesh mesh;
-  OpenMesh::IO::Options options;  // positions and connectivity only: no vertex splitting
-  if (!OpenMesh::IO::read_mesh(mesh, path, options)) {
-    throw MeshFileError("mesh file " + path + " could not be parsed as a mesh");
+  std::string log;
+  {
+    std::lock_guard<std::mutex> lock(openmesh_mutex());
+    CapturedOpenMeshLog capture;
+    OpenMesh::IO::Options options;  // positions and connectivity only: no vertex splitting
+    const bool ok = OpenMesh::IO::read_mesh(mesh, path, options);
+    log = capture.text();
+    if (!ok) throw MeshFileError(with_log("mesh file " + path + " could not be parsed as a mesh", log));
   }
   const Index vertex_count = static_cast<Index>(mesh.n_vertices());
   const Index polygon_count = static_cast<Index>(mesh.n_faces());
-  if (vertex_count == 0) throw MeshFileError("mesh file " + path + " has no vertices");
-  if (polygon_count == 0) throw MeshFileError("mesh file " + path + " has no faces");
 
   // OpenMesh appends copies of the corners of faces it cannot add manifoldly; that would
   // change the vertex order and count, which a blendshape set cannot survive.
@@ -93,25 +216,39 @@ TriangleMesh read_mesh(const std::string& path) {
     if (mesh.status(fh).fixed_nonmanifold()) ++nonmanifold_faces;
   }
   if (nonmanifold_faces > 0) {
-    throw MeshFileError("mesh file " + path + " has " + std::to_string(nonmanifold_faces) +
-                        " non-manifold face(s); reading it would duplicate vertices and "
-                        "break the vertex order (repair the mesh first)");
+    throw MeshFileError(with_log(
+        "mesh file " + path + " has " + std::to_string(nonmanifold_faces) +
+            " non-manifold face(s) (e.g. duplicate faces, or more than two faces on an edge); "
+            "reading it would duplicate vertices and break the vertex order (repair the mesh "
+            "first)",
+        log));
   }
-  if (lowercase_extension(path) == ".obj") {
-    const ObjCounts counts = count_obj_elements(path);
-    if (counts.vertices != vertex_count || counts.faces != polygon_count) {
-      throw MeshFileError("mesh file " + path + " has " + std::to_string(counts.vertices) +
-                          " vertices and " + std::to_string(counts.faces) +
-                          " faces, but only " + std::to_string(vertex_count) + " and " +
-                          std::to_string(polygon_count) +
-                          " could be read (faces with invalid or repeated indices?)");
-    }
+  // OpenMesh silently drops faces it cannot add (invalid or repeated indices) and vertex
+  // lines it cannot parse: compare with what the file holds.
+  if ((expected.vertices >= 0 && expected.vertices != vertex_count) ||
+      (expected.polygons >= 0 && expected.polygons != polygon_count)) {
+    throw MeshFileError(with_log(
+        "mesh file " + path + " has " + std::to_string(expected.vertices) + " vertices and " +
+            std::to_string(expected.polygons) + " faces, but only " +
+            std::to_string(vertex_count) + " and " + std::to_string(polygon_count) +
+            " could be read (malformed vertex lines, or faces with invalid or repeated "
+            "indices?)",
+        log));
+  }
+  if (vertex_count == 0) throw MeshFileError(with_log("mesh file " + path + " has no vertices", log));
+  if (polygon_count == 0) throw MeshFileError(with_log("mesh file " + path + " has no faces", log));
+  if (vertex_count > std::numeric_limits<int>::max()) {
+    throw MeshFileError("mesh file " + path + " has too many vertices");
   }
 
   TriangleMesh out;
   out.V.resize(vertex_count, 3);
   for (const auto vh : mesh.vertices()) {
     const auto& p = mesh.point(vh);
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) {
+      throw MeshFileError("mesh file " + path + " has a non-finite coordinate at vertex " +
+                          std::to_string(vh.idx()));
+    }
     out.V.row(vh.idx()) << p[0], p[1], p[2];
   }
   std::vector<int> corners;
@@ -138,42 +275,39 @@ void write_mesh(const std::string& path, const VerticesRef& V, const FacesRef& F
   validate_faces(F, V.rows(), "F");
   require_supported_extension(path);
 
-  PolyMesh mesh;
-  std::vector<PolyMesh::VertexHandle> handles(static_cast<size_t>(V.rows()));
-  for (Index i = 0; i < V.rows(); ++i) {
-    handles[static_cast<size_t>(i)] = mesh.add_vertex(PolyMesh::Point(V(i, 0), V(i, 1), V(i, 2)));
-  }
-  for (Index f = 0; f < F.rows(); ++f) {
-    const auto fh = mesh.add_face(handles[static_cast<size_t>(F(f, 0))],
-                                  handles[static_cast<size_t>(F(f, 1))],
-                                  handles[static_cast<size_t>(F(f, 2))]);
-    if (!fh.is_valid()) {
-      throw std::invalid_argument("F has a face that cannot be written (non-manifold or "
-                                  "repeated vertices) at face " + std::to_string(f));
+  // OpenMesh formats the file in memory (its writers do not report a full disk or a failed
+  // write); the bytes then go to a temporary file beside the target that is fsync'ed and
+  // renamed over it only once complete, so a failed write never leaves a partial file.
+  std::ostringstream formatted(std::ios::out | std::ios::binary);
+  {
+    std::lock_guard<std::mutex> lock(openmesh_mutex());
+    CapturedOpenMeshLog capture;  // add_face and the writers report on omerr
+    PolyMesh mesh;
+    std::vector<PolyMesh::VertexHandle> handles(static_cast<size_t>(V.rows()));
+    for (Index i = 0; i < V.rows(); ++i) {
+      handles[static_cast<size_t>(i)] =
+          mesh.add_vertex(PolyMesh::Point(V(i, 0), V(i, 1), V(i, 2)));
+    }
+    for (Index f = 0; f < F.rows(); ++f) {
+      const auto fh = mesh.add_face(handles[static_cast<size_t>(F(f, 0))],
+                                    handles[static_cast<size_t>(F(f, 1))],
+                                    handles[static_cast<size_t>(F(f, 2))]);
+      if (!fh.is_valid()) {
+        throw std::invalid_argument(with_log(
+            "F has a face that cannot be written (non-manifold, duplicate or with repeated "
+            "vertices) at face " + std::to_string(f),
+            capture.text()));
+      }
+    }
+    OpenMesh::IO::Options options;
+    const bool ok =
+        OpenMesh::IO::write_mesh(mesh, formatted, lowercase_extension(path), options, 17);
+    if (!ok || !formatted) {
+      throw MeshFileError(
+          with_log("mesh file " + path + " could not be formatted", capture.text()));
     }
   }
-
-  // Temporary file beside the target, with the same extension so OpenMesh picks the format.
-  // A random token keeps concurrent writers (threads or processes) off each other's files.
-  static std::atomic<unsigned> counter{0};
-  const std::string token = std::to_string(std::random_device{}()) + "-" + std::to_string(counter++);
-  const std::filesystem::path target(path);
-  const std::filesystem::path temporary =
-      target.parent_path() / ("." + target.stem().string() + ".tmp-" + token +
-                              target.extension().string());
-  OpenMesh::IO::Options options;
-  if (!OpenMesh::IO::write_mesh(mesh, temporary.string(), options, 17)) {
-    std::error_code ignored;
-    std::filesystem::remove(temporary, ignored);
-    throw MeshFileError("mesh file " + path + " could not be written");
-  }
-  std::error_code ec;
-  std::filesystem::rename(temporary, target, ec);
-  if (ec) {
-    std::error_code ignored;
-    std::filesystem::remove(temporary, ignored);
-    throw MeshFileError("mesh file " + path + " could not be written: " + ec.message());
-  }
+  write_file_atomically(path, formatted.str());
 }
 
 }  // namespace blendcore
