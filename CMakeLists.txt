@@ -88,6 +88,7 @@ if(BLENDCORE_BUILD_PYTHON)
     python/bindings/bind_mesh_io.cpp
     python/bindings/bind_operators.cpp
     python/bindings/bind_transfer.cpp
+    python/bindings/bind_expression_cloning.cpp
   )
   target_link_libraries(_core PRIVATE blendcore::blendcore)
   target_compile_definitions(_core PRIVATE BLENDCORE_VERSION_INFO="${PROJECT_VERSION}")

@@ -21,6 +21,7 @@ struct ExpressionCloning::Impl {
   Index face_count = 0;
   Vertices reference_neutral;
   Index landmark_count = 0;
+  int adjustment_rings = 0;
   std::unique_ptr<RbfWarp> warp;
   Vertices warped;
   Eigen::VectorXi faces;       // reference triangle per source vertex
@@ -106,7 +107,7 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
                                      const FacesRef& reference_F,
                                      const std::vector<Index>& source_landmarks,
                                      const std::vector<Index>& reference_landmarks,
-                                     RbfKernel kernel) {
+                                     RbfKernel kernel, int adjustment_rings) {
   validate_mesh(source_V, source_F, "source_V", "source_F");
   validate_mesh(reference_neutral, reference_F, "reference_neutral", "reference_F");
   if (source_landmarks.size() != reference_landmarks.size()) {
@@ -124,6 +125,10 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
   }
   validate_landmarks(source_landmarks, source_V.rows(), "source_landmarks");
   validate_landmarks(reference_landmarks, reference_neutral.rows(), "reference_landmarks");
+  if (adjustment_rings < 0 || adjustment_rings > 64) {
+    throw std::invalid_argument("adjustment_rings must be in [0, 64], got " +
+                                std::to_string(adjustment_rings));
+  }
 
   auto impl = std::make_unique<Impl>();
   impl->source = source_V;
@@ -131,6 +136,7 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
   impl->reference_neutral = reference_neutral;
   const Index L = static_cast<Index>(source_landmarks.size());
   impl->landmark_count = L;
+  impl->adjustment_rings = adjustment_rings;
   const Vertices& s = impl->source;
   const Vertices& ref = impl->reference_neutral;
   const Index n = s.rows();
@@ -214,8 +220,6 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
   const Eigen::Matrix3d affine = impl->warp->affine_matrix();
   const Eigen::Matrix3d warp_rotation = kabsch(affine.transpose());
 
-  impl->transforms.resize(n, 9);
-  impl->scales.resize(n);
   std::vector<int> vertex_degree(static_cast<size_t>(n), 0);
   for (Index f = 0; f < source_F.rows(); ++f)
     for (int c = 0; c < 3; ++c) ++vertex_degree[static_cast<size_t>(source_F(f, c))];
@@ -223,11 +227,53 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
     const size_t u = static_cast<size_t>(i);
     double weight = edge_weight[u] / std::max(vertex_degree[u], 1);
     if (!(weight > 0.0)) weight = 1.0;
-    Eigen::Matrix3d Hi = H[u];
-    Hi += weight * image_normal.row(i).transpose() * source_normals.row(i);
-    Hi += 1e-3 * weight * warp_rotation.transpose();
-    const Eigen::Matrix3d R = kabsch(Hi);
+    H[u] += weight * image_normal.row(i).transpose() * source_normals.row(i);
+    H[u] += 1e-3 * weight * warp_rotation.transpose();
+  }
 
+  // Widen the patches: each pass replaces the Procrustes sums and the areas of a vertex by
+  // their mean over its closed one-ring, so after `adjustment_rings` passes they gather a
+  // (weighted) k-ring. Sums of pairs stay sums of pairs, so this is still one Procrustes
+  // problem and one area ratio per vertex, over a patch large enough to average out the
+  // projection's noise.
+  if (adjustment_rings > 0) {
+    std::vector<std::vector<int>> neighbours(static_cast<size_t>(n));
+    for (Index f = 0; f < source_F.rows(); ++f) {
+      for (int c = 0; c < 3; ++c) {
+        const int i = source_F(f, c), k = source_F(f, (c + 1) % 3);
+        neighbours[static_cast<size_t>(i)].push_back(k);
+        neighbours[static_cast<size_t>(k)].push_back(i);
+      }
+    }
+    for (auto& list : neighbours) {
+      std::sort(list.begin(), list.end());
+      list.erase(std::unique(list.begin(), list.end()), list.end());
+    }
+    for (int pass = 0; pass < adjustment_rings; ++pass) {
+      std::vector<Eigen::Matrix3d> H_next = H;
+      Eigen::VectorXd source_next = source_area, image_next = image_area;
+      for (Index i = 0; i < n; ++i) {
+        const size_t u = static_cast<size_t>(i);
+        for (const int k : neighbours[u]) {
+          H_next[u] += H[static_cast<size_t>(k)];
+          source_next(i) += source_area(k);
+          image_next(i) += image_area(k);
+        }
+        const double count = 1.0 + static_cast<double>(neighbours[u].size());
+        H_next[u] /= count;
+        source_next(i) /= count;
+        image_next(i) /= count;
+      }
+      H.swap(H_next);
+      source_area.swap(source_next);
+      image_area.swap(image_next);
+    }
+  }
+
+  impl->transforms.resize(n, 9);
+  impl->scales.resize(n);
+  for (Index i = 0; i < n; ++i) {
+    const Eigen::Matrix3d R = kabsch(H[static_cast<size_t>(i)]);
     double sigma = global_scale;
     if (image_area(i) > 1e-6 * source_area(i) / (global_scale * global_scale)) {
       sigma = std::sqrt(source_area(i) / image_area(i));
@@ -294,6 +340,7 @@ Index ExpressionCloning::reference_vertex_count() const {
   return impl_->reference_neutral.rows();
 }
 Index ExpressionCloning::landmark_count() const { return impl_->landmark_count; }
+int ExpressionCloning::adjustment_rings() const { return impl_->adjustment_rings; }
 RbfKernel ExpressionCloning::kernel() const { return impl_->warp->kernel(); }
 const Vertices& ExpressionCloning::source_vertices() const { return impl_->source; }
 const Vertices& ExpressionCloning::warped_reference() const { return impl_->warped; }

@@ -10,6 +10,7 @@ namespace blendcore::python {
 void bind_mesh_io(py::module_& m);
 void bind_operators(py::module_& m);
 void bind_transfer(py::module_& m);
+void bind_expression_cloning(py::module_& m);
 }  // namespace blendcore::python
 
 PYBIND11_MODULE(_core, m) {
@@ -27,5 +28,6 @@ PYBIND11_MODULE(_core, m) {
   blendcore::python::bind_mesh_io(m);
   blendcore::python::bind_operators(m);
   blendcore::python::bind_transfer(m);
+  blendcore::python::bind_expression_cloning(m);
   m.attr("__version__") = BLENDCORE_VERSION_INFO;
 }

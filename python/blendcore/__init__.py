@@ -56,3 +56,9 @@ from .rig import BlendshapeSet, RigFileError
 from .rig_io import read_blendshapes, write_blendshapes
 
 __all__ += ["BlendshapeSet", "RigFileError", "read_blendshapes", "write_blendshapes"]
+
+# Baselines of the paper's comparison (section 4): Noh & Neumann 2001 expression cloning and
+# Pyun et al. 2003 example-based cloning, with their building blocks (RBF warp, closest points).
+from ._core import ExampleBasedCloning, ExpressionCloning, RbfWarp, closest_points
+
+__all__ += ["ExampleBasedCloning", "ExpressionCloning", "RbfWarp", "closest_points"]

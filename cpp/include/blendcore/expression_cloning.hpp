@@ -52,7 +52,7 @@ class ExpressionCloning {
                     const VerticesRef& reference_neutral, const FacesRef& reference_F,
                     const std::vector<Index>& source_landmarks,
                     const std::vector<Index>& reference_landmarks,
-                    RbfKernel kernel = RbfKernel::multiquadric);
+                    RbfKernel kernel = RbfKernel::multiquadric, int adjustment_rings = 4);
   ~ExpressionCloning();
   ExpressionCloning(ExpressionCloning&&) noexcept;
   ExpressionCloning& operator=(ExpressionCloning&&) noexcept;
@@ -72,6 +72,7 @@ class ExpressionCloning {
   Index face_count() const;
   Index reference_vertex_count() const;
   Index landmark_count() const;
+  int adjustment_rings() const;
   RbfKernel kernel() const;
   const Vertices& source_vertices() const;
   /// W(reference_neutral), n_r by 3: the reference neutral warped onto the source.
