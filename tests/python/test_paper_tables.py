@@ -1,0 +1,277 @@
+"""The measures of benchmarks/paper_tables.py on hand-made cases where the answer is known,
+the sources it builds from the linear ICT model, and its method registry's reporting."""
+
+import importlib.util
+import math
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import blendcore as bc
+
+REPO = Path(__file__).resolve().parents[2]
+ICT = REPO.parent / "shared" / "data" / "ict-facekit"
+
+
+def _load():
+    path = REPO / "benchmarks" / "paper_tables.py"
+    spec = importlib.util.spec_from_file_location("paper_tables", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["paper_tables"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+pt = _load()
+
+
+@pytest.fixture(scope="module")
+def quick():
+    """The --quick rig (ICT narrow face area, 5 blendshapes) and its sources."""
+    if not (ICT / "ict_facekit.npz").exists():
+        pytest.fail(f"ICT-FaceKit data not found at {ICT}")
+    rig = pt.load_rig(ICT, quick=True)
+    return rig, {s.name: s for s in pt.make_sources(rig, quick=True)}
+
+
+# --- the contact gap ---------------------------------------------------------------------------
+
+
+def test_contact_pairs_find_the_pair_a_target_closes():
+    # two "lids" of 5 vertices each, 3 mm apart in the neutral; the target brings the upper one
+    # to 0.1 mm above the lower one. Two more vertices are close in both (not a contact).
+    x = np.arange(5.0)
+    lower = np.column_stack([x, np.zeros(5), np.zeros(5)])
+    upper = np.column_stack([x, np.full(5, 0.3), np.zeros(5)])
+    extra = np.array([[10.0, 0.0, 0.0], [10.0, 0.05, 0.0]])
+    neutral = np.vstack([lower, upper, extra])
+    target = neutral.copy()
+    target[5:10, 1] = 0.01
+    pairs = pt.contact_pairs(neutral, target, close=0.08, apart=0.2)
+    assert sorted(map(tuple, pairs)) == [(i, i + 5) for i in range(5)]
+    assert pt.contact_gap(target, pairs) == pytest.approx((0.01, 0.01))
+    assert pt.contact_gap(neutral, pairs) == pytest.approx((0.3, 0.3))
+    half_closed = neutral.copy()
+    half_closed[5:10, 1] = [0.0, 0.1, 0.1, 0.1, 0.2]
+    assert pt.contact_gap(half_closed, pairs) == pytest.approx((0.1, 0.2))
+    nothing = pt.contact_pairs(neutral, neutral, close=0.08, apart=0.2)
+    assert nothing.shape == (0, 2)
+    assert all(math.isnan(v) for v in pt.contact_gap(neutral, nothing))
+
+
+def test_contact_pairs_on_the_ict_blinks_are_lid_pairs(quick):
+    rig, _ = quick
+    for name in ("eyeBlink_L", "eyeBlink_R", "mouthClose"):
+        target = rig.expressions[rig.index(name)]
+        pairs = pt.contact_pairs(rig.neutral, target)
+        assert len(pairs) >= 10, name
+        apart = np.linalg.norm(rig.neutral[pairs[:, 0]] - rig.neutral[pairs[:, 1]], axis=1)
+        close = np.linalg.norm(target[pairs[:, 0]] - target[pairs[:, 1]], axis=1)
+        assert apart.min() >= pt.CONTACT_APART_CM and close.max() < pt.CONTACT_CLOSE_CM
+    # the left blink closes left-eye pairs only: none of them moves in eyeBlink_R
+    left = pt.contact_pairs(rig.neutral, rig.expressions[rig.index("eyeBlink_L")])
+    right = rig.expressions[rig.index("eyeBlink_R")]
+    assert np.allclose(right[left.ravel()], rig.neutral[left.ravel()], atol=1e-3)
+
+
+# --- error against the linear model ------------------------------------------------------------
+
+
+def test_truth_errors_zero_for_the_answer_one_for_not_moving():
+    rng = np.random.default_rng(0)
+    source = rng.normal(size=(50, 3))
+    truth = source + rng.normal(scale=0.1, size=(4, 50, 3))
+    rms, disp, rel = pt.truth_errors(truth, truth, source)
+    assert rel == 0 and np.all(rms == 0)
+    assert np.allclose(disp, np.sqrt(((truth - source) ** 2).sum(axis=2).mean(axis=1)))
+    _, _, rel = pt.truth_errors(np.broadcast_to(source, truth.shape), truth, source)
+    assert rel == pytest.approx(1.0)
+    shifted = truth + np.array([0.0, 0.0, 0.1])
+    rms, _, _ = pt.truth_errors(shifted, truth, source)
+    assert np.allclose(rms, 0.1)
+
+
+def test_delta_like_exact_input_has_zero_truth_error(quick):
+    rig, sources = quick
+    delta = rig.shapes - rig.neutral
+    for name in ("neutral", "identity_A"):
+        src = sources[name]
+        _, _, rel = pt.truth_errors(src.V + delta, src.truth, src.V)
+        assert rel < 1e-12, name
+    # the rotated, rescaled copy: the exact answer moves the displacements with it
+    moved = sources["rotated_scaled"]
+    R, s = moved.rotation, moved.scale
+    _, _, rel = pt.truth_errors(moved.V + s * delta @ R.T, moved.truth, moved.V)
+    assert rel < 1e-12
+    # ... and copying the unrotated displacements is not the answer
+    _, _, rel = pt.truth_errors(moved.V + delta, moved.truth, moved.V)
+    assert rel > 0.5
+
+
+def test_remeshed_source_interpolates_the_base_exactly(quick):
+    rig, sources = quick
+    base, remeshed = sources["identity_A"], sources["remeshed"]
+    n = len(base.V)
+    quads = rig.polygons[rig.polygons[:, 3] >= 0]
+    assert len(remeshed.V) == n + len(quads)
+    assert len(remeshed.F) == 4 * len(quads) + int((rig.polygons[:, 3] < 0).sum())
+    assert np.array_equal(remeshed.V[:n], base.V)
+    assert np.allclose(remeshed.V[n:], base.V[quads].mean(axis=1))
+    assert np.allclose(remeshed.truth[:, n:], base.truth[:, quads].mean(axis=2))
+    assert np.array_equal(remeshed.truth[:, :n], base.truth)
+    # every new triangle keeps two corners of the fan triangle it is mapped to
+    fan = rig.F[remeshed.triangle_map]
+    shared = [len(set(a) & set(b)) for a, b in zip(remeshed.F.tolist(), fan.tolist())]
+    assert min(shared) >= 2
+    # the new mesh is a valid blendcore mesh (no degenerate triangles)
+    assert bc.face_areas(remeshed.V, remeshed.F).min() > 0
+
+
+def test_split_quads_on_a_square():
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [2, 1, 0]])
+    polygons = np.array([[0, 1, 2, 3], [1, 4, 5, 2], [4, 5, 2, -1]])
+    S, F, T = pt.split_quads(V, polygons)
+    assert S.shape == (8, 6) and np.allclose(S.sum(axis=1), 1)
+    assert np.allclose(S @ V, np.vstack([V, [[0.5, 0.5, 0], [1.5, 0.5, 0]]]))
+    assert len(F) == 9 and len(T) == 9
+    fan = pt.triangulate(polygons)
+    assert fan.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2], [4, 5, 2]]
+    assert F[:4].tolist() == [[0, 1, 6], [1, 2, 6], [2, 3, 6], [3, 0, 6]]
+    assert T.tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 4]
+
+
+# --- equivariance ------------------------------------------------------------------------------
+
+
+def test_equivariance_zero_for_an_equivariant_map_and_known_for_a_fixed_offset():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(30, 3))
+    R = pt.rotation_matrix([0, 0, 1], 90.0)
+    s, t = 2.0, np.array([1.0, -2.0, 3.0])
+    moved = s * x @ R.T + t
+    inflate = lambda V: V + 0.2 * (V - V.mean(axis=0))  # noqa: E731  commutes with similarities
+    err = pt.equivariance_error(inflate(moved)[None], inflate(x)[None], x, R, s, t)
+    assert err < 1e-12
+    # a constant offset d that ignores the frame: |d - 2Rd|^2 / |2Rd|^2 = 5/4 since Rd ⊥ d
+    d = np.array([0.0, 0.1, 0.0])
+    err = pt.equivariance_error((moved + d)[None], (x + d)[None], x, R, s, t)
+    assert err == pytest.approx(math.sqrt(5 / 4))
+
+
+# --- the registry and the pipeline -------------------------------------------------------------
+
+
+def _exact_delta(bcm, src, rig):
+    """A DeltaTransfer-like 'method' in numpy: s + (r - n), the linear model's answer."""
+    return pt.Bound(lambda r: src.V + r - rig.neutral, lambda R: src.V + R - rig.neutral)
+
+
+def test_pipeline_scores_an_exact_method_as_exact(quick):
+    rig, sources = quick
+    method = pt.Method("exact", "StructureAwareTransfer", "test", _exact_delta)
+    contacts = {c: pt.contact_pairs(rig.neutral, rig.expressions[rig.index(c)]) for c in pt.CONTACT_SHAPES}
+    res, out = pt.run_one(bc, method, sources["identity_A"], rig, contacts, keep=True)
+    assert res.status == "ok", res.reason
+    assert res.truth_rel < 1e-12 and max(res.truth_rms_mm) < 1e-10
+    assert len(res.e) == len(rig.selected) and np.all(np.isfinite(res.e))
+    assert res.batch_mismatch == 0
+    # its contact gaps are the linear model's own
+    src = sources["identity_A"]
+    j = rig.shape_names.index("eyeBlink_L")
+    expected = pt.contact_gap(src.truth[j], contacts["eyeBlink_L"])[0] * 10
+    assert res.gaps["eyeBlink_L"][0] == pytest.approx(expected)
+    # self-transfer: Eq. 8's distribution term vanishes for the reference itself
+    res, _ = pt.run_one(bc, method, sources["neutral"], rig, contacts, keep=False)
+    assert max(res.e_dist) < 1e-20 and res.truth_rel < 1e-12
+
+
+def test_evaluate_wires_equivariance_through_the_moved_source(quick):
+    rig, sources = quick
+    def inflate(bcm, src, rig):
+        # x + c (x - mean x) with c from the blendshape: commutes with rotation, scale, translation
+        one = lambda r: src.V + 0.01 * np.abs(r).mean() * (src.V - src.V.mean(axis=0))  # noqa: E731
+        return pt.Bound(one, lambda R: np.stack([one(r) for r in R]))
+
+    methods = [pt.Method("inflate", "StructureAwareTransfer", "test", inflate),
+               pt.Method("exact delta", "StructureAwareTransfer", "test", _exact_delta)]
+    chosen = [sources["identity_A"], sources["rotated_scaled"]]
+    results, _, _ = pt.evaluate(bc, rig, chosen, methods, log=lambda *a: None)
+    by = {(r.source, r.method): r for r in results}
+    assert by[("rotated_scaled", "inflate")].equivariance < 1e-10
+    assert by[("rotated_scaled", "exact delta")].equivariance > 0.5   # copies unrotated displacements
+    assert math.isnan(by[("identity_A", "inflate")].equivariance)
+
+
+def test_missing_classes_are_reported_not_skipped(quick):
+    rig, sources = quick
+    stub = types.SimpleNamespace(StructureAwareTransfer=bc.StructureAwareTransfer, transfer_error=bc.transfer_error)
+    contacts = {}
+    for method in pt.METHODS:
+        res, _ = pt.run_one(stub, method, sources["identity_A"], rig, contacts, keep=False)
+        if method.class_name == "StructureAwareTransfer":
+            assert res.status == "ok", res.reason
+        else:
+            assert res.status == "not available"
+            assert f"bc.{method.class_name}" in res.reason
+    md, _ = pt.build_tables([pt.run_one(stub, m, s, rig, contacts, False)[0] for s in sources.values()
+                             for m in pt.METHODS], list(sources.values()), rig, contacts, "identity_A", "remeshed")
+    assert "not available" in md and "deformation transfer" in md
+
+
+class _FakeWithCorrespondence:
+    def __init__(self, source_V, source_F, reference_neutral, reference_F, triangle_correspondence=None):
+        self.V, self.map = np.asarray(source_V), triangle_correspondence
+
+    def transfer(self, reference_V):
+        return self.V.copy()
+
+
+class _FakeSameTopologyOnly:
+    def __init__(self, source_V, source_F, reference_neutral, reference_F):
+        self.V = np.asarray(source_V)
+
+    def transfer(self, reference_V):
+        return self.V.copy()
+
+
+def test_same_topology_methods_on_the_remeshed_source(quick):
+    rig, sources = quick
+    remeshed = sources["remeshed"]
+    method = next(m for m in pt.METHODS if m.class_name == "DeformationTransfer")
+    with_map = types.SimpleNamespace(DeformationTransfer=_FakeWithCorrespondence, transfer_error=bc.transfer_error)
+    res, _ = pt.run_one(with_map, method, remeshed, rig, {}, keep=False)
+    assert res.status == "ok", res.reason
+    assert pt._correspondence_keyword(_FakeWithCorrespondence) == "triangle_correspondence"
+    without = types.SimpleNamespace(DeformationTransfer=_FakeSameTopologyOnly, transfer_error=bc.transfer_error)
+    res, _ = pt.run_one(without, method, remeshed, rig, {}, keep=False)
+    assert res.status == "not applicable" and "correspondence" in res.reason
+    delta = next(m for m in pt.METHODS if m.class_name == "DeltaTransfer")
+    res, _ = pt.run_one(types.SimpleNamespace(DeltaTransfer=object), delta, remeshed, rig, {}, keep=False)
+    assert res.status == "not applicable"
+
+
+def test_a_method_that_raises_is_reported_as_failed(quick):
+    rig, sources = quick
+
+    def broken(bcm, src, rig):
+        raise RuntimeError("solver exploded")
+
+    res, _ = pt.run_one(bc, pt.Method("broken", "StructureAwareTransfer", "test", broken),
+                        sources["identity_A"], rig, {}, keep=False)
+    assert res.status == "failed" and "solver exploded" in res.reason
+
+
+def test_pybind_parameter_names_from_a_docstring():
+    fake = types.SimpleNamespace(__init__=types.SimpleNamespace(__doc__=(
+        "__init__(self: blendcore._core.X, source_V: object, source_F: object, reference_neutral: object, "
+        "reference_F: object, correspondence: object = None) -> None\n\nDocs.")))
+    assert pt.parameters(fake)[-1] == "correspondence"
+
+
+def test_mean_sigma_and_fmt():
+    assert pt.mean_sigma([1.0, 3.0]) == (2.0, 1.0)
+    assert all(math.isnan(v) for v in pt.mean_sigma([]))
+    assert pt.fmt(float("nan")) == "–" and pt.fmt(0.0971) == "0.0971" and pt.fmt(2.06e4) == "2.06e+04"
