@@ -29,7 +29,7 @@ Closest points of the query points P (q, 3) on the triangle mesh (V, F), through
 closest point lies on; barycentrics (q, 3), its coordinates w.r.t. F[face] (>= 0, sum 1);
 points (q, 3); distances (q,), Euclidean.)";
 
-inline constexpr const char* expression_cloning = R"(ExpressionCloning(source_V, source_F, reference_neutral, reference_F, source_landmarks, reference_landmarks, kernel="multiquadric")
+inline constexpr const char* expression_cloning = R"(ExpressionCloning(source_V, source_F, reference_neutral, reference_F, source_landmarks, reference_landmarks, kernel="multiquadric", adjustment_rings=4)
 
 Noh & Neumann 2001, "Expression cloning", for one source mesh and one reference rig; the two
 meshes may have different topologies and vertex counts. Built once:
@@ -44,7 +44,8 @@ meshes may have different topologies and vertex counts. Built once:
    image and normal at the corresponding point — onto the source's one-ring edges and
    normal; sigma_i = sqrt(source one-ring area / area of its image on the reference
    neutral), the local size ratio (the global ratio where the image degenerates, clamped
-   to [1/4, 4] times it).
+   to [1/4, 4] times it). Both are widened ``adjustment_rings`` times (default 4) by
+   averaging their sums over each vertex's one-ring, which averages out projection noise.
 
 ``transfer(r)`` is then a gather: o_i = s_i + M_i sum_c beta_ic (r - n)[F_r[face_i, c]].
 The neutral transfers to the source exactly; with source = reference neutral (same

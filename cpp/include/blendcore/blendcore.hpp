@@ -9,9 +9,13 @@
 
 #include "blendcore/cdf_table.hpp"
 #include "blendcore/cholesky_solver.hpp"
+#include "blendcore/closest_point.hpp"
 #include "blendcore/errors.hpp"
+#include "blendcore/example_based_cloning.hpp"
+#include "blendcore/expression_cloning.hpp"
 #include "blendcore/gradient_operator.hpp"
 #include "blendcore/mesh_io.hpp"
+#include "blendcore/rbf_warp.hpp"
 #include "blendcore/structure_aware_transfer.hpp"
 #include "blendcore/transfer_error.hpp"
 #include "blendcore/types.hpp"
