@@ -100,9 +100,15 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     show = not args.no_progress and sys.stderr.isatty()
+    try:  # a terminal that reports no size (0 x 0) would hide the bar
+        size = os.get_terminal_size(sys.stderr.fileno())
+        columns, lines = size.columns or 80, size.lines or 24
+    except (OSError, ValueError):
+        columns, lines = 80, 24
     outputs = np.empty((len(reference), source.vertex_count, 3))
     start = time.perf_counter()
-    with tqdm(total=len(reference), disable=not show, file=sys.stderr, unit="shape", desc="transfer") as bar:
+    with tqdm(total=len(reference), disable=not show, file=sys.stderr, unit="shape", desc="transfer",
+              ncols=columns, nrows=lines) as bar:
         for first in range(0, len(reference), args.batch):
             block = slice(first, min(first + args.batch, len(reference)))
             outputs[block] = transfer(reference.targets[block])
@@ -163,7 +169,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
         raise CliError(f"{args.compare}: has {other.vertex_count} vertices, {args.rig} has {rig.vertex_count} "
                        "(--compare needs the same vertices)")
     shown = render_preview(args.output, rig, other, shapes=args.shapes, max_shapes=args.max_shapes, view=args.view,
-                           labels=(Path(args.rig).name, Path(args.compare).name if args.compare else ""))
+                           displacement=args.displacement, labels=(Path(args.rig).name, Path(args.compare).name if args.compare else ""))
     print(f"wrote {args.output} ({', '.join(shown)})")
     return EXIT_OK
 
@@ -250,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("rig", type=Path, metavar="RIG_OR_MESH", help="the rig or mesh to show")
     p.add_argument("--compare", type=Path, metavar="OTHER", help="a rig or mesh with the same vertices to compare")
     p.add_argument("-o", "--output", type=Path, required=True, help="image to write (.png, .jpg, .pdf, .svg)")
+    p.add_argument("--displacement", action="store_true",
+                   help="with --compare: map the difference of the displacements from each rig's own neutral "
+                        "(for a transferred rig against its reference) instead of the distance between vertices")
     p.add_argument("--shapes", type=_shape_list, metavar="a,b,c", help="only these targets")
     p.add_argument("--max-shapes", type=int, default=7, metavar="K", help="at most K targets (default 7)")
     p.add_argument("--view", choices=["front", "side", "top"], default="front", help="camera (default front)")

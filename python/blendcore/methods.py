@@ -104,13 +104,16 @@ def _expression_cloning(source: BlendshapeSet, reference: BlendshapeSet, o: Tran
 
 
 def _example_based(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
-    # Pyun et al. need key shapes sculpted for the source: pass them through options.extra
-    # (the command line's --source-keys RIG gives source_keys and reference_keys).
-    if "source_keys" not in o.extra:
+    # Pyun et al. need key shapes sculpted for the source, source_keys (k, n, 3), and the matching
+    # reference keys (k, n_r, 3), both in options.extra (the command line's --source-keys RIG
+    # gives the source rig's targets named like reference targets and those reference targets).
+    extra = dict(o.extra)
+    if "source_keys" not in extra or "reference_keys" not in extra:
         raise ValueError("example-based needs --source-keys RIG: key shapes sculpted for the source, "
                          "named like reference targets")
-    return _with_transfer_many(_bc().ExampleBasedCloning(source.neutral, source.triangles, reference.neutral,
-                                                         reference.triangles, **o.extra))
+    source_keys, reference_keys = extra.pop("source_keys"), extra.pop("reference_keys")
+    return _with_transfer_many(_bc().ExampleBasedCloning(source.neutral, source.triangles, source_keys,
+                                                         reference.neutral, reference_keys, **extra))
 
 
 METHODS: Sequence[Method] = (

@@ -74,14 +74,18 @@ def _pick(rig: BlendshapeSet, shapes: Optional[Sequence[str]], max_shapes: int) 
 
 def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[BlendshapeSet] = None,
                    shapes: Optional[Sequence[str]] = None, max_shapes: int = 7, view: str = "front",
-                   labels: Tuple[str, str] = ("rig", "compare"), dpi: int = 110) -> List[str]:
+                   labels: Tuple[str, str] = ("rig", "compare"), dpi: int = 110,
+                   displacement: bool = False) -> List[str]:
     """Write a PNG preview of ``rig`` to ``path`` (atomically) and return the shape names shown.
 
     Without ``compare`` the image is one row: neutral, then up to ``max_shapes`` targets.
     With ``compare`` (a rig or mesh with the same vertex count) there are three rows: ``rig``,
     ``compare``, and the per-vertex distance ``|rig − compare|`` as a heat map with one colour
     bar for all panels, for the neutral and every target name both have (or, when ``compare``
-    has no targets, ``rig``'s targets against ``compare``'s neutral).
+    has no targets, ``rig``'s targets against ``compare``'s neutral). With ``displacement`` the
+    heat map shows how much the *displacements* from each rig's own neutral differ,
+    ``|(rig − rig.neutral) − (compare − compare.neutral)|``: the check for a transferred rig,
+    whose identity differs from the reference's.
     """
     import matplotlib
 
@@ -111,7 +115,12 @@ def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[Blendsh
     fig = plt.figure(figsize=(2.3 * cols + (0.8 if compare is not None else 0), 2.6 * rows), dpi=dpi)
     grid = fig.add_gridspec(rows, cols + (1 if compare is not None else 0),
                             width_ratios=[1] * cols + ([0.06] if compare is not None else []))
-    errors = [np.linalg.norm(a - b, axis=1) for _, a, b in columns] if compare is not None else []
+    if compare is None:
+        errors = []
+    elif displacement:
+        errors = [np.linalg.norm((a - rig.neutral) - (b - compare.neutral), axis=1) for _, a, b in columns]
+    else:
+        errors = [np.linalg.norm(a - b, axis=1) for _, a, b in columns]
     vmax = max([float(e.max()) for e in errors] + [1e-12]) if errors else 1.0
     cmap = plt.get_cmap("inferno")
     norm = colors.Normalize(vmin=0.0, vmax=vmax)
@@ -121,10 +130,11 @@ def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[Blendsh
             _draw(fig.add_subplot(grid[1, c]), b, tri, view, title=f"{labels[1]}: {name}")
             e = errors[c]
             _draw(fig.add_subplot(grid[2, c]), a, tri, view, values=e, cmap=cmap, norm=norm,
-                  title=f"error {name}\nmax {e.max():.3g}, mean {e.mean():.3g}")
+                  title=f"{'displacement ' if displacement else ''}error {name}\nmax {e.max():.3g}, mean {e.mean():.3g}")
     if compare is not None:
         bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_subplot(grid[2, cols]))
-        bar.set_label("per-vertex distance (mesh units)", fontsize=8)
+        bar.set_label("difference of displacements (mesh units)" if displacement
+                      else "per-vertex distance (mesh units)", fontsize=8)
     fig.tight_layout()
     path = Path(path)
     if path.suffix.lower() not in (".png", ".jpg", ".jpeg", ".pdf", ".svg"):

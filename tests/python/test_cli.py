@@ -178,3 +178,96 @@ def test_evaluate(tmp_path):
     fake.write_text("import sys\nprint('args', sys.argv[1:])\nsys.exit(3)\n")
     result = run("evaluate", "--script", fake, "--quick")
     assert result.returncode == 3 and "args ['--quick']" in result.stdout
+
+
+def test_progress_bar_on_a_terminal(tmp_path):
+    import os
+    import pty
+
+    import fcntl
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # 24 lines, 100 columns
+    proc = subprocess.Popen([script(), "transfer", str(REFERENCE), str(SOURCE), "-o", str(tmp_path / "rig.glb")],
+                            stdout=subprocess.PIPE, stderr=slave, stdin=subprocess.DEVNULL)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 4096)
+        except OSError:  # EIO once the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    stdout = proc.communicate(timeout=600)[0].decode()
+    assert proc.returncode == 0
+    bar = b"".join(chunks).decode(errors="replace")
+    assert "transfer" in bar and "5/5" in bar  # tqdm's bar went to the terminal
+    assert "wrote 5 shapes" in stdout
+
+
+def test_registry_lists_methods_whose_classes_exist(monkeypatch):
+    from blendcore import methods
+
+    names = methods.available_methods()
+    assert "structure-aware" in names
+    for method in methods.METHODS:
+        assert (method.name in names) == hasattr(bc, method.class_name)
+
+    class Fake:
+        def __init__(self, V, F, neutral):
+            self.V = V
+
+        def transfer_many(self, refs):
+            return np.repeat(self.V[None], len(refs), axis=0)
+
+    monkeypatch.setattr(bc, "DeltaTransfer", Fake, raising=False)
+    assert "delta" in methods.available_methods()
+    source = bc.read_blendshapes(SOURCE)
+    reference = bc.read_blendshapes(REFERENCE)
+    transfer = methods.build_transfer("delta", source, reference)
+    assert transfer(reference.targets).shape == (5, source.vertex_count, 3)
+    with pytest.raises(KeyError, match="unknown method"):
+        methods.build_transfer("magic", source, reference)
+
+
+@pytest.mark.skipif(not hasattr(bc, "ExpressionCloning"), reason="ExpressionCloning not in this build")
+def test_expression_cloning_with_landmarks(tmp_path):
+    from conftest import ICT
+
+    text = (ICT / "README.md").read_text()
+    landmarks = text.split("68 Multi-PIE facial landmarks (vertex indices, 0-based):")[1].split("\n\n")[0]
+    (tmp_path / "landmarks.txt").write_text(landmarks)
+    result = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "rig.glb", "--method", "expression-cloning",
+                 "--landmarks", tmp_path / "landmarks.txt")
+    assert result.returncode == 0, result.stderr
+    assert bc.read_blendshapes(tmp_path / "rig.glb").names == SHAPES
+    assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x.glb", "--method",
+                           "expression-cloning"), "needs landmarks")
+
+
+@pytest.mark.skipif(not hasattr(bc, "ExampleBasedCloning"), reason="ExampleBasedCloning not in this build")
+def test_example_based_with_source_keys(tmp_path):
+    keys = tmp_path / "keys"
+    keys.mkdir()
+    for name in ["neutral", "jawOpen", "mouthSmile_L"]:
+        shutil.copy(REFERENCE / f"{name}.obj", keys)
+    # source = the reference neutral with the reference's own keys: key shapes come back exactly
+    result = run("transfer", REFERENCE, REFERENCE / "neutral.obj", "-o", tmp_path / "rig", "--method",
+                 "example-based", "--source-keys", keys, "--shapes", "jawOpen,mouthSmile_L")
+    assert result.returncode == 0, result.stderr
+    rig = bc.read_blendshapes(tmp_path / "rig")
+    reference = bc.read_blendshapes(REFERENCE)
+    np.testing.assert_allclose(rig["jawOpen"], reference["jawOpen"], atol=1e-6)
+
+
+def test_preview_displacement(tmp_path):
+    result = run("preview", SOURCE, "--compare", REFERENCE / "neutral.obj", "--displacement", "-o",
+                 tmp_path / "d.png", "--view", "side")
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "d.png").stat().st_size > 1000
+    assert_input_error(run("preview", REFERENCE, "-o", tmp_path / "p.bmp"), "p.bmp", "image extension")

@@ -1,0 +1,97 @@
+"""Type stubs for blendcore._core, the compiled C++ core (pybind11). Keep in step with
+python/bindings/*.cpp and cpp/include/blendcore/*.hpp; docstrings are the modules' own.
+
+Conventions: vertices are float64 (n, 3) (any real dtype is accepted and converted once);
+faces are integer (m, 3) triangles; sparse results are scipy.sparse.csc_matrix.
+"""
+
+import os
+from typing import Iterator, Literal, Optional, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse
+
+__version__: str
+
+_Array = npt.ArrayLike
+_Weighting = Literal["uniform", "area"]
+_Path = Union[str, bytes, os.PathLike]
+
+def read_mesh(path: _Path) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.int32]]:
+    """Read a mesh (OBJ/PLY/OFF/STL): V float64 (n, 3) in file order, F int32 (m, 3) fan-triangulated."""
+
+def write_mesh(path: _Path, V: _Array, F: _Array) -> None:
+    """Write V (n, 3) and F (m, 3) atomically (format by extension, 17 significant digits)."""
+
+def gradient_operator(V: _Array, F: _Array) -> scipy.sparse.csc_matrix:
+    """The per-face gradient operator (3m, n), rows stacked [Dx; Dy; Dz]."""
+
+def gradient_energy(V: _Array, F: _Array, weighting: _Weighting = "uniform") -> scipy.sparse.csc_matrix:
+    """K = Dxᵀ W Dx + Dyᵀ W Dy + Dzᵀ W Dz (Eq. 7), (n, n)."""
+
+def face_areas(V: _Array, F: _Array) -> npt.NDArray[np.float64]:
+    """The area of every triangle, (m,)."""
+
+def cdf_transfer(source_V: _Array, reference_V: _Array) -> npt.NDArray[np.float64]:
+    """The per-axis distribution transfer of Eq. 4, (n, 3)."""
+
+def distribution_error(output_V: _Array, reference_V: _Array) -> float:
+    """The distribution term of Eq. 8."""
+
+def transfer_error(output_V: _Array, reference_V: _Array, source_V: _Array, F: _Array, lam: float = 1.0,
+                   weighting: _Weighting = "uniform") -> TransferError:
+    """Eq. 8: e = e_distribution + lam * e_gradient (unpackable as e, e_distribution, e_gradient)."""
+
+class TransferError:
+    """The three numbers of Eq. 8."""
+
+    @property
+    def total(self) -> float: ...
+    @property
+    def distribution(self) -> float: ...
+    @property
+    def gradient(self) -> float: ...
+    def __iter__(self) -> Iterator[float]: ...
+    def __len__(self) -> int: ...
+    def __getitem__(self, i: int) -> float: ...
+
+class CdfTable:
+    """Per-axis CDF lookup table of a point set (n, 3)."""
+
+    def __init__(self, V: _Array) -> None: ...
+    @property
+    def size(self) -> int: ...
+    @property
+    def sorted(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def levels(self) -> npt.NDArray[np.float64]: ...
+    def quantile(self, axis: int, u: float) -> float: ...
+    def cdf(self, axis: int, x: float) -> float: ...
+    def __len__(self) -> int: ...
+
+class StructureAwareTransfer:
+    """The paper's method for one source mesh (V, F), factorized once; immutable and thread-safe."""
+
+    def __init__(self, V: _Array, F: _Array, lam: float = 1.0, weighting: _Weighting = "uniform") -> None: ...
+    def transfer(self, reference_V: _Array, reference_neutral: Optional[_Array] = None) -> npt.NDArray[np.float64]:
+        """One blendshape (n_r, 3) -> (n, 3); relative mode with reference_neutral."""
+    def transfer_many(self, references: _Array,
+                      reference_neutral: Optional[_Array] = None) -> npt.NDArray[np.float64]:
+        """A stack (k, n_r, 3) -> (k, n, 3) in one multi-column solve."""
+    def maintain_gradients(self, f: _Array) -> npt.NDArray[np.float64]:
+        """The gradient-maintenance step (Eq. 6) alone for an intermediate f (n, 3)."""
+    def system_matrix(self) -> scipy.sparse.csc_matrix:
+        """I + lam K, the factorized matrix (a copy)."""
+    @property
+    def vertex_count(self) -> int: ...
+    @property
+    def face_count(self) -> int: ...
+    @property
+    def lam(self) -> float: ...
+    @property
+    def weighting(self) -> str: ...
+    @property
+    def source_vertices(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def factor_nonzeros(self) -> int: ...
