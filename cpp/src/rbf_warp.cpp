@@ -66,13 +66,18 @@ RbfWarp::RbfWarp(const VerticesRef& centers, const VerticesRef& targets, RbfKern
   shape_.resize(L);
   for (Index i = 0; i < L; ++i) {
     double nearest = std::numeric_limits<double>::infinity();
+    Index nearest_index = -1;
     for (Index j = 0; j < L; ++j) {
-      if (j != i) nearest = std::min(nearest, (centers_.row(i) - centers_.row(j)).norm());
+      const double d = (centers_.row(i) - centers_.row(j)).norm();
+      if (j != i && d < nearest) {
+        nearest = d;
+        nearest_index = j;
+      }
     }
     if (!(nearest > 1e-9)) {
       std::ostringstream out;
-      out << "centers " << i << " coincides with another centre (distance " << nearest * scale_
-          << "): every landmark must be at a distinct position";
+      out << "centers has two landmarks at the same position (" << i << " and " << nearest_index
+          << ", distance " << nearest * scale_ << "): every landmark must be a distinct point";
       throw std::invalid_argument(out.str());
     }
     shape_(i) = nearest;

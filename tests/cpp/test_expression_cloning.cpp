@@ -176,7 +176,8 @@ TEST(RbfWarp, RejectsTooFewCoincidentOrCoplanarCenters) {
   expect_invalid([&] { RbfWarp(planar, planar); }, "coplanar");
   Vertices coincident(5, 3);
   coincident << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 0, 0;
-  expect_invalid([&] { RbfWarp(coincident, coincident); }, "coincides");
+  expect_invalid([&] { RbfWarp(coincident, coincident); },
+                 "centers has two landmarks at the same position (1 and 4");
   Vertices fewer(4, 3);
   fewer << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1;
   expect_invalid([&] { RbfWarp(coincident, fewer); }, "targets must have one row per centre");
