@@ -6,7 +6,7 @@ faces are integer (m, 3) triangles; sparse results are scipy.sparse.csc_matrix.
 """
 
 import os
-from typing import Iterator, Literal, Optional, Tuple, Union
+from typing import Any, Iterator, Literal, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -95,3 +95,85 @@ class StructureAwareTransfer:
     def source_vertices(self) -> npt.NDArray[np.float64]: ...
     @property
     def factor_nonzeros(self) -> int: ...
+
+# --- baselines of the paper's comparison (expression_cloning.hpp, example_based_cloning.hpp,
+# rbf_warp.hpp, closest_point.hpp) ---------------------------------------------------------
+_Kernel = str  # "multiquadric" (default) or another kernel name the core accepts
+
+class RbfWarp:
+    """An RBF warp mapping landmark centers (L, 3) exactly onto targets (L, 3), affine part included."""
+
+    def __init__(self, centers: _Array, targets: _Array, kernel: _Kernel = "multiquadric") -> None: ...
+    def apply(self, X: _Array) -> npt.NDArray[np.float64]:
+        """The warp applied to points X (p, 3)."""
+    @property
+    def affine_matrix(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def affine_offset(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def center_count(self) -> int: ...
+    @property
+    def kernel(self) -> str: ...
+
+def closest_points(V: _Array, F: _Array, P: _Array) -> Tuple[npt.NDArray[np.int64], npt.NDArray[np.float64],
+                                                             npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """For points P (p, 3) on the triangle mesh (V, F): (face, barycentric (p, 3), closest (p, 3), distance)."""
+
+class ExpressionCloning:
+    """Noh & Neumann 2001 expression cloning from landmark pairs (topologies may differ)."""
+
+    def __init__(self, source_V: _Array, source_F: _Array, reference_neutral: _Array, reference_F: _Array,
+                 source_landmarks: _Array, reference_landmarks: _Array, kernel: _Kernel = "multiquadric",
+                 adjustment_rings: int = 4) -> None: ...
+    def transfer(self, reference_V: _Array) -> npt.NDArray[np.float64]:
+        """One reference blendshape (n_r, 3) -> (n, 3)."""
+    def transfer_many(self, references: _Array) -> npt.NDArray[np.float64]:
+        """A stack (k, n_r, 3) -> (k, n, 3)."""
+    @property
+    def adjustment_rings(self) -> int: ...
+    @property
+    def correspondence_barycentrics(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def correspondence_faces(self) -> npt.NDArray[Any]: ...
+    @property
+    def face_count(self) -> int: ...
+    @property
+    def kernel(self) -> str: ...
+    @property
+    def landmark_count(self) -> int: ...
+    @property
+    def local_scales(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def local_transforms(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def projection_distances(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def reference_vertex_count(self) -> int: ...
+    @property
+    def source_vertices(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def vertex_count(self) -> int: ...
+    @property
+    def warped_reference(self) -> npt.NDArray[np.float64]: ...
+
+class ExampleBasedCloning:
+    """Pyun et al. 2003 example-based cloning from k key shapes sculpted for the source."""
+
+    def __init__(self, source_neutral: _Array, source_F: _Array, source_keys: _Array, reference_neutral: _Array,
+                 reference_keys: _Array) -> None: ...
+    def transfer(self, reference_V: _Array) -> npt.NDArray[np.float64]:
+        """One reference blendshape (n_r, 3) -> (n, 3)."""
+    def transfer_many(self, references: _Array) -> npt.NDArray[np.float64]:
+        """A stack (k, n_r, 3) -> (k, n, 3)."""
+    def weights(self, reference_V: _Array) -> npt.NDArray[np.float64]:
+        """The key weights (k,) that express reference_V through the reference keys."""
+    @property
+    def face_count(self) -> int: ...
+    @property
+    def key_count(self) -> int: ...
+    @property
+    def reference_vertex_count(self) -> int: ...
+    @property
+    def source_vertices(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def vertex_count(self) -> int: ...

@@ -13,7 +13,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -119,7 +119,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 
     start = time.perf_counter()
     result = source.with_targets(reference.names, outputs)
-    write_blendshapes(args.output, result, sparse={"auto": "auto", "on": True, "off": False}[args.sparse])
+    sparse_modes: Dict[str, Union[bool, str]] = {"auto": "auto", "on": True, "off": False}
+    write_blendshapes(args.output, result, sparse=sparse_modes[args.sparse])
     write_time = time.perf_counter() - start
 
     mode = ""
@@ -298,6 +299,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     try:
         return args.run(args)
+    except BrokenPipeError:  # `blendcore info … | head`: the reader left, not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except (CliError, RigFileError, MissingExtraError, FileNotFoundError, ValueError, KeyError, OSError,
             RuntimeError) as err:
         if args.debug:

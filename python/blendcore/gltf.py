@@ -254,7 +254,7 @@ class _Reader:
         if dtype.kind == "f":
             return values.astype(np.float64)
         if acc.normalized:
-            info = np.iinfo(dtype)
+            info = np.iinfo(values.dtype)
             scaled = values.astype(np.float64) / info.max
             return np.maximum(scaled, -1.0) if dtype.kind == "i" else scaled
         return values
@@ -329,7 +329,7 @@ def read_gltf(path: PathLike, mesh: Union[None, int, str] = None) -> BlendshapeS
             raise RigFileError(path, "a triangle index is out of range")
         tri_blocks.append(tri.reshape(-1, 3) + offset)
     neutral = np.concatenate(vertex_blocks)
-    deltas = np.concatenate(target_blocks, axis=1)
+    all_deltas = np.concatenate(target_blocks, axis=1)
     triangles = np.concatenate(tri_blocks)
     names = list((m.extras or {}).get("targetNames") or [])
     if len(names) != target_count:
@@ -346,6 +346,6 @@ def read_gltf(path: PathLike, mesh: Union[None, int, str] = None) -> BlendshapeS
     else:
         counts, indices = np.full(len(triangles), 3, np.int32), triangles.reshape(-1)
     try:
-        return BlendshapeSet(neutral, counts, indices, names, neutral[None] + deltas)
+        return BlendshapeSet(neutral, counts, indices, names, neutral[None] + all_deltas)
     except ValueError as err:
         raise RigFileError(path, str(err)) from None

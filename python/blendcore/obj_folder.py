@@ -47,7 +47,7 @@ def _parse_vertices(path: Path, rows: List[bytes]) -> np.ndarray:
     tokens = b" ".join(rows).split()
     try:
         if len(tokens) == 3 * len(rows):
-            values = np.array(tokens).astype(np.float64).reshape(-1, 3)
+            values = np.array(list(map(float, tokens)), dtype=np.float64).reshape(-1, 3)
         else:  # 'v x y z w' or 'v x y z r g b': keep x y z of each row
             parts = [row.split() for row in rows]
             short = next((i for i, p in enumerate(parts) if len(p) < 3), None)
@@ -66,22 +66,24 @@ def _parse_vertices(path: Path, rows: List[bytes]) -> np.ndarray:
 def _parse_faces(path: Path, data: bytes, rows: List[bytes], vertex_count: int):
     if not rows:
         raise RigFileError(path, "no faces ('f' lines)")
-    cleaned = [_SLASH_PART.sub(b"", _COMMENT.sub(b"", row)) for row in rows] if b"#" in b"".join(rows) \
-        else [_SLASH_PART.sub(b"", b"\n".join(rows))]
-    joined = b" f ".join(cleaned) if len(cleaned) > 1 else cleaned[0].replace(b"\n", b" f ")
-    tokens = np.array(joined.split())
-    is_marker = tokens == b"f"
-    marker_pos = np.flatnonzero(is_marker)
-    counts = np.diff(np.concatenate([[-1], marker_pos, [tokens.size]])) - 1
+    joined = b"\n".join(rows)
+    if b"#" in joined:
+        joined = _COMMENT.sub(b"", joined)
+    # Keep the vertex index of each corner (drop /uv/normal), and mark the end of each face with
+    # a 0, which no valid OBJ index can be: one int() pass over all tokens, then numpy.
+    joined = _SLASH_PART.sub(b"", joined).replace(b"\n", b" 0 ")
     try:
-        indices = tokens[~is_marker].astype(np.int64)
+        values = np.array(list(map(int, joined.split())), dtype=np.int64)
     except ValueError:
         raise RigFileError(path, "an 'f' line has a vertex index that is not an integer") from None
+    markers = np.flatnonzero(values == 0)
+    if markers.size != len(rows) - 1:
+        raise RigFileError(path, "vertex index 0 in an 'f' line (OBJ indices start at 1)")
+    counts = np.diff(np.concatenate([[-1], markers, [values.size]])) - 1
+    indices = np.delete(values, markers)
     if counts.min() < 3:
         bad = int(np.argmin(counts))
         raise RigFileError(path, f"face {bad + 1} has {int(counts[bad])} corners (at least 3 needed)")
-    if (indices == 0).any():
-        raise RigFileError(path, "vertex index 0 in an 'f' line (OBJ indices start at 1)")
     if (indices < 0).any():
         # Relative indices count back from the vertices defined so far: find, for each face
         # line, how many 'v' lines come before it.

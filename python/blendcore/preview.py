@@ -126,7 +126,7 @@ def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[Blendsh
     norm = colors.Normalize(vmin=0.0, vmax=vmax)
     for c, (name, a, b) in enumerate(columns):
         _draw(fig.add_subplot(grid[0, c]), a, tri, view, title=f"{labels[0]}: {name}" if compare is not None else name)
-        if compare is not None:
+        if compare is not None and b is not None:
             _draw(fig.add_subplot(grid[1, c]), b, tri, view, title=f"{labels[1]}: {name}")
             e = errors[c]
             _draw(fig.add_subplot(grid[2, c]), a, tri, view, values=e, cmap=cmap, norm=norm,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -48,7 +48,7 @@ def fan_triangles(face_counts: np.ndarray, face_indices: np.ndarray) -> np.ndarr
     return np.ascontiguousarray(tri, dtype=np.int32)
 
 
-def polygons_from_fan(triangles: np.ndarray, face_counts: Sequence[int]) -> np.ndarray:
+def polygons_from_fan(triangles: np.ndarray, face_counts: Union[Sequence[int], np.ndarray]) -> np.ndarray:
     """Inverse of :func:`fan_triangles`: the flat ``face_indices`` of polygons whose fan
     triangulation (in order) is ``triangles``. Raises ValueError when the triangle count does
     not match ``face_counts``."""
@@ -137,13 +137,15 @@ class BlendshapeSet:
                       template: Optional[Path] = None) -> "BlendshapeSet":
         """Build from a list of polygons (each a sequence of 0-based vertex indices) or an
         ``(m, c)`` integer array (entries < 0 pad smaller polygons, as in ICT's ``polygons``)."""
+        indices: Any
         if isinstance(polygons, np.ndarray) and polygons.ndim == 2:
             valid = polygons >= 0
             counts = valid.sum(axis=1)
             indices = polygons[valid]
         else:
             counts = np.array([len(p) for p in polygons], dtype=np.int32)
-            indices = np.concatenate([np.asarray(p, dtype=np.int64) for p in polygons]) if len(polygons) else []
+            indices = (np.concatenate([np.asarray(p, dtype=np.int64) for p in polygons]) if len(polygons)
+                       else np.zeros(0, np.int64))
         n = len(np.asarray(neutral))
         if targets is None:
             targets = np.zeros((0, n, 3))
