@@ -15,6 +15,7 @@ else()
 endif()
 option(BLENDCORE_BUILD_PYTHON "Build the pybind11 module blendcore._core" ${_blendcore_default_python})
 option(BLENDCORE_BUILD_TESTS "Build the C++ tests (GoogleTest, run with ctest)" ${_blendcore_default_tests})
+option(BLENDCORE_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -99,4 +100,9 @@ endif()
 if(BLENDCORE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests/cpp)
+endif()
+
+# ---- fuzz targets (clang, libFuzzer; see scripts/checks/60-fuzz-smoke.sh) ----------------
+if(BLENDCORE_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()

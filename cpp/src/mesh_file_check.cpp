@@ -472,7 +472,10 @@ ExpectedCounts check_ply(const std::string& path, const std::string& data) {
     if (found != 1) fail(path, format, std::string("the vertex element must have exactly one "
                                                    "property '") + axis + "'");
   }
-  if (vertex->count > kMaxVertices) fail(path, format, "too many vertices");
+  if (vertex->count > kMaxVertices) {
+    fail(path, format, "the header claims " + count_text(vertex->count) +
+                       " vertices, more than blendcore supports (2^31 - 1)");
+  }
   if (face != nullptr) {
     bool has_indices = false;
     for (const PlyProperty& p : face->properties) has_indices |= p.role == PlyRole::vertex_indices;
@@ -667,6 +670,43 @@ ExpectedCounts check_stl(const std::string& path, const std::string& data) {
 
 // ---- OBJ --------------------------------------------------------------------------------
 
+/// OpenMesh's OBJ reader asserts (aborting the process; Debian builds it with assertions)
+/// when a face corner gives a texture index before any corner of the line gave a vertex
+/// index, e.g. "f /1 2 3". This walks the corners of one `f` line the way it does.
+bool obj_face_line_would_assert(const std::string& line, size_t start) {
+  Tokens corners(line, start);
+  std::string corner;
+  bool has_vertex = false;
+  auto parses_as_int = [](const std::string& s) {
+    size_t i = (!s.empty() && (s[0] == '-' || s[0] == '+')) ? 1 : 0;
+    return i < s.size() && s[i] >= '0' && s[i] <= '9';
+  };
+  while (corners.next(corner)) {
+    int component = 0;
+    std::string rest = corner;
+    do {
+      const size_t slash = rest.find('/');
+      bool store = true;
+      if (slash != std::string::npos) {
+        const bool empty = slash == 0;
+        rest = rest.substr(slash + 1);
+        if (empty) {
+          ++component;
+          continue;
+        }
+      } else {
+        store = parses_as_int(rest);
+        rest.clear();
+        if (!store) continue;
+      }
+      if (component == 0) has_vertex = true;
+      if (component == 1 && !has_vertex) return true;
+      ++component;
+    } while (!rest.empty());
+  }
+  return false;
+}
+
 ExpectedCounts check_obj(const std::string& path, const std::string& data) {
   ExpectedCounts expected;
   expected.vertices = 0;
@@ -676,30 +716,48 @@ ExpectedCounts check_obj(const std::string& path, const std::string& data) {
   while (pos < data.size()) {
     const size_t eol = data.find('\n', pos);
     const size_t end = eol == std::string::npos ? data.size() : eol;
-    size_t i = pos;
-    while (i < end && (data[i] == ' ' || data[i] == '\t')) ++i;
-    if (i + 1 < end && (data[i + 1] == ' ' || data[i + 1] == '\t')) {
-      if (data[i] == 'v') ++expected.vertices;
-      if (data[i] == 'f') ++expected.polygons;
-    }
-    // OpenMesh opens every mtllib relative to the OBJ's folder; a FIFO or device there would
-    // block or stream forever. Regular files are bounded by their size.
-    if (data.compare(i, 7, "mtllib ") == 0 || data.compare(i, 7, "mtllib\t") == 0) {
-      std::string name = data.substr(i + 7, end - i - 7);
-      while (!name.empty() && is_space(name.back())) name.pop_back();
-      size_t lead = 0;
-      while (lead < name.size() && is_space(name[lead])) ++lead;
-      name = name.substr(lead);
-      std::string first = name.substr(0, name.find_first_of(" \t"));
-      for (const std::string& candidate : {name, first}) {
-        if (candidate.empty()) continue;
-        std::error_code ec;
-        const std::filesystem::path target = (folder.empty() ? std::filesystem::path(".")
-                                                             : folder) / candidate;
-        const auto status = std::filesystem::status(target, ec);
-        if (!ec && std::filesystem::exists(status) && !std::filesystem::is_regular_file(status)) {
-          fail(path, "OBJ", "its material library " + shown(candidate) +
-                            " is not a regular file");
+    // As OpenMesh's OBJ reader sees a line: trimmed of " \t\r\n", skipped if empty, a
+    // comment or starting with other whitespace, then `stream >> keyword`.
+    std::string line = data.substr(pos, end - pos);
+    const size_t first_char = line.find_first_not_of(" \t\r\n");
+    const size_t last_char = line.find_last_not_of(" \t\r\n");
+    line = first_char == std::string::npos ? std::string()
+                                           : line.substr(first_char, last_char - first_char + 1);
+    if (!line.empty() && line[0] != '#' && !is_space(line[0])) {
+      size_t k = 0;
+      while (k < line.size() && !is_space(line[k])) ++k;
+      const std::string keyword = line.substr(0, k);
+      const std::string rest = line.substr(k);
+      if (keyword == "v") ++expected.vertices;
+      if (keyword == "f") {
+        ++expected.polygons;
+        if (obj_face_line_would_assert(rest, 0)) {
+          fail(path, "OBJ", "face " + std::to_string(expected.polygons - 1) +
+                            " has a corner with a texture or normal index but no vertex "
+                            "index (e.g. 'f /1 ...')");
+        }
+      }
+      // OpenMesh opens every mtllib relative to the OBJ's folder; a FIFO or device there
+      // would block or stream forever. Regular files are bounded by their size.
+      if (keyword == "mtllib") {
+        std::string name = rest;
+        const size_t a = name.find_first_not_of(" \t\r\n");
+        const size_t b = name.find_last_not_of(" \t\r\n");
+        name = a == std::string::npos ? std::string() : name.substr(a, b - a + 1);
+        const std::string first = name.substr(0, name.find_first_of(" \t"));
+        // OpenMesh concatenates "<folder>/" and the name; an absolute name is checked too.
+        const std::string prefix =
+            folder.empty() ? std::string("./") : folder.string() + "/";
+        const std::string absolute = !name.empty() && name[0] == '/' ? name : std::string();
+        for (const std::string& candidate : {prefix + name, prefix + first, absolute}) {
+          if (candidate.empty() || candidate == prefix) continue;
+          std::error_code ec;
+          const auto status = std::filesystem::status(std::filesystem::path(candidate), ec);
+          if (!ec && std::filesystem::exists(status) &&
+              !std::filesystem::is_regular_file(status)) {
+            fail(path, "OBJ", "its material library " + shown(candidate) +
+                              " is not a regular file");
+          }
         }
       }
     }

@@ -74,54 +74,41 @@ std::mutex& openmesh_mutex() {
 
 /// While alive (and with openmesh_mutex held), everything OpenMesh writes to omerr, omout
 /// and omlog goes into text() instead of the process's stderr/stdout, so that it can become
-/// part of an exception message rather than noise in a batch log.
+/// part of an exception message rather than noise in a batch log. The streams' buffers are
+/// swapped (std::ostream::rdbuf) rather than their targets re-connected: OpenMesh's
+/// mostream::disconnect leaks the target it removes.
 class CapturedOpenMeshLog {
  public:
-  CapturedOpenMeshLog() {
-    err_to_cerr_ = omerr().disconnect(std::cerr);
-    out_to_cout_ = omout().disconnect(std::cout);
-    log_to_clog_ = omlog().disconnect(std::clog);
-    omerr().connect(buffer_);
-    omout().connect(buffer_);
-    omlog().connect(buffer_);
-  }
+  CapturedOpenMeshLog()
+      : err_(omerr().rdbuf(&buffer_)), out_(omout().rdbuf(&buffer_)),
+        log_(omlog().rdbuf(&buffer_)) {}
   ~CapturedOpenMeshLog() {
-    release();
+    omerr().rdbuf(err_);
+    omout().rdbuf(out_);
+    omlog().rdbuf(log_);
   }
   CapturedOpenMeshLog(const CapturedOpenMeshLog&) = delete;
   CapturedOpenMeshLog& operator=(const CapturedOpenMeshLog&) = delete;
 
   /// What OpenMesh said, on one line, shortened; empty if nothing.
-  std::string text() {
-    flush();
+  std::string text() const {
     std::string s = buffer_.str();
     for (char& c : s) {
       if (c == '\n' || c == '\r' || c == '\t') c = ' ';
     }
     while (!s.empty() && s.back() == ' ') s.pop_back();
+    size_t lead = 0;
+    while (lead < s.size() && s[lead] == ' ') ++lead;
+    s.erase(0, lead);
     if (s.size() > 400) s = s.substr(0, 400) + "...";
     return s;
   }
 
  private:
-  void flush() {
-    omerr().flush();
-    omout().flush();
-    omlog().flush();
-  }
-  void release() {
-    flush();
-    omerr().disconnect(buffer_);
-    omout().disconnect(buffer_);
-    omlog().disconnect(buffer_);
-    if (err_to_cerr_) omerr().connect(std::cerr);
-    if (out_to_cout_) omout().connect(std::cout);
-    if (log_to_clog_) omlog().connect(std::clog);
-  }
-  std::ostringstream buffer_;
-  bool err_to_cerr_ = false;
-  bool out_to_cout_ = false;
-  bool log_to_clog_ = false;
+  std::stringbuf buffer_;
+  std::streambuf* err_;
+  std::streambuf* out_;
+  std::streambuf* log_;
 };
 
 std::string with_log(const std::string& message, const std::string& log) {

@@ -10,6 +10,8 @@ set(BLENDCORE_CPP_TESTS
   test_transfer_error
   test_mesh_io
   test_expression_cloning
+  test_robustness
+  test_concurrency
 )
 foreach(name IN LISTS BLENDCORE_CPP_TESTS)
   add_executable(${name} ${name}.cpp test_meshes.cpp)
