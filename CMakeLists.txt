@@ -33,6 +33,8 @@ add_library(blendcore
   cpp/src/cdf_table.cpp
   cpp/src/hat_gradients.cpp
   cpp/src/cholesky_solver.cpp
+  cpp/src/radix_sort.cpp
+  cpp/src/triangular_solve.cpp
   cpp/src/gradient_operator.cpp
   cpp/src/structure_aware_transfer.cpp
   cpp/src/transfer_error.cpp

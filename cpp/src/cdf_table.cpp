@@ -1,11 +1,12 @@
 #include "blendcore/cdf_table.hpp"
 
-#include <algorithm>
 #include <cmath>
-#include <numeric>
+#include <cstdint>
 #include <vector>
 
 #include "blendcore/validation.hpp"
+#include "quantile.hpp"
+#include "radix_sort.hpp"
 
 namespace blendcore {
 
@@ -15,22 +16,29 @@ CdfTable::CdfTable(const VerticesRef& V) {
   sorted_.resize(n, 3);
   levels_.resize(n, 3);
   mid_ranks_.resize(n, 3);
-  std::vector<Index> order(static_cast<size_t>(n));
+  std::vector<std::int32_t> order(static_cast<size_t>(n));
+  std::vector<double> column(static_cast<size_t>(n));
+  detail::RadixScratch scratch;
   for (int axis = 0; axis < 3; ++axis) {
-    std::iota(order.begin(), order.end(), Index(0));
-    std::sort(order.begin(), order.end(),
-              [&](Index a, Index b) { return V(a, axis) < V(b, axis); });
-    for (Index r = 0; r < n; ++r) sorted_(r, axis) = V(order[r], axis);
+    // A radix sort (radix_sort.hpp) gives the same sorted values as std::sort; the order of
+    // equal values may differ, which the mid-ranks below do not see.
+    detail::radix_sort_order(V.data() + axis * V.colStride(), n, V.rowStride(), column.data(),
+                             order.data(), scratch);
+    for (Index r = 0; r < n; ++r) sorted_(r, axis) = column[static_cast<size_t>(r)];
     // Walk runs of equal values; every member of a run gets the run's mean rank.
     Index start = 0;
     while (start < n) {
       Index end = start;
-      while (end + 1 < n && sorted_(end + 1, axis) == sorted_(start, axis)) ++end;
+      while (end + 1 < n &&
+             column[static_cast<size_t>(end + 1)] == column[static_cast<size_t>(start)]) {
+        ++end;
+      }
       const double mid_rank = 0.5 * static_cast<double>(start + end);
       const double level = (mid_rank + 0.5) / static_cast<double>(n);
       for (Index r = start; r <= end; ++r) {
-        mid_ranks_(order[r], axis) = mid_rank;
-        levels_(order[r], axis) = level;
+        const Index i = order[static_cast<size_t>(r)];
+        mid_ranks_(i, axis) = mid_rank;
+        levels_(i, axis) = level;
       }
       start = end + 1;
     }
@@ -42,19 +50,11 @@ double CdfTable::quantile(int axis, double u) const {
 }
 
 double CdfTable::quantile_of_rank(int axis, double mid_rank, Index count) const {
-  const double n = static_cast<double>(sorted_.rows());
-  return value_at_position(axis, ((mid_rank + 0.5) * n) / static_cast<double>(count) - 0.5);
+  return value_at_position(axis, detail::position_of_rank(mid_rank, sorted_.rows(), count));
 }
 
 double CdfTable::value_at_position(int axis, double position) const {
-  const Index n = sorted_.rows();
-  if (!(position > 0.0)) return sorted_(0, axis);  // also maps NaN to the minimum
-  if (position >= static_cast<double>(n - 1)) return sorted_(n - 1, axis);
-  const Index below = static_cast<Index>(position);
-  const double t = position - static_cast<double>(below);
-  const double a = sorted_(below, axis);
-  const double b = sorted_(below + 1, axis);
-  return a + t * (b - a);
+  return detail::value_at_position(sorted_.data() + axis, sorted_.rows(), 3, position);
 }
 
 double CdfTable::cdf(int axis, double x) const {

@@ -1,13 +1,25 @@
 #include "blendcore/structure_aware_transfer.hpp"
 
+#include <algorithm>
+#include <atomic>
+#include <cstdint>
 #include <sstream>
 #include <stdexcept>
 
 #include "blendcore/cdf_table.hpp"
 #include "blendcore/cholesky_solver.hpp"
+#include "blendcore/errors.hpp"
 #include "blendcore/validation.hpp"
+#include "parallel.hpp"
+#include "quantile.hpp"
+#include "radix_sort.hpp"
 
 namespace blendcore {
+
+namespace {
+/// Blendshapes per right-hand-side panel of the fast path (see transfer_fast).
+constexpr Index kPanelShapes = 4;
+}  // namespace
 
 struct StructureAwareTransfer::Impl {
   Vertices source;
@@ -21,6 +33,11 @@ struct StructureAwareTransfer::Impl {
   Vertices lam_K_source;
   SparseMatrix system;  // I + λK
   std::unique_ptr<CholeskySolver> factor;
+  /// The fast path's copies of source, source_ranks and lam_K_source with their rows in
+  /// the factor's order (row r holds vertex factor_to_vertex[r]), so panels fill
+  /// contiguously.
+  Vertices source_f, ranks_f, lam_K_source_f;
+  Eigen::VectorXi factor_to_vertex;
 
   /// Eq. 4 (or the relative form) for one blendshape, written into `out` (n by 3 block).
   template <typename Out>
@@ -37,6 +54,7 @@ struct StructureAwareTransfer::Impl {
   }
 
   /// All blendshapes of a validated stack in one multi-column solve; neutral may be null.
+  /// The reference path: a CdfTable per blendshape and Eigen's per-column solve.
   Vertices transfer_stacked(const VerticesRef& references, Index shape_count,
                             const CdfTable* neutral) const {
     const Index n = source.rows();
@@ -47,14 +65,148 @@ struct StructureAwareTransfer::Impl {
       const CdfTable reference(references.middleRows(k * n_r, n_r));
       intermediate(reference, neutral, rhs.middleCols(3 * k, 3));
     }
-    const Eigen::MatrixXd x = solve(rhs);
+    const Eigen::MatrixXd x = factor->solve_reference(rhs);
     Vertices out(n * shape_count, 3);
     for (Index k = 0; k < shape_count; ++k) out.middleRows(k * n, n) = x.middleCols(3 * k, 3);
     return out;
   }
 
+  /// The fast path; same result as transfer_stacked. neutral_V may be null (absolute mode).
+  Vertices transfer_fast(const VerticesRef& references, Index shape_count,
+                         const VerticesRef* neutral_V, int threads) const {
+    const Index n = source.rows();
+    if (shape_count == 0) return Vertices(0, 3);
+    const Index n_r = references.rows() / shape_count;
+    const int* to_vertex = factor_to_vertex.data();
+
+    // Where each source vertex reads the reference's sorted values. It depends only on the
+    // source's mid-ranks and n_r, so it is computed once per call for every blendshape:
+    // entry `below` and weight t of value_at_position (quantile.hpp), with the clamped ends
+    // as t = 0 at 0 or n_r − 1 (the sorted arrays get one padding entry, so below + 1 is
+    // always readable). a + 0·(b − a) = a: the values are those of the reference path.
+    Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor> below(n, 3);
+    Vertices weight(n, 3);
+    for (Index r = 0; r < n; ++r) {
+      for (int axis = 0; axis < 3; ++axis) {
+        const double position = detail::position_of_rank(ranks_f(r, axis), n_r, n);
+        Index at = 0;
+        double t = 0.0;
+        if (!(position > 0.0)) {
+          at = 0;
+        } else if (position >= static_cast<double>(n_r - 1)) {
+          at = n_r - 1;
+        } else {
+          at = static_cast<Index>(position);
+          t = position - static_cast<double>(at);
+        }
+        below(r, axis) = static_cast<std::int32_t>(at);
+        weight(r, axis) = t;
+      }
+    }
+    auto lookup = [&](const double* sorted, Index r, int axis) {
+      const double* p = sorted + below(r, axis);
+      const double a = p[0];
+      return a + weight(r, axis) * (p[1] - a);
+    };
+
+    // Relative mode: s − T_n(s) per vertex, once per call, in factor order; the per-shape
+    // sum below is then (T_r(s) + (s − T_n(s))) + λKs, the reference path's order.
+    Vertices neutral_term;
+    if (neutral_V != nullptr) {
+      neutral_term.resize(n, 3);
+      std::vector<double> sorted(static_cast<size_t>(n_r + 1));
+      detail::RadixScratch scratch;
+      for (int axis = 0; axis < 3; ++axis) {
+        detail::radix_sort_values(neutral_V->data() + axis, n_r, neutral_V->rowStride(),
+                                  sorted.data(), scratch);
+        sorted[static_cast<size_t>(n_r)] = sorted[static_cast<size_t>(n_r - 1)];
+        for (Index r = 0; r < n; ++r) {
+          neutral_term(r, axis) = source_f(r, axis) - lookup(sorted.data(), r, axis);
+        }
+      }
+    }
+
+    // Panels of up to kPanelShapes blendshapes (3 columns each), widest first: 12 columns
+    // of n rows stay within this machine's L2 cache for a full head.
+    struct Panel { Index first_shape, shapes; };
+    std::vector<Panel> panels;
+    for (Index k = 0; k < shape_count;) {
+      Index s = kPanelShapes;
+      while (s > shape_count - k) s /= 2;
+      panels.push_back({k, s});
+      k += s;
+    }
+    const int workers = static_cast<int>(std::min<Index>(
+        detail::resolve_thread_count(threads), static_cast<Index>(panels.size())));
+    struct Buffers {
+      std::vector<double> panel, sorted;
+      detail::RadixScratch scratch;
+    };
+    std::vector<Buffers> buffers(static_cast<size_t>(std::max(workers, 1)));
+    Vertices out(n * shape_count, 3);
+    const Index stride = references.rowStride();
+    std::atomic<bool> finite{true};
+
+    detail::parallel_tasks(static_cast<Index>(panels.size()), workers, [&](Index t, int worker) {
+      const Panel p = panels[static_cast<size_t>(t)];
+      const Index W = 3 * p.shapes;
+      Buffers& b = buffers[static_cast<size_t>(worker)];
+      b.panel.resize(static_cast<size_t>(n * W));
+      b.sorted.resize(static_cast<size_t>(n_r + 1));
+      double* panel = b.panel.data();
+      double* sorted = b.sorted.data();
+      for (Index s = 0; s < p.shapes; ++s) {
+        const double* ref = references.data() + (p.first_shape + s) * n_r * stride;
+        for (int axis = 0; axis < 3; ++axis) {
+          detail::radix_sort_values(ref + axis, n_r, stride, sorted, b.scratch);
+          sorted[n_r] = sorted[n_r - 1];
+          double* column = panel + 3 * s + axis;
+          if (neutral_V == nullptr) {
+            for (Index r = 0; r < n; ++r) {
+              column[r * W] = lookup(sorted, r, axis) + lam_K_source_f(r, axis);
+            }
+          } else {
+            for (Index r = 0; r < n; ++r) {
+              double f = lookup(sorted, r, axis);
+              f += neutral_term(r, axis);
+              column[r * W] = f + lam_K_source_f(r, axis);
+            }
+          }
+        }
+      }
+      factor->solve_permuted(panel, W);
+      double check = 0.0;  // stays 0 unless a value is inf or NaN
+      for (Index s = 0; s < p.shapes; ++s) {
+        double* o = out.data() + (p.first_shape + s) * n * 3;
+        for (Index r = 0; r < n; ++r) {
+          const double* x = panel + r * W + 3 * s;
+          double* row = o + static_cast<Index>(to_vertex[r]) * 3;
+          row[0] = x[0];
+          row[1] = x[1];
+          row[2] = x[2];
+          check += (x[0] - x[0]) + (x[1] - x[1]) + (x[2] - x[2]);
+        }
+      }
+      if (check != 0.0 || check != check) finite = false;
+    });
+    if (!finite) {
+      throw NumericalError("blendcore: the sparse solve produced non-finite values");
+    }
+    return out;
+  }
+
   /// Solves (I + λK) X = B for an n by c right-hand side (columns independent).
   Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const { return factor->solve(rhs); }
+
+  Vertices run(const VerticesRef& references, Index shape_count,
+               const VerticesRef* neutral_V, const TransferOptions& options) const {
+    if (options.method == TransferMethod::reference) {
+      if (neutral_V == nullptr) return transfer_stacked(references, shape_count, nullptr);
+      const CdfTable neutral(*neutral_V);
+      return transfer_stacked(references, shape_count, &neutral);
+    }
+    return transfer_fast(references, shape_count, neutral_V, options.threads);
+  }
 };
 
 namespace {
@@ -94,6 +246,17 @@ void validate_neutral(const VerticesRef& reference_neutral, Index reference_rows
 
 }  // namespace
 
+TransferMethod parse_transfer_method(const std::string& method) {
+  if (method == "fast") return TransferMethod::fast;
+  if (method == "reference") return TransferMethod::reference;
+  throw std::invalid_argument("method must be \"fast\" or \"reference\", got \"" + method +
+                              "\"");
+}
+
+const char* to_string(TransferMethod method) {
+  return method == TransferMethod::reference ? "reference" : "fast";
+}
+
 StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const FacesRef& F,
                                                double lam, GradientWeighting weighting) {
   validate_mesh(V, F, "V", "F");
@@ -113,6 +276,18 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   impl->lam_K_source = lam * (K * impl->source);
 
   impl->factor = std::make_unique<CholeskySolver>(impl->system);
+  const Eigen::VectorXi& perm = impl->factor->permutation();
+  impl->factor_to_vertex.resize(n);
+  impl->source_f.resize(n, 3);
+  impl->ranks_f.resize(n, 3);
+  impl->lam_K_source_f.resize(n, 3);
+  for (Index i = 0; i < n; ++i) {
+    const Index r = perm[i];
+    impl->factor_to_vertex[r] = static_cast<int>(i);
+    impl->source_f.row(r) = impl->source.row(i);
+    impl->ranks_f.row(r) = impl->source_ranks.row(i);
+    impl->lam_K_source_f.row(r) = impl->lam_K_source.row(i);
+  }
   impl_ = std::move(impl);
 }
 
@@ -122,31 +297,51 @@ StructureAwareTransfer& StructureAwareTransfer::operator=(StructureAwareTransfer
     default;
 
 Vertices StructureAwareTransfer::transfer(const VerticesRef& reference_V) const {
-  validate_vertices(reference_V, "reference_V");
-  return impl_->transfer_stacked(reference_V, 1, nullptr);
+  return transfer(reference_V, TransferOptions{});
 }
 
 Vertices StructureAwareTransfer::transfer(const VerticesRef& reference_V,
                                           const VerticesRef& reference_neutral) const {
-  validate_vertices(reference_V, "reference_V");
-  validate_neutral(reference_neutral, reference_V.rows());
-  const CdfTable neutral(reference_neutral);
-  return impl_->transfer_stacked(reference_V, 1, &neutral);
+  return transfer(reference_V, reference_neutral, TransferOptions{});
 }
 
 Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references,
                                                Index shape_count) const {
-  validate_reference_block(references, shape_count, "references");
-  return impl_->transfer_stacked(references, shape_count, nullptr);
+  return transfer_many(references, shape_count, TransferOptions{});
 }
 
 Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references, Index shape_count,
                                                const VerticesRef& reference_neutral) const {
+  return transfer_many(references, shape_count, reference_neutral, TransferOptions{});
+}
+
+Vertices StructureAwareTransfer::transfer(const VerticesRef& reference_V,
+                                          const TransferOptions& options) const {
+  validate_vertices(reference_V, "reference_V");
+  return impl_->run(reference_V, 1, nullptr, options);
+}
+
+Vertices StructureAwareTransfer::transfer(const VerticesRef& reference_V,
+                                          const VerticesRef& reference_neutral,
+                                          const TransferOptions& options) const {
+  validate_vertices(reference_V, "reference_V");
+  validate_neutral(reference_neutral, reference_V.rows());
+  return impl_->run(reference_V, 1, &reference_neutral, options);
+}
+
+Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references, Index shape_count,
+                                               const TransferOptions& options) const {
+  validate_reference_block(references, shape_count, "references");
+  return impl_->run(references, shape_count, nullptr, options);
+}
+
+Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references, Index shape_count,
+                                               const VerticesRef& reference_neutral,
+                                               const TransferOptions& options) const {
   validate_reference_block(references, shape_count, "references");
   validate_neutral(reference_neutral, shape_count > 0 ? references.rows() / shape_count
                                                      : reference_neutral.rows());
-  const CdfTable neutral(reference_neutral);
-  return impl_->transfer_stacked(references, shape_count, &neutral);
+  return impl_->run(references, shape_count, &reference_neutral, options);
 }
 
 std::vector<Vertices> StructureAwareTransfer::transfer_many(

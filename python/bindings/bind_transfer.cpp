@@ -25,38 +25,42 @@ void bind_transfer(py::module_& m) {
       .def(
           "transfer",
           [](const StructureAwareTransfer& self, const py::handle& reference_V,
-             const py::object& reference_neutral) {
+             const py::object& reference_neutral, const std::string& method, int threads) {
+            const TransferOptions options{parse_transfer_method(method), threads};
             const VerticesView reference = as_vertices(reference_V, "reference_V");
             Vertices o;
             if (reference_neutral.is_none()) {
               py::gil_scoped_release release;
-              o = self.transfer(reference.map);
+              o = self.transfer(reference.map, options);
             } else {
               const VerticesView neutral = as_vertices(reference_neutral, "reference_neutral");
               py::gil_scoped_release release;
-              o = self.transfer(reference.map, neutral.map);
+              o = self.transfer(reference.map, neutral.map, options);
             }
             return to_numpy(std::move(o));
           },
-          py::arg("reference_V"), py::arg("reference_neutral") = py::none(), doc::transfer)
+          py::arg("reference_V"), py::arg("reference_neutral") = py::none(),
+          py::arg("method") = "fast", py::arg("threads") = 0, doc::transfer)
       .def(
           "transfer_many",
           [](const StructureAwareTransfer& self, const py::handle& references,
-             const py::object& reference_neutral) {
+             const py::object& reference_neutral, const std::string& method, int threads) {
+            const TransferOptions options{parse_transfer_method(method), threads};
             Index count = 0;
             const VerticesView stack = as_vertex_stack(references, "references", count);
             Vertices o;
             if (reference_neutral.is_none()) {
               py::gil_scoped_release release;
-              o = self.transfer_many(stack.map, count);
+              o = self.transfer_many(stack.map, count, options);
             } else {
               const VerticesView neutral = as_vertices(reference_neutral, "reference_neutral");
               py::gil_scoped_release release;
-              o = self.transfer_many(stack.map, count, neutral.map);
+              o = self.transfer_many(stack.map, count, neutral.map, options);
             }
             return to_numpy_stack(std::move(o), count, self.vertex_count());
           },
-          py::arg("references"), py::arg("reference_neutral") = py::none(), doc::transfer_many)
+          py::arg("references"), py::arg("reference_neutral") = py::none(),
+          py::arg("method") = "fast", py::arg("threads") = 0, doc::transfer_many)
       .def(
           "maintain_gradients",
           [](const StructureAwareTransfer& self, const py::handle& f) {

@@ -67,14 +67,18 @@ and lam is computed here, once — the source's CDF table, lam*K*s and the LDL�
 of I + lam*K (Eigen SimplicialLDLT). Each transfer is then table look-ups and a
 back-substitution. Immutable and thread-safe; the GIL is released while it works.)";
 
-inline constexpr const char* transfer = R"(transfer(reference_V, reference_neutral=None) -> ndarray (n, 3)
+inline constexpr const char* transfer = R"(transfer(reference_V, reference_neutral=None, method="fast", threads=0) -> ndarray (n, 3)
 
 Transfer one reference blendshape (n_r, 3) — any vertex count, no correspondence needed —
 onto the source: solves (I + lam K) o = f + lam K s with f = T_r(s) (Eq. 4). With
 reference_neutral (n_r, 3) the relative mode f = s + T_r(s) - T_n(s) is used, so the
-neutral itself transfers to the source unchanged.)";
+neutral itself transfers to the source unchanged.
+method="fast" (default: radix-sorted look-ups and a blocked, multi-threaded solve) or
+"reference" (a CdfTable per reference and Eigen's per-column SimplicialLDLT solve, the
+correctness reference); both give the same result to rounding (~1e-15 relative).
+threads: 0 uses every hardware thread, 1 only the calling one (fast path only).)";
 
-inline constexpr const char* transfer_many = R"(transfer_many(references, reference_neutral=None) -> ndarray (k, n, 3)
+inline constexpr const char* transfer_many = R"(transfer_many(references, reference_neutral=None, method="fast", threads=0) -> ndarray (k, n, 3)
 
 transfer() for a stack of k blendshapes (k, n_r, 3) in one multi-column solve.)";
 

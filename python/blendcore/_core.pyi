@@ -74,10 +74,15 @@ class StructureAwareTransfer:
     """The paper's method for one source mesh (V, F), factorized once; immutable and thread-safe."""
 
     def __init__(self, V: _Array, F: _Array, lam: float = 1.0, weighting: _Weighting = "uniform") -> None: ...
-    def transfer(self, reference_V: _Array, reference_neutral: Optional[_Array] = None) -> npt.NDArray[np.float64]:
-        """One blendshape (n_r, 3) -> (n, 3); relative mode with reference_neutral."""
+    def transfer(self, reference_V: _Array, reference_neutral: Optional[_Array] = None,
+                 method: Literal["fast", "reference"] = "fast",
+                 threads: int = 0) -> npt.NDArray[np.float64]:
+        """One blendshape (n_r, 3) -> (n, 3); relative mode with reference_neutral.
+        method="reference" takes the per-column Eigen path (same result to rounding)."""
     def transfer_many(self, references: _Array,
-                      reference_neutral: Optional[_Array] = None) -> npt.NDArray[np.float64]:
+                      reference_neutral: Optional[_Array] = None,
+                      method: Literal["fast", "reference"] = "fast",
+                      threads: int = 0) -> npt.NDArray[np.float64]:
         """A stack (k, n_r, 3) -> (k, n, 3) in one multi-column solve."""
     def maintain_gradients(self, f: _Array) -> npt.NDArray[np.float64]:
         """The gradient-maintenance step (Eq. 6) alone for an intermediate f (n, 3)."""

@@ -12,6 +12,7 @@ set(BLENDCORE_CPP_TESTS
   test_expression_cloning
   test_robustness
   test_concurrency
+  test_cholesky_solver
 )
 foreach(name IN LISTS BLENDCORE_CPP_TESTS)
   add_executable(${name} ${name}.cpp test_meshes.cpp)

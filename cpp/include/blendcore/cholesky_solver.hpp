@@ -4,8 +4,16 @@
 // The one place blendcore factorizes: the structure-aware solver (I + λK) and the baselines'
 // normal equations all go through it, so every speed-up of the solve serves all of them.
 // The factorization (Eigen's SimplicialLDLT with AMD ordering) is hidden behind a pimpl so
-// no Eigen solver type appears in a public header. Immutable after construction: solve() is
-// const and safe to call from several threads at once.
+// no Eigen solver type appears in a public header. Immutable after construction: every solve
+// is const and safe to call from several threads at once.
+//
+// Two solve paths over the same factor:
+//   * solve() / solve_rows() — the fast path: right-hand sides are cut into row-major panels
+//     of up to 24 columns, each solved in one forward and one backward pass over L
+//     (triangular_solve.hpp), panels spread over std::threads;
+//   * solve_reference() — Eigen's own SimplicialLDLT::solve, one column at a time: the
+//     correctness reference every fast path is tested against (equal to ~1e-15 relative;
+//     only the order of floating-point rounding differs).
 #pragma once
 
 #include <memory>
@@ -30,6 +38,20 @@ class CholeskySolver {
   /// std::invalid_argument if B has the wrong row count and NumericalError if the result
   /// is not finite.
   Eigen::MatrixXd solve(const Eigen::MatrixXd& B) const;
+  /// The same with an explicit thread count (0: all hardware threads, 1: the calling thread).
+  Eigen::MatrixXd solve(const Eigen::MatrixXd& B, int threads) const;
+  /// X = A⁻¹ B for a row-major n by c block (e.g. Vertices), returned row-major; same checks.
+  RowMatrixXd solve_rows(const Eigen::Ref<const RowMatrixXd>& B, int threads = 0) const;
+  /// The reference path: Eigen's SimplicialLDLT::solve, column by column. Same checks.
+  Eigen::MatrixXd solve_reference(const Eigen::MatrixXd& B) const;
+
+  /// Low level, for callers that assemble right-hand sides themselves (the transfer's fast
+  /// path): the fill-reducing ordering, row i of A is row permutation()[i] of the factor.
+  const Eigen::VectorXi& permutation() const;
+  /// Low level: solves in place for X, n by width row-major (leading dimension width), whose
+  /// row permutation()[i] holds row i of the right-hand side; on return that row holds row i
+  /// of the solution. No checks; runs on the calling thread.
+  void solve_permuted(double* X, Index width) const;
 
   /// n.
   Index size() const;

@@ -16,15 +16,39 @@
 // transfer_many solves all blendshapes as one multi-column right-hand side. The object is
 // immutable after construction: every const member is safe to call from several threads
 // at once.
+//
+// Two paths give the same result (to rounding, ~1e-15 relative; see TransferMethod):
+//   * fast (default): each reference axis is radix-sorted (no CDF table is built for it),
+//     the look-ups are written straight into row-major panels of up to 8 blendshapes in the
+//     factor's order, each panel is solved in one pass over L per direction, and panels run
+//     on several std::threads (sorting included);
+//   * reference: the original code path — a CdfTable per reference and Eigen's per-column
+//     SimplicialLDLT solve — kept as the correctness reference for every fast path.
 #pragma once
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "blendcore/gradient_operator.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore {
+
+/// Which code path a transfer takes (both compute the same o; see the header comment).
+enum class TransferMethod { fast, reference };
+
+/// Per-call options of a transfer.
+struct TransferOptions {
+  TransferMethod method = TransferMethod::fast;
+  /// Threads for the fast path: 0 uses every hardware thread, 1 only the calling thread.
+  int threads = 0;
+};
+
+/// "fast" or "reference"; anything else throws std::invalid_argument naming `method`.
+TransferMethod parse_transfer_method(const std::string& method);
+/// The name parse_transfer_method accepts.
+const char* to_string(TransferMethod method);
 
 class StructureAwareTransfer {
  public:
@@ -54,6 +78,16 @@ class StructureAwareTransfer {
                          const VerticesRef& reference_neutral) const;
   /// The same for a list of blendshapes (each n_r by 3, all with the same n_r).
   std::vector<Vertices> transfer_many(const std::vector<Eigen::MatrixXd>& references) const;
+
+  /// The four transfers above with explicit options (method, threads); same results.
+  Vertices transfer(const VerticesRef& reference_V, const TransferOptions& options) const;
+  Vertices transfer(const VerticesRef& reference_V, const VerticesRef& reference_neutral,
+                    const TransferOptions& options) const;
+  Vertices transfer_many(const VerticesRef& references, Index shape_count,
+                         const TransferOptions& options) const;
+  Vertices transfer_many(const VerticesRef& references, Index shape_count,
+                         const VerticesRef& reference_neutral,
+                         const TransferOptions& options) const;
 
   /// The gradient-maintenance step alone (Eq. 6) for a given intermediate f (n by 3).
   Vertices maintain_gradients(const VerticesRef& f) const;

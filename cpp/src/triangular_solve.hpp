@@ -1,0 +1,34 @@
+// Internal: the multi-right-hand-side LDLᵀ solve of the fast path (cholesky_solver.hpp).
+//
+// Eigen's SimplicialLDLT::solve runs the forward and the backward substitution once per
+// right-hand-side column, reading the whole factor 2c times for c columns. Here a block of
+// `width` right-hand sides is stored row-major (one row per unknown, the row's `width`
+// values contiguous) and solved in ONE pass over the factor each way: every nonzero L_ij is
+// loaded once and applied to `width` values with vector instructions. The block's rows are
+// in the factor's (fill-reducing) order, so no permutation happens inside.
+//
+// Per column j the operations are those of Eigen's sparse triangular solves, in the same
+// order: forward x_i −= L_ij · x_j for the rows i > j of column j, then x_j ← x_j · (1/d_j);
+// backward x_j −= Σ_i L_ij · x_i over the same entries (summed in two interleaved partial
+// sums). Only that summation order and the compiler's fusing of multiply-add (in the
+// AVX2/AVX-512 versions chosen at run time) change rounding: ~1e-16 relative.
+#pragma once
+
+#include "blendcore/types.hpp"
+
+namespace blendcore::detail {
+
+/// A view of a unit-lower-triangular factor L (compressed column storage, strictly lower
+/// entries only, as Eigen's SimplicialLDLT keeps it) and the inverse of its diagonal D.
+struct LdltFactorView {
+  Index n = 0;
+  const int* outer = nullptr;        // n + 1 column starts
+  const int* inner = nullptr;        // row index of each entry (> its column)
+  const double* values = nullptr;    // L_ij
+  const double* inv_diag = nullptr;  // 1 / d_j, length n
+};
+
+/// Solves L D Lᵀ X = B in place; X is n by width, row-major, leading dimension `width`.
+void ldlt_solve_block(const LdltFactorView& factor, double* X, Index width);
+
+}  // namespace blendcore::detail
