@@ -35,6 +35,8 @@ FLOAT, UNSIGNED_INT = 5126, 5125
 _COMPONENT_DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _TYPE_SIZES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 POLYGON_SIZES_KEY = "blendcorePolygonSizes"
+#: Required extensions the reader copes with (they change nothing it reads).
+SUPPORTED_EXTENSIONS = ("KHR_materials_unlit", "KHR_texture_transform", "KHR_materials_emissive_strength")
 
 
 def _pygltflib():
@@ -285,6 +287,10 @@ def read_gltf(path: PathLike, mesh: Union[None, int, str] = None) -> BlendshapeS
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
     doc = _load_document(path)
+    required = [e for e in (doc.extensionsRequired or []) if e not in SUPPORTED_EXTENSIONS]
+    if required:
+        raise RigFileError(path, f"needs glTF extension(s) {', '.join(required)}, which blendcore cannot read "
+                                 "(export without compression or quantization)")
     reader = _Reader(path, doc)
     m = doc.meshes[_pick_mesh(path, doc, mesh)]
     prims = [p for p in m.primitives if p.mode in (None, 4)]

@@ -87,7 +87,11 @@ def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[Blendsh
     ``|(rig − rig.neutral) − (compare − compare.neutral)|``: the check for a transferred rig,
     whose identity differs from the reference's.
     """
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError as err:
+        from .usd import MissingExtraError
+        raise MissingExtraError("previews need matplotlib: pip install 'blendcore[preview]'") from err
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt

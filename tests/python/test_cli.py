@@ -271,3 +271,13 @@ def test_preview_displacement(tmp_path):
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "d.png").stat().st_size > 1000
     assert_input_error(run("preview", REFERENCE, "-o", tmp_path / "p.bmp"), "p.bmp", "image extension")
+
+
+def test_preview_without_matplotlib_names_the_extra(tmp_path, monkeypatch):
+    import sys as _sys
+
+    from blendcore import preview
+
+    monkeypatch.setitem(_sys.modules, "matplotlib", None)
+    with pytest.raises(ImportError, match=r"blendcore\[preview\]"):
+        preview.render_preview(tmp_path / "p.png", bc.read_blendshapes(SOURCE))

@@ -277,3 +277,11 @@ def test_broken_gltf_files_name_the_file(tmp_path, sample):
     (tmp_path / "hand.bin").write_bytes(b"\0" * doc["buffers"][0]["byteLength"])
     with pytest.raises(RigFileError, match="bufferView 0 is too short"):
         bc.read_blendshapes(path)
+
+
+def test_required_extension_it_cannot_read(tmp_path):
+    path, doc = hand_made(tmp_path, external=True)
+    doc["extensionsUsed"] = doc["extensionsRequired"] = ["KHR_draco_mesh_compression"]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(RigFileError, match="hand.gltf: needs glTF extension.*KHR_draco_mesh_compression"):
+        bc.read_blendshapes(path)

@@ -1,0 +1,49 @@
+"""The rig part of the public API: every public name is documented, the package ships its
+type information (py.typed, _core.pyi), and the stub names only what the compiled module has."""
+
+import ast
+import inspect
+from pathlib import Path
+
+import pytest
+
+import blendcore as bc
+from blendcore import _atomic, cli, gltf, mesh_info, methods, obj_folder, preview, rig, rig_io, usd
+
+MODULES = [rig, rig_io, obj_folder, gltf, usd, cli, methods, mesh_info, preview, _atomic]
+PACKAGE = Path(bc.__file__).resolve().parent
+
+
+@pytest.mark.parametrize("module", MODULES, ids=lambda m: m.__name__)
+def test_every_public_name_has_a_docstring(module):
+    assert module.__doc__ and module.__doc__.strip()
+    for name, value in vars(module).items():
+        if name.startswith("_") or getattr(value, "__module__", None) != module.__name__:
+            continue
+        if inspect.isfunction(value) or inspect.isclass(value):
+            assert value.__doc__ and value.__doc__.strip(), f"{module.__name__}.{name} has no docstring"
+        if inspect.isclass(value):
+            for attr, member in vars(value).items():
+                if not attr.startswith("_") and (inspect.isfunction(member) or isinstance(member, property)):
+                    doc = member.__doc__ if not isinstance(member, property) else member.fget.__doc__
+                    assert doc and doc.strip(), f"{module.__name__}.{name}.{attr} has no docstring"
+
+
+def test_rig_names_are_exported():
+    for name in ["BlendshapeSet", "RigFileError", "read_blendshapes", "write_blendshapes"]:
+        assert name in bc.__all__ and hasattr(bc, name)
+
+
+def test_type_information_is_shipped():
+    assert (PACKAGE / "py.typed").is_file()
+    assert (PACKAGE / "_core.pyi").is_file()
+
+
+def test_stub_names_exist_in_the_compiled_module():
+    from blendcore import _core
+
+    tree = ast.parse((PACKAGE / "_core.pyi").read_text())
+    names = [node.name for node in tree.body if isinstance(node, (ast.FunctionDef, ast.ClassDef))]
+    assert "StructureAwareTransfer" in names and "read_mesh" in names
+    for name in names:
+        assert hasattr(_core, name), f"_core.pyi declares {name}, which blendcore._core does not have"
