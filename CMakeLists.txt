@@ -44,6 +44,12 @@ add_library(blendcore
   cpp/src/rbf_warp.cpp
   cpp/src/expression_cloning.cpp
   cpp/src/example_based_cloning.cpp
+  cpp/src/deformation_system.cpp
+  cpp/src/delta_transfer.cpp
+  cpp/src/deformation_transfer.cpp
+  cpp/src/boundary_loops.cpp
+  cpp/src/contact_detection.cpp
+  cpp/src/contact_aware_transfer.cpp
 )
 add_library(blendcore::blendcore ALIAS blendcore)
 target_compile_features(blendcore PUBLIC cxx_std_17)
@@ -92,6 +98,7 @@ if(BLENDCORE_BUILD_PYTHON)
     python/bindings/bind_operators.cpp
     python/bindings/bind_transfer.cpp
     python/bindings/bind_expression_cloning.cpp
+    python/bindings/bind_deformation_transfer.cpp
   )
   target_link_libraries(_core PRIVATE blendcore::blendcore)
   target_compile_definitions(_core PRIVATE BLENDCORE_VERSION_INFO="${PROJECT_VERSION}")

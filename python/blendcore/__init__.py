@@ -62,3 +62,28 @@ __all__ += ["BlendshapeSet", "RigFileError", "read_blendshapes", "write_blendsha
 from ._core import ExampleBasedCloning, ExpressionCloning, RbfWarp, closest_points
 
 __all__ += ["ExampleBasedCloning", "ExpressionCloning", "RbfWarp", "closest_points"]
+
+# Baselines of the paper's comparison (section 4): copying displacements, Sumner & Popović 2004
+# deformation transfer and Saito 2013 contact-aware transfer, with their building blocks
+# (boundary loops and openings, virtual triangles, contact detection).
+from ._core import (
+    ContactAwareTransfer,
+    DeformationTransfer,
+    DeltaTransfer,
+    boundary_loops,
+    contact_gaps,
+    find_contacts,
+    find_openings,
+    span_opening,
+)
+
+__all__ += [
+    "ContactAwareTransfer",
+    "DeformationTransfer",
+    "DeltaTransfer",
+    "boundary_loops",
+    "contact_gaps",
+    "find_contacts",
+    "find_openings",
+    "span_opening",
+]

@@ -1,0 +1,83 @@
+// blendcore/contact_aware_transfer.hpp — Saito 2013, "Smooth contact-aware facial blendshapes
+// transfer": deformation transfer (deformation_transfer.hpp) plus
+//   * virtual triangles spanning the openings (eyes, mouth): each opening loop is zipped
+//     upper chain to lower chain (boundary_loops.hpp) and the virtual triangles' deformation
+//     gradients are transferred like real ones, so an opening that the reference narrows or
+//     closes narrows or closes on the source too;
+//   * contact rows: for contacts (vertex i touching point p of triangle t, contact_detection.hpp)
+//     found in the given `contact_shapes` — e.g. eyeBlink_L/R, mouthClose, where lids and
+//     lips meet in front of the loops, not on them — the offset x_i − p(x) is asked to equal
+//     σR (r_i − p(r)), the reference's offset carried by the similarity σR that takes the
+//     neutral's offset n_i − p(n) to the source's s_i − p(s). Where the reference touches,
+//     the target is 0; for the neutral it is the source's own offset;
+//   * a Laplacian smoothness term on the displacement, ||L (x − s) − L (r − n)||², L the
+//     source's uniform graph Laplacian: it damps the high-frequency crumpling of plain
+//     deformation transfer and vanishes for the neutral and for self-transfer.
+// Energy: E_DT + w_v E_virtual + w_c E_contact + w_L E_laplacian; contact and Laplacian rows are
+// divided by the source's mean edge length so that the weights are dimensionless.
+// Every term is linear with weights fixed at construction, so the normal matrix is factorized
+// once and all blendshapes are one multi-column solve; translation is fixed as in
+// DeformationTransfer. The source and the reference must share their topology (same vertex
+// count and triangles): contacts and Laplacian targets are vertex-to-vertex.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "blendcore/contact_detection.hpp"
+#include "blendcore/types.hpp"
+
+namespace blendcore {
+
+struct ContactAwareOptions {
+  /// Opening loops (vertex indices); nullopt: find_openings(source_V, source_F).
+  std::optional<std::vector<std::vector<int>>> openings;
+  double virtual_weight = 1.0;
+  double contact_weight = 10.0;
+  double laplacian_weight = 0.1;
+  /// For find_contacts on the contact shapes; 0: defaults (0.1 and 0.5 mean edge lengths).
+  double contact_distance = 0.0;
+  double min_separation = 0.0;
+  /// Virtual triangles whose quality (double area / longest edge²) on the source or on the
+  /// reference neutral is below this are dropped (slivers at the corners of an opening).
+  double min_virtual_quality = 0.01;
+};
+
+class ContactAwareTransfer {
+ public:
+  /// source_V n by 3, source_F m by 3; reference_neutral n by 3 and reference_F equal to
+  /// source_F; contact_shapes: contact_shape_count reference blendshapes stacked
+  /// ((count·n) by 3) in which contacts are detected (count 0: no contact rows).
+  ContactAwareTransfer(const VerticesRef& source_V, const FacesRef& source_F,
+                       const VerticesRef& reference_neutral, const FacesRef& reference_F,
+                       const VerticesRef& contact_shapes, Index contact_shape_count,
+                       const ContactAwareOptions& options = {});
+  ~ContactAwareTransfer();
+  ContactAwareTransfer(ContactAwareTransfer&&) noexcept;
+  ContactAwareTransfer& operator=(ContactAwareTransfer&&) noexcept;
+  ContactAwareTransfer(const ContactAwareTransfer&) = delete;
+  ContactAwareTransfer& operator=(const ContactAwareTransfer&) = delete;
+
+  Vertices transfer(const VerticesRef& reference_V) const;
+  Vertices transfer_many(const VerticesRef& references, Index shape_count) const;
+
+  Index vertex_count() const;
+  Index face_count() const;
+  const Vertices& source_vertices() const;
+  const std::vector<std::vector<int>>& openings() const;
+  /// The virtual triangles kept (k by 3).
+  const Faces& virtual_faces() const;
+  /// The contacts found in the contact shapes (one per vertex, the closest over all shapes).
+  const Contacts& contacts() const;
+  const ContactAwareOptions& options() const;
+  int component_count() const;
+  Index system_size() const;
+  Index factor_nonzeros() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<const Impl> impl_;
+};
+
+}  // namespace blendcore

@@ -1,0 +1,145 @@
+#include "blendcore/deformation_transfer.hpp"
+
+#include <Eigen/LU>
+
+#include <sstream>
+#include <stdexcept>
+
+#include "blendcore/validation.hpp"
+#include "deformation_system.hpp"
+
+namespace blendcore {
+
+struct DeformationTransfer::Impl {
+  Vertices source;
+  Faces source_F;
+  Vertices neutral;
+  Faces reference_F;
+  std::vector<int> correspondence;
+  /// V⁻¹ of every reference triangle on the neutral (their Eq. 3's rest frame).
+  std::vector<Eigen::Matrix3d> reference_inverse;
+  detail::DeformationSystem system;
+
+  explicit Impl(Index n) : system(n) {}
+};
+
+DeformationTransfer::DeformationTransfer(const VerticesRef& source_V, const FacesRef& source_F,
+                                         const VerticesRef& reference_neutral,
+                                         const FacesRef& reference_F,
+                                         const std::vector<int>& triangle_correspondence) {
+  validate_mesh(source_V, source_F, "source_V", "source_F");
+  validate_mesh(reference_neutral, reference_F, "reference_neutral", "reference_F");
+  const Index m = source_F.rows();
+  const Index m_r = reference_F.rows();
+  std::vector<int> correspondence = triangle_correspondence;
+  if (correspondence.empty()) {
+    if (m != m_r) {
+      std::ostringstream out;
+      out << "reference_F must have the source's " << m
+          << " triangles when no triangle_correspondence is given, got " << m_r
+          << " (pass triangle_correspondence for different triangulations)";
+      throw std::invalid_argument(out.str());
+    }
+    correspondence.resize(static_cast<size_t>(m));
+    for (Index j = 0; j < m; ++j) correspondence[static_cast<size_t>(j)] = static_cast<int>(j);
+  } else {
+    if (static_cast<Index>(correspondence.size()) != m) {
+      std::ostringstream out;
+      out << "triangle_correspondence must have one entry per source triangle (" << m
+          << "), got " << correspondence.size();
+      throw std::invalid_argument(out.str());
+    }
+    for (size_t j = 0; j < correspondence.size(); ++j) {
+      if (correspondence[j] < 0 || correspondence[j] >= m_r) {
+        std::ostringstream out;
+        out << "triangle_correspondence has reference triangle " << correspondence[j]
+            << " at source triangle " << j << ", which is out of range [0, " << m_r << ")";
+        throw std::invalid_argument(out.str());
+      }
+    }
+  }
+
+  auto impl = std::make_unique<Impl>(source_V.rows());
+  impl->source = source_V;
+  impl->source_F = source_F;
+  impl->neutral = reference_neutral;
+  impl->reference_F = reference_F;
+  impl->correspondence = std::move(correspondence);
+  impl->reference_inverse.resize(static_cast<size_t>(m_r));
+  for (Index f = 0; f < m_r; ++f) {
+    impl->reference_inverse[static_cast<size_t>(f)] =
+        detail::triangle_frame(impl->neutral.row(reference_F(f, 0)),
+                               impl->neutral.row(reference_F(f, 1)),
+                               impl->neutral.row(reference_F(f, 2)))
+            .inverse();
+  }
+  impl->system.add_triangles(impl->source, impl->source_F, 1.0);
+  impl->system.finalize();
+  impl_ = std::move(impl);
+}
+
+DeformationTransfer::~DeformationTransfer() = default;
+DeformationTransfer::DeformationTransfer(DeformationTransfer&&) noexcept = default;
+DeformationTransfer& DeformationTransfer::operator=(DeformationTransfer&&) noexcept = default;
+
+Vertices DeformationTransfer::transfer(const VerticesRef& reference_V) const {
+  return transfer_many(reference_V, 1);
+}
+
+Vertices DeformationTransfer::transfer_many(const VerticesRef& references,
+                                            Index shape_count) const {
+  const Impl& d = *impl_;
+  const Index n = d.source.rows();
+  const Index n_r = d.neutral.rows();
+  const Index m = d.source_F.rows();
+  const Index m_r = d.reference_F.rows();
+  detail::validate_reference_stack(references, shape_count, n_r, "reference_V");
+  if (shape_count == 0) return Vertices(0, 3);
+
+  // Targets: row 3j + b, column 3k + a holds Q_c(j)(a, b) of blendshape k.
+  Eigen::MatrixXd targets(3 * m, 3 * shape_count);
+  std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));
+  std::vector<Eigen::Matrix3d> Q(static_cast<size_t>(m_r));
+  Eigen::MatrixXd reference_shift(m_r, 3);
+  for (Index k = 0; k < shape_count; ++k) {
+    const auto r = references.middleRows(k * n_r, n_r);
+    for (Index f = 0; f < m_r; ++f) {
+      const Eigen::RowVector3i tri = d.reference_F.row(f);
+      Q[static_cast<size_t>(f)] =
+          detail::deformation_gradient(d.reference_inverse[static_cast<size_t>(f)], r, tri);
+      reference_shift.row(f) =
+          ((r.row(tri(0)) + r.row(tri(1)) + r.row(tri(2))) -
+           (d.neutral.row(tri(0)) + d.neutral.row(tri(1)) + d.neutral.row(tri(2)))) /
+          3.0;
+    }
+    Eigen::MatrixXd& shift = centroid_shift[static_cast<size_t>(k)];
+    shift.resize(m, 3);
+    for (Index j = 0; j < m; ++j) {
+      const int c = d.correspondence[static_cast<size_t>(j)];
+      targets.block(3 * j, 3 * k, 3, 3) = Q[static_cast<size_t>(c)].transpose();
+      shift.row(j) = reference_shift.row(c);
+    }
+  }
+  Eigen::MatrixXd X = d.system.solve(targets);
+  Vertices out(n * shape_count, 3);
+  for (Index k = 0; k < shape_count; ++k) {
+    auto block = X.middleCols(3 * k, 3);
+    detail::shift_components(block, d.source, d.source_F, centroid_shift[static_cast<size_t>(k)],
+                             d.system.component(), d.system.component_count());
+    out.middleRows(k * n, n) = block;
+  }
+  return out;
+}
+
+Index DeformationTransfer::vertex_count() const { return impl_->source.rows(); }
+Index DeformationTransfer::face_count() const { return impl_->source_F.rows(); }
+Index DeformationTransfer::reference_vertex_count() const { return impl_->neutral.rows(); }
+const Vertices& DeformationTransfer::source_vertices() const { return impl_->source; }
+const std::vector<int>& DeformationTransfer::triangle_correspondence() const {
+  return impl_->correspondence;
+}
+int DeformationTransfer::component_count() const { return impl_->system.component_count(); }
+Index DeformationTransfer::system_size() const { return impl_->system.normal_matrix().rows(); }
+Index DeformationTransfer::factor_nonzeros() const { return impl_->system.factor_nonzeros(); }
+
+}  // namespace blendcore

@@ -1,0 +1,273 @@
+// Bindings for delta_transfer.hpp, deformation_transfer.hpp, contact_aware_transfer.hpp,
+// boundary_loops.hpp and contact_detection.hpp. Solvers are built and every transfer runs with
+// the GIL released, so Python threads can share one solver.
+#include <pybind11/eigen.h>
+#include <pybind11/stl.h>
+
+#include <blendcore/boundary_loops.hpp>
+#include <blendcore/contact_aware_transfer.hpp>
+#include <blendcore/contact_detection.hpp>
+#include <blendcore/deformation_transfer.hpp>
+#include <blendcore/delta_transfer.hpp>
+#include <blendcore/validation.hpp>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+#include "conversions.hpp"
+#include "docstrings_deformation.hpp"
+
+namespace blendcore::python {
+namespace {
+
+std::vector<int> as_index_vector(const py::handle& obj, const char* name) {
+  py::array a = py::array::ensure(obj);
+  if (!a || a.ndim() != 1 || std::string("iu").find(a.dtype().kind()) == std::string::npos) {
+    throw std::invalid_argument(std::string(name) + " must be a 1-D integer array");
+  }
+  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
+  std::vector<int> out(static_cast<size_t>(a.shape(0)));
+  for (size_t i = 0; i < out.size(); ++i) {
+    const long long v = wide.data()[i];
+    if (v < 0 || v > std::numeric_limits<int>::max()) {
+      throw std::invalid_argument(std::string(name) + " has index " + std::to_string(v) +
+                                  " at position " + std::to_string(i) + ", which is out of range");
+    }
+    out[i] = static_cast<int>(v);
+  }
+  return out;
+}
+
+py::list loops_to_python(const std::vector<std::vector<int>>& loops) {
+  py::list out;
+  for (const auto& loop : loops) {
+    py::array_t<int> a(static_cast<py::ssize_t>(loop.size()));
+    std::copy(loop.begin(), loop.end(), a.mutable_data());
+    out.append(a);
+  }
+  return out;
+}
+
+py::tuple contacts_to_python(const Contacts& c) {
+  const py::ssize_t k = static_cast<py::ssize_t>(c.size());
+  py::array_t<int> vertex(k), face(k);
+  py::array_t<double> barycentric({k, py::ssize_t(3)}), distance(k);
+  for (py::ssize_t i = 0; i < k; ++i) {
+    vertex.mutable_data()[i] = c.vertex[static_cast<size_t>(i)];
+    face.mutable_data()[i] = c.face[static_cast<size_t>(i)];
+    distance.mutable_data()[i] = c.distance[static_cast<size_t>(i)];
+    for (int j = 0; j < 3; ++j) {
+      barycentric.mutable_data()[3 * i + j] = c.barycentric[static_cast<size_t>(i)](j);
+    }
+  }
+  return py::make_tuple(vertex, face, barycentric, distance);
+}
+
+/// transfer / transfer_many bound the same way for every class.
+template <typename Class, typename PyClass>
+void bind_transfer_methods(PyClass& cls) {
+  cls.def(
+         "transfer",
+         [](const Class& self, const py::handle& reference_V) {
+           const VerticesView reference = as_vertices(reference_V, "reference_V");
+           Vertices o;
+           {
+             py::gil_scoped_release release;
+             o = self.transfer(reference.map);
+           }
+           return to_numpy(std::move(o));
+         },
+         py::arg("reference_V"),
+         "transfer(reference_V) -> ndarray (n, 3): one reference blendshape onto the source.")
+      .def(
+          "transfer_many",
+          [](const Class& self, const py::handle& references) {
+            Index count = 0;
+            const VerticesView stack = as_vertex_stack(references, "references", count);
+            Vertices o;
+            {
+              py::gil_scoped_release release;
+              o = self.transfer_many(stack.map, count);
+            }
+            return to_numpy_stack(std::move(o), count, self.vertex_count());
+          },
+          py::arg("references"),
+          "transfer_many(references) -> ndarray (k, n, 3): transfer() for a stack (k, n_r, 3), "
+          "one multi-column solve.")
+      .def_property_readonly("vertex_count", &Class::vertex_count)
+      .def_property_readonly("face_count", &Class::face_count)
+      .def_property_readonly("source_vertices",
+                             [](const Class& self) { return Vertices(self.source_vertices()); });
+}
+
+}  // namespace
+
+void bind_deformation_transfer(py::module_& m) {
+  py::class_<DeltaTransfer> delta(m, "DeltaTransfer", doc::delta_transfer);
+  delta.def(py::init([](const py::handle& source_V, const py::handle& source_F,
+                        const py::handle& reference_neutral) {
+              const VerticesView s = as_vertices(source_V, "source_V");
+              const RowMatrixXi f = as_faces(source_F, "source_F");
+              const VerticesView r = as_vertices(reference_neutral, "reference_neutral");
+              py::gil_scoped_release release;
+              return std::make_unique<DeltaTransfer>(s.map, f, r.map);
+            }),
+            py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"));
+  bind_transfer_methods<DeltaTransfer>(delta);
+  delta.def("__repr__", [](const DeltaTransfer& self) {
+    return "DeltaTransfer(vertex_count=" + std::to_string(self.vertex_count()) + ")";
+  });
+
+  py::class_<DeformationTransfer> dt(m, "DeformationTransfer", doc::deformation_transfer);
+  dt.def(py::init([](const py::handle& source_V, const py::handle& source_F,
+                     const py::handle& reference_neutral, const py::handle& reference_F,
+                     const py::object& triangle_correspondence) {
+           const VerticesView s = as_vertices(source_V, "source_V");
+           const RowMatrixXi f = as_faces(source_F, "source_F");
+           const VerticesView r = as_vertices(reference_neutral, "reference_neutral");
+           const RowMatrixXi rf = as_faces(reference_F, "reference_F");
+           std::vector<int> correspondence;
+           if (!triangle_correspondence.is_none()) {
+             correspondence = as_index_vector(triangle_correspondence, "triangle_correspondence");
+             if (correspondence.empty()) {
+               throw std::invalid_argument("triangle_correspondence must not be empty");
+             }
+           }
+           py::gil_scoped_release release;
+           return std::make_unique<DeformationTransfer>(s.map, f, r.map, rf, correspondence);
+         }),
+         py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"),
+         py::arg("reference_F"), py::arg("triangle_correspondence") = py::none());
+  bind_transfer_methods<DeformationTransfer>(dt);
+  dt.def_property_readonly("reference_vertex_count", &DeformationTransfer::reference_vertex_count)
+      .def_property_readonly("component_count", &DeformationTransfer::component_count)
+      .def_property_readonly("system_size", &DeformationTransfer::system_size)
+      .def_property_readonly("factor_nonzeros", &DeformationTransfer::factor_nonzeros)
+      .def_property_readonly("triangle_correspondence",
+                             [](const DeformationTransfer& self) {
+                               return self.triangle_correspondence();
+                             })
+      .def("__repr__", [](const DeformationTransfer& self) {
+        return "DeformationTransfer(vertex_count=" + std::to_string(self.vertex_count()) +
+               ", face_count=" + std::to_string(self.face_count()) + ")";
+      });
+
+  py::class_<ContactAwareTransfer> ca(m, "ContactAwareTransfer", doc::contact_aware_transfer);
+  ca.def(py::init([](const py::handle& source_V, const py::handle& source_F,
+                     const py::handle& reference_neutral, const py::handle& reference_F,
+                     const py::object& openings, const py::object& contact_shapes,
+                     double virtual_weight, double contact_weight, double laplacian_weight,
+                     double contact_distance, double min_separation,
+                     double min_virtual_quality) {
+           const VerticesView s = as_vertices(source_V, "source_V");
+           const RowMatrixXi f = as_faces(source_F, "source_F");
+           const VerticesView r = as_vertices(reference_neutral, "reference_neutral");
+           const RowMatrixXi rf = as_faces(reference_F, "reference_F");
+           ContactAwareOptions options;
+           if (!openings.is_none()) {
+             std::vector<std::vector<int>> loops;
+             size_t i = 0;
+             for (const py::handle& loop : openings) {
+               loops.push_back(as_index_vector(loop, ("openings[" + std::to_string(i++) + "]").c_str()));
+             }
+             options.openings = std::move(loops);
+           }
+           options.virtual_weight = virtual_weight;
+           options.contact_weight = contact_weight;
+           options.laplacian_weight = laplacian_weight;
+           options.contact_distance = contact_distance;
+           options.min_separation = min_separation;
+           options.min_virtual_quality = min_virtual_quality;
+           Index count = 0;
+           std::optional<VerticesView> shapes;
+           if (!contact_shapes.is_none()) shapes.emplace(as_vertex_stack(contact_shapes, "contact_shapes", count));
+           const RowMatrixXd none(0, 3);
+           py::gil_scoped_release release;
+           return std::make_unique<ContactAwareTransfer>(
+               s.map, f, r.map, rf, shapes ? VerticesRef(shapes->map) : VerticesRef(none), count,
+               options);
+         }),
+         py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"),
+         py::arg("reference_F"), py::arg("openings") = py::none(),
+         py::arg("contact_shapes") = py::none(), py::arg("virtual_weight") = 1.0,
+         py::arg("contact_weight") = 10.0, py::arg("laplacian_weight") = 0.1,
+         py::arg("contact_distance") = 0.0, py::arg("min_separation") = 0.0,
+         py::arg("min_virtual_quality") = 0.01);
+  bind_transfer_methods<ContactAwareTransfer>(ca);
+  ca.def_property_readonly("openings",
+                           [](const ContactAwareTransfer& self) { return loops_to_python(self.openings()); })
+      .def_property_readonly("virtual_faces",
+                             [](const ContactAwareTransfer& self) { return Faces(self.virtual_faces()); })
+      .def_property_readonly("contacts",
+                             [](const ContactAwareTransfer& self) { return contacts_to_python(self.contacts()); })
+      .def_property_readonly("component_count", &ContactAwareTransfer::component_count)
+      .def_property_readonly("system_size", &ContactAwareTransfer::system_size)
+      .def_property_readonly("factor_nonzeros", &ContactAwareTransfer::factor_nonzeros)
+      .def("__repr__", [](const ContactAwareTransfer& self) {
+        return "ContactAwareTransfer(vertex_count=" + std::to_string(self.vertex_count()) +
+               ", openings=" + std::to_string(self.openings().size()) +
+               ", virtual_faces=" + std::to_string(self.virtual_faces().rows()) +
+               ", contacts=" + std::to_string(self.contacts().size()) + ")";
+      });
+
+  m.def(
+      "boundary_loops",
+      [](const py::handle& F, Index vertex_count) {
+        return loops_to_python(boundary_loops(as_faces(F, "F"), vertex_count));
+      },
+      py::arg("F"), py::arg("vertex_count"), doc::boundary_loops);
+  m.def(
+      "find_openings",
+      [](const py::handle& V, const py::handle& F) {
+        const VerticesView v = as_vertices(V, "V");
+        return loops_to_python(find_openings(v.map, as_faces(F, "F")));
+      },
+      py::arg("V"), py::arg("F"), doc::find_openings);
+  m.def(
+      "span_opening",
+      [](const py::handle& V, const py::handle& loop) {
+        const VerticesView v = as_vertices(V, "V");
+        validate_vertices(v.map, "V");
+        return span_opening(v.map, as_index_vector(loop, "loop"));
+      },
+      py::arg("V"), py::arg("loop"), doc::span_opening);
+  m.def(
+      "find_contacts",
+      [](const py::handle& neutral, const py::handle& F, const py::handle& blendshape,
+         double contact_distance, double min_separation) {
+        const VerticesView n = as_vertices(neutral, "neutral");
+        const RowMatrixXi f = as_faces(F, "F");
+        const VerticesView b = as_vertices(blendshape, "blendshape");
+        Contacts c;
+        {
+          py::gil_scoped_release release;
+          c = find_contacts(n.map, f, b.map, contact_distance, min_separation);
+        }
+        return contacts_to_python(c);
+      },
+      py::arg("neutral"), py::arg("F"), py::arg("blendshape"), py::arg("contact_distance") = 0.0,
+      py::arg("min_separation") = 0.0, doc::find_contacts);
+  m.def(
+      "contact_gaps",
+      [](const py::handle& V, const py::handle& F, const py::handle& vertex,
+         const py::handle& face, const Eigen::MatrixXd& barycentric) {
+        const VerticesView v = as_vertices(V, "V");
+        Contacts c;
+        c.vertex = as_index_vector(vertex, "vertex");
+        c.face = as_index_vector(face, "face");
+        if (c.face.size() != c.vertex.size() || barycentric.rows() != static_cast<Index>(c.vertex.size()) ||
+            barycentric.cols() != 3) {
+          throw std::invalid_argument("vertex, face and barycentric must describe the same "
+                                      "number of contacts (barycentric (k, 3))");
+        }
+        for (Index i = 0; i < barycentric.rows(); ++i) c.barycentric.push_back(barycentric.row(i).transpose());
+        c.distance.assign(c.vertex.size(), 0.0);
+        return contact_gaps(v.map, as_faces(F, "F"), c);
+      },
+      py::arg("V"), py::arg("F"), py::arg("vertex"), py::arg("face"), py::arg("barycentric"),
+      doc::contact_gaps);
+}
+
+}  // namespace blendcore::python
