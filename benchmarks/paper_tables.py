@@ -60,7 +60,7 @@ CONTACT_SHAPES = ("eyeBlink_L", "eyeBlink_R", "mouthClose")
 CONTACT_CLOSE_CM = 0.08     # a pair is in contact in the target when closer than 0.8 mm ...
 CONTACT_APART_CM = 0.2      # ... and at least 2 mm apart in the neutral
 QUICK_SHAPES = ("jawOpen", "mouthSmile_L", "eyeBlink_L", "eyeBlink_R", "mouthClose")
-FIGURE_SHAPES = ("jawOpen", "mouthSmile_L", "eyeBlink_L", "mouthClose")
+FIGURE_SHAPES = ("jawOpen", "mouthLeft", "eyeBlink_L", "mouthClose")
 LAM = 1.0                   # the paper's lambda for Eq. 8 (and every structure-aware solve)
 
 
@@ -335,6 +335,9 @@ def _deformation(bc, src: Source, rig: Rig) -> Bound:
 
 def _contact_aware(bc, src: Source, rig: Rig) -> Bound:
     extra = _same_topology_or_map(bc, "ContactAwareTransfer", src, rig)
+    if "contact_shapes" in parameters(bc.ContactAwareTransfer):
+        # Saito detects the contacts in the reference's closing shapes
+        extra["contact_shapes"] = np.stack([rig.expressions[rig.index(c)] for c in CONTACT_SHAPES])
     return _wrap(bc.ContactAwareTransfer(src.V, src.F, rig.neutral, rig.F, **extra))
 
 
@@ -490,9 +493,16 @@ class Result:
     equivariance: float = float("nan")
 
 
-def run_one(bc, method: Method, src: Source, rig: Rig, contacts: Dict[str, np.ndarray], keep: bool):
-    """Build the method for the source, transfer every selected shape one by one (timed),
-    then as one batch (timed, checked equal) and measure. Returns (Result, outputs or None)."""
+SLOW_CALL_S = 0.05   # calls slower than this are not repeated for timing
+
+
+def run_one(bc, method: Method, src: Source, rig: Rig, contacts: Dict[str, np.ndarray], keep: bool,
+            repeats: int = 1, time_single: bool = True):
+    """Build the method for the source (timed), transfer all selected shapes as one batch
+    (timed) and measure. With ``time_single`` also transfer every shape with its own
+    ``transfer`` call, timed as the best of ``repeats`` calls (one for calls over SLOW_CALL_S)
+    against noise from other processes, and check that both give the same result.
+    Returns (Result, outputs or None)."""
     res = Result(src.name, method.name)
     try:
         start = time.perf_counter()
@@ -509,19 +519,26 @@ def run_one(bc, method: Method, src: Source, rig: Rig, contacts: Dict[str, np.nd
         return res, None
     shapes = rig.shapes
     try:
-        outputs = np.empty((len(shapes),) + src.V.shape)
-        for j, r in enumerate(shapes):
-            start = time.perf_counter()
-            outputs[j] = runner.transfer(r)
-            res.times.append(time.perf_counter() - start)
         start = time.perf_counter()
-        batch = np.asarray(runner.transfer_many(shapes))
+        outputs = np.asarray(runner.transfer_many(shapes), dtype=np.float64)
         res.batch_s = (time.perf_counter() - start) / len(shapes)
+        if outputs.shape != (len(shapes),) + src.V.shape:
+            raise ValueError(f"transfer_many returned shape {outputs.shape}")
+        if time_single:
+            single = np.empty_like(outputs)
+            for j, r in enumerate(shapes):
+                best = float("inf")
+                for attempt in range(max(1, repeats)):
+                    start = time.perf_counter()
+                    single[j] = runner.transfer(r)
+                    best = min(best, time.perf_counter() - start)
+                    if best > SLOW_CALL_S:
+                        break
+                res.times.append(best)
+            res.batch_mismatch = float(np.abs(single - outputs).max() / np.abs(src.V).max())
     except Exception as exc:
         res.status, res.reason = "failed", f"{type(exc).__name__}: {exc}"
         return res, None
-    size = np.abs(src.V).max()
-    res.batch_mismatch = float(np.abs(batch - outputs).max() / size)
     if not np.all(np.isfinite(outputs)):
         res.status, res.reason = "failed", "non-finite output"
         return res, None
@@ -542,8 +559,10 @@ def run_one(bc, method: Method, src: Source, rig: Rig, contacts: Dict[str, np.nd
 
 
 def evaluate(bc, rig: Rig, sources: Sequence[Source], methods: Sequence[Method] = tuple(METHODS) + tuple(YARDSTICKS),
-             keep: Sequence[str] = (), log=print):
-    """Run every method on every source. Returns (results, kept outputs {(source, method): (k, n, 3)})."""
+             keep: Sequence[str] = (), log=print, repeats: int = 1,
+             timed: Sequence[str] = ("identity_A", "remeshed")):
+    """Run every method on every source; single calls are timed on the ``timed`` sources only.
+    Returns (results, kept outputs {(source, method): (k, n, 3)}, contact pairs)."""
     contacts = {name: contact_pairs(rig.neutral, rig.expressions[rig.index(name)]) for name in CONTACT_SHAPES}
     moved = {s.name: s for s in sources if s.base is not None}
     by_name = {s.name: s for s in sources}
@@ -552,13 +571,14 @@ def evaluate(bc, rig: Rig, sources: Sequence[Source], methods: Sequence[Method] 
     kept: Dict[tuple, np.ndarray] = {}
     for src in sources:
         for method in methods:
-            res, out = run_one(bc, method, src, rig, contacts, keep=src.name in need)
+            res, out = run_one(bc, method, src, rig, contacts, keep=src.name in need,
+                               repeats=repeats, time_single=src.name in timed and not method.yardstick)
             results.append(res)
             if out is not None:
                 kept[(src.name, method.name)] = out
             note = res.reason if res.status != "ok" else (
                 f"e={np.mean(res.e):.4g} truth={res.truth_rel:.3g} setup={res.setup_s:.3f}s "
-                f"t={np.mean(res.times) * 1e3:.1f}ms")
+                f"batch t={res.batch_s * 1e3:.1f}ms/shape")
             log(f"  {src.name:15s} {method.name:36s} {res.status:15s} {note}")
     for res in results:
         src = by_name[res.source]
@@ -820,7 +840,7 @@ def per_shape_rows(results: Sequence[Result], rig: Rig):
             continue
         for j, name in enumerate(rig.shape_names):
             rows.append([res.source, res.method, "ok", name, res.e[j], res.e_dist[j], res.e_grad[j],
-                         res.truth_rms_mm[j], res.times[j]])
+                         res.truth_rms_mm[j], res.times[j] if res.times else ""])
     return (["source", "method", "status", "shape", "e", "e_distribution", "e_gradient", "truth_rms_mm",
              "transfer_s"], rows)
 
@@ -887,8 +907,9 @@ def render_figure(path: Path, rig: Rig, src: Source, kept: Dict[tuple, np.ndarra
             err_mm = np.linalg.norm(out - src.truth[j], axis=1) * 10.0 / src.scale
             draw_mesh(axes[i, c], out, src.F, vertex_values=err_mm, cmap=cmap, vmax=vmax_mm, center=center,
                       half_extent=half)
-            axes[i, c].text(0.5, 0.0, f"{np.sqrt((err_mm ** 2).mean()):.2f} mm", transform=axes[i, c].transAxes,
-                            ha="center", va="top", fontsize=6)
+            key = " (key)" if m.class_name == "ExampleBasedCloning" and name in EXAMPLE_KEYS else ""
+            axes[i, c].text(0.5, 0.0, f"{np.sqrt((err_mm ** 2).mean()):.2f} mm{key}",
+                            transform=axes[i, c].transAxes, ha="center", va="top", fontsize=6)
     titles = ["reference", f"truth ({src.name})"] + [m.short or m.name for m in ok]
     for c, t in enumerate(titles):
         axes[0, c].set_title(t, fontsize=7)
@@ -913,7 +934,11 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="ICT-FaceKit folder (ict_facekit.npz)")
     parser.add_argument("--figure", type=Path, default=None, help="figure path (default OUTPUT/figure5.png)")
     parser.add_argument("--no-figure", action="store_true")
+    parser.add_argument("--repeats", type=int, default=None,
+                        help="time each transfer call as the best of this many (default 3; 1 with --quick)")
     args = parser.parse_args(argv)
+    if args.repeats is None:
+        args.repeats = 1 if args.quick else 3
 
     import blendcore as bc
 
@@ -930,7 +955,7 @@ def main(argv=None) -> int:
     missing = sorted({m.class_name for m in METHODS if not hasattr(bc, m.class_name)})
     if missing:
         print("not available in this build: " + ", ".join(f"bc.{c}" for c in missing))
-    results, kept, contacts = evaluate(bc, rig, sources, keep=[figure_source])
+    results, kept, contacts = evaluate(bc, rig, sources, keep=[figure_source], repeats=args.repeats)
     sweep_source = next(s for s in sources if s.name == "identity_A")
     sweep = lambda_sweep(bc, rig, sweep_source)
     remeshed = "remeshed" if any(s.name == "remeshed" for s in sources) else None
@@ -948,7 +973,7 @@ def main(argv=None) -> int:
     (args.output / "machine.txt").write_text(info + "\n")
     sources_md = "\n".join(f"- `{s.name}` ({len(s.V)} vertices): {s.description}" for s in sources)
     mode = "--quick" if args.quick else "full"
-    text = (f"# blendcore: the paper's comparison on ICT-FaceKit ({mode} run)\n\n"
+    text = (f"# blendcore: the paper's comparison on ICT-FaceKit ({mode} run, timings best of {args.repeats})\n\n"
             f"Reference: ICT-FaceKit {'narrow' if args.quick else 'full'} face area ({len(rig.neutral)} vertices), "
             f"{len(rig.selected)} blendshapes. Sources:\n\n{sources_md}\n\n{md}\n"
             f"### Machine\n\n```\n{info}\n```\n")

@@ -97,7 +97,10 @@ for (s, m), r in truth.items():
 
 for r in rows("table2_time.csv"):
     if r["status"] == "ok" and r["method"] not in {y.name for y in pt.YARDSTICKS}:
-        check(number(r["setup_s"]) >= 0 and number(r["transfer_s_mean"]) > 0, f"timing of {r['method']}")
+        check(number(r["setup_s"]) >= 0 and number(r["batch_s_per_shape"]) > 0, f"timing of {r['method']}")
+        if r["source"] not in ("identity_A", "remeshed"):   # single calls are timed on these two
+            continue
+        check(number(r["transfer_s_mean"]) > 0, f"single-call timing of {r['method']} on {r['source']}")
         check(number(r["batch_vs_single_max_rel_diff"]) < 1e-8,
               f"{r['source']} / {r['method']}: transfer_many differs from transfer by {r['batch_vs_single_max_rel_diff']}")
 
