@@ -499,9 +499,10 @@ SLOW_CALL_S = 0.05   # calls slower than this are not repeated for timing
 def run_one(bc, method: Method, src: Source, rig: Rig, contacts: Dict[str, np.ndarray], keep: bool,
             repeats: int = 1, time_single: bool = True):
     """Build the method for the source (timed), transfer all selected shapes as one batch
-    (timed) and measure. With ``time_single`` also transfer every shape with its own
-    ``transfer`` call, timed as the best of ``repeats`` calls (one for calls over SLOW_CALL_S)
-    against noise from other processes, and check that both give the same result.
+    (timed) and measure. With ``time_single`` (the timed sources) the batch is timed as the
+    best of ``repeats`` runs and every shape is also transferred by its own ``transfer`` call,
+    timed as the best of ``repeats`` calls -- against noise from other processes; calls over
+    SLOW_CALL_S per shape are not repeated -- and the two results are checked to agree.
     Returns (Result, outputs or None)."""
     res = Result(src.name, method.name)
     try:
@@ -519,9 +520,14 @@ def run_one(bc, method: Method, src: Source, rig: Rig, contacts: Dict[str, np.nd
         return res, None
     shapes = rig.shapes
     try:
-        start = time.perf_counter()
-        outputs = np.asarray(runner.transfer_many(shapes), dtype=np.float64)
-        res.batch_s = (time.perf_counter() - start) / len(shapes)
+        best = float("inf")
+        for attempt in range(max(1, repeats)):   # the batch, best of `repeats` when it is fast
+            start = time.perf_counter()
+            outputs = np.asarray(runner.transfer_many(shapes), dtype=np.float64)
+            best = min(best, time.perf_counter() - start)
+            if best > SLOW_CALL_S * len(shapes) or not time_single:
+                break
+        res.batch_s = best / len(shapes)
         if outputs.shape != (len(shapes),) + src.V.shape:
             raise ValueError(f"transfer_many returned shape {outputs.shape}")
         if time_single:
@@ -927,6 +933,20 @@ def render_figure(path: Path, rig: Rig, src: Source, kept: Dict[tuple, np.ndarra
 # ----------------------------------------------------------------------------------------------
 
 
+DOCS_BEGIN = "<!-- paper_tables:begin -->"
+DOCS_END = "<!-- paper_tables:end -->"
+
+
+def update_docs(path: Path, block: str) -> None:
+    """Replace what lies between the DOCS_BEGIN and DOCS_END marker lines of ``path``."""
+    text = Path(path).read_text()
+    start, end = text.find(DOCS_BEGIN), text.find(DOCS_END)
+    if start < 0 or end < start:
+        raise ValueError(f"{path} lacks the markers {DOCS_BEGIN} ... {DOCS_END}")
+    head = text[: start + len(DOCS_BEGIN)]
+    Path(path).write_text(head + "\n" + block.rstrip("\n") + "\n" + text[end:])
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="narrow face area, 5 blendshapes, 4 sources (CI)")
@@ -934,6 +954,9 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="ICT-FaceKit folder (ict_facekit.npz)")
     parser.add_argument("--figure", type=Path, default=None, help="figure path (default OUTPUT/figure5.png)")
     parser.add_argument("--no-figure", action="store_true")
+    parser.add_argument("--docs", type=Path, default=None,
+                        help=f"also replace the text between {DOCS_BEGIN!r} and {DOCS_END!r} in this file "
+                             "(docs/evaluation.md) with the tables")
     parser.add_argument("--repeats", type=int, default=None,
                         help="time each transfer call as the best of this many (default 3; 1 with --quick)")
     args = parser.parse_args(argv)
@@ -986,6 +1009,9 @@ def main(argv=None) -> int:
     elapsed = time.perf_counter() - wall
     text += f"\nTotal wall time of this run: {elapsed:.1f} s.\n"
     (args.output / "tables.md").write_text(text)
+    if args.docs is not None:
+        update_docs(args.docs, text.split("\n", 1)[1].lstrip("\n"))
+        print(f"updated the generated block of {args.docs}")
     print()
     print(text)
     print(f"wrote {args.output}/tables.md, {len(csvs) + 1} CSV files, machine.txt")

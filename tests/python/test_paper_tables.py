@@ -275,3 +275,13 @@ def test_mean_sigma_and_fmt():
     assert pt.mean_sigma([1.0, 3.0]) == (2.0, 1.0)
     assert all(math.isnan(v) for v in pt.mean_sigma([]))
     assert pt.fmt(float("nan")) == "–" and pt.fmt(0.0971) == "0.0971" and pt.fmt(2.06e4) == "2.06e+04"
+
+
+def test_update_docs_replaces_only_the_generated_block(tmp_path):
+    doc = tmp_path / "evaluation.md"
+    doc.write_text(f"intro\n{pt.DOCS_BEGIN}\nold tables\n{pt.DOCS_END}\noutro\n")
+    pt.update_docs(doc, "| new | table |\n")
+    assert doc.read_text() == f"intro\n{pt.DOCS_BEGIN}\n| new | table |\n{pt.DOCS_END}\noutro\n"
+    (tmp_path / "bare.md").write_text("no markers\n")
+    with pytest.raises(ValueError, match="markers"):
+        pt.update_docs(tmp_path / "bare.md", "x")
