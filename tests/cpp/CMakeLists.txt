@@ -13,6 +13,7 @@ set(BLENDCORE_CPP_TESTS
   test_robustness
   test_concurrency
   test_cholesky_solver
+  test_deformation_transfer
 )
 foreach(name IN LISTS BLENDCORE_CPP_TESTS)
   add_executable(${name} ${name}.cpp test_meshes.cpp)
