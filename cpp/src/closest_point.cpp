@@ -116,6 +116,15 @@ TriangleTree::TriangleTree(const VerticesRef& V, const FacesRef& F) {
     centroids_[static_cast<size_t>(f)] =
         (V_.row(F_(f, 0)) + V_.row(F_(f, 1)) + V_.row(F_(f, 2))).transpose() / 3.0;
   }
+  normals_.resize(static_cast<size_t>(m));
+  for (int f = 0; f < m; ++f) {
+    const Eigen::Vector3d a = V_.row(F_(f, 0)).transpose();
+    const Eigen::Vector3d normal =
+        (V_.row(F_(f, 1)).transpose() - a).cross(V_.row(F_(f, 2)).transpose() - a);
+    const double length = normal.norm();
+    normals_[static_cast<size_t>(f)] = length > 0.0 ? Eigen::Vector3d(normal / length)
+                                                    : Eigen::Vector3d::Zero();
+  }
   nodes_.reserve(static_cast<size_t>(2 * (m / kLeafSize + 1)));
   build(0, m);
   centroids_.clear();
@@ -159,11 +168,15 @@ int TriangleTree::build(int begin, int end) {
   return index;
 }
 
-void TriangleTree::descend(int index, const Eigen::Vector3d& p, SurfacePoint& best) const {
+void TriangleTree::descend(int index, const Eigen::Vector3d& p, SurfacePoint& best,
+                           const Eigen::Vector3d* direction, double min_cosine) const {
   const Node& node = nodes_[static_cast<size_t>(index)];
   if (node.left < 0) {
     for (int i = node.begin; i < node.end; ++i) {
       const int f = order_[static_cast<size_t>(i)];
+      if (direction != nullptr && normals_[static_cast<size_t>(f)].dot(*direction) < min_cosine) {
+        continue;
+      }
       SurfacePoint candidate = closest_point_on_triangle(
           p, V_.row(F_(f, 0)).transpose(), V_.row(F_(f, 1)).transpose(),
           V_.row(F_(f, 2)).transpose());
@@ -183,15 +196,23 @@ void TriangleTree::descend(int index, const Eigen::Vector3d& p, SurfacePoint& be
   const int far_child = left_first ? node.right : node.left;
   const double d_near = left_first ? d_left : d_right;
   const double d_far = left_first ? d_right : d_left;
-  if (d_near < best.squared_distance) descend(near_child, p, best);
-  if (d_far < best.squared_distance) descend(far_child, p, best);
+  if (d_near < best.squared_distance) descend(near_child, p, best, direction, min_cosine);
+  if (d_far < best.squared_distance) descend(far_child, p, best, direction, min_cosine);
 }
 
 SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p) const {
   SurfacePoint best;
   best.squared_distance = std::numeric_limits<double>::infinity();
-  descend(0, p, best);
+  descend(0, p, best, nullptr, 0.0);
   return best;
+}
+
+SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
+                                         double min_cosine) const {
+  SurfacePoint best;
+  best.squared_distance = std::numeric_limits<double>::infinity();
+  descend(0, p, best, &direction, min_cosine);
+  return best.face >= 0 ? best : closest_point(p);
 }
 
 std::vector<SurfacePoint> TriangleTree::closest_points(const VerticesRef& P) const {

@@ -22,6 +22,7 @@ struct ExpressionCloning::Impl {
   Vertices reference_neutral;
   Index landmark_count = 0;
   int adjustment_rings = 0;
+  double projection_min_cosine = 0.0;
   std::unique_ptr<RbfWarp> warp;
   Vertices warped;
   Eigen::VectorXi faces;       // reference triangle per source vertex
@@ -107,7 +108,8 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
                                      const FacesRef& reference_F,
                                      const std::vector<Index>& source_landmarks,
                                      const std::vector<Index>& reference_landmarks,
-                                     RbfKernel kernel, int adjustment_rings) {
+                                     RbfKernel kernel, int adjustment_rings,
+                                     double projection_min_cosine) {
   validate_mesh(source_V, source_F, "source_V", "source_F");
   validate_mesh(reference_neutral, reference_F, "reference_neutral", "reference_F");
   if (source_landmarks.size() != reference_landmarks.size()) {
@@ -125,6 +127,10 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
   }
   validate_landmarks(source_landmarks, source_V.rows(), "source_landmarks");
   validate_landmarks(reference_landmarks, reference_neutral.rows(), "reference_landmarks");
+  if (!(projection_min_cosine >= -1.0 && projection_min_cosine <= 1.0)) {
+    throw std::invalid_argument("projection_min_cosine must be in [-1, 1], got " +
+                                std::to_string(projection_min_cosine));
+  }
   if (adjustment_rings < 0 || adjustment_rings > 64) {
     throw std::invalid_argument("adjustment_rings must be in [0, 64], got " +
                                 std::to_string(adjustment_rings));
@@ -137,6 +143,7 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
   const Index L = static_cast<Index>(source_landmarks.size());
   impl->landmark_count = L;
   impl->adjustment_rings = adjustment_rings;
+  impl->projection_min_cosine = projection_min_cosine;
   const Vertices& s = impl->source;
   const Vertices& ref = impl->reference_neutral;
   const Index n = s.rows();
@@ -160,7 +167,13 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
 
   // 2. Dense correspondence: project every source vertex onto the warped reference.
   const TriangleTree tree(impl->warped, reference_F);
-  const std::vector<SurfacePoint> projections = tree.closest_points(s);
+  const Vertices source_normals = vertex_normals(s, source_F);
+  std::vector<SurfacePoint> projections(static_cast<size_t>(n));
+  for (Index i = 0; i < n; ++i) {
+    // Only triangles facing the source vertex's way: keeps the upper lip on the upper lip.
+    projections[static_cast<size_t>(i)] = tree.closest_point(
+        s.row(i).transpose(), source_normals.row(i).transpose(), projection_min_cosine);
+  }
   impl->faces.resize(n);
   impl->corners.resize(n, 3);
   impl->barycentric.resize(n, 3);
@@ -187,7 +200,6 @@ ExpressionCloning::ExpressionCloning(const VerticesRef& source_V, const FacesRef
 
   // 3. Motion-vector adjustment: per-vertex rotation (Procrustes on matched one-rings and
   // normals) and scale (area ratio of the matched one-rings).
-  const Vertices source_normals = vertex_normals(s, source_F);
   std::vector<Eigen::Matrix3d> H(static_cast<size_t>(n), Eigen::Matrix3d::Zero());
   std::vector<double> edge_weight(static_cast<size_t>(n), 0.0);
   Eigen::VectorXd source_area = Eigen::VectorXd::Zero(n), image_area = Eigen::VectorXd::Zero(n);
@@ -341,6 +353,9 @@ Index ExpressionCloning::reference_vertex_count() const {
 }
 Index ExpressionCloning::landmark_count() const { return impl_->landmark_count; }
 int ExpressionCloning::adjustment_rings() const { return impl_->adjustment_rings; }
+double ExpressionCloning::projection_min_cosine() const {
+  return impl_->projection_min_cosine;
+}
 RbfKernel ExpressionCloning::kernel() const { return impl_->warp->kernel(); }
 const Vertices& ExpressionCloning::source_vertices() const { return impl_->source; }
 const Vertices& ExpressionCloning::warped_reference() const { return impl_->warped; }

@@ -107,7 +107,8 @@ void bind_expression_cloning(py::module_& m) {
       .def(py::init([](const py::handle& source_V, const py::handle& source_F,
                        const py::handle& reference_neutral, const py::handle& reference_F,
                        const py::handle& source_landmarks, const py::handle& reference_landmarks,
-                       const std::string& kernel, int adjustment_rings) {
+                       const std::string& kernel, int adjustment_rings,
+                       double projection_min_cosine) {
              const RbfKernel k = parse_rbf_kernel(kernel);
              const VerticesView s = as_vertices(source_V, "source_V");
              const RowMatrixXi sf = as_faces(source_F, "source_F");
@@ -117,11 +118,12 @@ void bind_expression_cloning(py::module_& m) {
              const std::vector<Index> rl = as_indices(reference_landmarks, "reference_landmarks");
              py::gil_scoped_release release;
              return std::make_unique<ExpressionCloning>(s.map, sf, n.map, nf, sl, rl, k,
-                                                        adjustment_rings);
+                                                        adjustment_rings, projection_min_cosine);
            }),
            py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"),
            py::arg("reference_F"), py::arg("source_landmarks"), py::arg("reference_landmarks"),
-           py::arg("kernel") = "multiquadric", py::arg("adjustment_rings") = 4)
+           py::arg("kernel") = "multiquadric", py::arg("adjustment_rings") = 4,
+           py::arg("projection_min_cosine") = 0.0)
       .def(
           "transfer",
           [](const ExpressionCloning& self, const py::handle& reference_V) {
@@ -152,6 +154,7 @@ void bind_expression_cloning(py::module_& m) {
       .def_property_readonly("reference_vertex_count", &ExpressionCloning::reference_vertex_count)
       .def_property_readonly("landmark_count", &ExpressionCloning::landmark_count)
       .def_property_readonly("adjustment_rings", &ExpressionCloning::adjustment_rings)
+      .def_property_readonly("projection_min_cosine", &ExpressionCloning::projection_min_cosine)
       .def_property_readonly("kernel",
                              [](const ExpressionCloning& self) {
                                return std::string(to_string(self.kernel()));

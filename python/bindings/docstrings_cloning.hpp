@@ -29,7 +29,7 @@ Closest points of the query points P (q, 3) on the triangle mesh (V, F), through
 closest point lies on; barycentrics (q, 3), its coordinates w.r.t. F[face] (>= 0, sum 1);
 points (q, 3); distances (q,), Euclidean.)";
 
-inline constexpr const char* expression_cloning = R"(ExpressionCloning(source_V, source_F, reference_neutral, reference_F, source_landmarks, reference_landmarks, kernel="multiquadric", adjustment_rings=4)
+inline constexpr const char* expression_cloning = R"(ExpressionCloning(source_V, source_F, reference_neutral, reference_F, source_landmarks, reference_landmarks, kernel="multiquadric", adjustment_rings=4, projection_min_cosine=0.0)
 
 Noh & Neumann 2001, "Expression cloning", for one source mesh and one reference rig; the two
 meshes may have different topologies and vertex counts. Built once:
@@ -38,7 +38,9 @@ meshes may have different topologies and vertex counts. Built once:
    the source landmarks and is applied to the whole reference neutral;
 2. dense correspondence: each source vertex is projected onto the warped reference surface
    (closest point on its triangles, AABB tree), giving a reference triangle and barycentric
-   coordinates;
+   coordinates; only triangles whose normal n_f has n_f . n_i >= projection_min_cosine (n_i
+   the source vertex normal; default 0, within 90 degrees; -1 allows all) are candidates, so
+   the upper lip does not project onto the lower lip;
 3. motion-vector adjustment, per source vertex, M_i = sigma_i R_i: R_i is the rotation
    (orthogonal Procrustes) that maps the reference neutral's local frame — its one-ring
    image and normal at the corresponding point — onto the source's one-ring edges and

@@ -118,6 +118,37 @@ TEST(ClosestPoint, TreeMatchesBruteForceOnRandomPoints) {
   }
 }
 
+TEST(ClosestPoint, NormalFilteredQueryMatchesBruteForce) {
+  const auto mesh = test_meshes::grid(9, 11, 2.0, 1.5, 0.6);
+  const TriangleTree tree(mesh.V, mesh.F);
+  std::mt19937 rng(13);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  std::uniform_real_distribution<double> x(-0.5, 2.5), y(-0.5, 2.0), z(-1.0, 1.0);
+  int filtered_differs = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    const Eigen::Vector3d p(x(rng), y(rng), z(rng));
+    const Eigen::Vector3d direction =
+        Eigen::Vector3d(normal(rng), normal(rng), normal(rng) + 1.0).normalized();
+    const double min_cosine = 0.9;
+    double best = std::numeric_limits<double>::infinity();
+    for (Index f = 0; f < mesh.F.rows(); ++f) {
+      const Eigen::Vector3d a = mesh.V.row(mesh.F(f, 0)).transpose();
+      const Eigen::Vector3d b = mesh.V.row(mesh.F(f, 1)).transpose();
+      const Eigen::Vector3d c = mesh.V.row(mesh.F(f, 2)).transpose();
+      if ((b - a).cross(c - a).normalized().dot(direction) < min_cosine) continue;
+      best = std::min(best, closest_point_on_triangle(p, a, b, c).squared_distance);
+    }
+    const SurfacePoint s = tree.closest_point(p, direction, min_cosine);
+    if (std::isinf(best)) {  // nothing qualifies: the unfiltered answer
+      EXPECT_NEAR(s.squared_distance, tree.closest_point(p).squared_distance, 1e-12);
+    } else {
+      EXPECT_NEAR(s.squared_distance, best, 1e-12);
+      if (s.squared_distance > tree.closest_point(p).squared_distance + 1e-9) ++filtered_differs;
+    }
+  }
+  EXPECT_GT(filtered_differs, 10);  // the filter did change answers
+}
+
 TEST(ClosestPoint, VerticesProjectOntoThemselves) {
   const auto mesh = test_meshes::grid(6, 5, 1.0, 1.0, 0.3);
   const auto points = closest_points(mesh.V, mesh.F, mesh.V);
@@ -279,6 +310,17 @@ TEST(ExpressionCloning, RejectsBadInputNamingTheArgument) {
   expect_invalid([&] { ExpressionCloning(mesh.V, mesh.F, nan, mesh.F, lm, lm); },
                  "reference_neutral has a non-finite coordinate");
   const ExpressionCloning cloning(mesh.V, mesh.F, mesh.V, mesh.F, lm, lm);
+  expect_invalid(
+      [&] {
+        ExpressionCloning(mesh.V, mesh.F, mesh.V, mesh.F, lm, lm, RbfKernel::multiquadric, 4,
+                          std::nan(""));
+      },
+      "projection_min_cosine must be in [-1, 1]");
+  expect_invalid(
+      [&] {
+        ExpressionCloning(mesh.V, mesh.F, mesh.V, mesh.F, lm, lm, RbfKernel::multiquadric, -2);
+      },
+      "adjustment_rings must be in [0, 64]");
   expect_invalid([&] { cloning.transfer(mesh.V.topRows(5)); }, "reference_V must stack");
   expect_invalid([&] { cloning.transfer(nan); }, "reference_V has a non-finite coordinate");
   expect_invalid([&] { cloning.transfer(Eigen::MatrixXd::Zero(n, 2)); },

@@ -173,14 +173,33 @@ def test_neutral_returns_the_source_and_outputs_are_finite(ict, face, face_expre
 def test_identity_source_is_close_to_the_linear_model(ict, face, face_expressions):
     """On an ICT identity the exact answer is s + (r - n). Noh-Neumann's rotation and
     scaling of the motion vectors move it away from that answer (the linear model does not
-    rotate displacements); measured 6.9% mean, 11% max (adjustment_rings=4)."""
+    rotate displacements); measured 5.8% mean, 7.7% max (defaults)."""
     n, F = face
     source = ict.identity({0: 1.0})[:FACE_VERTICES]
     cloning = bc.ExpressionCloning(source, F, n, F, LANDMARKS, LANDMARKS)
     out = cloning.transfer_many(face_expressions)
     errors = [motion_error(out[k], source + face_expressions[k] - n, source) for k in range(53)]
-    assert np.mean(errors) < 0.10
-    assert np.max(errors) < 0.20
+    assert np.mean(errors) < 0.08
+    assert np.max(errors) < 0.12
+
+
+def test_normal_compatible_projection_keeps_the_result_smooth(ict, face, face_expressions):
+    """Without the normal filter, vertices of the lips and lids project onto the facing
+    surface and the result gets rough: the gradient term of Eq. 8 grows (measured 0.21
+    with the filter, 0.53 without, 0.18 for the exact answer) and so does the error."""
+    n, F = face
+    source = ict.identity({0: 1.0})[:FACE_VERTICES]
+    refs = face_expressions
+    filtered = bc.ExpressionCloning(source, F, n, F, LANDMARKS, LANDMARKS)
+    unfiltered = bc.ExpressionCloning(source, F, n, F, LANDMARKS, LANDMARKS,
+                                      projection_min_cosine=-1.0)
+    assert filtered.projection_min_cosine == 0.0
+    a, b = filtered.transfer_many(refs), unfiltered.transfer_many(refs)
+    gradient = lambda o: np.mean([bc.transfer_error(o[k], refs[k], source, F)[2]  # noqa: E731
+                                  for k in range(len(refs))])
+    assert gradient(a) < 0.6 * gradient(b)
+    truth = source + refs - n
+    assert np.linalg.norm(a - truth) < np.linalg.norm(b - truth)
 
 
 def test_rotated_and_rescaled_source_rotates_and_scales_the_result(ict, face, face_expressions):
@@ -208,7 +227,7 @@ def test_different_triangulation_of_the_same_vertices(ict, face, face_expression
 def test_subdivided_source_with_other_topology_follows_the_linear_model(ict, face, face_expressions):
     """Source: the face re-split along the other diagonal and subdivided 1-to-4 (37,280
     vertices against the reference's 9,409). The model is linear, so the exact motion at an
-    edge midpoint is the mean of its end points'. Measured: 2.0% mean, 5.3% max."""
+    edge midpoint is the mean of its end points'. Measured: 1.2% mean, 2.1% max."""
     n, F = face
     F4, edges = subdivide(other_diagonal(ict.polygons[:FACE_POLYGONS]), FACE_VERTICES)
     source = lift(n, edges)
@@ -218,7 +237,7 @@ def test_subdivided_source_with_other_topology_follows_the_linear_model(ict, fac
     assert out.shape == (53, len(source), 3) and np.isfinite(out).all()
     np.testing.assert_array_equal(cloning.transfer(n), source)
     errors = [motion_error(out[k], lift(face_expressions[k], edges), source) for k in range(53)]
-    assert np.mean(errors) < 0.05 and np.max(errors) < 0.10, (np.mean(errors), np.max(errors))
+    assert np.mean(errors) < 0.025 and np.max(errors) < 0.05, (np.mean(errors), np.max(errors))
 
 
 def test_subdivided_identity_agrees_with_the_same_topology_result(ict, face, face_expressions):
@@ -288,6 +307,8 @@ def test_bad_input_raises_value_error_naming_the_argument(ict, face):
         make(kernel="gauss")
     with pytest.raises(ValueError, match="adjustment_rings must be in"):
         make(adjustment_rings=-1)
+    with pytest.raises(ValueError, match=r"projection_min_cosine must be in \[-1, 1\]"):
+        make(projection_min_cosine=1.5)
     cloning = make()
     with pytest.raises(ValueError, match="reference_V must stack"):
         cloning.transfer(n[:100])

@@ -46,6 +46,13 @@ class TriangleTree {
 
   /// The closest point of the surface to p.
   SurfacePoint closest_point(const Eigen::Vector3d& p) const;
+  /// The closest point to p among the triangles whose unit normal n_f (counter-clockwise
+  /// winding) satisfies n_f · direction >= min_cosine (direction: a unit vector, e.g. the
+  /// query's own surface normal). Keeps a projection on the side of a thin feature that faces
+  /// the same way (upper lip onto upper lip). If no triangle qualifies, the unfiltered
+  /// closest point is returned.
+  SurfacePoint closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
+                             double min_cosine) const;
   /// closest_point() for every row of P (q by 3).
   std::vector<SurfacePoint> closest_points(const VerticesRef& P) const;
 
@@ -61,13 +68,15 @@ class TriangleTree {
     int end = 0;
   };
   int build(int begin, int end);
-  void descend(int node, const Eigen::Vector3d& p, SurfacePoint& best) const;
+  void descend(int node, const Eigen::Vector3d& p, SurfacePoint& best,
+               const Eigen::Vector3d* direction, double min_cosine) const;
 
   Vertices V_;
   Faces F_;
   std::vector<int> order_;  // face indices, permuted so that every node owns a range
   std::vector<Node> nodes_;
   std::vector<Eigen::Vector3d> centroids_;  // used only while building
+  std::vector<Eigen::Vector3d> normals_;    // unit face normals (zero if degenerate)
 };
 
 /// One-off form: closest points of the rows of P (q by 3) on the mesh (V, F). Builds a

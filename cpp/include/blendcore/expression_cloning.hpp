@@ -11,7 +11,11 @@
 //  2. Dense correspondence (section 3.2): every source vertex s_i is projected onto the
 //     warped reference surface (closest point on its triangles, AABB tree, closest_point.hpp),
 //     giving a reference triangle and barycentric coordinates β_i. (Noh & Neumann project
-//     cylindrically; the closest point needs no axis and behaves the same on a good warp.)
+//     cylindrically; the closest point needs no axis.) Only triangles whose normal is within
+//     90° of the source vertex normal are candidates (projection_min_cosine = 0): without
+//     this, vertices of thin features jump to the facing surface (upper lip onto lower lip,
+//     lid onto lid) and the result gets rough — on ICT identities the filter lowers the
+//     error against the linear model by 13–31% and the gradient term of Eq. 8 by 2–3.5×.
 //  3. Motion-vector adjustment (section 3.3), per source vertex, a 3×3 map M_i = σ_i R_i:
 //     - orientation R_i: the rotation that best maps the local frame of the reference neutral
 //       at the corresponding point onto the source's local frame at s_i, found by orthogonal
@@ -29,7 +33,7 @@
 //     vertex's Procrustes sums and areas are replaced by their mean over its closed one-ring
 //     (still one Procrustes problem and one area ratio per vertex, on a weighted k-ring).
 //     One ring follows the projection's noise; on three ICT identities 4 rings cut the error
-//     against the linear model by 27–52% (0 rings: no widening, the plain one-ring).
+//     against the linear model by 16–49% (0 rings: no widening, the plain one-ring).
 // Transfer (a gather):  o_i = s_i + M_i Σ_c β_ic (r − n)_{F(face_i, c)}.
 //
 // Transferring the reference neutral returns s exactly. When s is the reference neutral
@@ -53,13 +57,16 @@ class ExpressionCloning {
   /// duplicates, in range), landmark j of the source corresponds to landmark j of the
   /// reference; the reference landmarks must be pairwise distinct positions, not coplanar.
   /// kernel: the warp's RBF (rbf_warp.hpp). adjustment_rings in [0, 64]: how far the
-  /// rotation/scale patches are widened (see above).
+  /// rotation/scale patches are widened (see above). projection_min_cosine in [-1, 1]: a
+  /// source vertex projects only onto reference triangles whose normal is within
+  /// acos(projection_min_cosine) of its own (-1: any triangle).
   /// Throws std::invalid_argument naming the argument; NumericalError if the warp fails.
   ExpressionCloning(const VerticesRef& source_V, const FacesRef& source_F,
                     const VerticesRef& reference_neutral, const FacesRef& reference_F,
                     const std::vector<Index>& source_landmarks,
                     const std::vector<Index>& reference_landmarks,
-                    RbfKernel kernel = RbfKernel::multiquadric, int adjustment_rings = 4);
+                    RbfKernel kernel = RbfKernel::multiquadric, int adjustment_rings = 4,
+                    double projection_min_cosine = 0.0);
   ~ExpressionCloning();
   ExpressionCloning(ExpressionCloning&&) noexcept;
   ExpressionCloning& operator=(ExpressionCloning&&) noexcept;
@@ -80,6 +87,7 @@ class ExpressionCloning {
   Index reference_vertex_count() const;
   Index landmark_count() const;
   int adjustment_rings() const;
+  double projection_min_cosine() const;
   RbfKernel kernel() const;
   const Vertices& source_vertices() const;
   /// W(reference_neutral), n_r by 3: the reference neutral warped onto the source.
