@@ -1,5 +1,6 @@
 #include "blendcore/cholesky_solver.hpp"
 
+#include <Eigen/OrderingMethods>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <stdexcept>
@@ -14,7 +15,9 @@
 namespace blendcore {
 
 struct CholeskySolver::Impl {
-  Eigen::SimplicialLDLT<SparseMatrix> factor;
+  /// LDLᵀ of P A Pᵀ (already permuted, so Eigen's own ordering step is skipped).
+  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::NaturalOrdering<int>> factor;
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P, Pinv;
   /// Row i of A is row permutation[i] of the factor (identity when Eigen did not permute).
   Eigen::VectorXi permutation;
   /// 1 / d_j, computed as Eigen's solve does (D⁻¹ applied as a product).
@@ -47,13 +50,63 @@ std::vector<std::pair<Index, Index>> panels(Index c) {
 
 }  // namespace
 
-CholeskySolver::CholeskySolver(const SparseMatrix& A) {
+Eigen::VectorXi CholeskySolver::amd_ordering(const SparseMatrix& pattern) {
+  if (pattern.rows() != pattern.cols()) {
+    throw std::invalid_argument("pattern must be square, got shape " +
+                                shape_string(pattern.rows(), pattern.cols()));
+  }
+  // What SimplicialLDLT<…, AMDOrdering> does inside: AMD on the symmetric pattern gives the
+  // inverse permutation.
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> Pinv;
+  Eigen::AMDOrdering<int> amd;
+  amd(pattern, Pinv);
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P = Pinv.inverse();
+  return P.indices();
+}
+
+namespace {
+
+Eigen::VectorXi amd_of_lower(const SparseMatrix& A) {
   if (A.rows() != A.cols() || A.rows() == 0) {
     throw std::invalid_argument("A must be a non-empty square matrix, got shape " +
                                 shape_string(A.rows(), A.cols()));
   }
+  SparseMatrix C;
+  C = A.selfadjointView<Eigen::Lower>();
+  return CholeskySolver::amd_ordering(C);
+}
+
+}  // namespace
+
+CholeskySolver::CholeskySolver(const SparseMatrix& A) : CholeskySolver(A, amd_of_lower(A)) {}
+
+CholeskySolver::CholeskySolver(const SparseMatrix& A, const Eigen::VectorXi& ordering) {
+  if (A.rows() != A.cols() || A.rows() == 0) {
+    throw std::invalid_argument("A must be a non-empty square matrix, got shape " +
+                                shape_string(A.rows(), A.cols()));
+  }
+  const Index n = A.rows();
+  if (ordering.size() != n) {
+    throw std::invalid_argument("ordering must have " + std::to_string(n) + " entries, got " +
+                                std::to_string(ordering.size()));
+  }
+  std::vector<char> seen(static_cast<size_t>(n), 0);
+  for (Index i = 0; i < n; ++i) {
+    const int p = ordering[i];
+    if (p < 0 || p >= n || seen[static_cast<size_t>(p)]) {
+      throw std::invalid_argument("ordering must be a permutation of 0 … " +
+                                  std::to_string(n - 1));
+    }
+    seen[static_cast<size_t>(p)] = 1;
+  }
   auto impl = std::make_unique<Impl>();
-  impl->factor.compute(A);
+  impl->P.indices() = ordering;
+  impl->Pinv = impl->P.inverse();
+  {
+    SparseMatrix permuted(n, n);
+    permuted.selfadjointView<Eigen::Lower>() = A.selfadjointView<Eigen::Lower>().twistedBy(impl->P);
+    impl->factor.compute(permuted);
+  }
   if (impl->factor.info() != Eigen::Success) {
     throw NumericalError("blendcore: the LDLT factorization failed (matrix not positive "
                          "definite or not finite)");
@@ -63,13 +116,7 @@ CholeskySolver::CholeskySolver(const SparseMatrix& A) {
   if (!d.allFinite() || (d.array() <= 0.0).any()) {
     throw NumericalError("blendcore: the matrix to factorize is not positive definite");
   }
-  const Index n = A.rows();
-  impl->permutation.resize(n);
-  if (impl->factor.permutationP().size() == n) {
-    impl->permutation = impl->factor.permutationP().indices();
-  } else {
-    for (Index i = 0; i < n; ++i) impl->permutation[i] = static_cast<int>(i);
-  }
+  impl->permutation = ordering;
   impl->inv_diag = d.cwiseInverse();
   const SparseMatrix& L = impl->factor.matrixL().nestedExpression();
   impl->view.n = n;
@@ -161,7 +208,9 @@ RowMatrixXd CholeskySolver::solve_rows(const Eigen::Ref<const RowMatrixXd>& B,
 
 Eigen::MatrixXd CholeskySolver::solve_reference(const Eigen::MatrixXd& B) const {
   check_rows(size(), B.rows(), B.cols());
-  Eigen::MatrixXd X = impl_->factor.solve(B);
+  // Eigen's SimplicialLDLT::solve with its ordering: x = Pᵀ (L D Lᵀ)⁻¹ P b, column by column.
+  const Eigen::MatrixXd PB = impl_->P * B;
+  Eigen::MatrixXd X = impl_->Pinv * impl_->factor.solve(PB);
   check_finite(X);
   return X;
 }

@@ -58,47 +58,62 @@ bool prefix_sums(std::array<std::uint32_t, kBuckets>& h, Index n) {
 constexpr std::uint32_t kSign32 = std::uint32_t(1) << 31;
 constexpr int kPasses32 = 3;  // 3 · 11 = 33 ≥ 32 bits
 
-bool all_float32(const double* values, Index n, Index stride) {
-  bool exact = true;
-  for (Index i = 0; i < n; ++i) {
-    const double v = values[i * stride];
-    exact &= static_cast<double>(static_cast<float>(v)) == v;
-  }
-  return exact;
-}
-
-void radix_sort_float32(const double* values, Index n, Index stride, double* out,
+/// Sorts as 32-bit keys if every value is exactly a float32; false (nothing written to out)
+/// otherwise. The exactness check is folded into the key-building sweep, and the last pass
+/// writes the decoded doubles, so the data is swept 1 + (passes) times.
+bool radix_sort_float32(const double* values, Index n, Index stride, double* out,
                         RadixScratch& scratch) {
   scratch.keys32.resize(static_cast<size_t>(2 * n));
   std::uint32_t* src = scratch.keys32.data();
   std::uint32_t* dst = src + n;
   std::array<std::array<std::uint32_t, kBuckets>, kPasses32> hist;
   for (auto& h : hist) h.fill(0);
+  bool exact = true;
   for (Index i = 0; i < n; ++i) {
-    const float f = static_cast<float>(values[i * stride]);
+    const double v = values[i * stride];
+    const float f = static_cast<float>(v);
+    exact &= static_cast<double>(f) == v;
     std::uint32_t bits;
     std::memcpy(&bits, &f, sizeof bits);
     const std::uint32_t k = (bits & kSign32) ? ~bits : (bits | kSign32);
     src[i] = k;
     for (int p = 0; p < kPasses32; ++p) ++hist[p][(k >> (p * kDigitBits)) & (kBuckets - 1)];
   }
-  for (int p = 0; p < kPasses32; ++p) {
-    if (!prefix_sums(hist[p], n)) continue;
-    const int shift = p * kDigitBits;
-    std::uint32_t* offset = hist[p].data();
-    for (Index i = 0; i < n; ++i) {
-      const std::uint32_t k = src[i];
-      dst[offset[(k >> shift) & (kBuckets - 1)]++] = k;
-    }
-    std::swap(src, dst);
-  }
-  for (Index i = 0; i < n; ++i) {
-    const std::uint32_t k = src[i];
+  if (!exact) return false;
+  auto decode = [](std::uint32_t k) {
     const std::uint32_t bits = (k & kSign32) ? (k & ~kSign32) : ~k;
     float f;
     std::memcpy(&f, &bits, sizeof f);
-    out[i] = static_cast<double>(f);
+    return static_cast<double>(f);
+  };
+  int last = -1;
+  bool moves[kPasses32];
+  for (int p = 0; p < kPasses32; ++p) {
+    moves[p] = prefix_sums(hist[p], n);
+    if (moves[p]) last = p;
   }
+  if (last < 0) {  // all keys equal
+    for (Index i = 0; i < n; ++i) out[i] = decode(src[i]);
+    return true;
+  }
+  for (int p = 0; p <= last; ++p) {
+    if (!moves[p]) continue;
+    const int shift = p * kDigitBits;
+    std::uint32_t* offset = hist[p].data();
+    if (p == last) {
+      for (Index i = 0; i < n; ++i) {
+        const std::uint32_t k = src[i];
+        out[offset[(k >> shift) & (kBuckets - 1)]++] = decode(k);
+      }
+    } else {
+      for (Index i = 0; i < n; ++i) {
+        const std::uint32_t k = src[i];
+        dst[offset[(k >> shift) & (kBuckets - 1)]++] = k;
+      }
+      std::swap(src, dst);
+    }
+  }
+  return true;
 }
 
 }  // namespace
@@ -106,7 +121,7 @@ void radix_sort_float32(const double* values, Index n, Index stride, double* out
 void radix_sort_values(const double* values, Index n, Index stride, double* out,
                        RadixScratch& scratch) {
   if (n <= 0) return;
-  if (all_float32(values, n, stride)) return radix_sort_float32(values, n, stride, out, scratch);
+  if (radix_sort_float32(values, n, stride, out, scratch)) return;
   scratch.keys.resize(static_cast<size_t>(n));
   scratch.keys_tmp.resize(static_cast<size_t>(n));
   std::uint64_t* src = scratch.keys.data();

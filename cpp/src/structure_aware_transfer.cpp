@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "blendcore/cdf_table.hpp"
 #include "blendcore/cholesky_solver.hpp"
@@ -146,31 +147,32 @@ struct StructureAwareTransfer::Impl {
     Vertices out(n * shape_count, 3);
     const Index stride = references.rowStride();
     std::atomic<bool> finite{true};
+    const Index padded = n_r + 1;
 
     detail::parallel_tasks(static_cast<Index>(panels.size()), workers, [&](Index t, int worker) {
       const Panel p = panels[static_cast<size_t>(t)];
       const Index W = 3 * p.shapes;
       Buffers& b = buffers[static_cast<size_t>(worker)];
       b.panel.resize(static_cast<size_t>(n * W));
-      b.sorted.resize(static_cast<size_t>(n_r + 1));
+      b.sorted.resize(static_cast<size_t>(3 * padded));
       double* panel = b.panel.data();
-      double* sorted = b.sorted.data();
       for (Index s = 0; s < p.shapes; ++s) {
         const double* ref = references.data() + (p.first_shape + s) * n_r * stride;
+        const double* sorted[3];
         for (int axis = 0; axis < 3; ++axis) {
-          detail::radix_sort_values(ref + axis, n_r, stride, sorted, b.scratch);
-          sorted[n_r] = sorted[n_r - 1];
-          double* column = panel + 3 * s + axis;
-          if (neutral_V == nullptr) {
-            for (Index r = 0; r < n; ++r) {
-              column[r * W] = lookup(sorted, r, axis) + lam_K_source_f(r, axis);
-            }
-          } else {
-            for (Index r = 0; r < n; ++r) {
-              double f = lookup(sorted, r, axis);
-              f += neutral_term(r, axis);
-              column[r * W] = f + lam_K_source_f(r, axis);
-            }
+          double* column = b.sorted.data() + axis * padded;
+          detail::radix_sort_values(ref + axis, n_r, stride, column, b.scratch);
+          column[n_r] = column[n_r - 1];
+          sorted[axis] = column;
+        }
+        // One sweep over the rows for the three axes: contiguous reads of the per-vertex
+        // tables, three contiguous writes per panel row.
+        double* row = panel + 3 * s;
+        for (Index r = 0; r < n; ++r, row += W) {
+          for (int axis = 0; axis < 3; ++axis) {
+            double f = lookup(sorted[axis], r, axis);
+            if (neutral_V != nullptr) f += neutral_term(r, axis);
+            row[axis] = f + lam_K_source_f(r, axis);
           }
         }
       }
@@ -246,6 +248,52 @@ void validate_neutral(const VerticesRef& reference_neutral, Index reference_rows
 
 }  // namespace
 
+namespace {
+
+/// The sparsity pattern of I + λK (values 1): the diagonal and both directions of every edge
+/// of F, columns sorted. It depends on F alone, so its fill-reducing ordering can be computed
+/// on another thread while K is assembled.
+SparseMatrix mesh_pattern(const FacesRef& F, Index n) {
+  std::vector<int> start(static_cast<size_t>(n + 1), 0);
+  for (Index i = 0; i < n; ++i) ++start[static_cast<size_t>(i + 1)];
+  for (Index f = 0; f < F.rows(); ++f) {
+    for (int j = 0; j < 3; ++j) {
+      ++start[static_cast<size_t>(F(f, j)) + 1];
+      ++start[static_cast<size_t>(F(f, (j + 1) % 3)) + 1];
+    }
+  }
+  for (Index i = 0; i < n; ++i) start[static_cast<size_t>(i + 1)] += start[static_cast<size_t>(i)];
+  std::vector<int> rows(static_cast<size_t>(start[static_cast<size_t>(n)]));
+  std::vector<int> at(start.begin(), start.end() - 1);
+  for (Index i = 0; i < n; ++i) rows[static_cast<size_t>(at[static_cast<size_t>(i)]++)] = int(i);
+  for (Index f = 0; f < F.rows(); ++f) {
+    for (int j = 0; j < 3; ++j) {
+      const int a = F(f, j), b = F(f, (j + 1) % 3);
+      rows[static_cast<size_t>(at[static_cast<size_t>(a)]++)] = b;
+      rows[static_cast<size_t>(at[static_cast<size_t>(b)]++)] = a;
+    }
+  }
+  SparseMatrix pattern(n, n);
+  std::vector<int> outer(static_cast<size_t>(n + 1), 0);
+  Index kept = 0;
+  for (Index c = 0; c < n; ++c) {
+    auto first = rows.begin() + start[static_cast<size_t>(c)];
+    auto last = rows.begin() + start[static_cast<size_t>(c + 1)];
+    std::sort(first, last);
+    last = std::unique(first, last);
+    for (auto it = first; it != last; ++it) rows[static_cast<size_t>(kept++)] = *it;
+    outer[static_cast<size_t>(c + 1)] = static_cast<int>(kept);
+  }
+  pattern.resize(n, n);
+  pattern.resizeNonZeros(kept);
+  std::copy(outer.begin(), outer.end(), pattern.outerIndexPtr());
+  std::copy(rows.begin(), rows.begin() + kept, pattern.innerIndexPtr());
+  std::fill(pattern.valuePtr(), pattern.valuePtr() + kept, 1.0);
+  return pattern;
+}
+
+}  // namespace
+
 TransferMethod parse_transfer_method(const std::string& method) {
   if (method == "fast") return TransferMethod::fast;
   if (method == "reference") return TransferMethod::reference;
@@ -266,16 +314,35 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   impl->face_count = F.rows();
   impl->lam = lam;
   impl->weighting = weighting;
-  impl->source_ranks = CdfTable(V).mid_ranks();
-
   const Index n = V.rows();
+
+  // The AMD ordering needs only the mesh's connectivity: compute it on a second thread
+  // while this one builds the CDF ranks, K, I + λK and λKs (joined before anything throws
+  // out of this scope).
+  Eigen::VectorXi ordering;
+  std::exception_ptr ordering_error;
+  std::thread ordering_thread([&] {
+    try {
+      ordering = CholeskySolver::amd_ordering(mesh_pattern(F, n));
+    } catch (...) {
+      ordering_error = std::current_exception();
+    }
+  });
+  struct Join {
+    std::thread& t;
+    ~Join() { if (t.joinable()) t.join(); }
+  } join{ordering_thread};
+
+  impl->source_ranks = CdfTable(V).mid_ranks();
   const SparseMatrix K = gradient_energy(V, F, weighting);
   SparseMatrix identity(n, n);
   identity.setIdentity();
   impl->system = identity + lam * K;
   impl->lam_K_source = lam * (K * impl->source);
 
-  impl->factor = std::make_unique<CholeskySolver>(impl->system);
+  ordering_thread.join();
+  if (ordering_error) std::rethrow_exception(ordering_error);
+  impl->factor = std::make_unique<CholeskySolver>(impl->system, ordering);
   const Eigen::VectorXi& perm = impl->factor->permutation();
   impl->factor_to_vertex.resize(n);
   impl->source_f.resize(n, 3);

@@ -28,6 +28,13 @@ class CholeskySolver {
   /// std::invalid_argument if A is not square and NumericalError if the factorization fails
   /// (A not positive definite, or not finite).
   explicit CholeskySolver(const SparseMatrix& A);
+  /// The same with a fill-reducing ordering computed beforehand (e.g. by amd_ordering on a
+  /// thread of its own while A is assembled): row i of A becomes row ordering[i] of the
+  /// factor. Throws std::invalid_argument if ordering is not a permutation of 0 … n−1.
+  CholeskySolver(const SparseMatrix& A, const Eigen::VectorXi& ordering);
+  /// The AMD ordering of a symmetric sparsity pattern (both triangles and the diagonal
+  /// present; values are ignored), as the one-argument constructor computes it.
+  static Eigen::VectorXi amd_ordering(const SparseMatrix& pattern);
   ~CholeskySolver();
   CholeskySolver(CholeskySolver&&) noexcept;
   CholeskySolver& operator=(CholeskySolver&&) noexcept;
