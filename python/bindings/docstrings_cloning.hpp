@@ -8,7 +8,7 @@ namespace blendcore::python::doc {
 inline constexpr const char* rbf_warp = R"(RbfWarp(centers, targets, kernel="multiquadric")
 
 A radial-basis-function warp that maps the landmarks ``centers`` (L, 3) exactly onto
-``targets`` (L, 3) (Noh & Neumann 2001, section 3.1):
+``targets`` (L, 3) (Noh & Neumann 2001):
 W(x) = sum_j w_j phi_j(|x - c_j|) + A x + b, with sum_j w_j = 0 and sum_j w_j c_j = 0, so any
 affine map of the landmarks (the identity included) is reproduced exactly.
 

@@ -12,6 +12,7 @@
 #include <limits>
 #include <random>
 #include <string>
+#include <thread>
 
 #include "test_meshes.hpp"
 
@@ -277,6 +278,28 @@ TEST(ExpressionCloning, TransferManyEqualsTransfer) {
   EXPECT_EQ(cloning.transfer_many(Vertices(0, 3), 0).rows(), 0);
   const auto list = cloning.transfer_many(std::vector<Eigen::MatrixXd>{r1, r2});
   EXPECT_EQ((list[1] - cloning.transfer(r2)).cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(ExpressionCloning, ConstTransferIsSafeFromSeveralThreads) {
+  const auto reference = test_meshes::grid(12, 12, 1.0, 1.0, 0.3);
+  const auto source = test_meshes::grid(8, 6, 1.0, 1.0, 0.3);
+  const ExpressionCloning cloning(source.V, source.F, reference.V, reference.F,
+                                  nine_landmarks(8, 6), nine_landmarks(12, 12));
+  std::vector<Vertices> inputs, expected, results(8);
+  for (int k = 0; k < 8; ++k) {
+    inputs.push_back(displaced(reference.V, 0.01 * (k + 1)));
+    expected.push_back(cloning.transfer(inputs.back()));
+  }
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      for (int k = t; k < 8; k += 4) results[static_cast<size_t>(k)] = cloning.transfer(inputs[static_cast<size_t>(k)]);
+    });
+  }
+  for (auto& thread : threads) thread.join();
+  for (int k = 0; k < 8; ++k) {
+    EXPECT_EQ((results[static_cast<size_t>(k)] - expected[static_cast<size_t>(k)]).cwiseAbs().maxCoeff(), 0.0);
+  }
 }
 
 TEST(ExpressionCloning, RejectsBadInputNamingTheArgument) {

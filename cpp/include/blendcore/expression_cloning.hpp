@@ -6,9 +6,9 @@
 // The two meshes may have different topologies and vertex counts.
 //
 // Construction (everything that depends only on s and n):
-//  1. Warp (section 3.1): an RBF warp W (rbf_warp.hpp) maps the reference landmarks onto
+//  1. Warp: an RBF warp W (rbf_warp.hpp) maps the reference landmarks onto
 //     the source landmarks exactly; the whole reference neutral is warped, W(n).
-//  2. Dense correspondence (section 3.2): every source vertex s_i is projected onto the
+//  2. Dense correspondence: every source vertex s_i is projected onto the
 //     warped reference surface (closest point on its triangles, AABB tree, closest_point.hpp),
 //     giving a reference triangle and barycentric coordinates β_i. (Noh & Neumann project
 //     cylindrically; the closest point needs no axis.) Only triangles whose normal is within
@@ -16,7 +16,7 @@
 //     this, vertices of thin features jump to the facing surface (upper lip onto lower lip,
 //     lid onto lid) and the result gets rough — on ICT identities the filter lowers the
 //     error against the linear model by 13–31% and the gradient term of Eq. 8 by 2–3.5×.
-//  3. Motion-vector adjustment (section 3.3), per source vertex, a 3×3 map M_i = σ_i R_i:
+//  3. Motion-vector adjustment, per source vertex, a 3×3 map M_i = σ_i R_i:
 //     - orientation R_i: the rotation that best maps the local frame of the reference neutral
 //       at the corresponding point onto the source's local frame at s_i, found by orthogonal
 //       Procrustes (Kabsch) on the source one-ring edges s_k − s_i paired with their images

@@ -1,5 +1,5 @@
 // blendcore/rbf_warp.hpp — a radial-basis-function space warp that interpolates landmark
-// pairs exactly (Noh & Neumann 2001, "Expression cloning", section 3.1).
+// pairs exactly (Noh & Neumann 2001, "Expression cloning").
 //
 // Given L landmark positions c_j (the centres, L by 3) and where they should go t_j (L by 3),
 //     W(x) = Σ_j w_j φ_j(‖x − c_j‖) + A x + b,       W(c_i) = t_i for every i,
