@@ -281,3 +281,27 @@ def test_preview_without_matplotlib_names_the_extra(tmp_path, monkeypatch):
     monkeypatch.setitem(_sys.modules, "matplotlib", None)
     with pytest.raises(ImportError, match=r"blendcore\[preview\]"):
         preview.render_preview(tmp_path / "p.png", bc.read_blendshapes(SOURCE))
+
+
+@pytest.mark.parametrize("method, class_name", [("delta", "DeltaTransfer"), ("deformation", "DeformationTransfer"),
+                                                ("contact-aware", "ContactAwareTransfer")])
+def test_same_topology_methods(tmp_path, method, class_name):
+    if not hasattr(bc, class_name):
+        pytest.skip(f"{class_name} not in this build")
+    out = tmp_path / "rig"
+    result = run("transfer", REFERENCE, SOURCE, "-o", out, "--method", method, "--shapes", "jawOpen,mouthClose")
+    assert result.returncode == 0, result.stderr
+    assert f"({method})" in result.stdout
+    rig = bc.read_blendshapes(out)
+    source = bc.read_blendshapes(SOURCE)
+    reference = bc.read_blendshapes(REFERENCE)
+    assert rig.names == ["jawOpen", "mouthClose"] and rig.same_topology(source)
+    assert np.isfinite(rig.targets).all()
+    if method == "delta":
+        np.testing.assert_allclose(rig["jawOpen"], source.neutral + reference["jawOpen"] - reference.neutral,
+                                   atol=1e-9)
+    # a reference of another topology is refused with one line naming the source
+    other = tmp_path / "tri.obj"
+    bc.write_blendshapes(other, bc.BlendshapeSet.from_triangles(source.neutral, source.triangles))
+    assert_input_error(run("transfer", REFERENCE, other, "-o", tmp_path / "x.glb", "--method", method),
+                       "tri.obj", "one topology")
