@@ -123,6 +123,12 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     write_blendshapes(args.output, result, sparse=sparse_modes[args.sparse])
     write_time = time.perf_counter() - start
 
+    if out_kind == "obj-folder":
+        stale = sorted(p.name for p in Path(args.output).glob("*.obj")
+                       if p.stem not in result.names and p.stem != "neutral")
+        if stale:
+            print(f"note: {args.output} also holds {', '.join(stale[:5])}{' …' if len(stale) > 5 else ''}, "
+                  "which this rig does not (left as they were)", file=sys.stderr)
     mode = ""
     if args.method == "structure-aware":
         mode = f", {'absolute' if args.absolute else 'relative'}, lam={args.lam:g}, {args.weighting} weighting"

@@ -106,12 +106,13 @@ def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: s
         if moved.size == 0:
             # No bufferView and no sparse: an accessor of zeros (allowed by the spec).
             accessors.append(g.Accessor(componentType=FLOAT, count=n, type="VEC3", min=[0.0] * 3, max=[0.0] * 3,
-                                        name=name_k))
+                                        name=name_k, byteOffset=None))
         elif use_sparse:
             idx_view = add_view(moved.astype(np.uint32), None)  # sparse views have no target
             val_view = add_view(delta[moved], None)
+            # byteOffset must not be present without a bufferView (glTF 2.0 accessor rules).
             accessors.append(g.Accessor(
-                componentType=FLOAT, count=n, type="VEC3", min=lo, max=hi, name=name_k,
+                componentType=FLOAT, count=n, type="VEC3", min=lo, max=hi, name=name_k, byteOffset=None,
                 sparse=g.Sparse(count=int(moved.size),
                                 indices=g.AccessorSparseIndices(bufferView=idx_view, componentType=UNSIGNED_INT),
                                 values=g.AccessorSparseValues(bufferView=val_view))))

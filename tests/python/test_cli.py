@@ -71,6 +71,16 @@ def test_transfer_to_obj_folder(tmp_path, expected):
     assert [l for l in (out / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")] == keep
 
 
+def test_transfer_into_a_folder_with_other_files_says_so(tmp_path):
+    out = tmp_path / "rig"
+    out.mkdir()
+    (out / "old_shape.obj").write_text("v 0 0 0\n")
+    result = run("transfer", REFERENCE, SOURCE, "-o", out, "--shapes", "jawOpen")
+    assert result.returncode == 0, result.stderr
+    assert "also holds old_shape.obj" in result.stderr
+    assert (out / "old_shape.obj").read_text() == "v 0 0 0\n" and (out / "jawOpen.obj").is_file()
+
+
 def test_transfer_to_glb_with_shapes_and_absolute(tmp_path, expected):
     source, reference, solver = expected
     out = tmp_path / "rig.glb"

@@ -65,6 +65,9 @@ def decode(doc, buffers, index):
     width = WIDTH[acc["type"]]
     count = acc["count"]
     out = np.zeros((count, width), dtype)
+    assert acc.get("normalized", False) is False or acc["componentType"] not in (5125, 5126)
+    if "bufferView" not in acc:
+        assert "byteOffset" not in acc  # the spec forbids byteOffset without a bufferView
     if "bufferView" in acc:
         view = doc["bufferViews"][acc["bufferView"]]
         buffer = buffers[view["buffer"]]
