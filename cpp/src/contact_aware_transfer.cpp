@@ -34,7 +34,7 @@ struct ContactAwareTransfer::Impl {
   explicit Impl(Index n) : system(n) {}
 
   /// (L V)_i / ℓ for every vertex with neighbours, as rows of the Laplacian block.
-  void laplacian_targets(const Eigen::MatrixXd& V, Eigen::Ref<Eigen::MatrixXd> out) const {
+  void laplacian_targets(const Vertices& V, Eigen::Ref<Eigen::MatrixXd> out) const {
     Index row = 0;
     for (size_t i = 0; i < neighbours.size(); ++i) {
       if (neighbours[i].empty()) continue;
@@ -65,7 +65,7 @@ std::vector<Eigen::Matrix3d> rest_inverses(const Vertices& V, const Faces& F) {
   return out;
 }
 
-Eigen::RowVector3d point_on(const Eigen::MatrixXd& V, const Faces& F, int t,
+Eigen::RowVector3d point_on(const Vertices& V, const Faces& F, int t,
                             const Eigen::Vector3d& b) {
   return b(0) * V.row(F(t, 0)) + b(1) * V.row(F(t, 1)) + b(2) * V.row(F(t, 2));
 }
@@ -253,7 +253,8 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
   Eigen::MatrixXd targets = Eigen::MatrixXd::Zero(d.system.row_count(), 3 * shape_count);
   std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));
   for (Index k = 0; k < shape_count; ++k) {
-    const Eigen::MatrixXd r = references.middleRows(k * n, n);
+    // Row-major like VerticesRef, so that no call below makes a converted copy of it.
+    const Vertices r = references.middleRows(k * n, n);
     Eigen::MatrixXd& shift = centroid_shift[static_cast<size_t>(k)];
     shift.resize(m, 3);
     for (Index f = 0; f < m; ++f) {
@@ -280,7 +281,7 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
           (d.contact_map[c] * offset).transpose() / d.edge_length;
     }
     // Laplacian of s + (r − n): the rows ask L x = L s + L (r − n).
-    const Eigen::MatrixXd goal = d.source + (r - d.neutral);
+    const Vertices goal = d.source + (r - d.neutral);
     const Index laplacian_count = d.system.row_count() - d.laplacian_row;
     d.laplacian_targets(goal, targets.block(d.laplacian_row, 3 * k, laplacian_count, 3));
   }
