@@ -885,10 +885,11 @@ def machine_info() -> str:
 
 
 def render_figure(path: Path, rig: Rig, src: Source, kept: Dict[tuple, np.ndarray],
-                  methods: Sequence[Method], shapes: Sequence[str], vmax_mm: float = 3.0) -> None:
+                  methods: Sequence[Method], shapes: Sequence[str], vmax_mm: float = 3.0,
+                  heat: bool = True) -> None:
     """Figure 5 in spirit: per row a reference blendshape (on the reference), the linear-model
     truth on the source, and each method's result on the source coloured by its per-vertex
-    distance to the truth (mm, clipped at vmax_mm)."""
+    distance to the truth (mm, clipped at vmax_mm); ``heat=False``: plain grey shading."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -911,19 +912,23 @@ def render_figure(path: Path, rig: Rig, src: Source, kept: Dict[tuple, np.ndarra
         for c, m in enumerate(ok, start=2):
             out = kept[(src.name, m.name)][j]
             err_mm = np.linalg.norm(out - src.truth[j], axis=1) * 10.0 / src.scale
-            draw_mesh(axes[i, c], out, src.F, vertex_values=err_mm, cmap=cmap, vmax=vmax_mm, center=center,
-                      half_extent=half)
+            draw_mesh(axes[i, c], out, src.F, vertex_values=err_mm if heat else None, cmap=cmap, vmax=vmax_mm,
+                      center=center, half_extent=half)
             key = " (key)" if m.class_name == "ExampleBasedCloning" and name in EXAMPLE_KEYS else ""
             axes[i, c].text(0.5, 0.0, f"{np.sqrt((err_mm ** 2).mean()):.2f} mm{key}",
                             transform=axes[i, c].transAxes, ha="center", va="top", fontsize=6)
     titles = ["reference", f"truth ({src.name})"] + [m.short or m.name for m in ok]
     for c, t in enumerate(titles):
         axes[0, c].set_title(t, fontsize=7)
-    sm = plt.cm.ScalarMappable(cmap=cmap, norm=matplotlib.colors.Normalize(0, vmax_mm))
-    cax = fig.add_axes([0.35, 0.055, 0.3, 0.012])
-    bar = fig.colorbar(sm, cax=cax, orientation="horizontal")
-    bar.set_label(f"distance to the linear-model truth (mm, clipped at {vmax_mm:g}); below each: RMS", fontsize=7)
-    bar.ax.tick_params(labelsize=6)
+    if heat:
+        sm = plt.cm.ScalarMappable(cmap=cmap, norm=matplotlib.colors.Normalize(0, vmax_mm))
+        cax = fig.add_axes([0.35, 0.055, 0.3, 0.012])
+        bar = fig.colorbar(sm, cax=cax, orientation="horizontal")
+        bar.set_label(f"distance to the linear-model truth (mm, clipped at {vmax_mm:g}); below each: RMS",
+                      fontsize=7)
+        bar.ax.tick_params(labelsize=6)
+    else:
+        fig.text(0.5, 0.04, "below each: RMS distance to the linear-model truth", ha="center", fontsize=7)
     fig.subplots_adjust(left=0.02, right=0.995, top=0.94, bottom=0.1, wspace=0.02, hspace=0.12)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -1003,9 +1008,11 @@ def main(argv=None) -> int:
     if not args.no_figure:
         figure = args.figure or args.output / "figure5.png"
         start = time.perf_counter()
-        render_figure(figure, rig, next(s for s in sources if s.name == figure_source), kept, METHODS,
-                      FIGURE_SHAPES)
-        print(f"figure: {figure} ({time.perf_counter() - start:.1f} s)")
+        shown = next(s for s in sources if s.name == figure_source)
+        render_figure(figure, rig, shown, kept, METHODS, FIGURE_SHAPES)
+        plain = figure.with_name(figure.stem + "_shapes" + figure.suffix)
+        render_figure(plain, rig, shown, kept, METHODS, FIGURE_SHAPES, heat=False)
+        print(f"figures: {figure}, {plain} ({time.perf_counter() - start:.1f} s)")
     elapsed = time.perf_counter() - wall
     text += f"\nTotal wall time of this run: {elapsed:.1f} s.\n"
     (args.output / "tables.md").write_text(text)
