@@ -11,6 +11,7 @@
 #include "blendcore/cholesky_solver.hpp"
 #include "blendcore/errors.hpp"
 #include "blendcore/validation.hpp"
+#include "hat_gradients.hpp"
 #include "parallel.hpp"
 #include "quantile.hpp"
 #include "radix_sort.hpp"
@@ -292,6 +293,42 @@ SparseMatrix mesh_pattern(const FacesRef& F, Index n) {
   return pattern;
 }
 
+/// K = Σ_f w_f ∇φ ∇φᵀ (gradient_operator.hpp's gradient_energy) assembled straight into the
+/// mesh pattern, without a triplet list: per entry the face contributions are summed in face
+/// order from the first one, as setFromTriplets sums them, so K is bit-identical to
+/// gradient_energy(V, F, weighting) and needs no memory beyond its own arrays. Faces are
+/// processed in chunks so the per-face gradients never exist for the whole mesh at once.
+SparseMatrix assemble_energy(const VerticesRef& V, const FacesRef& F,
+                             GradientWeighting weighting, const SparseMatrix& pattern) {
+  SparseMatrix K = pattern;
+  std::fill(K.valuePtr(), K.valuePtr() + K.nonZeros(), 0.0);
+  std::vector<char> touched(static_cast<size_t>(K.nonZeros()), 0);
+  const int* outer = K.outerIndexPtr();
+  const int* inner = K.innerIndexPtr();
+  double* values = K.valuePtr();
+  constexpr Index kChunk = 1 << 15;
+  for (Index f0 = 0; f0 < F.rows(); f0 += kChunk) {
+    const Index count = std::min(kChunk, F.rows() - f0);
+    const auto gradients = detail::hat_gradients(V, F.middleRows(f0, count));
+    for (Index f = 0; f < count; ++f) {
+      const detail::FaceGradients& g = gradients[static_cast<size_t>(f)];
+      const double w = weighting == GradientWeighting::area ? g.area : 1.0;
+      const Eigen::Matrix3d local = w * g.hat * g.hat.transpose();
+      for (int l = 0; l < 3; ++l) {
+        const int column = F(f0 + f, l);
+        for (int j = 0; j < 3; ++j) {
+          const int row = F(f0 + f, j);
+          int p = outer[column];
+          while (inner[p] != row) ++p;  // the pattern holds every (row, column) of a face
+          values[p] = touched[static_cast<size_t>(p)] ? values[p] + local(j, l) : local(j, l);
+          touched[static_cast<size_t>(p)] = 1;
+        }
+      }
+    }
+  }
+  return K;
+}
+
 }  // namespace
 
 TransferMethod parse_transfer_method(const std::string& method) {
@@ -319,11 +356,12 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   // The AMD ordering needs only the mesh's connectivity: compute it on a second thread
   // while this one builds the CDF ranks, K, I + λK and λKs (joined before anything throws
   // out of this scope).
+  const SparseMatrix pattern = mesh_pattern(F, n);
   Eigen::VectorXi ordering;
   std::exception_ptr ordering_error;
   std::thread ordering_thread([&] {
     try {
-      ordering = CholeskySolver::amd_ordering(mesh_pattern(F, n));
+      ordering = CholeskySolver::amd_ordering(pattern);
     } catch (...) {
       ordering_error = std::current_exception();
     }
@@ -334,11 +372,17 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   } join{ordering_thread};
 
   impl->source_ranks = CdfTable(V).mid_ranks();
-  const SparseMatrix K = gradient_energy(V, F, weighting);
-  SparseMatrix identity(n, n);
-  identity.setIdentity();
-  impl->system = identity + lam * K;
-  impl->lam_K_source = lam * (K * impl->source);
+  {
+    // I + λK and λKs, entry for entry as identity + lam * K and lam * (K * s) compute them.
+    const SparseMatrix K = assemble_energy(V, F, weighting, pattern);
+    impl->lam_K_source = lam * (K * impl->source);
+    impl->system = K;
+    for (Index c = 0; c < n; ++c) {
+      for (SparseMatrix::InnerIterator it(impl->system, c); it; ++it) {
+        it.valueRef() = it.row() == c ? 1.0 + lam * it.value() : lam * it.value();
+      }
+    }
+  }
 
   ordering_thread.join();
   if (ordering_error) std::rethrow_exception(ordering_error);

@@ -206,3 +206,19 @@ TEST(FastTransfer, Float32ExactReferencesTakeTheNarrowSortAndAgree) {
   r(5, 2) = 0.1;  // not a float32: the z column takes the 64-bit path
   EXPECT_LT(relative_difference(solver.transfer(r), solver.transfer(r, reference)), 1e-12);
 }
+
+TEST(FastSetup, SystemMatrixIsIdentityPlusLambdaKExactly) {
+  // The constructor assembles K into the mesh's pattern itself (no triplets); it must be
+  // gradient_energy's K entry for entry, bit for bit.
+  for (const auto weighting : {GradientWeighting::uniform, GradientWeighting::area}) {
+    const auto mesh = test_meshes::grid(7, 9, 1.0, 1.3, 0.4);
+    const double lam = 0.37;
+    const StructureAwareTransfer solver(mesh.V, mesh.F, lam, weighting);
+    SparseMatrix identity(mesh.V.rows(), mesh.V.rows());
+    identity.setIdentity();
+    const SparseMatrix expected = identity + lam * gradient_energy(mesh.V, mesh.F, weighting);
+    const Eigen::MatrixXd a = Eigen::MatrixXd(solver.system_matrix());
+    const Eigen::MatrixXd b = Eigen::MatrixXd(expected);
+    EXPECT_EQ((a - b).cwiseAbs().maxCoeff(), 0.0);
+  }
+}
