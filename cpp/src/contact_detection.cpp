@@ -45,61 +45,55 @@ Contacts find_contacts(const VerticesRef& neutral, const FacesRef& F, const Vert
   if (min_separation == 0.0) min_separation = 0.5 * ell;
 
   const Index n = neutral.rows();
-  std::vector<std::vector<int>> incident(static_cast<size_t>(n));
-  double longest = 0.0;
-  for (Index f = 0; f < F.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      incident[static_cast<size_t>(F(f, k))].push_back(static_cast<int>(f));
-      longest = std::max(longest, (blendshape.row(F(f, k)) - blendshape.row(F(f, (k + 1) % 3))).norm());
-    }
-  }
-  // A point of a triangle within contact_distance of r_i has a corner within
-  // contact_distance + longest edge: hash vertices into cells of that size.
-  const double reach = contact_distance + longest;
-  const double cell = std::max(reach, 1e-300);
-  auto key = [cell](const Eigen::RowVector3d& p, int dx, int dy, int dz) {
-    const long long x = static_cast<long long>(std::floor(p(0) / cell)) + dx;
-    const long long y = static_cast<long long>(std::floor(p(1) / cell)) + dy;
-    const long long z = static_cast<long long>(std::floor(p(2) / cell)) + dz;
+  const Index m = F.rows();
+  // Hash every triangle into the cells (of about one mean edge on the blendshape) that its
+  // bounding box, grown by contact_distance, overlaps; a vertex then only meets the few
+  // triangles listed in its own cell.
+  const double cell = std::max(mean_edge_length(blendshape, F), contact_distance) + 1e-300;
+  auto coordinate = [cell](double x) { return static_cast<long long>(std::floor(x / cell)); };
+  auto key = [](long long x, long long y, long long z) {
     return (x * 73856093LL) ^ (y * 19349663LL) ^ (z * 83492791LL);
   };
   std::unordered_map<long long, std::vector<int>> grid;
-  for (Index i = 0; i < n; ++i) grid[key(blendshape.row(i), 0, 0, 0)].push_back(static_cast<int>(i));
+  for (Index t = 0; t < m; ++t) {
+    Eigen::RowVector3d lo = blendshape.row(F(t, 0)), hi = lo;
+    for (int k = 1; k < 3; ++k) {
+      lo = lo.cwiseMin(blendshape.row(F(t, k)));
+      hi = hi.cwiseMax(blendshape.row(F(t, k)));
+    }
+    lo.array() -= contact_distance;
+    hi.array() += contact_distance;
+    for (long long x = coordinate(lo(0)); x <= coordinate(hi(0)); ++x) {
+      for (long long y = coordinate(lo(1)); y <= coordinate(hi(1)); ++y) {
+        for (long long z = coordinate(lo(2)); z <= coordinate(hi(2)); ++z) {
+          grid[key(x, y, z)].push_back(static_cast<int>(t));
+        }
+      }
+    }
+  }
 
   Contacts out;
-  std::vector<int> seen_face(static_cast<size_t>(F.rows()), -1);
   for (Index i = 0; i < n; ++i) {
     const Eigen::RowVector3d p = blendshape.row(i);
+    auto it = grid.find(key(coordinate(p(0)), coordinate(p(1)), coordinate(p(2))));
+    if (it == grid.end()) continue;
     double best = contact_distance;
     int best_face = -1;
     Eigen::Vector3d best_beta;
-    for (int dx = -1; dx <= 1; ++dx) {
-      for (int dy = -1; dy <= 1; ++dy) {
-        for (int dz = -1; dz <= 1; ++dz) {
-          auto it = grid.find(key(p, dx, dy, dz));
-          if (it == grid.end()) continue;
-          for (int j : it->second) {
-            if ((blendshape.row(j) - p).norm() > reach) continue;
-            for (int t : incident[static_cast<size_t>(j)]) {
-              if (seen_face[static_cast<size_t>(t)] == i) continue;
-              seen_face[static_cast<size_t>(t)] = static_cast<int>(i);
-              if (F(t, 0) == i || F(t, 1) == i || F(t, 2) == i) continue;
-              const SurfacePoint q = closest_point_on_triangle(
-                  p.transpose(), blendshape.row(F(t, 0)).transpose(),
-                  blendshape.row(F(t, 1)).transpose(), blendshape.row(F(t, 2)).transpose());
-              const double d = std::sqrt(q.squared_distance);
-              if (d > best) continue;
-              const Eigen::RowVector3d on_neutral =
-                  q.barycentric(0) * neutral.row(F(t, 0)) + q.barycentric(1) * neutral.row(F(t, 1)) +
-                  q.barycentric(2) * neutral.row(F(t, 2));
-              if ((neutral.row(i) - on_neutral).norm() < min_separation) continue;
-              best = d;
-              best_face = t;
-              best_beta = q.barycentric;
-            }
-          }
-        }
-      }
+    for (int t : it->second) {  // hash collisions only add candidates, never lose one
+      if (F(t, 0) == i || F(t, 1) == i || F(t, 2) == i) continue;
+      const SurfacePoint q = closest_point_on_triangle(
+          p.transpose(), blendshape.row(F(t, 0)).transpose(), blendshape.row(F(t, 1)).transpose(),
+          blendshape.row(F(t, 2)).transpose());
+      const double d = std::sqrt(q.squared_distance);
+      if (d > best) continue;
+      const Eigen::RowVector3d on_neutral = q.barycentric(0) * neutral.row(F(t, 0)) +
+                                            q.barycentric(1) * neutral.row(F(t, 1)) +
+                                            q.barycentric(2) * neutral.row(F(t, 2));
+      if ((neutral.row(i) - on_neutral).norm() < min_separation) continue;
+      best = d;
+      best_face = t;
+      best_beta = q.barycentric;
     }
     if (best_face >= 0) {
       out.vertex.push_back(static_cast<int>(i));
