@@ -711,7 +711,6 @@ ExpectedCounts check_obj(const std::string& path, const std::string& data) {
   ExpectedCounts expected;
   expected.vertices = 0;
   expected.polygons = 0;
-  const std::filesystem::path folder = std::filesystem::path(path).parent_path();
   size_t pos = 0;
   while (pos < data.size()) {
     const size_t eol = data.find('\n', pos);
@@ -737,28 +736,12 @@ ExpectedCounts check_obj(const std::string& path, const std::string& data) {
                             "index (e.g. 'f /1 ...')");
         }
       }
-      // OpenMesh opens every mtllib relative to the OBJ's folder; a FIFO or device there
-      // would block or stream forever. Regular files are bounded by their size.
+      // OpenMesh opens "<folder>/" + the trimmed rest of an mtllib line; read_mesh checks
+      // that it is not a FIFO or device before OpenMesh gets there.
       if (keyword == "mtllib") {
-        std::string name = rest;
-        const size_t a = name.find_first_not_of(" \t\r\n");
-        const size_t b = name.find_last_not_of(" \t\r\n");
-        name = a == std::string::npos ? std::string() : name.substr(a, b - a + 1);
-        const std::string first = name.substr(0, name.find_first_of(" \t"));
-        // OpenMesh concatenates "<folder>/" and the name; an absolute name is checked too.
-        const std::string prefix =
-            folder.empty() ? std::string("./") : folder.string() + "/";
-        const std::string absolute = !name.empty() && name[0] == '/' ? name : std::string();
-        for (const std::string& candidate : {prefix + name, prefix + first, absolute}) {
-          if (candidate.empty() || candidate == prefix) continue;
-          std::error_code ec;
-          const auto status = std::filesystem::status(std::filesystem::path(candidate), ec);
-          if (!ec && std::filesystem::exists(status) &&
-              !std::filesystem::is_regular_file(status)) {
-            fail(path, "OBJ", "its material library " + shown(candidate) +
-                              " is not a regular file");
-          }
-        }
+        const size_t a = rest.find_first_not_of(" \t\r\n");
+        const size_t b = rest.find_last_not_of(" \t\r\n");
+        if (a != std::string::npos) expected.material_libraries.push_back(rest.substr(a, b - a + 1));
       }
     }
     pos = eol == std::string::npos ? data.size() : eol + 1;

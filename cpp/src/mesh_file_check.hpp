@@ -13,6 +13,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "blendcore/types.hpp"
 
@@ -23,6 +24,9 @@ namespace blendcore::detail {
 struct ExpectedCounts {
   Index vertices = -1;
   Index polygons = -1;
+  /// OBJ: the `mtllib` names as OpenMesh will open them (relative to the file's folder),
+  /// for read_mesh to check before OpenMesh opens them.
+  std::vector<std::string> material_libraries;
 };
 
 /// Checks `data`, the whole content of the mesh file `path` whose lower-case extension is

@@ -6,6 +6,7 @@
 #include <OpenMesh/Core/System/omstream.hh>
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -64,6 +65,58 @@ std::string read_file_bytes(const std::string& path, std::uintmax_t size) {
   data.resize(static_cast<size_t>(in.gcount()));
   return data;
 }
+
+/// The exact bytes that were checked, as a file OpenMesh can open by name: an anonymous
+/// in-memory file (memfd) reached through a symlink "mesh<ext>" in a private temporary
+/// folder (OpenMesh picks the reader by the name's extension). So OpenMesh parses what
+/// check_mesh_file accepted even if the original file is replaced meanwhile (an atomic
+/// rename by a writer), and an OBJ's `mtllib` is looked up in the empty private folder, so
+/// no other file is ever opened. Falls back to the original path where memfd or /proc are
+/// unavailable.
+class CheckedCopy {
+ public:
+  CheckedCopy(const std::string& original, const std::string& extension, const std::string& bytes)
+      : path_(original) {
+    fd_ = ::memfd_create("blendcore-mesh", MFD_CLOEXEC);
+    if (fd_ < 0) return;
+    size_t done = 0;
+    while (done < bytes.size()) {
+      const ssize_t n = ::write(fd_, bytes.data() + done, bytes.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) return;
+      done += static_cast<size_t>(n);
+    }
+    std::error_code ec;
+    const std::filesystem::path base = std::filesystem::temp_directory_path(ec);
+    if (ec) return;
+    std::string pattern = (base / "blendcore-read-XXXXXX").string();
+    if (::mkdtemp(pattern.data()) == nullptr) return;
+    folder_ = pattern;
+    const std::string link = folder_ + "/mesh" + extension;
+    if (::symlink(("/proc/self/fd/" + std::to_string(fd_)).c_str(), link.c_str()) != 0) return;
+    if (!std::ifstream(link).good()) {
+      ::unlink(link.c_str());
+      return;
+    }
+    link_ = link;
+    path_ = link;
+  }
+  ~CheckedCopy() {
+    if (!link_.empty()) ::unlink(link_.c_str());
+    if (!folder_.empty()) ::rmdir(folder_.c_str());
+    if (fd_ >= 0) ::close(fd_);
+  }
+  CheckedCopy(const CheckedCopy&) = delete;
+  CheckedCopy& operator=(const CheckedCopy&) = delete;
+  /// The name to hand to OpenMesh.
+  const std::string& path() const { return path_; }
+
+ private:
+  int fd_ = -1;
+  std::string folder_;
+  std::string link_;
+  std::string path_;
+};
 
 /// OpenMesh's readers and writers are singletons with mutable state, and its omerr/omlog/
 /// omout streams are global: one blendcore I/O call at a time goes through OpenMesh.
@@ -180,8 +233,22 @@ TriangleMesh read_mesh(const std::string& path) {
   // Structural pre-check of the bytes (bounded counts, no truncation, nothing OpenMesh would
   // misread); see mesh_file_check.hpp. OpenMesh then parses the same file.
   const std::string extension = lowercase_extension(path);
-  const detail::ExpectedCounts expected =
-      detail::check_mesh_file(path, extension, read_file_bytes(path, size));
+  const std::string bytes = read_file_bytes(path, size);
+  const detail::ExpectedCounts expected = detail::check_mesh_file(path, extension, bytes);
+  const CheckedCopy checked(path, extension, bytes);
+  // OpenMesh's OBJ reader opens every material library by plain concatenation with the
+  // folder of the file it reads; a FIFO or device there would block or stream forever.
+  const std::string folder = checked.path().substr(0, checked.path().rfind('/') + 1);
+  for (const std::string& library : expected.material_libraries) {
+    const std::string target = (folder.empty() ? std::string("./") : folder) + library;
+    std::error_code status_error;
+    const auto status = std::filesystem::status(target, status_error);
+    if (!status_error && std::filesystem::exists(status) &&
+        !std::filesystem::is_regular_file(status)) {
+      throw MeshFileError("mesh file " + path + " is not a valid OBJ file: its material "
+                          "library '" + library + "' is not a regular file");
+    }
+  }
 
   PolyMesh mesh;
   std::string log;
@@ -189,8 +256,13 @@ TriangleMesh read_mesh(const std::string& path) {
     std::lock_guard<std::mutex> lock(openmesh_mutex());
     CapturedOpenMeshLog capture;
     OpenMesh::IO::Options options;  // positions and connectivity only: no vertex splitting
-    const bool ok = OpenMesh::IO::read_mesh(mesh, path, options);
+    const bool ok = OpenMesh::IO::read_mesh(mesh, checked.path(), options);
     log = capture.text();
+    // Messages name the private copy; name the user's file instead.
+    for (size_t at = log.find(checked.path()); at != std::string::npos && checked.path() != path;
+         at = log.find(checked.path(), at + path.size())) {
+      log.replace(at, checked.path().size(), path);
+    }
     if (!ok) throw MeshFileError(with_log("mesh file " + path + " could not be parsed as a mesh", log));
   }
   const Index vertex_count = static_cast<Index>(mesh.n_vertices());

@@ -1,0 +1,95 @@
+"""atheris fuzz targets for blendcore's pure-Python rig readers.
+
+    python fuzz/fuzz_python_readers.py obj|obj_folder|gltf|usd CORPUS_DIR [libFuzzer flags]
+
+Each input is written to a private temporary folder and read back. The contract (as for the
+C++ readers): a result, FileNotFoundError, or ValueError (RigFileError is one) naming the
+problem; any other exception, a hang (-timeout) or memory beyond -rss_limit_mb is a finding.
+`usd` needs usd-core (the optional extra); without it the target says so and exits 0.
+"""
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import atheris
+
+with atheris.instrument_imports(include=["blendcore"]):
+    import blendcore.gltf
+    import blendcore.obj_folder
+
+import numpy as np
+
+WORK = Path(tempfile.mkdtemp(prefix="blendcore-pyfuzz-"))
+NEUTRAL = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n"
+
+
+def check_rig(rig):
+    assert np.isfinite(rig.neutral).all(), "non-finite neutral returned"
+    assert np.isfinite(rig.targets).all(), "non-finite target returned"
+
+
+def one_obj(data: bytes):
+    path = WORK / "input.obj"
+    path.write_bytes(data)
+    try:
+        mesh = blendcore.obj_folder.read_obj(path)
+    except (ValueError, FileNotFoundError):
+        return
+    assert np.isfinite(mesh.vertices).all(), "non-finite vertex returned"
+    assert mesh.face_indices.min() >= 0 and mesh.face_indices.max() < len(mesh.vertices)
+
+
+def one_obj_folder(data: bytes):
+    folder = WORK / "rig"
+    folder.mkdir(exist_ok=True)
+    (folder / "neutral.obj").write_bytes(NEUTRAL)
+    (folder / "shape.obj").write_bytes(data)
+    try:
+        check_rig(blendcore.obj_folder.read_obj_folder(folder))
+    except (ValueError, FileNotFoundError):
+        return
+
+
+def one_gltf(data: bytes):
+    path = WORK / ("input.glb" if data[:4] == b"glTF" else "input.gltf")
+    path.write_bytes(data)
+    try:
+        check_rig(blendcore.gltf.read_gltf(path))
+    except (ValueError, FileNotFoundError):
+        return
+    finally:
+        path.unlink()
+
+
+def one_usd(data: bytes):
+    import blendcore.usd
+    path = WORK / "input.usda"
+    path.write_bytes(data)
+    try:
+        check_rig(blendcore.usd.read_usd(path))
+    except (ValueError, FileNotFoundError):
+        return
+
+
+TARGETS = {"obj": one_obj, "obj_folder": one_obj_folder, "gltf": one_gltf, "usd": one_usd}
+
+
+def main():
+    if len(sys.argv) < 2 or sys.argv[1] not in TARGETS:
+        sys.exit(f"usage: {sys.argv[0]} {'|'.join(TARGETS)} [CORPUS] [libFuzzer flags]")
+    name = sys.argv.pop(1)
+    if name == "usd":
+        try:
+            import pxr  # noqa: F401
+        except ImportError:
+            print("fuzz_python_readers: usd-core is not installed; the USD target is skipped")
+            return
+    target = TARGETS[name]
+    atheris.Setup(sys.argv, lambda data: target(bytes(data)))
+    atheris.Fuzz()
+
+
+if __name__ == "__main__":
+    main()

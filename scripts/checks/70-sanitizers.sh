@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Sanitizer builds (issue 6), each in its own build directory:
+#   1. AddressSanitizer + UndefinedBehaviorSanitizer: the library and every C++ test under
+#      ctest, halting on the first report (leaks included);
+#   2. ThreadSanitizer: tests/cpp/test_concurrency.cpp (8 threads share one
+#      StructureAwareTransfer, and read/write meshes, results bit-identical to a serial run).
+# GCC's sanitizer runtimes come with Debian's g++ (libasan8, libubsan1, libtsan2): nothing is
+# installed. Run from the repository root (scripts/test.sh does).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+jobs=$(nproc)
+root=${BLENDCORE_SANITIZER_BUILD_ROOT:-build}
+common="-O1 -g -fno-omit-frame-pointer"
+
+echo "sanitizers: ASan + UBSan build of the library and the C++ tests ($root/asan)"
+cmake -S . -B "$root/asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDCORE_BUILD_TESTS=ON \
+  -DBLENDCORE_BUILD_PYTHON=OFF \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$common -fsanitize=address,undefined -fno-sanitize-recover=all" \
+  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
+  -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" > /dev/null
+cmake --build "$root/asan" -j "$jobs"
+ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
+UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+  ctest --test-dir "$root/asan" --output-on-failure -j "$jobs"
+
+echo "sanitizers: ThreadSanitizer build of test_concurrency ($root/tsan)"
+cmake -S . -B "$root/tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDCORE_BUILD_TESTS=ON \
+  -DBLENDCORE_BUILD_PYTHON=OFF \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$common -fsanitize=thread" \
+  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" > /dev/null
+cmake --build "$root/tsan" -j "$jobs" --target test_concurrency
+TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 "$root/tsan"/tests/cpp/test_concurrency
+echo "sanitizers: no reports"
