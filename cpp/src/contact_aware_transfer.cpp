@@ -34,7 +34,7 @@ struct ContactAwareTransfer::Impl {
   explicit Impl(Index n) : system(n) {}
 
   /// (L V)_i / ℓ for every vertex with neighbours, as rows of the Laplacian block.
-  void laplacian_targets(const Vertices& V, Eigen::Ref<Eigen::MatrixXd> out) const {
+  void laplacian_targets(const Vertices& V, Eigen::Ref<RowMatrixXd> out) const {
     Index row = 0;
     for (size_t i = 0; i < neighbours.size(); ++i) {
       if (neighbours[i].empty()) continue;
@@ -250,7 +250,7 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
   detail::validate_reference_stack(references, shape_count, n, "reference_V");
   if (shape_count == 0) return Vertices(0, 3);
 
-  Eigen::MatrixXd targets = Eigen::MatrixXd::Zero(d.system.row_count(), 3 * shape_count);
+  RowMatrixXd targets = RowMatrixXd::Zero(d.system.row_count(), 3 * shape_count);
   std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));
   for (Index k = 0; k < shape_count; ++k) {
     // Row-major like VerticesRef, so that no call below makes a converted copy of it.
@@ -285,7 +285,7 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
     const Index laplacian_count = d.system.row_count() - d.laplacian_row;
     d.laplacian_targets(goal, targets.block(d.laplacian_row, 3 * k, laplacian_count, 3));
   }
-  Eigen::MatrixXd X = d.system.solve(targets);
+  RowMatrixXd X = d.system.solve(targets);
   Vertices out(n * shape_count, 3);
   for (Index k = 0; k < shape_count; ++k) {
     auto block = X.middleCols(3 * k, 3);

@@ -145,16 +145,16 @@ void DeformationSystem::finalize() {
   if (kept > 0) solver_ = std::make_unique<CholeskySolver>(normal_);
 }
 
-Eigen::MatrixXd DeformationSystem::solve(const Eigen::MatrixXd& targets) const {
-  const Eigen::MatrixXd rhs = weighted_transpose_ * targets;  // unknowns by 3k
-  Eigen::MatrixXd reduced_rhs(normal_.rows(), targets.cols());
+RowMatrixXd DeformationSystem::solve(const RowMatrixXd& targets) const {
+  const RowMatrixXd rhs = weighted_transpose_ * targets;  // unknowns by 3k
+  RowMatrixXd reduced_rhs(normal_.rows(), targets.cols());
   for (Index u = 0; u < unknowns_; ++u) {
     const Index r = reduced_[static_cast<size_t>(u)];
     if (r >= 0) reduced_rhs.row(r) = rhs.row(u);
   }
-  Eigen::MatrixXd X = Eigen::MatrixXd::Zero(n_, targets.cols());
+  RowMatrixXd X = RowMatrixXd::Zero(n_, targets.cols());
   if (normal_.rows() == 0) return X;
-  const Eigen::MatrixXd solution = solver_->solve(reduced_rhs);
+  const RowMatrixXd solution = solver_->solve_rows(reduced_rhs);
   for (Index v = 0; v < n_; ++v) {
     const Index r = reduced_[static_cast<size_t>(v)];
     if (r >= 0) X.row(v) = solution.row(r);
@@ -180,7 +180,7 @@ void validate_reference_stack(const VerticesRef& references, Index shape_count,
   validate_vertices(references, name);
 }
 
-void shift_components(Eigen::Ref<Eigen::MatrixXd> X, const VerticesRef& rest, const Faces& F,
+void shift_components(Eigen::Ref<RowMatrixXd> X, const VerticesRef& rest, const Faces& F,
                       const Eigen::MatrixXd& target, const std::vector<int>& component,
                       int component_count) {
   // Per component: Σ (target − current centroid displacement) and the triangle count.

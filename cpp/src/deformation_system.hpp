@@ -55,8 +55,9 @@ class DeformationSystem {
   void finalize();
 
   /// Least-squares vertex positions for targets (rows by 3k: blendshape k in columns 3k..3k+2),
-  /// with each component's pinned vertex at 0. Returns n by 3k.
-  Eigen::MatrixXd solve(const Eigen::MatrixXd& targets) const;
+  /// with each component's pinned vertex at 0. Returns n by 3k. Row-major throughout: the
+  /// sparse Aᵀ D² product then reads and writes whole rows, and the solve takes row panels.
+  RowMatrixXd solve(const RowMatrixXd& targets) const;
 
   Index row_count() const { return rows_; }
   Index vertex_count() const { return n_; }
@@ -90,7 +91,7 @@ void validate_reference_stack(const VerticesRef& references, Index shape_count,
 /// centroids of its triangles, X − rest, equals the mean of `target` over the same triangles
 /// (target: one 3-vector per triangle of F). Components without triangles get the mean
 /// target over all triangles. This fixes the translation the gradient terms leave free.
-void shift_components(Eigen::Ref<Eigen::MatrixXd> X, const VerticesRef& rest, const Faces& F,
+void shift_components(Eigen::Ref<RowMatrixXd> X, const VerticesRef& rest, const Faces& F,
                       const Eigen::MatrixXd& target, const std::vector<int>& component,
                       int component_count);
 

@@ -97,7 +97,7 @@ Vertices DeformationTransfer::transfer_many(const VerticesRef& references,
   if (shape_count == 0) return Vertices(0, 3);
 
   // Targets: row 3j + b, column 3k + a holds Q_c(j)(a, b) of blendshape k.
-  Eigen::MatrixXd targets(3 * m, 3 * shape_count);
+  RowMatrixXd targets(3 * m, 3 * shape_count);
   std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));
   std::vector<Eigen::Matrix3d> Q(static_cast<size_t>(m_r));
   Eigen::MatrixXd reference_shift(m_r, 3);
@@ -120,7 +120,7 @@ Vertices DeformationTransfer::transfer_many(const VerticesRef& references,
       shift.row(j) = reference_shift.row(c);
     }
   }
-  Eigen::MatrixXd X = d.system.solve(targets);
+  RowMatrixXd X = d.system.solve(targets);
   Vertices out(n * shape_count, 3);
   for (Index k = 0; k < shape_count; ++k) {
     auto block = X.middleCols(3 * k, 3);
