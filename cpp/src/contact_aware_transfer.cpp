@@ -234,6 +234,13 @@ ContactAwareTransfer::ContactAwareTransfer(const VerticesRef& source_V, const Fa
   impl_ = std::move(impl);
 }
 
+ContactAwareTransfer::ContactAwareTransfer(const VerticesRef& source_V, const FacesRef& source_F,
+                                           const VerticesRef& reference_neutral,
+                                           const FacesRef& reference_F,
+                                           const ContactAwareOptions& options)
+    : ContactAwareTransfer(source_V, source_F, reference_neutral, reference_F, RowMatrixXd(0, 3),
+                           0, options) {}
+
 ContactAwareTransfer::~ContactAwareTransfer() = default;
 ContactAwareTransfer::ContactAwareTransfer(ContactAwareTransfer&&) noexcept = default;
 ContactAwareTransfer& ContactAwareTransfer::operator=(ContactAwareTransfer&&) noexcept = default;

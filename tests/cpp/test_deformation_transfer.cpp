@@ -233,6 +233,15 @@ TEST(ContactAwareTransfer, SelfTransferAndNeutralOnAHoledGrid) {
   const ContactAwareTransfer other(S, holed, mesh.V, holed, r, 1);
   EXPECT_LT((other.transfer(mesh.V) - S).cwiseAbs().maxCoeff(), 1e-10);
   EXPECT_THROW(ContactAwareTransfer(S, holed, mesh.V, mesh.F, r, 1), std::invalid_argument);
+  // Without contact shapes and with no Laplacian or virtual triangles it is plain DT.
+  ContactAwareOptions plain;
+  plain.openings = std::vector<std::vector<int>>{};
+  plain.laplacian_weight = 0.0;
+  const ContactAwareTransfer bare(S, holed, mesh.V, holed, plain);
+  EXPECT_EQ(bare.virtual_faces().rows(), 0);
+  EXPECT_EQ(bare.contacts().size(), 0u);
+  EXPECT_LT(relative_error(bare.transfer(r), DeformationTransfer(S, holed, mesh.V, holed).transfer(r)),
+            1e-9);
 }
 
 }  // namespace

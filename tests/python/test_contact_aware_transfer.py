@@ -1,6 +1,8 @@
 """ContactAwareTransfer (Saito 2013) and its building blocks (boundary loops, openings,
 virtual triangles, contact detection) on real ICT-FaceKit meshes."""
 
+import concurrent.futures
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -199,3 +201,17 @@ def test_bad_input_raises_value_error(small_grid, face):
         solver.transfer(bad)
     with pytest.raises(ValueError, match="blendshape"):
         bc.find_contacts(V, F, V[:-1])
+
+
+def test_transfer_many_equals_transfer_across_threads(ict, face, contact_shapes):
+    S = ict.identity({1: 2.0})[:N]
+    n, F = ict.neutral[:N], face[1]
+    solver = bc.ContactAwareTransfer(S, F, n, F, contact_shapes=contact_shapes)
+    R = ict.expressions[8:14, :N]
+    many = solver.transfer_many(R)
+    assert many.shape == (6, N, 3)
+    with concurrent.futures.ThreadPoolExecutor(3) as pool:
+        singles = list(pool.map(solver.transfer, R))
+    for k in range(len(R)):
+        assert relative_error(many[k], singles[k]) < 1e-12
+    assert solver.transfer_many(np.zeros((0, N, 3))).shape == (0, N, 3)

@@ -7,9 +7,14 @@
 // of Eq. 8 (transfer_error.hpp).
 #pragma once
 
+#include "blendcore/boundary_loops.hpp"
 #include "blendcore/cdf_table.hpp"
 #include "blendcore/cholesky_solver.hpp"
 #include "blendcore/closest_point.hpp"
+#include "blendcore/contact_aware_transfer.hpp"
+#include "blendcore/contact_detection.hpp"
+#include "blendcore/deformation_transfer.hpp"
+#include "blendcore/delta_transfer.hpp"
 #include "blendcore/errors.hpp"
 #include "blendcore/example_based_cloning.hpp"
 #include "blendcore/expression_cloning.hpp"

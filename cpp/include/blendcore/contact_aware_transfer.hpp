@@ -53,6 +53,10 @@ class ContactAwareTransfer {
                        const VerticesRef& reference_neutral, const FacesRef& reference_F,
                        const VerticesRef& contact_shapes, Index contact_shape_count,
                        const ContactAwareOptions& options = {});
+  /// The same without contact shapes (no contact rows): virtual triangles and Laplacian only.
+  ContactAwareTransfer(const VerticesRef& source_V, const FacesRef& source_F,
+                       const VerticesRef& reference_neutral, const FacesRef& reference_F,
+                       const ContactAwareOptions& options = {});
   ~ContactAwareTransfer();
   ContactAwareTransfer(ContactAwareTransfer&&) noexcept;
   ContactAwareTransfer& operator=(ContactAwareTransfer&&) noexcept;
