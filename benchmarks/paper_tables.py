@@ -149,7 +149,7 @@ class Source:
 
 
 def identity_weights(seed: int, modes: int = 20) -> np.ndarray:
-    """N(0, 1) weights on the first ``modes`` identity modes (higher modes fold the lids)."""
+    """N(0, 1) weights on the first ``modes`` identity modes (with all 100 a few triangles flip)."""
     return np.random.default_rng(seed).standard_normal(modes)
 
 
