@@ -285,3 +285,25 @@ def test_update_docs_replaces_only_the_generated_block(tmp_path):
     (tmp_path / "bare.md").write_text("no markers\n")
     with pytest.raises(ValueError, match="markers"):
         pt.update_docs(tmp_path / "bare.md", "x")
+
+
+def test_renderer_culls_back_faces_and_draws_headless(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from _render import draw_mesh, lambert
+
+    # one triangle facing the viewer (+z), one facing away
+    V = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, -1], [0, 1, -1], [1, 0, -1]])
+    F = np.array([[0, 1, 2], [3, 4, 5]])
+    shade, nz = lambert(V, F)
+    assert nz[0] > 0 > nz[1] and 0.25 <= shade.min() and shade.max() <= 1
+    fig, ax = plt.subplots()
+    draw_mesh(ax, V, F, rotation=np.eye(3))
+    assert len(ax.collections) == 1 and len(ax.collections[0].get_paths()) == 1
+    fig.savefig(tmp_path / "t.png")
+    plt.close(fig)
+    assert (tmp_path / "t.png").read_bytes()[:4] == b"\x89PNG"
