@@ -35,10 +35,26 @@ void require_kind(const py::array& a, const char* name, const char* kinds, const
   }
 }
 
-VerticesView view_of(const py::array& a, Index rows, Index cols) {
-  auto converted = VerticesView::Array::ensure(a);
-  if (!converted) throw std::invalid_argument("array could not be converted to float64");
-  return VerticesView(std::move(converted), rows, cols);
+/// Array::ensure(a), or std::invalid_argument naming the argument and NumPy's reason (ensure
+/// swallows it: e.g. an overflow to inf reported as an error under warnings-as-errors, or
+/// a MemoryError).
+template <typename Array>
+Array converted(const py::array& a, const char* name, const char* dtype) {
+  auto out = Array::ensure(a);
+  if (out) return out;
+  std::string reason = "NumPy refused the conversion";
+  try {
+    py::module_::import("numpy").attr("ascontiguousarray")(a, py::arg("dtype") = dtype);
+  } catch (py::error_already_set& e) {
+    reason = e.what();
+    reason = reason.substr(0, reason.find('\n'));
+  }
+  throw std::invalid_argument(std::string(name) + " could not be converted to " + dtype + ": " +
+                              reason);
+}
+
+VerticesView view_of(const py::array& a, Index rows, Index cols, const char* name) {
+  return VerticesView(converted<VerticesView::Array>(a, name, "float64"), rows, cols);
 }
 
 }  // namespace
@@ -49,7 +65,7 @@ VerticesView as_vertices(const py::handle& obj, const char* name) {
   if (a.ndim() != 2) {
     throw std::invalid_argument(std::string(name) + " must have shape (n, 3), got " + shape_of(a));
   }
-  return view_of(a, a.shape(0), a.shape(1));
+  return view_of(a, a.shape(0), a.shape(1), name);
 }
 
 VerticesView as_vertex_stack(const py::handle& obj, const char* name, Index& count) {
@@ -60,7 +76,7 @@ VerticesView as_vertex_stack(const py::handle& obj, const char* name, Index& cou
                                 shape_of(a));
   }
   count = a.shape(0);
-  return view_of(a, a.shape(0) * a.shape(1), 3);
+  return view_of(a, a.shape(0) * a.shape(1), 3, name);
 }
 
 RowMatrixXi as_faces(const py::handle& obj, const char* name) {
@@ -69,7 +85,8 @@ RowMatrixXi as_faces(const py::handle& obj, const char* name) {
   if (a.ndim() != 2) {
     throw std::invalid_argument(std::string(name) + " must have shape (m, 3), got " + shape_of(a));
   }
-  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
+  auto wide = converted<py::array_t<long long, py::array::c_style | py::array::forcecast>>(
+      a, name, "int64");
   RowMatrixXi F(a.shape(0), a.shape(1));
   const long long* data = wide.data();
   for (Index i = 0; i < F.size(); ++i) {
