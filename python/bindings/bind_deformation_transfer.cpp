@@ -202,6 +202,12 @@ void bind_deformation_transfer(py::module_& m) {
                              [](const ContactAwareTransfer& self) { return Faces(self.virtual_faces()); })
       .def_property_readonly("contacts",
                              [](const ContactAwareTransfer& self) { return contacts_to_python(self.contacts()); })
+      .def_property_readonly("virtual_weight",
+                             [](const ContactAwareTransfer& self) { return self.options().virtual_weight; })
+      .def_property_readonly("contact_weight",
+                             [](const ContactAwareTransfer& self) { return self.options().contact_weight; })
+      .def_property_readonly("laplacian_weight",
+                             [](const ContactAwareTransfer& self) { return self.options().laplacian_weight; })
       .def_property_readonly("component_count", &ContactAwareTransfer::component_count)
       .def_property_readonly("system_size", &ContactAwareTransfer::system_size)
       .def_property_readonly("factor_nonzeros", &ContactAwareTransfer::factor_nonzeros)

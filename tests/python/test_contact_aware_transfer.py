@@ -162,6 +162,7 @@ def test_explicit_openings_and_weights(ict, face):
     auto = bc.ContactAwareTransfer(V, F, V, F)
     explicit = bc.ContactAwareTransfer(V, F, V, F, openings=bc.find_openings(V, F))
     np.testing.assert_array_equal(auto.virtual_faces, explicit.virtual_faces)
+    assert (auto.virtual_weight, auto.contact_weight, auto.laplacian_weight) == (1.0, 10.0, 0.1)
     none = bc.ContactAwareTransfer(V, F, V, F, openings=[])
     assert len(none.openings) == 0 and len(none.virtual_faces) == 0
     # with no virtual triangles, contacts or Laplacian it is plain deformation transfer
