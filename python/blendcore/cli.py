@@ -68,7 +68,10 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         _pxr()  # MissingExtraError naming blendcore[usd] before the work, not after
 
     start = time.perf_counter()
-    reference = read_blendshapes(args.reference_rig, neutral=args.neutral, shapes=args.shapes)
+    try:
+        reference = read_blendshapes(args.reference_rig, neutral=args.neutral, shapes=args.shapes)
+    except KeyError as err:  # --shapes names a target the rig does not have
+        raise CliError(f"{args.reference_rig}: {_message(err)}") from err
     if len(reference) == 0:
         raise CliError(f"{args.reference_rig}: the reference rig has no blendshapes")
     source_rig = read_blendshapes(args.source_mesh)

@@ -132,6 +132,11 @@ def test_mismatched_vertex_counts(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_unknown_shape_name(tmp_path):
+    assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "out.glb", "--shapes", "jawOpen,frown"),
+                       "reference", "frown")
+
+
 def test_unknown_extension(tmp_path):
     assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "out.fbx"), "out.fbx", "unknown extension")
     odd = tmp_path / "face.xyz"
