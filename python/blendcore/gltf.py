@@ -7,6 +7,7 @@ deltas (target − neutral) with ``min``/``max``; names go in ``mesh.extras.targ
 be stored as sparse accessors (``sparse="auto"``). glTF only has triangles, so the original
 polygons are fan-triangulated and their sizes kept in ``primitive.extras.blendcorePolygonSizes``
 (run lengths ``[[corners, count], …]``), from which the reader rebuilds the polygons.
+The neutral gets smooth vertex NORMALs (targets carry no normal deltas); UVs are not written.
 Reading honours sparse accessors, byte strides, normalized integer data, buffers in the GLB
 chunk, data URIs or external ``.bin`` files, and concatenates a mesh's triangle primitives.
 Node transforms are not applied (vertices are read in the mesh's own space).
@@ -59,12 +60,30 @@ def _from_run_lengths(runs: Any) -> np.ndarray:
     return np.concatenate([np.full(int(n), int(c), np.int32) for c, n in runs]) if runs else np.zeros(0, np.int32)
 
 
-def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: str = "blendshapes"):
+def vertex_normals(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Unit area-weighted vertex normals, float32 (n, 3); (0, 1, 0) where a vertex has none
+    (unused or only in degenerate triangles), since glTF normals must have unit length."""
+    p = np.asarray(vertices, np.float64)
+    tri = np.asarray(triangles, np.int64)
+    face = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])  # length = 2 * area
+    normals = np.zeros_like(p)
+    for corner in range(3):
+        np.add.at(normals, tri[:, corner], face)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    ok = length[:, 0] > 0
+    normals[ok] /= length[ok]
+    normals[~ok] = (0.0, 1.0, 0.0)
+    return normals.astype(np.float32)
+
+
+def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: str = "blendshapes",
+                  normals: bool = True):
     """The pygltflib ``GLTF2`` document and its binary buffer (bytes) for ``rig``.
 
     ``sparse``: ``False`` writes every target densely, ``True`` writes every target that
     moves at least one vertex as a sparse accessor, ``"auto"`` only those for which the sparse
-    form is smaller (fewer than 3/4 of the vertices move)."""
+    form is smaller (fewer than 3/4 of the vertices move). ``normals`` adds smooth NORMALs of
+    the neutral (without them glTF viewers must shade flat); targets carry no normal deltas."""
     g = _pygltflib()
     if sparse not in (True, False, "auto"):
         raise ValueError(f"sparse must be True, False or 'auto', got {sparse!r}")
@@ -96,6 +115,13 @@ def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: s
     lo, hi = bounds(neutral32)
     accessors.append(g.Accessor(bufferView=position_view, componentType=FLOAT, count=n, type="VEC3", min=lo, max=hi))
     position_accessor = len(accessors) - 1
+    attributes = {"POSITION": position_accessor}
+    if normals:
+        unit = vertex_normals(neutral32, triangles)
+        lo, hi = bounds(unit)
+        accessors.append(g.Accessor(bufferView=add_view(unit, ARRAY_BUFFER), componentType=FLOAT, count=n,
+                                    type="VEC3", min=lo, max=hi))
+        attributes["NORMAL"] = len(accessors) - 1
 
     targets = []
     for name_k, delta in zip(rig.names, deltas32):
@@ -122,7 +148,7 @@ def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: s
                                         name=name_k))
         targets.append(g.Attributes(POSITION=len(accessors) - 1))
 
-    primitive = g.Primitive(attributes=g.Attributes(POSITION=position_accessor), indices=0, mode=4,
+    primitive = g.Primitive(attributes=g.Attributes(**attributes), indices=0, mode=4,
                             targets=targets,
                             extras={POLYGON_SIZES_KEY: _run_lengths(rig.face_counts)})
     mesh_extras: Dict[str, Any] = {"targetNames": list(rig.names)} if rig.names else {}

@@ -109,6 +109,8 @@ def check_document(raw: bytes, rig: BlendshapeSet):
     positions = decode(doc, buffers, prim["attributes"]["POSITION"])
     assert doc["accessors"][prim["attributes"]["POSITION"]]["componentType"] == 5126
     np.testing.assert_array_equal(positions, rig.neutral.astype(np.float32))
+    normals = decode(doc, buffers, prim["attributes"]["NORMAL"])
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=5e-4)  # the spec's unit-length rule
     indices = decode(doc, buffers, prim["indices"]).reshape(-1, 3)
     np.testing.assert_array_equal(indices, rig.triangles)
     assert len(prim["targets"]) == len(rig)
@@ -288,3 +290,13 @@ def test_required_extension_it_cannot_read(tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(RigFileError, match="hand.gltf: needs glTF extension.*KHR_draco_mesh_compression"):
         bc.read_blendshapes(path)
+
+
+def test_normals_point_out_of_the_face(sample):
+    from blendcore.gltf import vertex_normals
+
+    normals = vertex_normals(sample.neutral, sample.triangles)
+    nose = int(np.argmax(sample.neutral[:, 2]))  # the face looks down +z
+    assert normals[nose, 2] > 0.9
+    flat = vertex_normals(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]]), np.array([[0, 1, 2]]))
+    np.testing.assert_allclose(flat, [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 1, 0]])
