@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <blendcore/boundary_loops.hpp>
 #include <blendcore/contact_aware_transfer.hpp>
+#include <blendcore/contact_detection.hpp>
 #include <blendcore/deformation_transfer.hpp>
 #include <blendcore/delta_transfer.hpp>
 #include <cmath>
@@ -242,6 +243,44 @@ TEST(ContactAwareTransfer, SelfTransferAndNeutralOnAHoledGrid) {
   EXPECT_EQ(bare.contacts().size(), 0u);
   EXPECT_LT(relative_error(bare.transfer(r), DeformationTransfer(S, holed, mesh.V, holed).transfer(r)),
             1e-9);
+}
+
+TEST(ContactAwareTransfer, ClosesASlitThatDeformationTransferLeavesOpen) {
+  // A 12 x 12 grid with a slit (the squares of row 5, columns 2..8 removed): an "eye" whose
+  // upper lid is row 6 and lower lid row 5. The reference closes it: the upper lid comes down
+  // onto the lower one, the rows above follow with a decaying pull.
+  const int rows = 12, cols = 12;
+  const Mesh mesh = grid(rows, cols, 1.0, 1.0, 0.0);
+  auto id = [cols](int i, int j) { return i * (cols + 1) + j; };
+  Faces F(mesh.F.rows() - 2 * 7, 3);
+  Index row = 0;
+  for (Index f = 0; f < mesh.F.rows(); ++f) {
+    const Index square = f / 2, i = square / cols, j = square % cols;
+    if (i == 5 && j >= 2 && j <= 8) continue;
+    F.row(row++) = mesh.F.row(f);
+  }
+  const double h = 1.0 / rows;
+  Vertices closed = mesh.V;
+  for (int i = 6; i <= rows; ++i) {
+    for (int j = 3; j <= 8; ++j) closed(id(i, j), 1) -= h * std::exp(-0.7 * (i - 6));
+  }
+  // The source: the same face with a taller slit (rows above it pushed up by h / 2).
+  Vertices S = mesh.V;
+  for (int i = 6; i <= rows; ++i) {
+    for (int j = 0; j <= cols; ++j) S(id(i, j), 1) += 0.5 * h;
+  }
+  const ContactAwareTransfer ca(S, F, mesh.V, F, closed, 1);
+  ASSERT_EQ(ca.openings().size(), 1u);
+  ASSERT_GE(ca.contacts().size(), 5u);
+  const Vertices o_ca = ca.transfer(closed);
+  const Vertices o_dt = DeformationTransfer(S, F, mesh.V, F).transfer(closed);
+  const Contacts found = find_contacts(mesh.V, F, closed);
+  const Eigen::VectorXd gap_dt = contact_gaps(o_dt, F, found);
+  const Eigen::VectorXd gap_ca = contact_gaps(o_ca, F, found);
+  // measured: DT leaves h/2 everywhere (0.042), CA 0.0008 mean / 0.0019 max
+  EXPECT_GT(gap_dt.mean(), 0.2 * h);   // DT keeps part of the source's taller slit
+  EXPECT_LT(gap_ca.mean(), 0.25 * gap_dt.mean());
+  EXPECT_LT(gap_ca.maxCoeff(), 0.5 * gap_dt.maxCoeff());
 }
 
 }  // namespace
