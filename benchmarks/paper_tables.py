@@ -14,7 +14,11 @@ same-topology methods on the remeshed face) as "not applicable", and one that ra
 "failed" with the error -- never skipped silently.
 
 Writes to --output (default benchmarks/results/): tables.md, table*.csv, per_shape.csv,
-machine.txt and the Figure-5-style figure5.png (or --figure PATH).
+machine.txt and two Figure-5-style images, figure5.png (error heat maps) and
+figure5_shapes.png (plain shading), or at --figure PATH; --docs docs/evaluation.md also
+refreshes that page's generated block. The committed results come from
+
+    python benchmarks/paper_tables.py --figure docs/images/figure5.png --docs docs/evaluation.md
 """
 
 from __future__ import annotations
@@ -763,10 +767,12 @@ def build_tables(results: Sequence[Result], sources: Sequence[Source], rig: Rig,
         md.append("\n### Table 4 — self-transfer (source = reference neutral, so the answer is the reference "
                   "blendshape itself)\n")
         md.append(markdown_table(["method", "relative RMS", "RMS mm (mean)", "RMS mm (worst shape)"], rows))
-        csvs["table4_self_transfer.csv"] = (
-            ["method", "status", "relative_rms", "rms_mm_mean", "rms_mm_max"],
-            [[m, R[("neutral", m)].status, R[("neutral", m)].truth_rel, mean_sigma(R[("neutral", m)].truth_rms_mm)[0],
-              max(R[("neutral", m)].truth_rms_mm) if R[("neutral", m)].truth_rms_mm else float("nan")] for m in methods])
+        crow = []
+        for m in methods:
+            r = R[("neutral", m)]
+            worst = max(r.truth_rms_mm) if r.truth_rms_mm else float("nan")
+            crow.append([m, r.status, r.truth_rel, mean_sigma(r.truth_rms_mm)[0], worst])
+        csvs["table4_self_transfer.csv"] = (["method", "status", "relative_rms", "rms_mm_mean", "rms_mm_max"], crow)
 
     # Table 5: contact gaps
     present = [c for c in CONTACT_SHAPES if c in rig.shape_names and c in contacts]
@@ -959,6 +965,7 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="ICT-FaceKit folder (ict_facekit.npz)")
     parser.add_argument("--figure", type=Path, default=None, help="figure path (default OUTPUT/figure5.png)")
     parser.add_argument("--no-figure", action="store_true")
+    parser.add_argument("--note", default="", help="a line added to the machine block (e.g. which commit was built)")
     parser.add_argument("--docs", type=Path, default=None,
                         help=f"also replace the text between {DOCS_BEGIN!r} and {DOCS_END!r} in this file "
                              "(docs/evaluation.md) with the tables")
@@ -971,7 +978,7 @@ def main(argv=None) -> int:
     import blendcore as bc
 
     wall = time.perf_counter()
-    info = machine_info()
+    info = machine_info() + (f"\n{args.note}" if args.note else "")
     rig = load_rig(args.data, quick=args.quick)
     sources = make_sources(rig, quick=args.quick)
     figure_source = "identity_A" if args.quick else "exaggerated"
