@@ -307,3 +307,16 @@ def test_renderer_culls_back_faces_and_draws_headless(tmp_path):
     fig.savefig(tmp_path / "t.png")
     plt.close(fig)
     assert (tmp_path / "t.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_lambda_sweep_rows(quick):
+    rig, sources = quick
+    rows = pt.lambda_sweep(bc, rig, sources["identity_A"], lams=(0.1, 1.0))
+    assert [(w, lam) for w, lam, _, _ in rows] == [("–", 0.0), ("uniform", 0.1), ("uniform", 1.0),
+                                                   ("area", 0.1), ("area", 1.0)]
+    assert all(np.isfinite(e) and e >= 0 and 0 < t < 2 for _, _, e, t in rows)
+    # the λ = 1, uniform row is what the registry's relative/uniform entry gives
+    method = next(m for m in pt.METHODS if m.name == "structure-aware, relative, uniform")
+    res, _ = pt.run_one(bc, method, sources["identity_A"], rig, {}, keep=False, time_single=False)
+    assert rows[2][3] == pytest.approx(res.truth_rel, rel=1e-12)
+    assert rows[2][2] == pytest.approx(np.mean(res.e), rel=1e-12)
