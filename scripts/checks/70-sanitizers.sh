@@ -10,25 +10,31 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 
 jobs=$(nproc)
+# BLENDCORE_SANITIZERS=address or =thread runs one half (default: both).
+which=${BLENDCORE_SANITIZERS:-address,thread}
 root=${BLENDCORE_SANITIZER_BUILD_ROOT:-build}
 common="-O1 -g -fno-omit-frame-pointer"
 
-echo "sanitizers: ASan + UBSan build of the library and the C++ tests ($root/asan)"
-cmake -S . -B "$root/asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDCORE_BUILD_TESTS=ON \
-  -DBLENDCORE_BUILD_PYTHON=OFF \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$common -fsanitize=address,undefined -fno-sanitize-recover=all" \
-  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
-  -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" > /dev/null
-cmake --build "$root/asan" -j "$jobs"
-ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
-UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-  ctest --test-dir "$root/asan" --output-on-failure -j "$jobs"
+if [[ $which == *address* ]]; then
+  echo "sanitizers: ASan + UBSan build of the library and the C++ tests ($root/asan)"
+  cmake -S . -B "$root/asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDCORE_BUILD_TESTS=ON \
+    -DBLENDCORE_BUILD_PYTHON=OFF \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$common -fsanitize=address,undefined -fno-sanitize-recover=all" \
+    -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
+    -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" > /dev/null
+  cmake --build "$root/asan" -j "$jobs"
+  ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
+  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+    ctest --test-dir "$root/asan" --output-on-failure -j "$jobs"
+fi
 
-echo "sanitizers: ThreadSanitizer build of test_concurrency ($root/tsan)"
-cmake -S . -B "$root/tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDCORE_BUILD_TESTS=ON \
-  -DBLENDCORE_BUILD_PYTHON=OFF \
-  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$common -fsanitize=thread" \
-  -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" > /dev/null
-cmake --build "$root/tsan" -j "$jobs" --target test_concurrency
-TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 "$root/tsan"/tests/cpp/test_concurrency
+if [[ $which == *thread* ]]; then
+  echo "sanitizers: ThreadSanitizer build of test_concurrency ($root/tsan)"
+  cmake -S . -B "$root/tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDCORE_BUILD_TESTS=ON \
+    -DBLENDCORE_BUILD_PYTHON=OFF \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$common -fsanitize=thread" \
+    -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" > /dev/null
+  cmake --build "$root/tsan" -j "$jobs" --target test_concurrency
+  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 "$root/tsan"/tests/cpp/test_concurrency
+fi
 echo "sanitizers: no reports"

@@ -22,11 +22,19 @@ struct TriangleMesh {
 /// opened, MeshFileError (an std::invalid_argument) when it is not a readable mesh, has no
 /// vertices or faces, or when OpenMesh would have to change its vertices (non-manifold
 /// faces), each message naming the path.
+///
+/// Hostile files are safe: the bytes are first checked the way OpenMesh's reader will walk
+/// them (absurd header counts, truncation, malformed structure, non-finite coordinates and
+/// out-of-range indices are MeshFileErrors, so memory stays bounded by the file's size), then
+/// OpenMesh parses a private in-memory copy of exactly those bytes; its messages are captured
+/// into the exception instead of going to stderr. Safe to call from several threads (OpenMesh
+/// itself runs under one process-wide lock). See docs/robustness.md.
 TriangleMesh read_mesh(const std::string& path);
 
 /// Writes V (n by 3) and F (m by 3) to `path` (format by extension), atomically: the data
-/// goes to a temporary file beside the target, which is renamed over it only once complete,
-/// so a failed write never leaves a partial file. Coordinates are written with 17
+/// is formatted in memory, written to a temporary file beside the target, fsync'ed and
+/// renamed over it only once complete, so a failed write never leaves a partial or
+/// temporary file and the target is untouched. Coordinates are written with 17
 /// significant digits. Throws std::invalid_argument for bad arrays or an unknown extension,
 /// MeshFileError when the file cannot be written.
 void write_mesh(const std::string& path, const VerticesRef& V, const FacesRef& F);
