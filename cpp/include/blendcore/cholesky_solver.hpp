@@ -9,7 +9,7 @@
 //
 // Two solve paths over the same factor:
 //   * solve() / solve_rows() — the fast path: right-hand sides are cut into row-major panels
-//     of up to 24 columns, each solved in one forward and one backward pass over L
+//     of up to 12 columns, each solved in one forward and one backward pass over L
 //     (triangular_solve.hpp), panels spread over std::threads;
 //   * solve_reference() — Eigen's own SimplicialLDLT::solve, one column at a time: the
 //     correctness reference every fast path is tested against (equal to ~1e-15 relative;
