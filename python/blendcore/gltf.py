@@ -226,12 +226,23 @@ def _buffer_bytes(path: Path, doc, index: int) -> bytes:
     return data
 
 
+def _integer(path: Path, value: Any, what: str, default: Optional[int] = None) -> int:
+    """A non-negative integer field of the JSON, or RigFileError naming the field: pygltflib
+    does not check types, so a missing or mistyped field would otherwise surface as None."""
+    if value is None and default is not None:
+        return default
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise RigFileError(path, f"{what} is missing or not a non-negative integer (got {value!r})")
+    return value
+
+
 class _Reader:
     def __init__(self, path: Path, doc) -> None:
         self.path, self.doc = path, doc
         self.buffers: Dict[int, bytes] = {}
 
     def buffer(self, index: int) -> bytes:
+        index = _integer(self.path, index, "bufferView.buffer")
         if index not in self.buffers:
             if not 0 <= index < len(self.doc.buffers):
                 raise RigFileError(self.path, f"buffer {index} does not exist")
@@ -239,16 +250,22 @@ class _Reader:
         return self.buffers[index]
 
     def view_array(self, view_index: int, byte_offset: int, dtype, count: int, width: int) -> np.ndarray:
-        if not 0 <= view_index < len(self.doc.bufferViews):
+        view_index = _integer(self.path, view_index, "accessor.bufferView")
+        if not 0 <= view_index < len(self.doc.bufferViews or []):
             raise RigFileError(self.path, f"bufferView {view_index} does not exist")
         view = self.doc.bufferViews[view_index]
         data = self.buffer(view.buffer)
         itemsize = np.dtype(dtype).itemsize
         element = itemsize * width
-        stride = view.byteStride or element
-        start = (view.byteOffset or 0) + (byte_offset or 0)
+        what = f"bufferView {view_index}"
+        stride = _integer(self.path, view.byteStride, f"{what} byteStride", default=0) or element
+        view_offset = _integer(self.path, view.byteOffset, f"{what} byteOffset", default=0)
+        view_length = _integer(self.path, view.byteLength, f"{what} byteLength")
+        byte_offset = _integer(self.path, byte_offset, "accessor byteOffset", default=0)
+        count = _integer(self.path, count, "accessor count")
+        start = view_offset + byte_offset
         needed = (stride * (count - 1) + element) if count else 0
-        if (byte_offset or 0) + needed > view.byteLength or (view.byteOffset or 0) + view.byteLength > len(data):
+        if byte_offset + needed > view_length or view_offset + view_length > len(data):
             raise RigFileError(self.path, f"bufferView {view_index} is too short for its accessor")
         if stride == element:
             return np.frombuffer(data, dtype=dtype, count=count * width, offset=start).reshape(count, width)
@@ -314,6 +331,15 @@ def read_gltf(path: PathLike, mesh: Union[None, int, str] = None) -> BlendshapeS
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
     doc = _load_document(path)
+    try:
+        return _read_document(path, doc, mesh)
+    except (TypeError, AttributeError, KeyError, IndexError, OverflowError) as err:
+        # The JSON parsed but its structure is not glTF's (pygltflib checks no types): the
+        # targeted checks above name the common cases; this names the rest.
+        raise RigFileError(path, f"malformed glTF structure ({type(err).__name__}: {err})") from None
+
+
+def _read_document(path: Path, doc, mesh: Union[None, int, str]) -> BlendshapeSet:
     required = [e for e in (doc.extensionsRequired or []) if e not in SUPPORTED_EXTENSIONS]
     if required:
         raise RigFileError(path, f"needs glTF extension(s) {', '.join(required)}, which blendcore cannot read "

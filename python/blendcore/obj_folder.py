@@ -76,6 +76,8 @@ def _parse_faces(path: Path, data: bytes, rows: List[bytes], vertex_count: int):
         values = np.array(list(map(int, joined.split())), dtype=np.int64)
     except ValueError:
         raise RigFileError(path, "an 'f' line has a vertex index that is not an integer") from None
+    except OverflowError:
+        raise RigFileError(path, "an 'f' line has a vertex index too large for any mesh") from None
     markers = np.flatnonzero(values == 0)
     if markers.size != len(rows) - 1:
         raise RigFileError(path, "vertex index 0 in an 'f' line (OBJ indices start at 1)")

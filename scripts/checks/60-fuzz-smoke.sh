@@ -5,8 +5,8 @@
 #   * atheris on the pure-Python rig readers (OBJ file, OBJ folder, glTF; USD when usd-core is
 #     installed), 12 s in all.
 # Any crash, sanitizer report, uncaught exception, hang (> 10 s per input) or memory beyond
-# 2 GiB fails the C++ part. The Python part reports its findings but only fails with
-# BLENDCORE_FUZZ_PYTHON=strict (known open findings: fuzz/findings/, docs/robustness.md).
+# 2 GiB fails the C++ part, and any finding in the Python part fails it too
+# (BLENDCORE_FUZZ_PYTHON=report only reports them; past findings: fuzz/regressions-python/).
 # Run from the repository root with .venv active (scripts/test.sh does both). Installs clang
 # and libclang-rt-14-dev (for -fsanitize=fuzzer) and atheris when missing.
 set -euo pipefail
@@ -96,7 +96,7 @@ PY
       py_status=1
     fi
   done
-  if [ "$py_status" != 0 ] && [ "${BLENDCORE_FUZZ_PYTHON:-report}" = strict ]; then status=1; fi
+  if [ "$py_status" != 0 ] && [ "${BLENDCORE_FUZZ_PYTHON:-strict}" = strict ]; then status=1; fi
 else
   echo "fuzz-smoke: atheris unavailable (activate the project's .venv), Python readers not fuzzed"
 fi
