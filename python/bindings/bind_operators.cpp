@@ -79,7 +79,7 @@ void bind_operators(py::module_& m) {
       .def("cdf", &CdfTable::cdf, py::arg("axis"), py::arg("x"))
       .def("__len__", &CdfTable::size);
 
-  py::class_<TransferError>(m, "TransferError")
+  py::class_<TransferError>(m, "TransferError", doc::transfer_error_result)
       .def_readonly("total", &TransferError::total)
       .def_readonly("distribution", &TransferError::distribution)
       .def_readonly("gradient", &TransferError::gradient)

@@ -56,6 +56,11 @@ e_distribution is the mean squared distance between the per-axis sorted coordina
 output and the reference (reference quantiles when the counts differ); e_gradient is
 ||W^(1/2) D (o - s)||² / n with D the source's gradient operator.)";
 
+inline constexpr const char* transfer_error_result = R"(TransferError(total, distribution, gradient)
+
+What transfer_error returns: e = distribution + lam * gradient (Eq. 8). Unpacks like a tuple,
+``e, e_distribution, e_gradient = bc.transfer_error(...)``, and indexes as one.)";
+
 inline constexpr const char* distribution_error = R"(distribution_error(output_V, reference_V) -> float
 
 The distribution term of Eq. 8 alone (see transfer_error).)";

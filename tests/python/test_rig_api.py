@@ -47,3 +47,42 @@ def test_stub_names_exist_in_the_compiled_module():
     assert "StructureAwareTransfer" in names and "read_mesh" in names
     for name in names:
         assert hasattr(_core, name), f"_core.pyi declares {name}, which blendcore._core does not have"
+
+
+def _stub_members():
+    """{class or function name: set of public member names} as _core.pyi declares them."""
+    tree = ast.parse((PACKAGE / "_core.pyi").read_text())
+    members = {}
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef):
+            members[node.name] = set()
+        elif isinstance(node, ast.ClassDef):
+            members[node.name] = {item.name for item in node.body
+                                  if isinstance(item, ast.FunctionDef) and not item.name.startswith("_")}
+    return members
+
+
+def test_every_compiled_name_and_member_has_a_stub():
+    # The other direction: a name added to blendcore._core without a stub fails here, so the
+    # type information cannot silently fall behind the module.
+    from blendcore import _core
+
+    stubs = _stub_members()
+    for name, value in vars(_core).items():
+        if name.startswith("_") or not (inspect.isclass(value) or inspect.isbuiltin(value)):
+            continue
+        assert name in stubs, f"blendcore._core.{name} has no stub in _core.pyi"
+        if inspect.isclass(value):
+            public = {attr for attr in vars(value) if not attr.startswith("_")}
+            missing = public - stubs[name]
+            assert not missing, f"_core.pyi lacks {name}.{', '.join(sorted(missing))}"
+
+
+def test_every_compiled_name_is_exported_and_documented():
+    from blendcore import _core
+
+    for name, value in vars(_core).items():
+        if name.startswith("_") or not (inspect.isclass(value) or inspect.isbuiltin(value)):
+            continue
+        assert name in bc.__all__ and getattr(bc, name) is value, f"blendcore does not export {name}"
+        assert value.__doc__ and value.__doc__.strip(), f"blendcore.{name} has no docstring"
