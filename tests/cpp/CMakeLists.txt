@@ -15,10 +15,14 @@ set(BLENDCORE_CPP_TESTS
   test_cholesky_solver
   test_deformation_transfer
 )
+# The meshes built in code, compiled once and shared by every test executable.
+add_library(blendcore_test_meshes STATIC test_meshes.cpp)
+target_link_libraries(blendcore_test_meshes PUBLIC blendcore::blendcore)
+target_compile_definitions(blendcore_test_meshes PUBLIC
+  BLENDCORE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 foreach(name IN LISTS BLENDCORE_CPP_TESTS)
-  add_executable(${name} ${name}.cpp test_meshes.cpp)
-  target_link_libraries(${name} PRIVATE blendcore::blendcore GTest::gtest_main)
-  target_compile_definitions(${name} PRIVATE
-    BLENDCORE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE blendcore_test_meshes GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
