@@ -360,7 +360,7 @@ void write_mesh(const std::string& path, const VerticesRef& V, const FacesRef& F
     }
     OpenMesh::IO::Options options;
     const bool ok =
-        OpenMesh::IO::write_mesh(mesh, formatted, lowercase_extension(path), options, 17);
+        OpenMesh::IO::write_mesh(mesh, formatted, lowercase_extension(path), options, 9);
     if (!ok || !formatted) {
       throw MeshFileError(
           with_log("mesh file " + path + " could not be formatted", capture.text()));

@@ -18,7 +18,9 @@ inline constexpr const char* write_mesh = R"(write_mesh(path, V, F)
 
 Write V (n, 3) and F (m, 3) to path (format by extension) atomically: a temporary file
 beside the target is renamed over it when complete, so no partial file is ever left.
-Coordinates are written with 17 significant digits.)";
+Coordinates are written with 9 significant digits: OpenMesh 9 holds coordinates in
+float32 in every format, so files round-trip to float32 precision (9 digits reproduce
+float32 values exactly).)";
 
 inline constexpr const char* gradient_operator = R"(gradient_operator(V, F) -> scipy.sparse.csc_matrix (3m, n)
 

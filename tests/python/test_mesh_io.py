@@ -108,3 +108,18 @@ def test_write_into_missing_directory_fails_cleanly(tmp_path):
     V, F = grid(1, 1)
     with pytest.raises(ValueError, match="could not be written"):
         bc.write_mesh(tmp_path / "no" / "such" / "dir" / "mesh.obj", V, F)
+
+
+@pytest.mark.parametrize("extension", [".obj", ".ply", ".off"])
+def test_float32_values_round_trip_exactly_and_doubles_to_float32(tmp_path, extension):
+    # OpenMesh 9 holds coordinates in float32: float32 values come back bit for bit (9
+    # significant digits are written), float64 values to float32 rounding.
+    rng = np.random.default_rng(7)
+    V, F = grid(5, 5)
+    V = (V * 37.0 + rng.normal(scale=1e-3, size=V.shape)).astype(np.float32).astype(np.float64)
+    bc.write_mesh(tmp_path / f"a{extension}", V, F)
+    np.testing.assert_array_equal(bc.read_mesh(tmp_path / f"a{extension}")[0], V)
+    doubles = V + rng.normal(scale=1e-4, size=V.shape)
+    bc.write_mesh(tmp_path / f"b{extension}", doubles, F)
+    back = bc.read_mesh(tmp_path / f"b{extension}")[0]
+    np.testing.assert_array_equal(back, doubles.astype(np.float32).astype(np.float64))
