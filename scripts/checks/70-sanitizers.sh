@@ -2,7 +2,10 @@
 # Sanitizer builds (issue 6), each in its own build directory:
 #   1. AddressSanitizer + UndefinedBehaviorSanitizer: the library and every C++ test under
 #      ctest, halting on the first report (leaks included);
-#   2. ThreadSanitizer: tests/cpp/test_concurrency.cpp (8 threads share one
+#   2. the Python module built in the same ASan + UBSan directory (the library objects are
+#      reused), and the core part of the Python tests run against it with libasan preloaded
+#      (leak detection off: CPython keeps its interned objects until exit);
+#   3. ThreadSanitizer: tests/cpp/test_concurrency.cpp (8 threads share one
 #      StructureAwareTransfer, and read/write meshes, results bit-identical to a serial run).
 # GCC's sanitizer runtimes come with Debian's g++ (libasan8, libubsan1, libtsan2): nothing is
 # installed. Run from the repository root (scripts/test.sh does).
@@ -18,14 +21,36 @@ common="-O1 -g -fno-omit-frame-pointer"
 if [[ $which == *address* ]]; then
   echo "sanitizers: ASan + UBSan build of the library and the C++ tests ($root/asan)"
   cmake -S . -B "$root/asan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDCORE_BUILD_TESTS=ON \
-    -DBLENDCORE_BUILD_PYTHON=OFF \
+    -DBLENDCORE_BUILD_PYTHON=ON -Dpybind11_DIR="$(python -m pybind11 --cmakedir)" \
+    -DPython_EXECUTABLE="$(command -v python)" \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$common -fsanitize=address,undefined -fno-sanitize-recover=all" \
     -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
-    -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" > /dev/null
+    -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" \
+    -DCMAKE_MODULE_LINKER_FLAGS="-fsanitize=address,undefined" > /dev/null
   cmake --build "$root/asan" -j "$jobs"
   ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
   UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
     ctest --test-dir "$root/asan" --output-on-failure -j "$jobs"
+
+  echo "sanitizers: the core Python tests against the ASan + UBSan module"
+  package="$root/asan/python-package"
+  rm -rf "$package" && mkdir -p "$package"
+  cp -r python/blendcore "$package/blendcore"
+  cp "$root"/asan/_core*.so "$package/blendcore/"
+  asan_python() {
+    # libstdc++ too: python does not link it, and ASan must find the real __cxa_throw.
+    LD_PRELOAD="$(g++ -print-file-name=libasan.so) $(g++ -print-file-name=libstdc++.so)" \
+    PYTHONMALLOC=malloc PYTHONPATH="$package" \
+    ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=0 \
+    UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 python "$@"
+  }
+  # The tests must import this build, not the one installed in the environment.
+  asan_python -c "import blendcore, sys; sys.exit(0 if blendcore.__file__.startswith('$package') else 1)"
+  asan_python -m pytest -q -p no:cacheprovider tests/python/test_gradient_operator.py \
+      tests/python/test_cdf_table.py tests/python/test_structure_aware_transfer.py \
+      tests/python/test_transfer_error.py tests/python/test_mesh_io.py tests/python/test_bad_input.py \
+      tests/python/test_fast_paths.py tests/python/test_deformation_transfer.py \
+      tests/python/test_expression_cloning.py
 fi
 
 if [[ $which == *thread* ]]; then
