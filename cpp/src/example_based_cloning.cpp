@@ -146,17 +146,10 @@ Vertices ExampleBasedCloning::transfer_many(const VerticesRef& references,
 
 std::vector<Vertices> ExampleBasedCloning::transfer_many(
     const std::vector<Eigen::MatrixXd>& references) const {
+  validate_shape_list(references, impl_->reference_neutral.rows(), "references");
   std::vector<Vertices> result;
   result.reserve(references.size());
-  for (size_t k = 0; k < references.size(); ++k) {
-    const Eigen::MatrixXd& r = references[k];
-    if (r.rows() != impl_->reference_neutral.rows() || r.cols() != 3) {
-      throw std::invalid_argument("references[" + std::to_string(k) + "] must have shape " +
-                                  shape_string(impl_->reference_neutral.rows(), 3) + ", got " +
-                                  shape_string(r.rows(), r.cols()));
-    }
-    result.push_back(transfer(r));
-  }
+  for (const Eigen::MatrixXd& r : references) result.push_back(transfer(r));
   return result;
 }
 

@@ -458,16 +458,11 @@ Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references, In
 std::vector<Vertices> StructureAwareTransfer::transfer_many(
     const std::vector<Eigen::MatrixXd>& references) const {
   if (references.empty()) return {};
+  validate_shape_list(references, -1, "references");
   const Index n_r = references.front().rows();
   RowMatrixXd stacked(n_r * static_cast<Index>(references.size()), 3);
   for (size_t k = 0; k < references.size(); ++k) {
-    const Eigen::MatrixXd& r = references[k];
-    if (r.rows() != n_r || r.cols() != 3) {
-      throw std::invalid_argument("references[" + std::to_string(k) + "] must have shape " +
-                                  shape_string(n_r, 3) + " like references[0], got " +
-                                  shape_string(r.rows(), r.cols()));
-    }
-    stacked.middleRows(static_cast<Index>(k) * n_r, n_r) = r;
+    stacked.middleRows(static_cast<Index>(k) * n_r, n_r) = references[k];
   }
   const Vertices out = transfer_many(stacked, static_cast<Index>(references.size()));
   const Index n = impl_->source.rows();

@@ -85,6 +85,22 @@ void validate_mesh(const VerticesRef& V, const FacesRef& F, const char* vertices
   validate_nondegenerate(V, F, faces_name);
 }
 
+void validate_shape_list(const std::vector<Eigen::MatrixXd>& shapes, Index expected_rows,
+                         const char* name) {
+  if (shapes.empty()) return;
+  const Index rows = expected_rows >= 0 ? expected_rows : shapes.front().rows();
+  for (size_t k = 0; k < shapes.size(); ++k) {
+    const Eigen::MatrixXd& shape = shapes[k];
+    if (shape.rows() != rows || shape.cols() != 3) {
+      std::ostringstream out;
+      out << name << "[" << k << "] must have shape " << shape_string(rows, 3)
+          << (expected_rows >= 0 ? "" : std::string(" like ") + name + "[0]") << ", got "
+          << shape_string(shape.rows(), shape.cols());
+      throw std::invalid_argument(out.str());
+    }
+  }
+}
+
 void validate_lambda(double lam, const char* name) {
   if (!std::isfinite(lam) || !(lam > 0.0)) {
     std::ostringstream out;

@@ -14,22 +14,14 @@
 #include <string>
 #include <thread>
 
+#include "expect_invalid.hpp"
 #include "test_meshes.hpp"
 
 using namespace blendcore;
 
 namespace {
 
-template <typename Call>
-void expect_invalid(Call&& call, const std::string& fragment) {
-  try {
-    call();
-    ADD_FAILURE() << "no exception; expected one containing: " << fragment;
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos)
-        << "message: " << e.what() << "\nexpected to contain: " << fragment;
-  }
-}
+using test_support::expect_invalid;
 
 double relative(const Vertices& a, const Vertices& b) { return (a - b).norm() / b.norm(); }
 

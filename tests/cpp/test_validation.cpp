@@ -5,23 +5,14 @@
 #include <limits>
 #include <string>
 
+#include "expect_invalid.hpp"
 #include "test_meshes.hpp"
 
 using namespace blendcore;
 
 namespace {
 
-// Expects std::invalid_argument whose message contains `fragment`.
-template <typename Call>
-void expect_invalid(Call&& call, const std::string& fragment) {
-  try {
-    call();
-    ADD_FAILURE() << "no exception; expected one containing: " << fragment;
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos)
-        << "message: " << e.what() << "\nexpected to contain: " << fragment;
-  }
-}
+using test_support::expect_invalid;
 
 }  // namespace
 
@@ -69,6 +60,20 @@ TEST(Validation, RejectsDegenerateTriangles) {
   auto repeated = test_meshes::grid(2, 2);
   repeated.F.row(0) << 1, 1, 2;
   expect_invalid([&] { validate_mesh(repeated.V, repeated.F, "V", "F"); }, "the first at face 0");
+}
+
+TEST(Validation, ShapeListsNameTheBadShape) {
+  std::vector<Eigen::MatrixXd> shapes(3, Eigen::MatrixXd::Zero(5, 3));
+  EXPECT_NO_THROW(validate_shape_list(shapes, 5, "references"));
+  EXPECT_NO_THROW(validate_shape_list(shapes, -1, "references"));
+  EXPECT_NO_THROW(validate_shape_list({}, 5, "references"));
+  shapes[2] = Eigen::MatrixXd::Zero(5, 2);
+  expect_invalid([&] { validate_shape_list(shapes, 5, "references"); },
+                 "references[2] must have shape (5, 3), got (5, 2)");
+  shapes[2] = Eigen::MatrixXd::Zero(4, 3);
+  expect_invalid([&] { validate_shape_list(shapes, -1, "references"); },
+                 "references[2] must have shape (5, 3) like references[0], got (4, 3)");
+  expect_invalid([&] { validate_shape_list(shapes, 6, "keys"); }, "keys[0] must have shape (6, 3)");
 }
 
 TEST(Validation, Lambda) {

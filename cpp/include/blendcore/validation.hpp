@@ -6,6 +6,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "blendcore/types.hpp"
 
@@ -25,6 +26,12 @@ void validate_nondegenerate(const VerticesRef& V, const FacesRef& F, const char*
 /// The full mesh check: validate_vertices, validate_faces, validate_nondegenerate.
 void validate_mesh(const VerticesRef& V, const FacesRef& F, const char* vertices_name,
                    const char* faces_name);
+
+/// A list of blendshapes (the std::vector overloads of every transfer_many): each must be
+/// expected_rows by 3, or, with expected_rows < 0, have as many rows as the first. The bad one
+/// is named by its index, e.g. "references[3] must have shape (9409, 3), got (9409, 2)".
+void validate_shape_list(const std::vector<Eigen::MatrixXd>& shapes, Index expected_rows,
+                         const char* name);
 
 /// lam must be finite and > 0.
 void validate_lambda(double lam, const char* name);
