@@ -256,6 +256,12 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
   const Index m = d.F.rows();
   detail::validate_reference_stack(references, shape_count, n, "reference_V");
   if (shape_count == 0) return Vertices(0, 3);
+  if (shape_count > detail::kShapesPerSolve) {
+    return detail::transfer_in_chunks(references, shape_count, n, n,
+                                      [this](const VerticesRef& chunk, Index count) {
+                                        return transfer_many(chunk, count);
+                                      });
+  }
 
   RowMatrixXd targets = RowMatrixXd::Zero(d.system.row_count(), 3 * shape_count);
   std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));

@@ -96,7 +96,7 @@ void DeformationSystem::finalize() {
   Eigen::VectorXd w2(rows_);
   for (Index r = 0; r < rows_; ++r) w2(r) = row_weight_[static_cast<size_t>(r)];
   weighted_transpose_ = SparseMatrix(A.transpose()) * w2.asDiagonal();
-  const SparseMatrix M = weighted_transpose_ * A;
+  const SparseMatrix M = SparseMatrix(weighted_transpose_) * A;
 
   // Components: unknowns joined by any row (a row couples every unknown it touches).
   std::vector<int> parent(static_cast<size_t>(unknowns_));

@@ -13,6 +13,7 @@
 // (shift_components), which changes no residual.
 #pragma once
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -73,7 +74,10 @@ class DeformationSystem {
   Index rows_ = 0;
   std::vector<Eigen::Triplet<double>> entries_;  // (row, unknown, weighted coefficient)
   std::vector<double> row_weight_;               // sqrt(weight) per row
-  SparseMatrix weighted_transpose_;              // Aᵀ D², unknowns by rows
+  // Aᵀ D², unknowns by rows. Row-major: applied to a row-major n by 3k block of targets, each
+  // output row is a sum of contiguous target rows (column-major made a batch of 53 shapes
+  // 2.5x slower per shape than one).
+  Eigen::SparseMatrix<double, Eigen::RowMajor> weighted_transpose_;
   SparseMatrix normal_;                          // reduced Aᵀ D² A
   std::vector<Index> reduced_;                   // unknown -> reduced index or -1 (pinned)
   std::vector<int> component_;
@@ -94,5 +98,26 @@ void validate_reference_stack(const VerticesRef& references, Index shape_count,
 void shift_components(Eigen::Ref<RowMatrixXd> X, const VerticesRef& rest, const Faces& F,
                       const Eigen::MatrixXd& target, const std::vector<int>& component,
                       int component_count);
+
+/// Shapes solved together: 4 blendshapes are 12 columns, one panel of the blocked solve, and
+/// keep the 3m by 3k target block in cache (all 53 ICT shapes at once made a 70 MB block and
+/// were slower per shape than one at a time). Results do not depend on the chunking.
+inline constexpr Index kShapesPerSolve = 4;
+
+/// Splits a validated stack of shape_count blendshapes (rows_per_shape rows each) into chunks
+/// of at most kShapesPerSolve, calls transfer_chunk(chunk, count) on each (returning
+/// count·rows_per_result rows) and stacks the results.
+template <typename TransferChunk>
+Vertices transfer_in_chunks(const VerticesRef& references, Index shape_count,
+                            Index rows_per_shape, Index rows_per_result,
+                            TransferChunk&& transfer_chunk) {
+  Vertices out(rows_per_result * shape_count, 3);
+  for (Index first = 0; first < shape_count; first += kShapesPerSolve) {
+    const Index count = std::min(kShapesPerSolve, shape_count - first);
+    out.middleRows(first * rows_per_result, count * rows_per_result) = transfer_chunk(
+        references.middleRows(first * rows_per_shape, count * rows_per_shape), count);
+  }
+  return out;
+}
 
 }  // namespace blendcore::detail

@@ -95,6 +95,12 @@ Vertices DeformationTransfer::transfer_many(const VerticesRef& references,
   const Index m_r = d.reference_F.rows();
   detail::validate_reference_stack(references, shape_count, n_r, "reference_V");
   if (shape_count == 0) return Vertices(0, 3);
+  if (shape_count > detail::kShapesPerSolve) {
+    return detail::transfer_in_chunks(references, shape_count, n_r, n,
+                                      [this](const VerticesRef& chunk, Index count) {
+                                        return transfer_many(chunk, count);
+                                      });
+  }
 
   // Targets: row 3j + b, column 3k + a holds Q_c(j)(a, b) of blendshape k.
   RowMatrixXd targets(3 * m, 3 * shape_count);
