@@ -33,7 +33,7 @@ if [[ $which == *address* ]]; then
     ctest --test-dir "$root/asan" --output-on-failure -j "$jobs"
 
   echo "sanitizers: the core Python tests against the ASan + UBSan module"
-  package="$root/asan/python-package"
+  package="$(cd "$root/asan" && pwd)/python-package"  # absolute: compared with __file__ below
   rm -rf "$package" && mkdir -p "$package"
   cp -r python/blendcore "$package/blendcore"
   cp "$root"/asan/_core*.so "$package/blendcore/"
@@ -45,7 +45,10 @@ if [[ $which == *address* ]]; then
     UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 python "$@"
   }
   # The tests must import this build, not the one installed in the environment.
-  asan_python -c "import blendcore, sys; sys.exit(0 if blendcore.__file__.startswith('$package') else 1)"
+  if ! asan_python -c "import blendcore, sys; sys.exit(0 if blendcore.__file__.startswith('$package') else 1)"; then
+    echo "sanitizers: the tests would not import the ASan build in $package" >&2
+    exit 1
+  fi
   asan_python -m pytest -q -p no:cacheprovider tests/python/test_gradient_operator.py \
       tests/python/test_cdf_table.py tests/python/test_structure_aware_transfer.py \
       tests/python/test_transfer_error.py tests/python/test_mesh_io.py tests/python/test_bad_input.py \
