@@ -93,7 +93,10 @@ def test_bad_vertex_arrays_raise_value_error_naming_the_argument(call, case):
     function, argument = CALLS[call]
     make, message = BAD_VERTICES[case]
     if case == "None" and call == "transfer.reference_neutral":
-        pytest.skip("reference_neutral=None means 'absolute mode'")
+        # Not bad input: None is the documented absolute mode, so it must give a result.
+        result = function(None)
+        assert result.shape == (len(V), 3) and np.isfinite(result).all()
+        return
     with pytest.raises(ValueError, match=message) as info:
         function(make(_base_for(call)))
     assert argument in str(info.value)
@@ -147,7 +150,8 @@ def _layouts(base):
         "read-only": (readonly, base),
         "nested lists": (base.tolist(), base),
         "float32": (base.astype(np.float32), base.astype(np.float32).astype(np.float64)),
-        "integer": (np.round(base * 8).astype(np.int16), np.round(base * 8)),
+        # Scaled so that rounding to integers keeps every triangle of the grid non-degenerate.
+        "integer": (np.round(base * 1000).astype(np.int16), np.round(base * 1000)),
     }
 
 
@@ -156,9 +160,6 @@ def _layouts(base):
 def test_vertex_layouts_and_dtypes_are_converted_exactly(call, layout):
     function, _ = CALLS[call]
     given, equivalent = _layouts(_base_for(call))[layout]
-    if call.startswith(("gradient_operator", "gradient_energy", "face_areas",
-                        "StructureAwareTransfer", "transfer_error.source_V")) and layout == "integer":
-        pytest.skip("rounded grid coordinates make degenerate triangles")
     got, expected = function(given), function(equivalent)
     _assert_identical(got, expected)
 
