@@ -141,6 +141,27 @@ void check_rows(Index expected, Index rows, Index cols) {
   }
 }
 
+// X = A⁻¹ B panel by panel, in the factor's order: gather(panel, first, w) copies columns
+// first … first+w−1 of B into a row-major panel (row perm[i] holds row i), the panel is solved
+// in place, scatter(panel, first, w) copies it back. One loop for both the column-major
+// (solve) and the row-major (solve_rows) entry points; panels run on their own threads.
+template <typename View, typename Gather, typename Scatter>
+void solve_in_panels(const View& view, Index n, Index columns, int threads, Gather&& gather,
+                     Scatter&& scatter) {
+  const auto parts = panels(columns);
+  const int workers = detail::resolve_thread_count(threads);
+  std::vector<std::vector<double>> buffers(static_cast<size_t>(
+      std::max<Index>(1, std::min<Index>(workers, static_cast<Index>(parts.size())))));
+  detail::parallel_tasks(static_cast<Index>(parts.size()), workers, [&](Index t, int worker) {
+    const auto [first, w] = parts[static_cast<size_t>(t)];
+    std::vector<double>& panel = buffers[static_cast<size_t>(worker)];
+    panel.resize(static_cast<size_t>(n * w));
+    gather(panel.data(), first, w);
+    detail::ldlt_solve_block(view, panel.data(), w);
+    scatter(panel.data(), first, w);
+  });
+}
+
 template <typename Result>
 void check_finite(const Result& X) {
   if (!X.allFinite()) {
@@ -156,25 +177,21 @@ Eigen::MatrixXd CholeskySolver::solve(const Eigen::MatrixXd& B, int threads) con
   check_rows(size(), B.rows(), B.cols());
   const Index n = size();
   const int* perm = impl_->permutation.data();
-  const auto parts = panels(B.cols());
   Eigen::MatrixXd X(n, B.cols());
-  const int workers = detail::resolve_thread_count(threads);
-  std::vector<std::vector<double>> buffers(static_cast<size_t>(
-      std::max<Index>(1, std::min<Index>(workers, static_cast<Index>(parts.size())))));
-  detail::parallel_tasks(static_cast<Index>(parts.size()), workers, [&](Index t, int worker) {
-    const auto [first, w] = parts[static_cast<size_t>(t)];
-    std::vector<double>& panel = buffers[static_cast<size_t>(worker)];
-    panel.resize(static_cast<size_t>(n * w));
-    for (Index c = 0; c < w; ++c) {
-      const double* b = B.col(first + c).data();
-      for (Index i = 0; i < n; ++i) panel[static_cast<size_t>(perm[i] * w + c)] = b[i];
-    }
-    detail::ldlt_solve_block(impl_->view, panel.data(), w);
-    for (Index c = 0; c < w; ++c) {
-      double* x = X.col(first + c).data();
-      for (Index i = 0; i < n; ++i) x[i] = panel[static_cast<size_t>(perm[i] * w + c)];
-    }
-  });
+  solve_in_panels(
+      impl_->view, n, B.cols(), threads,
+      [&](double* panel, Index first, Index w) {
+        for (Index c = 0; c < w; ++c) {
+          const double* b = B.col(first + c).data();
+          for (Index i = 0; i < n; ++i) panel[perm[i] * w + c] = b[i];
+        }
+      },
+      [&](const double* panel, Index first, Index w) {
+        for (Index c = 0; c < w; ++c) {
+          double* x = X.col(first + c).data();
+          for (Index i = 0; i < n; ++i) x[i] = panel[perm[i] * w + c];
+        }
+      });
   check_finite(X);
   return X;
 }
@@ -184,25 +201,21 @@ RowMatrixXd CholeskySolver::solve_rows(const Eigen::Ref<const RowMatrixXd>& B,
   check_rows(size(), B.rows(), B.cols());
   const Index n = size();
   const int* perm = impl_->permutation.data();
-  const auto parts = panels(B.cols());
   RowMatrixXd X(n, B.cols());
-  const int workers = detail::resolve_thread_count(threads);
-  std::vector<std::vector<double>> buffers(static_cast<size_t>(
-      std::max<Index>(1, std::min<Index>(workers, static_cast<Index>(parts.size())))));
-  detail::parallel_tasks(static_cast<Index>(parts.size()), workers, [&](Index t, int worker) {
-    const auto [first, w] = parts[static_cast<size_t>(t)];
-    std::vector<double>& panel = buffers[static_cast<size_t>(worker)];
-    panel.resize(static_cast<size_t>(n * w));
-    for (Index i = 0; i < n; ++i) {
-      double* row = panel.data() + perm[i] * w;
-      for (Index c = 0; c < w; ++c) row[c] = B(i, first + c);
-    }
-    detail::ldlt_solve_block(impl_->view, panel.data(), w);
-    for (Index i = 0; i < n; ++i) {
-      const double* row = panel.data() + perm[i] * w;
-      for (Index c = 0; c < w; ++c) X(i, first + c) = row[c];
-    }
-  });
+  solve_in_panels(
+      impl_->view, n, B.cols(), threads,
+      [&](double* panel, Index first, Index w) {
+        for (Index i = 0; i < n; ++i) {
+          double* row = panel + perm[i] * w;
+          for (Index c = 0; c < w; ++c) row[c] = B(i, first + c);
+        }
+      },
+      [&](const double* panel, Index first, Index w) {
+        for (Index i = 0; i < n; ++i) {
+          const double* row = panel + perm[i] * w;
+          for (Index c = 0; c < w; ++c) X(i, first + c) = row[c];
+        }
+      });
   check_finite(X);
   return X;
 }
