@@ -34,6 +34,7 @@ add_library(blendcore
   cpp/src/hat_gradients.cpp
   cpp/src/cholesky_solver.cpp
   cpp/src/radix_sort.cpp
+  cpp/src/subtree_schedule.cpp
   cpp/src/triangular_solve.cpp
   cpp/src/gradient_operator.cpp
   cpp/src/structure_aware_transfer.cpp

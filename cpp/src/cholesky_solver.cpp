@@ -3,6 +3,8 @@
 #include <Eigen/OrderingMethods>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
+#include <atomic>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -10,6 +12,7 @@
 #include "blendcore/errors.hpp"
 #include "blendcore/validation.hpp"
 #include "parallel.hpp"
+#include "subtree_schedule.hpp"
 #include "triangular_solve.hpp"
 
 namespace blendcore {
@@ -24,6 +27,63 @@ struct CholeskySolver::Impl {
   Eigen::VectorXd inv_diag;
   /// L's arrays, viewed in place (no copy of the factor is kept).
   detail::LdltFactorView view;
+  /// How one panel's solve splits over threads; built on first use (most solvers never
+  /// need it: batches are split by panels), hence mutable behind a once_flag.
+  mutable std::once_flag schedule_once;
+  mutable detail::SubtreeSchedule schedule;
+
+  const detail::SubtreeSchedule& subtree_schedule(int threads) const {
+    std::call_once(schedule_once, [&] { schedule = detail::build_subtree_schedule(view, threads); });
+    return schedule;
+  }
+
+  /// One panel solved by a team split along the elimination tree (subtree_schedule.hpp):
+  /// bit for bit the one-thread sweep. Every member of the team calls it.
+  void solve_split(double* X, Index width, detail::Team& team) const {
+    const detail::SubtreeSchedule& s = subtree_schedule(team.size());
+    if (team.size() < 2 || !s.useful()) {
+      team.single([&] { detail::ldlt_solve_block(view, X, width); });
+      return;
+    }
+    const Index ranges = static_cast<Index>(s.serial_forward.size());
+    // Row blocks of the by-rows part: a team smaller than the schedule's block count takes
+    // several blocks per thread, lowest first (lower blocks never wait for higher ones).
+    std::atomic<Index>* progress = team.shared<std::atomic<Index>>(s.row_blocks, -1);
+    team.for_each(s.tasks(), [&](Index t, int) {
+      const Index first = s.task_start[static_cast<size_t>(t)];
+      detail::ldlt_forward_ranges(view, X, width, s.task_ranges.data() + first,
+                                  s.task_start[static_cast<size_t>(t + 1)] - first);
+    });
+    team.each_worker([&](int worker) {
+      for (int block = worker; block < s.row_blocks; block += team.size()) {
+        detail::ldlt_forward_block(view, X, width, s.serial_forward.data(), ranges,
+                                   s.block_split.data(), s.row_blocks, block, s.owner.data(),
+                                   progress);
+      }
+    });
+    team.single([&] {
+      for (const detail::ColumnRange& r : s.serial_forward) {
+        double* x = X + static_cast<Index>(r.column) * width;
+        const double d = view.inv_diag[r.column];
+        for (Index c = 0; c < width; ++c) x[c] = d * x[c];
+      }
+      detail::ldlt_backward_columns(view, X, width, s.top_columns.data(),
+                                    static_cast<Index>(s.top_columns.size()));
+    });
+    team.for_each(s.tasks(), [&](Index t, int) {
+      const Index first = s.task_start[static_cast<size_t>(t)];
+      detail::ldlt_backward_columns(view, X, width, s.task_ranges.data() + first,
+                                    s.task_start[static_cast<size_t>(t + 1)] - first);
+    });
+  }
+
+  void solve_split(double* X, Index width, int threads) const {
+    if (threads < 2) {
+      detail::ldlt_solve_block(view, X, width);
+      return;
+    }
+    detail::run_team(threads, [&](detail::Team& team) { solve_split(X, width, team); });
+  }
 };
 
 namespace {
@@ -145,11 +205,18 @@ void check_rows(Index expected, Index rows, Index cols) {
 // first … first+w−1 of B into a row-major panel (row perm[i] holds row i), the panel is solved
 // in place, scatter(panel, first, w) copies it back. One loop for both the column-major
 // (solve) and the row-major (solve_rows) entry points; panels run on their own threads.
-template <typename View, typename Gather, typename Scatter>
-void solve_in_panels(const View& view, Index n, Index columns, int threads, Gather&& gather,
+template <typename Impl, typename Gather, typename Scatter>
+void solve_in_panels(const Impl& impl, Index n, Index columns, int threads, Gather&& gather,
                      Scatter&& scatter) {
   const auto parts = panels(columns);
   const int workers = detail::resolve_thread_count(threads);
+  if (parts.size() == 1 && workers > 1) {  // one panel: split the solve itself
+    std::vector<double> panel(static_cast<size_t>(n * columns));
+    gather(panel.data(), 0, columns);
+    impl.solve_split(panel.data(), columns, workers);
+    scatter(panel.data(), 0, columns);
+    return;
+  }
   std::vector<std::vector<double>> buffers(static_cast<size_t>(
       std::max<Index>(1, std::min<Index>(workers, static_cast<Index>(parts.size())))));
   detail::parallel_tasks(static_cast<Index>(parts.size()), workers, [&](Index t, int worker) {
@@ -157,7 +224,7 @@ void solve_in_panels(const View& view, Index n, Index columns, int threads, Gath
     std::vector<double>& panel = buffers[static_cast<size_t>(worker)];
     panel.resize(static_cast<size_t>(n * w));
     gather(panel.data(), first, w);
-    detail::ldlt_solve_block(view, panel.data(), w);
+    detail::ldlt_solve_block(impl.view, panel.data(), w);
     scatter(panel.data(), first, w);
   });
 }
@@ -179,7 +246,7 @@ Eigen::MatrixXd CholeskySolver::solve(const Eigen::MatrixXd& B, int threads) con
   const int* perm = impl_->permutation.data();
   Eigen::MatrixXd X(n, B.cols());
   solve_in_panels(
-      impl_->view, n, B.cols(), threads,
+      *impl_, n, B.cols(), threads,
       [&](double* panel, Index first, Index w) {
         for (Index c = 0; c < w; ++c) {
           const double* b = B.col(first + c).data();
@@ -203,7 +270,7 @@ RowMatrixXd CholeskySolver::solve_rows(const Eigen::Ref<const RowMatrixXd>& B,
   const int* perm = impl_->permutation.data();
   RowMatrixXd X(n, B.cols());
   solve_in_panels(
-      impl_->view, n, B.cols(), threads,
+      *impl_, n, B.cols(), threads,
       [&](double* panel, Index first, Index w) {
         for (Index i = 0; i < n; ++i) {
           double* row = panel + perm[i] * w;
@@ -233,6 +300,14 @@ const Eigen::VectorXi& CholeskySolver::permutation() const { return impl_->permu
 
 void CholeskySolver::solve_permuted(double* X, Index width) const {
   detail::ldlt_solve_block(impl_->view, X, width);
+}
+
+void CholeskySolver::solve_permuted(double* X, Index width, int threads) const {
+  impl_->solve_split(X, width, detail::resolve_thread_count(threads));
+}
+
+void CholeskySolver::solve_permuted(double* X, Index width, detail::Team& team) const {
+  impl_->solve_split(X, width, team);
 }
 
 Index CholeskySolver::size() const { return impl_->factor.rows(); }

@@ -1,17 +1,28 @@
-// Internal: a minimal fork-join loop over independent tasks with std::thread, used to split
-// right-hand-side panels (and their CDF look-ups) across cores. Threads are started per
-// call and joined before it returns, so no state outlives a const member function: callers
-// stay thread-safe and may themselves be called from several threads at once.
+// Internal: fork-join helpers over std::thread, used to split right-hand-side panels (and
+// their CDF look-ups) across cores, and to run one solve as a team of threads that meet at
+// barriers between its phases. Threads are started per call and joined before it returns,
+// so no state outlives a const member function: callers stay thread-safe and may
+// themselves be called from several threads at once.
 #pragma once
 
 #include <algorithm>
 #include <atomic>
+#include <deque>
+#include <map>
+#include <memory>
 #include <exception>
 #include <mutex>
 #include <thread>
 #include <vector>
 
 #include "blendcore/types.hpp"
+
+#if defined(__x86_64__) || defined(_M_X64)
+#include <immintrin.h>
+#define BLENDCORE_CPU_RELAX() _mm_pause()
+#else
+#define BLENDCORE_CPU_RELAX() ((void)0)
+#endif
 
 namespace blendcore::detail {
 
@@ -51,6 +62,176 @@ void parallel_tasks(Index count, int threads, Task&& task) {
   run(0);
   for (auto& th : pool) th.join();
   if (error) std::rethrow_exception(error);
+}
+
+/// What a team's threads share: a barrier and one task counter per phase.
+class TeamState {
+ public:
+  explicit TeamState(int size) : size_(size) {}
+  int size() const { return size_; }
+
+  /// Blocks until every thread of the team has arrived (sense-reversing; spins briefly, then
+  /// yields, so an oversubscribed machine is not starved).
+  void barrier() {
+    if (size_ == 1) return;
+    const unsigned generation = generation_.load(std::memory_order_acquire);
+    if (arrived_.fetch_add(1, std::memory_order_acq_rel) + 1 == size_) {
+      arrived_.store(0, std::memory_order_relaxed);
+      generation_.store(generation + 1, std::memory_order_release);
+      return;
+    }
+    for (int spin = 0; generation_.load(std::memory_order_acquire) == generation; ++spin) {
+      if (spin < 4096) {
+        BLENDCORE_CPU_RELAX();
+      } else {
+        std::this_thread::yield();
+      }
+    }
+  }
+
+  /// The counter of phase `phase` (phases are numbered in the order every thread meets them).
+  std::atomic<Index>& counter(Index phase) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    while (static_cast<Index>(counters_.size()) <= phase) counters_.emplace_back(0);
+    return counters_[static_cast<size_t>(phase)].value;
+  }
+
+  /// Storage every member of the team sees, allocated once per phase by the first member to
+  /// ask (phases are numbered as for counter()); `count` objects constructed from `init`.
+  template <typename T, typename Init>
+  T* shared(Index phase, Index count, const Init& init) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto& slot = shared_[phase];
+    if (!slot) {
+      auto* objects = new T[static_cast<size_t>(count)];
+      for (Index i = 0; i < count; ++i) objects[i] = init;
+      slot = std::shared_ptr<void>(objects, [](void* p) { delete[] static_cast<T*>(p); });
+    }
+    return static_cast<T*>(slot.get());
+  }
+
+  void fail(std::exception_ptr error) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!error_) error_ = error;
+    failed_.store(true, std::memory_order_release);
+  }
+  bool failed() const { return failed_.load(std::memory_order_acquire); }
+  std::exception_ptr error() const { return error_; }
+
+ private:
+  struct Counter {
+    explicit Counter(Index v) : value(v) {}
+    Counter(Counter&& other) noexcept : value(other.value.load()) {}
+    std::atomic<Index> value;
+  };
+  const int size_;
+  std::atomic<int> arrived_{0};
+  std::atomic<unsigned> generation_{0};
+  std::mutex mutex_;
+  std::deque<Counter> counters_;  // a deque: references stay valid as it grows
+  std::map<Index, std::shared_ptr<void>> shared_;
+  std::atomic<bool> failed_{false};
+  std::exception_ptr error_;
+};
+
+/// One thread's handle on its team. Every thread runs the same body and meets the same
+/// sequence of for_each / single calls (SPMD); each call ends at a barrier, so what one phase
+/// writes is visible to the next. A task that throws stops the remaining work of the team;
+/// run_team rethrows it after all threads have joined. The body itself must not throw
+/// between those calls (the other threads would wait at the next barrier for ever): all
+/// work that can fail, allocation included, goes into the tasks or before run_team.
+class Team {
+ public:
+  Team(TeamState& state, int worker) : state_(state), worker_(worker) {}
+  int worker() const { return worker_; }
+  int size() const { return state_.size(); }
+
+  /// task(t, worker) for t = 0 … count−1, handed out from a shared counter; then a barrier.
+  template <typename Task>
+  void for_each(Index count, Task&& task) {
+    std::atomic<Index>& next = state_.counter(phase_++);
+    try {
+      for (Index t = next++; t < count && !state_.failed(); t = next++) task(t, worker_);
+    } catch (...) {
+      state_.fail(std::current_exception());
+    }
+    state_.barrier();
+  }
+
+  /// task(worker) on every thread; then a barrier.
+  template <typename Task>
+  void each_worker(Task&& task) {
+    ++phase_;
+    if (!state_.failed()) {
+      try {
+        task(worker_);
+      } catch (...) {
+        state_.fail(std::current_exception());
+      }
+    }
+    state_.barrier();
+  }
+
+  /// task() on the first thread only while the others wait; then a barrier.
+  template <typename Task>
+  void single(Task&& task) {
+    ++phase_;
+    if (worker_ == 0 && !state_.failed()) {
+      try {
+        task();
+      } catch (...) {
+        state_.fail(std::current_exception());
+      }
+    }
+    state_.barrier();
+  }
+
+  /// `count` objects of type T, initialized to `init`, that every member gets the same pointer
+  /// to (they live until run_team returns); then a barrier, so all see them initialized.
+  template <typename T, typename Init>
+  T* shared(Index count, const Init& init) {
+    T* objects = nullptr;
+    try {
+      objects = state_.template shared<T>(phase_++, count, init);
+    } catch (...) {
+      state_.fail(std::current_exception());  // the team's later phases then do nothing
+    }
+    state_.barrier();
+    return objects;
+  }
+
+  /// The rows [begin, end) of `rows` that this thread handles in an even split.
+  std::pair<Index, Index> share(Index rows) const {
+    const Index per = (rows + size() - 1) / size();
+    const Index begin = std::min(rows, per * worker_);
+    return {begin, std::min(rows, begin + per)};
+  }
+
+ private:
+  TeamState& state_;
+  const int worker_;
+  Index phase_ = 0;
+};
+
+/// Runs body(team) on `threads` threads (the calling thread is worker 0) and joins them.
+template <typename Body>
+void run_team(int threads, Body&& body) {
+  const int size = std::max(1, threads);
+  TeamState state(size);
+  auto run = [&](int worker) {
+    Team team(state, worker);
+    try {
+      body(team);
+    } catch (...) {
+      state.fail(std::current_exception());
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(static_cast<size_t>(size - 1));
+  for (int w = 1; w < size; ++w) pool.emplace_back(run, w);
+  run(0);
+  for (auto& th : pool) th.join();
+  if (state.error()) std::rethrow_exception(state.error());
 }
 
 }  // namespace blendcore::detail

@@ -138,60 +138,108 @@ struct StructureAwareTransfer::Impl {
       panels.push_back({k, s});
       k += s;
     }
-    const int workers = static_cast<int>(std::min<Index>(
-        detail::resolve_thread_count(threads), static_cast<Index>(panels.size())));
+    const int available = detail::resolve_thread_count(threads);
+    const int workers = static_cast<int>(std::min<Index>(available, static_cast<Index>(panels.size())));
     struct Buffers {
       std::vector<double> panel, sorted;
       detail::RadixScratch scratch;
     };
-    std::vector<Buffers> buffers(static_cast<size_t>(std::max(workers, 1)));
     Vertices out(n * shape_count, 3);
     const Index stride = references.rowStride();
     std::atomic<bool> finite{true};
     const Index padded = n_r + 1;
-
-    detail::parallel_tasks(static_cast<Index>(panels.size()), workers, [&](Index t, int worker) {
-      const Panel p = panels[static_cast<size_t>(t)];
-      const Index W = 3 * p.shapes;
-      Buffers& b = buffers[static_cast<size_t>(worker)];
-      b.panel.resize(static_cast<size_t>(n * W));
-      b.sorted.resize(static_cast<size_t>(3 * padded));
-      double* panel = b.panel.data();
-      for (Index s = 0; s < p.shapes; ++s) {
-        const double* ref = references.data() + (p.first_shape + s) * n_r * stride;
-        const double* sorted[3];
+    auto reference_axis = [&](Index shape, int axis) {
+      return references.data() + shape * n_r * stride + axis;
+    };
+    // Panel rows [begin, end) of shape s (the panel's s-th, width W) from its sorted axes.
+    auto fill_rows = [&](double* panel, Index W, Index s, const double* const* sorted,
+                         Index begin, Index end) {
+      double* row = panel + begin * W + 3 * s;
+      for (Index r = begin; r < end; ++r, row += W) {
         for (int axis = 0; axis < 3; ++axis) {
-          double* column = b.sorted.data() + axis * padded;
-          detail::radix_sort_values(ref + axis, n_r, stride, column, b.scratch);
-          column[n_r] = column[n_r - 1];
-          sorted[axis] = column;
-        }
-        // One sweep over the rows for the three axes: contiguous reads of the per-vertex
-        // tables, three contiguous writes per panel row.
-        double* row = panel + 3 * s;
-        for (Index r = 0; r < n; ++r, row += W) {
-          for (int axis = 0; axis < 3; ++axis) {
-            double f = lookup(sorted[axis], r, axis);
-            if (neutral_V != nullptr) f += neutral_term(r, axis);
-            row[axis] = f + lam_K_source_f(r, axis);
-          }
+          double f = lookup(sorted[axis], r, axis);
+          if (neutral_V != nullptr) f += neutral_term(r, axis);
+          row[axis] = f + lam_K_source_f(r, axis);
         }
       }
-      factor->solve_permuted(panel, W);
+    };
+    // Solution rows [begin, end) of the panel's shape s (global shape index `shape`) back in
+    // vertex order; false if a value is inf or NaN.
+    auto scatter_rows = [&](const double* panel, Index W, Index s, Index shape, Index begin,
+                            Index end) {
+      double* o = out.data() + shape * n * 3;
       double check = 0.0;  // stays 0 unless a value is inf or NaN
-      for (Index s = 0; s < p.shapes; ++s) {
-        double* o = out.data() + (p.first_shape + s) * n * 3;
-        for (Index r = 0; r < n; ++r) {
-          const double* x = panel + r * W + 3 * s;
-          double* row = o + static_cast<Index>(to_vertex[r]) * 3;
-          row[0] = x[0];
-          row[1] = x[1];
-          row[2] = x[2];
-          check += (x[0] - x[0]) + (x[1] - x[1]) + (x[2] - x[2]);
-        }
+      for (Index r = begin; r < end; ++r) {
+        const double* x = panel + r * W + 3 * s;
+        double* row = o + static_cast<Index>(to_vertex[r]) * 3;
+        row[0] = x[0];
+        row[1] = x[1];
+        row[2] = x[2];
+        check += (x[0] - x[0]) + (x[1] - x[1]) + (x[2] - x[2]);
       }
-      if (check != 0.0 || check != check) finite = false;
-    });
+      return check == 0.0;
+    };
+
+    if (panels.size() == 1 && available > 1) {
+      // One panel (e.g. a single blendshape, the interactive case): one team of threads sorts
+      // the axes, fills rows, solves split along the elimination tree and scatters rows.
+      const Panel p = panels.front();
+      const Index W = 3 * p.shapes;
+      std::vector<double> panel(static_cast<size_t>(n * W));
+      std::vector<double> sorted_all(static_cast<size_t>(3 * p.shapes * padded));
+      std::vector<detail::RadixScratch> scratch(static_cast<size_t>(available));
+      constexpr Index kRowChunk = 8192;
+      const Index chunks = (n + kRowChunk - 1) / kRowChunk;
+      detail::run_team(available, [&](detail::Team& team) {
+        team.for_each(3 * p.shapes, [&](Index task, int worker) {
+          double* column = sorted_all.data() + task * padded;
+          detail::radix_sort_values(reference_axis(p.first_shape + task / 3, int(task % 3)), n_r,
+                                    stride, column, scratch[static_cast<size_t>(worker)]);
+          column[n_r] = column[n_r - 1];
+        });
+        team.for_each(chunks * p.shapes, [&](Index task, int) {
+          const Index s = task / chunks, c = task % chunks;
+          const double* sorted[3];
+          for (int axis = 0; axis < 3; ++axis) sorted[axis] = sorted_all.data() + (3 * s + axis) * padded;
+          fill_rows(panel.data(), W, s, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
+        });
+        factor->solve_permuted(panel.data(), W, team);
+        team.for_each(chunks * p.shapes, [&](Index task, int) {
+          const Index s = task / chunks, c = task % chunks;
+          if (!scatter_rows(panel.data(), W, s, p.first_shape + s, c * kRowChunk,
+                            std::min(n, (c + 1) * kRowChunk))) {
+            finite = false;
+          }
+        });
+      });
+    } else {
+      std::vector<Buffers> buffers(static_cast<size_t>(std::max(workers, 1)));
+      detail::parallel_tasks(static_cast<Index>(panels.size()), workers, [&](Index t, int worker) {
+        const Panel p = panels[static_cast<size_t>(t)];
+        const Index W = 3 * p.shapes;
+        Buffers& b = buffers[static_cast<size_t>(worker)];
+        b.panel.resize(static_cast<size_t>(n * W));
+        b.sorted.resize(static_cast<size_t>(3 * padded));
+        double* panel = b.panel.data();
+        for (Index s = 0; s < p.shapes; ++s) {
+          const double* sorted[3];
+          for (int axis = 0; axis < 3; ++axis) {
+            double* column = b.sorted.data() + axis * padded;
+            detail::radix_sort_values(reference_axis(p.first_shape + s, axis), n_r, stride,
+                                      column, b.scratch);
+            column[n_r] = column[n_r - 1];
+            sorted[axis] = column;
+          }
+          // One sweep over the rows for the three axes: contiguous reads of the per-vertex
+          // tables, three contiguous writes per panel row.
+          fill_rows(panel, W, s, sorted, 0, n);
+        }
+        factor->solve_permuted(panel, W);
+        for (Index s = 0; s < p.shapes; ++s) {
+          if (!scatter_rows(panel, W, s, p.first_shape + s, 0, n)) finite = false;
+        }
+      });
+    }
     if (!finite) {
       throw NumericalError("blendcore: the sparse solve produced non-finite values");
     }

@@ -14,6 +14,8 @@
 // AVX2/AVX-512 versions chosen at run time) change rounding: ~1e-16 relative.
 #pragma once
 
+#include <atomic>
+
 #include "blendcore/types.hpp"
 
 namespace blendcore::detail {
@@ -30,5 +32,31 @@ struct LdltFactorView {
 
 /// Solves L D Lᵀ X = B in place; X is n by width, row-major, leading dimension `width`.
 void ldlt_solve_block(const LdltFactorView& factor, double* X, Index width);
+
+/// A piece of the forward substitution: column `column` applies its entries
+/// [begin, end) (x_i −= L_ij · x_j) and then, if `scale`, x_j ← x_j · (1/d_j).
+struct ColumnRange {
+  int column;
+  int begin;
+  int end;
+  int scale;
+};
+
+/// The forward pieces ranges[0 … count−1] in that order (subtree_schedule.hpp splits one
+/// solve into such pieces for several threads).
+void ldlt_forward_ranges(const LdltFactorView& factor, double* X, Index width,
+                         const ColumnRange* ranges, Index count);
+/// Row block `block` of a forward part split by rows (subtree_schedule.hpp): for each range r
+/// in order, the entries [split[r·(blocks+1) + block], split[r·(blocks+1) + block + 1]),
+/// without scaling. For a range whose owner[r] is another block, first waits until
+/// progress[owner[r]] ≥ r (that block has reached r, so x_j is final); publishes its own
+/// progress at the ranges it owns and count at the end.
+void ldlt_forward_block(const LdltFactorView& factor, double* X, Index width,
+                        const ColumnRange* ranges, Index count, const int* split, int blocks,
+                        int block, const int* owner, std::atomic<Index>* progress);
+/// The backward substitution of the columns ranges[count−1], …, ranges[0] (in that order),
+/// each over its whole column: x_j −= Σ_i L_ij · x_i.
+void ldlt_backward_columns(const LdltFactorView& factor, double* X, Index width,
+                           const ColumnRange* ranges, Index count);
 
 }  // namespace blendcore::detail

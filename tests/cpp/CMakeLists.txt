@@ -26,3 +26,9 @@ foreach(name IN LISTS BLENDCORE_CPP_TESTS)
   target_link_libraries(${name} PRIVATE blendcore_test_meshes GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
+
+# Internal pieces of the fast path tested directly (their headers live in cpp/src).
+add_executable(test_split_solve test_split_solve.cpp)
+target_include_directories(test_split_solve PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
+target_link_libraries(test_split_solve PRIVATE blendcore_test_meshes GTest::gtest_main)
+gtest_discover_tests(test_split_solve DISCOVERY_TIMEOUT 60)

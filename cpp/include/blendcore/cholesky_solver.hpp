@@ -10,7 +10,8 @@
 // Two solve paths over the same factor:
 //   * solve() / solve_rows() — the fast path: right-hand sides are cut into row-major panels
 //     of up to 12 columns, each solved in one forward and one backward pass over L
-//     (triangular_solve.hpp), panels spread over std::threads;
+//     (triangular_solve.hpp), panels spread over std::threads; a single panel is itself
+//     split over threads along the elimination tree (subtree_schedule.hpp), bit for bit;
 //   * solve_reference() — Eigen's own SimplicialLDLT::solve, one column at a time: the
 //     correctness reference every fast path is tested against (equal to ~1e-15 relative;
 //     only the order of floating-point rounding differs).
@@ -21,6 +22,10 @@
 #include "blendcore/types.hpp"
 
 namespace blendcore {
+
+namespace detail {
+class Team;
+}
 
 class CholeskySolver {
  public:
@@ -59,6 +64,13 @@ class CholeskySolver {
   /// row permutation()[i] holds row i of the right-hand side; on return that row holds row i
   /// of the solution. No checks; runs on the calling thread.
   void solve_permuted(double* X, Index width) const;
+  /// The same on `threads` threads (0: all hardware threads), split along the elimination
+  /// tree: disjoint subtrees of the factor are solved at the same time, the columns above
+  /// them by row blocks. The result is bit for bit that of the one-thread call.
+  void solve_permuted(double* X, Index width, int threads) const;
+  /// Internal: the same as one step of a team of threads that every member calls (see
+  /// cpp/src/parallel.hpp), so a caller can put its own phases around it in one team.
+  void solve_permuted(double* X, Index width, detail::Team& team) const;
 
   /// n.
   Index size() const;
