@@ -1,5 +1,6 @@
 #include "radix_sort.hpp"
 
+#include <algorithm>
 #include <array>
 #include <cstring>
 
@@ -62,7 +63,12 @@ constexpr int kPasses32 = 3;  // 3 · 11 = 33 ≥ 32 bits
 /// otherwise. The exactness check is folded into the key-building sweep, and the last pass
 /// writes the decoded doubles, so the data is swept 1 + (passes) times.
 bool radix_sort_float32(const double* values, Index n, Index stride, double* out,
-                        RadixScratch& scratch) {
+                        Index out_stride, RadixScratch& scratch) {
+  // Most columns that are not float32 show it in their first values: skip the full sweep.
+  for (Index i = 0; i < std::min<Index>(n, 16); ++i) {
+    const double v = values[i * stride];
+    if (static_cast<double>(static_cast<float>(v)) != v) return false;
+  }
   scratch.keys32.resize(static_cast<size_t>(2 * n));
   std::uint32_t* src = scratch.keys32.data();
   std::uint32_t* dst = src + n;
@@ -93,7 +99,7 @@ bool radix_sort_float32(const double* values, Index n, Index stride, double* out
     if (moves[p]) last = p;
   }
   if (last < 0) {  // all keys equal
-    for (Index i = 0; i < n; ++i) out[i] = decode(src[i]);
+    for (Index i = 0; i < n; ++i) out[i * out_stride] = decode(src[i]);
     return true;
   }
   for (int p = 0; p <= last; ++p) {
@@ -103,7 +109,7 @@ bool radix_sort_float32(const double* values, Index n, Index stride, double* out
     if (p == last) {
       for (Index i = 0; i < n; ++i) {
         const std::uint32_t k = src[i];
-        out[offset[(k >> shift) & (kBuckets - 1)]++] = decode(k);
+        out[static_cast<Index>(offset[(k >> shift) & (kBuckets - 1)]++) * out_stride] = decode(k);
       }
     } else {
       for (Index i = 0; i < n; ++i) {
@@ -119,9 +125,9 @@ bool radix_sort_float32(const double* values, Index n, Index stride, double* out
 }  // namespace
 
 void radix_sort_values(const double* values, Index n, Index stride, double* out,
-                       RadixScratch& scratch) {
+                       RadixScratch& scratch, Index out_stride) {
   if (n <= 0) return;
-  if (radix_sort_float32(values, n, stride, out, scratch)) return;
+  if (radix_sort_float32(values, n, stride, out, out_stride, scratch)) return;
   scratch.keys.resize(static_cast<size_t>(n));
   scratch.keys_tmp.resize(static_cast<size_t>(n));
   std::uint64_t* src = scratch.keys.data();
@@ -138,7 +144,7 @@ void radix_sort_values(const double* values, Index n, Index stride, double* out,
     }
     std::swap(src, dst);
   }
-  for (Index i = 0; i < n; ++i) out[i] = from_key(src[i]);
+  for (Index i = 0; i < n; ++i) out[i * out_stride] = from_key(src[i]);
 }
 
 void radix_sort_order(const double* values, Index n, Index stride, double* out,

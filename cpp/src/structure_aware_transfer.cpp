@@ -151,31 +151,52 @@ struct StructureAwareTransfer::Impl {
     auto reference_axis = [&](Index shape, int axis) {
       return references.data() + shape * n_r * stride + axis;
     };
-    // Panel rows [begin, end) of shape s (the panel's s-th, width W) from its sorted axes.
-    auto fill_rows = [&](double* panel, Index W, Index s, const double* const* sorted,
-                         Index begin, Index end) {
-      double* row = panel + begin * W + 3 * s;
+    // Panel rows [begin, end) of a panel of S shapes (width 3S). sorted[axis] holds the S
+    // shapes' sorted values interleaved (entry e of shape s at e·S + s, plus the padding
+    // entry n_r), so one look-up position serves every shape of the panel from one or two
+    // cache lines, and each panel row is written once, whole.
+    auto fill_rows = [&](double* panel, Index S, const double* const* sorted, Index begin,
+                         Index end) {
+      const Index W = 3 * S;
+      double* row = panel + begin * W;
       for (Index r = begin; r < end; ++r, row += W) {
         for (int axis = 0; axis < 3; ++axis) {
-          double f = lookup(sorted[axis], r, axis);
-          if (neutral_V != nullptr) f += neutral_term(r, axis);
-          row[axis] = f + lam_K_source_f(r, axis);
+          const double* p = sorted[axis] + below(r, axis) * S;
+          const double t = weight(r, axis);
+          const double constant = lam_K_source_f(r, axis);
+          const double relative = neutral_V != nullptr ? neutral_term(r, axis) : 0.0;
+          for (Index s = 0; s < S; ++s) {
+            const double a = p[s];
+            double f = a + t * (p[S + s] - a);
+            if (neutral_V != nullptr) f += relative;
+            row[3 * s + axis] = f + constant;
+          }
         }
       }
     };
-    // Solution rows [begin, end) of the panel's shape s (global shape index `shape`) back in
-    // vertex order; false if a value is inf or NaN.
-    auto scatter_rows = [&](const double* panel, Index W, Index s, Index shape, Index begin,
-                            Index end) {
-      double* o = out.data() + shape * n * 3;
+    // Sorts axis `axis` of the panel's shape s (global index `shape`) into its interleaved
+    // slot and pads it.
+    auto sort_into = [&](double* sorted_axis, Index S, Index s, Index shape, int axis,
+                         detail::RadixScratch& scratch) {
+      detail::radix_sort_values(reference_axis(shape, axis), n_r, stride, sorted_axis + s,
+                                scratch, S);
+      sorted_axis[n_r * S + s] = sorted_axis[(n_r - 1) * S + s];
+    };
+    // Solution rows [begin, end) of a panel of S shapes (the first is global shape `first`)
+    // back in vertex order, in one pass over the panel; false if a value is inf or NaN.
+    auto scatter_rows = [&](const double* panel, Index S, Index first, Index begin, Index end) {
+      const Index W = 3 * S;
+      double* o = out.data() + first * n * 3;
       double check = 0.0;  // stays 0 unless a value is inf or NaN
       for (Index r = begin; r < end; ++r) {
-        const double* x = panel + r * W + 3 * s;
+        const double* x = panel + r * W;
         double* row = o + static_cast<Index>(to_vertex[r]) * 3;
-        row[0] = x[0];
-        row[1] = x[1];
-        row[2] = x[2];
-        check += (x[0] - x[0]) + (x[1] - x[1]) + (x[2] - x[2]);
+        for (Index s = 0; s < S; ++s, x += 3, row += n * 3) {
+          row[0] = x[0];
+          row[1] = x[1];
+          row[2] = x[2];
+          check += (x[0] - x[0]) + (x[1] - x[1]) + (x[2] - x[2]);
+        }
       }
       return check == 0.0;
     };
@@ -190,23 +211,20 @@ struct StructureAwareTransfer::Impl {
       std::vector<detail::RadixScratch> scratch(static_cast<size_t>(available));
       constexpr Index kRowChunk = 8192;
       const Index chunks = (n + kRowChunk - 1) / kRowChunk;
+      const double* sorted[3];
+      for (int axis = 0; axis < 3; ++axis) sorted[axis] = sorted_all.data() + axis * p.shapes * padded;
       detail::run_team(available, [&](detail::Team& team) {
         team.for_each(3 * p.shapes, [&](Index task, int worker) {
-          double* column = sorted_all.data() + task * padded;
-          detail::radix_sort_values(reference_axis(p.first_shape + task / 3, int(task % 3)), n_r,
-                                    stride, column, scratch[static_cast<size_t>(worker)]);
-          column[n_r] = column[n_r - 1];
+          const int axis = static_cast<int>(task % 3);
+          sort_into(sorted_all.data() + axis * p.shapes * padded, p.shapes, task / 3,
+                    p.first_shape + task / 3, axis, scratch[static_cast<size_t>(worker)]);
         });
-        team.for_each(chunks * p.shapes, [&](Index task, int) {
-          const Index s = task / chunks, c = task % chunks;
-          const double* sorted[3];
-          for (int axis = 0; axis < 3; ++axis) sorted[axis] = sorted_all.data() + (3 * s + axis) * padded;
-          fill_rows(panel.data(), W, s, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
+        team.for_each(chunks, [&](Index c, int) {
+          fill_rows(panel.data(), p.shapes, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
         });
         factor->solve_permuted(panel.data(), W, team);
-        team.for_each(chunks * p.shapes, [&](Index task, int) {
-          const Index s = task / chunks, c = task % chunks;
-          if (!scatter_rows(panel.data(), W, s, p.first_shape + s, c * kRowChunk,
+        team.for_each(chunks, [&](Index c, int) {
+          if (!scatter_rows(panel.data(), p.shapes, p.first_shape, c * kRowChunk,
                             std::min(n, (c + 1) * kRowChunk))) {
             finite = false;
           }
@@ -219,25 +237,19 @@ struct StructureAwareTransfer::Impl {
         const Index W = 3 * p.shapes;
         Buffers& b = buffers[static_cast<size_t>(worker)];
         b.panel.resize(static_cast<size_t>(n * W));
-        b.sorted.resize(static_cast<size_t>(3 * padded));
+        b.sorted.resize(static_cast<size_t>(3 * p.shapes * padded));
         double* panel = b.panel.data();
-        for (Index s = 0; s < p.shapes; ++s) {
-          const double* sorted[3];
-          for (int axis = 0; axis < 3; ++axis) {
-            double* column = b.sorted.data() + axis * padded;
-            detail::radix_sort_values(reference_axis(p.first_shape + s, axis), n_r, stride,
-                                      column, b.scratch);
-            column[n_r] = column[n_r - 1];
-            sorted[axis] = column;
+        const double* sorted[3];
+        for (int axis = 0; axis < 3; ++axis) {
+          double* sorted_axis = b.sorted.data() + axis * p.shapes * padded;
+          for (Index s = 0; s < p.shapes; ++s) {
+            sort_into(sorted_axis, p.shapes, s, p.first_shape + s, axis, b.scratch);
           }
-          // One sweep over the rows for the three axes: contiguous reads of the per-vertex
-          // tables, three contiguous writes per panel row.
-          fill_rows(panel, W, s, sorted, 0, n);
+          sorted[axis] = sorted_axis;
         }
+        fill_rows(panel, p.shapes, sorted, 0, n);
         factor->solve_permuted(panel, W);
-        for (Index s = 0; s < p.shapes; ++s) {
-          if (!scatter_rows(panel, W, s, p.first_shape + s, 0, n)) finite = false;
-        }
+        if (!scatter_rows(panel, p.shapes, p.first_shape, 0, n)) finite = false;
       });
     }
     if (!finite) {
