@@ -28,16 +28,15 @@ struct StructureAwareTransfer::Impl {
   Index face_count = 0;
   double lam = 1.0;
   GradientWeighting weighting = GradientWeighting::uniform;
-  /// P of Eq. 4 for every source vertex and axis, as mid-ranks: the source's half of the
-  /// lookup table.
-  Vertices source_ranks;
-  /// λ K s, the constant part of Eq. 6's right-hand side.
-  Vertices lam_K_source;
   SparseMatrix system;  // I + λK
   std::unique_ptr<CholeskySolver> factor;
-  /// The fast path's copies of source, source_ranks and lam_K_source with their rows in
-  /// the factor's order (row r holds vertex factor_to_vertex[r]), so panels fill
-  /// contiguously.
+  /// Kept with their rows in the factor's order (row r holds vertex factor_to_vertex[r];
+  /// vertex i is row factor->permutation()[i]), so the fast path fills panels contiguously;
+  /// one copy each, the reference path reads them through the permutation:
+  ///   source_f        the source vertices s;
+  ///   ranks_f         P of Eq. 4 for every vertex and axis, as mid-ranks (the source's half
+  ///                   of the lookup table);
+  ///   lam_K_source_f  λ K s, the constant part of Eq. 6's right-hand side.
   Vertices source_f, ranks_f, lam_K_source_f;
   Eigen::VectorXi factor_to_vertex;
 
@@ -45,12 +44,13 @@ struct StructureAwareTransfer::Impl {
   template <typename Out>
   void intermediate(const CdfTable& reference, const CdfTable* neutral, Out&& out) const {
     const Index n = source.rows();
+    const int* row_of = factor->permutation().data();
     for (Index i = 0; i < n; ++i) {
       for (int axis = 0; axis < 3; ++axis) {
-        const double r = source_ranks(i, axis);
+        const double r = ranks_f(row_of[i], axis);
         double f = reference.quantile_of_rank(axis, r, n);
         if (neutral != nullptr) f += source(i, axis) - neutral->quantile_of_rank(axis, r, n);
-        out(i, axis) = f + lam_K_source(i, axis);
+        out(i, axis) = f + lam_K_source_f(row_of[i], axis);
       }
     }
   }
@@ -75,7 +75,7 @@ struct StructureAwareTransfer::Impl {
 
   /// The fast path; same result as transfer_stacked. neutral_V may be null (absolute mode).
   Vertices transfer_fast(const VerticesRef& references, Index shape_count,
-                         const VerticesRef* neutral_V, int threads) const {
+                         const VerticesRef* neutral_V, const TransferOptions& options) const {
     const Index n = source.rows();
     if (shape_count == 0) return Vertices(0, 3);
     const Index n_r = references.rows() / shape_count;
@@ -138,7 +138,7 @@ struct StructureAwareTransfer::Impl {
       panels.push_back({k, s});
       k += s;
     }
-    const int available = detail::resolve_thread_count(threads);
+    const int available = detail::resolve_thread_count(options.threads);
     const int workers = static_cast<int>(std::min<Index>(available, static_cast<Index>(panels.size())));
     struct Buffers {
       std::vector<double> panel, sorted;
@@ -201,34 +201,41 @@ struct StructureAwareTransfer::Impl {
       return check == 0.0;
     };
 
-    if (panels.size() == 1 && available > 1) {
-      // One panel (e.g. a single blendshape, the interactive case): one team of threads sorts
-      // the axes, fills rows, solves split along the elimination tree and scatters rows.
-      const Panel p = panels.front();
-      const Index W = 3 * p.shapes;
-      std::vector<double> panel(static_cast<size_t>(n * W));
-      std::vector<double> sorted_all(static_cast<size_t>(3 * p.shapes * padded));
+    // Two ways to use several threads. Panels of a small mesh fit in a core's cache: each
+    // thread takes whole panels. A single panel (one blendshape, the interactive case), or
+    // panels too big to keep one per thread (a large mesh, where the solve streams L from
+    // memory anyway), are worked one at a time by one team of threads that sorts the axes,
+    // fills rows, solves split along the elimination tree and scatters rows together.
+    const Index widest_panel_bytes = n * 3 * panels.front().shapes * Index(sizeof(double));
+    if (available > 1 &&
+        (panels.size() == 1 || widest_panel_bytes > options.panel_per_thread_bytes)) {
+      const Index S_max = panels.front().shapes;
+      std::vector<double> panel(static_cast<size_t>(n * 3 * S_max));
+      std::vector<double> sorted_all(static_cast<size_t>(3 * S_max * padded));
       std::vector<detail::RadixScratch> scratch(static_cast<size_t>(available));
       constexpr Index kRowChunk = 8192;
       const Index chunks = (n + kRowChunk - 1) / kRowChunk;
-      const double* sorted[3];
-      for (int axis = 0; axis < 3; ++axis) sorted[axis] = sorted_all.data() + axis * p.shapes * padded;
       detail::run_team(available, [&](detail::Team& team) {
-        team.for_each(3 * p.shapes, [&](Index task, int worker) {
-          const int axis = static_cast<int>(task % 3);
-          sort_into(sorted_all.data() + axis * p.shapes * padded, p.shapes, task / 3,
-                    p.first_shape + task / 3, axis, scratch[static_cast<size_t>(worker)]);
-        });
-        team.for_each(chunks, [&](Index c, int) {
-          fill_rows(panel.data(), p.shapes, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
-        });
-        factor->solve_permuted(panel.data(), W, team);
-        team.for_each(chunks, [&](Index c, int) {
-          if (!scatter_rows(panel.data(), p.shapes, p.first_shape, c * kRowChunk,
-                            std::min(n, (c + 1) * kRowChunk))) {
-            finite = false;
-          }
-        });
+        for (const Panel& p : panels) {  // every thread walks the same panels (SPMD)
+          const Index S = p.shapes;
+          const double* sorted[3];
+          for (int axis = 0; axis < 3; ++axis) sorted[axis] = sorted_all.data() + axis * S * padded;
+          team.for_each(3 * S, [&](Index task, int worker) {
+            const int axis = static_cast<int>(task % 3);
+            sort_into(sorted_all.data() + axis * S * padded, S, task / 3, p.first_shape + task / 3,
+                      axis, scratch[static_cast<size_t>(worker)]);
+          });
+          team.for_each(chunks, [&](Index c, int) {
+            fill_rows(panel.data(), S, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
+          });
+          factor->solve_permuted(panel.data(), 3 * S, team);
+          team.for_each(chunks, [&](Index c, int) {
+            if (!scatter_rows(panel.data(), S, p.first_shape, c * kRowChunk,
+                              std::min(n, (c + 1) * kRowChunk))) {
+              finite = false;
+            }
+          });
+        }
       });
     } else {
       std::vector<Buffers> buffers(static_cast<size_t>(std::max(workers, 1)));
@@ -268,7 +275,7 @@ struct StructureAwareTransfer::Impl {
       const CdfTable neutral(*neutral_V);
       return transfer_stacked(references, shape_count, &neutral);
     }
-    return transfer_fast(references, shape_count, neutral_V, options.threads);
+    return transfer_fast(references, shape_count, neutral_V, options);
   }
 };
 
@@ -416,7 +423,7 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   // The AMD ordering needs only the mesh's connectivity: compute it on a second thread
   // while this one builds the CDF ranks, K, I + λK and λKs (joined before anything throws
   // out of this scope).
-  const SparseMatrix pattern = mesh_pattern(F, n);
+  SparseMatrix pattern = mesh_pattern(F, n);
   Eigen::VectorXi ordering;
   std::exception_ptr ordering_error;
   std::thread ordering_thread([&] {
@@ -431,11 +438,12 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
     ~Join() { if (t.joinable()) t.join(); }
   } join{ordering_thread};
 
-  impl->source_ranks = CdfTable(V).mid_ranks();
+  const Vertices source_ranks = CdfTable(V).mid_ranks();
+  Vertices lam_K_source;
   {
     // I + λK and λKs, entry for entry as identity + lam * K and lam * (K * s) compute them.
     const SparseMatrix K = assemble_energy(V, F, weighting, pattern);
-    impl->lam_K_source = lam * (K * impl->source);
+    lam_K_source = lam * (K * impl->source);
     impl->system = K;
     for (Index c = 0; c < n; ++c) {
       for (SparseMatrix::InnerIterator it(impl->system, c); it; ++it) {
@@ -446,6 +454,7 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
 
   ordering_thread.join();
   if (ordering_error) std::rethrow_exception(ordering_error);
+  pattern = SparseMatrix();  // not needed any more: free it before the factor is allocated
   impl->factor = std::make_unique<CholeskySolver>(impl->system, ordering);
   const Eigen::VectorXi& perm = impl->factor->permutation();
   impl->factor_to_vertex.resize(n);
@@ -456,8 +465,8 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
     const Index r = perm[i];
     impl->factor_to_vertex[r] = static_cast<int>(i);
     impl->source_f.row(r) = impl->source.row(i);
-    impl->ranks_f.row(r) = impl->source_ranks.row(i);
-    impl->lam_K_source_f.row(r) = impl->lam_K_source.row(i);
+    impl->ranks_f.row(r) = source_ranks.row(i);
+    impl->lam_K_source_f.row(r) = lam_K_source.row(i);
   }
   impl_ = std::move(impl);
 }
@@ -540,7 +549,9 @@ Vertices StructureAwareTransfer::maintain_gradients(const VerticesRef& f) const 
                                 shape_string(impl_->source.rows(), 3) + ", got " +
                                 shape_string(f.rows(), f.cols()));
   }
-  const Eigen::MatrixXd rhs = f + impl_->lam_K_source;
+  const int* row_of = impl_->factor->permutation().data();
+  Eigen::MatrixXd rhs(f.rows(), 3);
+  for (Index i = 0; i < f.rows(); ++i) rhs.row(i) = f.row(i) + impl_->lam_K_source_f.row(row_of[i]);
   return impl_->solve(rhs);
 }
 

@@ -188,11 +188,26 @@ TEST(SplitSolve, SingleTransferIsTheSameForEveryThreadCount) {
     EXPECT_EQ((solver.transfer(reference, mesh.V, options) - relative_expected).cwiseAbs().maxCoeff(),
               0.0)
         << threads;
-    // Two shapes make two panels on two threads; five make a batch: same values again.
-    RowMatrixXd stack(2 * reference.rows(), 3);
-    stack << reference, reference;
-    const Vertices two = solver.transfer_many(stack, 2, options);
-    EXPECT_EQ((two.topRows(reference.rows()) - expected).cwiseAbs().maxCoeff(), 0.0);
+    // Batches: panels one per thread, or all threads on each panel in turn (forced with a
+    // zero byte limit, as large meshes do): the same values again.
+    RowMatrixXd stack(7 * reference.rows(), 3);
+    for (Index k = 0; k < 7; ++k) {
+      stack.middleRows(k * reference.rows(), reference.rows()) = reference;
+      stack.middleRows(k * reference.rows(), reference.rows()).col(0).array() += 0.01 * k;
+    }
+    TransferOptions serial = one;
+    const Vertices batch_expected = solver.transfer_many(stack, 7, serial);
+    EXPECT_EQ((batch_expected.topRows(reference.rows()) - expected).cwiseAbs().maxCoeff(), 0.0);
+    for (const Index limit : {Index(0), Index(48) << 20}) {
+      options.panel_per_thread_bytes = limit;
+      EXPECT_EQ((solver.transfer_many(stack, 7, options) - batch_expected).cwiseAbs().maxCoeff(), 0.0)
+          << threads << " threads, limit " << limit;
+      EXPECT_EQ((solver.transfer_many(stack, 7, mesh.V, options) -
+                 solver.transfer_many(stack, 7, mesh.V, serial))
+                    .cwiseAbs()
+                    .maxCoeff(),
+                0.0);
+    }
   }
 }
 

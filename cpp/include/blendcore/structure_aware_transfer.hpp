@@ -43,6 +43,11 @@ struct TransferOptions {
   TransferMethod method = TransferMethod::fast;
   /// Threads for the fast path: 0 uses every hardware thread, 1 only the calling thread.
   int threads = 0;
+  /// Fast path, tuning only (results are bit for bit the same either way): right-hand-side
+  /// panels up to this many bytes are given one per thread; larger ones (large meshes), and
+  /// a lone panel, are worked by all threads together. The default, 48 MiB, splits a batch
+  /// by panels up to ~500k vertices.
+  Index panel_per_thread_bytes = Index(48) << 20;
 };
 
 /// "fast" or "reference"; anything else throws std::invalid_argument naming `method`.
