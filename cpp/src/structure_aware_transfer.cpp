@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <memory>
+#include <mutex>
 #include <cstdint>
 #include <sstream>
 #include <stdexcept>
@@ -39,6 +41,54 @@ struct StructureAwareTransfer::Impl {
   ///   lam_K_source_f  λ K s, the constant part of Eq. 6's right-hand side.
   Vertices source_f, ranks_f, lam_K_source_f;
   Eigen::VectorXi factor_to_vertex;
+
+  /// Where each source vertex reads a reference's sorted values: entry `below` and weight t
+  /// of value_at_position (quantile.hpp), with the clamped ends as t = 0 at 0 or n_r − 1
+  /// (the sorted arrays get one padding entry, so below + 1 is always readable);
+  /// a + 0·(b − a) = a, so the values are those of the reference path. It depends only on
+  /// the source's mid-ranks and the reference's vertex count n_r.
+  struct LookupTable {
+    Index n_r = 0;
+    Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor> below;
+    Vertices weight;
+  };
+  /// The table for the last n_r asked for is kept (a rig is usually transferred shape after
+  /// shape with one vertex count); guarded by a mutex so transfers stay callable from
+  /// several threads at once.
+  mutable std::mutex lookup_mutex;
+  mutable std::shared_ptr<const LookupTable> last_lookup;
+
+  std::shared_ptr<const LookupTable> lookup_table(Index n_r) const {
+    {
+      std::lock_guard<std::mutex> lock(lookup_mutex);
+      if (last_lookup && last_lookup->n_r == n_r) return last_lookup;
+    }
+    const Index n = source_f.rows();
+    auto table = std::make_shared<LookupTable>();
+    table->n_r = n_r;
+    table->below.resize(n, 3);
+    table->weight.resize(n, 3);
+    for (Index r = 0; r < n; ++r) {
+      for (int axis = 0; axis < 3; ++axis) {
+        const double position = detail::position_of_rank(ranks_f(r, axis), n_r, n);
+        Index at = 0;
+        double t = 0.0;
+        if (!(position > 0.0)) {
+          at = 0;
+        } else if (position >= static_cast<double>(n_r - 1)) {
+          at = n_r - 1;
+        } else {
+          at = static_cast<Index>(position);
+          t = position - static_cast<double>(at);
+        }
+        table->below(r, axis) = static_cast<std::int32_t>(at);
+        table->weight(r, axis) = t;
+      }
+    }
+    std::lock_guard<std::mutex> lock(lookup_mutex);
+    last_lookup = table;
+    return table;
+  }
 
   /// Eq. 4 (or the relative form) for one blendshape, written into `out` (n by 3 block).
   template <typename Out>
@@ -81,30 +131,9 @@ struct StructureAwareTransfer::Impl {
     const Index n_r = references.rows() / shape_count;
     const int* to_vertex = factor_to_vertex.data();
 
-    // Where each source vertex reads the reference's sorted values. It depends only on the
-    // source's mid-ranks and n_r, so it is computed once per call for every blendshape:
-    // entry `below` and weight t of value_at_position (quantile.hpp), with the clamped ends
-    // as t = 0 at 0 or n_r − 1 (the sorted arrays get one padding entry, so below + 1 is
-    // always readable). a + 0·(b − a) = a: the values are those of the reference path.
-    Eigen::Matrix<std::int32_t, Eigen::Dynamic, 3, Eigen::RowMajor> below(n, 3);
-    Vertices weight(n, 3);
-    for (Index r = 0; r < n; ++r) {
-      for (int axis = 0; axis < 3; ++axis) {
-        const double position = detail::position_of_rank(ranks_f(r, axis), n_r, n);
-        Index at = 0;
-        double t = 0.0;
-        if (!(position > 0.0)) {
-          at = 0;
-        } else if (position >= static_cast<double>(n_r - 1)) {
-          at = n_r - 1;
-        } else {
-          at = static_cast<Index>(position);
-          t = position - static_cast<double>(at);
-        }
-        below(r, axis) = static_cast<std::int32_t>(at);
-        weight(r, axis) = t;
-      }
-    }
+    const std::shared_ptr<const LookupTable> table = lookup_table(n_r);
+    const auto& below = table->below;
+    const auto& weight = table->weight;
     auto lookup = [&](const double* sorted, Index r, int axis) {
       const double* p = sorted + below(r, axis);
       const double a = p[0];
