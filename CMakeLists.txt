@@ -16,6 +16,8 @@ endif()
 option(BLENDCORE_BUILD_PYTHON "Build the pybind11 module blendcore._core" ${_blendcore_default_python})
 option(BLENDCORE_BUILD_TESTS "Build the C++ tests (GoogleTest, run with ctest)" ${_blendcore_default_tests})
 option(BLENDCORE_BUILD_FUZZERS "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+option(BLENDCORE_WITH_METIS
+       "METIS nested-dissection fill-reducing ordering for large meshes (needs libmetis-dev)" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -24,6 +26,16 @@ endif()
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 # Debian's OpenMesh 9 config has no version file: no version here.
 find_package(OpenMesh CONFIG REQUIRED)
+if(BLENDCORE_WITH_METIS)
+  list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+  find_package(METIS 5)  # cmake/FindMETIS.cmake
+  if(NOT METIS_FOUND)
+    message(FATAL_ERROR "METIS was not found (BLENDCORE_WITH_METIS is ON): install it "
+                        "(Debian: apt-get install libmetis-dev; or point METIS_ROOT at its "
+                        "prefix) or configure with -DBLENDCORE_WITH_METIS=OFF (AMD ordering "
+                        "only).")
+  endif()
+endif()
 
 configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/blendcore/version.hpp @ONLY)
 
@@ -33,6 +45,7 @@ add_library(blendcore
   cpp/src/cdf_table.cpp
   cpp/src/hat_gradients.cpp
   cpp/src/cholesky_solver.cpp
+  cpp/src/fill_ordering.cpp
   cpp/src/radix_sort.cpp
   cpp/src/triangular_solve.cpp
   cpp/src/gradient_operator.cpp
@@ -63,6 +76,12 @@ target_include_directories(blendcore
     ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 # Eigen is in the public headers; OpenMesh is an implementation detail of mesh_io.cpp.
 target_link_libraries(blendcore PUBLIC Eigen3::Eigen PRIVATE OpenMeshCore)
+# METIS is an implementation detail of fill_ordering.cpp (a static libblendcore still needs
+# it at its consumers' link time: blendcoreConfig.cmake finds it).
+if(BLENDCORE_WITH_METIS)
+  target_link_libraries(blendcore PRIVATE METIS::METIS)
+  target_compile_definitions(blendcore PRIVATE BLENDCORE_HAVE_METIS=1)
+endif()
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(blendcore PRIVATE -Wall -Wextra -Wpedantic)
 endif()
@@ -85,6 +104,9 @@ if(NOT DEFINED SKBUILD)
   install(FILES ${CMAKE_CURRENT_BINARY_DIR}/blendcoreConfig.cmake
                 ${CMAKE_CURRENT_BINARY_DIR}/blendcoreConfigVersion.cmake
           DESTINATION ${BLENDCORE_CMAKE_DIR})
+  if(BLENDCORE_WITH_METIS)
+    install(FILES cmake/FindMETIS.cmake DESTINATION ${BLENDCORE_CMAKE_DIR})
+  endif()
 endif()
 
 # ---- Python module (built by scikit-build-core) -----------------------------------------

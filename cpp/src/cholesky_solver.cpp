@@ -52,34 +52,25 @@ std::vector<std::pair<Index, Index>> panels(Index c) {
 }  // namespace
 
 Eigen::VectorXi CholeskySolver::amd_ordering(const SparseMatrix& pattern) {
-  if (pattern.rows() != pattern.cols()) {
-    throw std::invalid_argument("pattern must be square, got shape " +
-                                shape_string(pattern.rows(), pattern.cols()));
-  }
-  // What SimplicialLDLT<…, AMDOrdering> does inside: AMD on the symmetric pattern gives the
-  // inverse permutation.
-  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> Pinv;
-  Eigen::AMDOrdering<int> amd;
-  amd(pattern, Pinv);
-  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P = Pinv.inverse();
-  return P.indices();
+  return fill_ordering(pattern, FillOrdering::amd);
 }
 
 namespace {
 
-Eigen::VectorXi amd_of_lower(const SparseMatrix& A) {
+Eigen::VectorXi ordering_of_lower(const SparseMatrix& A, FillOrdering ordering) {
   if (A.rows() != A.cols() || A.rows() == 0) {
     throw std::invalid_argument("A must be a non-empty square matrix, got shape " +
                                 shape_string(A.rows(), A.cols()));
   }
   SparseMatrix C;
   C = A.selfadjointView<Eigen::Lower>();
-  return CholeskySolver::amd_ordering(C);
+  return fill_ordering(C, ordering);
 }
 
 }  // namespace
 
-CholeskySolver::CholeskySolver(const SparseMatrix& A) : CholeskySolver(A, amd_of_lower(A)) {}
+CholeskySolver::CholeskySolver(const SparseMatrix& A, FillOrdering ordering)
+    : CholeskySolver(A, ordering_of_lower(A, ordering)) {}
 
 CholeskySolver::CholeskySolver(const SparseMatrix& A, const Eigen::VectorXi& ordering) {
   if (A.rows() != A.cols() || A.rows() == 0) {

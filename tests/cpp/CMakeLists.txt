@@ -14,6 +14,7 @@ set(BLENDCORE_CPP_TESTS
   test_concurrency
   test_cholesky_solver
   test_deformation_transfer
+  test_fill_ordering
 )
 # The meshes built in code, compiled once and shared by every test executable.
 add_library(blendcore_test_meshes STATIC test_meshes.cpp)
@@ -26,3 +27,6 @@ foreach(name IN LISTS BLENDCORE_CPP_TESTS)
   target_link_libraries(${name} PRIVATE blendcore_test_meshes GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
+# Whether the library was configured with METIS: the test checks metis_available() agrees.
+target_compile_definitions(test_fill_ordering PRIVATE
+  BLENDCORE_TEST_WITH_METIS=$<BOOL:${BLENDCORE_WITH_METIS}>)

@@ -18,6 +18,7 @@
 #include "blendcore/errors.hpp"
 #include "blendcore/example_based_cloning.hpp"
 #include "blendcore/expression_cloning.hpp"
+#include "blendcore/fill_ordering.hpp"
 #include "blendcore/gradient_operator.hpp"
 #include "blendcore/mesh_io.hpp"
 #include "blendcore/rbf_warp.hpp"

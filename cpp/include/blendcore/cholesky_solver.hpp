@@ -3,9 +3,9 @@
 //
 // The one place blendcore factorizes: the structure-aware solver (I + λK) and the baselines'
 // normal equations all go through it, so every speed-up of the solve serves all of them.
-// The factorization (Eigen's SimplicialLDLT with AMD ordering) is hidden behind a pimpl so
-// no Eigen solver type appears in a public header. Immutable after construction: every solve
-// is const and safe to call from several threads at once.
+// The factorization (Eigen's SimplicialLDLT with an AMD or METIS ordering, fill_ordering.hpp)
+// is hidden behind a pimpl so no Eigen solver type appears in a public header. Immutable
+// after construction: every solve is const and safe to call from several threads at once.
 //
 // Two solve paths over the same factor:
 //   * solve() / solve_rows() — the fast path: right-hand sides are cut into row-major panels
@@ -18,22 +18,26 @@
 
 #include <memory>
 
+#include "blendcore/fill_ordering.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore {
 
 class CholeskySolver {
  public:
-  /// Factorizes the n by n SPD matrix A (only its lower triangle is read). Throws
-  /// std::invalid_argument if A is not square and NumericalError if the factorization fails
-  /// (A not positive definite, or not finite).
-  explicit CholeskySolver(const SparseMatrix& A);
-  /// The same with a fill-reducing ordering computed beforehand (e.g. by amd_ordering on a
+  /// Factorizes the n by n SPD matrix A (only its lower triangle is read) with the given
+  /// fill-reducing ordering (fill_ordering.hpp; automatic: AMD, or METIS from kMetisMinRows
+  /// rows). Throws std::invalid_argument if A is not square (or METIS is asked for in a build
+  /// without it) and NumericalError if the factorization fails (A not positive definite, or
+  /// not finite).
+  explicit CholeskySolver(const SparseMatrix& A,
+                          FillOrdering ordering = FillOrdering::automatic);
+  /// The same with a fill-reducing ordering computed beforehand (e.g. by fill_ordering on a
   /// thread of its own while A is assembled): row i of A becomes row ordering[i] of the
   /// factor. Throws std::invalid_argument if ordering is not a permutation of 0 … n−1.
   CholeskySolver(const SparseMatrix& A, const Eigen::VectorXi& ordering);
   /// The AMD ordering of a symmetric sparsity pattern (both triangles and the diagonal
-  /// present; values are ignored), as the one-argument constructor computes it.
+  /// present; values are ignored): fill_ordering(pattern, FillOrdering::amd).
   static Eigen::VectorXi amd_ordering(const SparseMatrix& pattern);
   ~CholeskySolver();
   CholeskySolver(CholeskySolver&&) noexcept;
