@@ -28,6 +28,7 @@ struct StructureAwareTransfer::Impl {
   Index face_count = 0;
   double lam = 1.0;
   GradientWeighting weighting = GradientWeighting::uniform;
+  FillOrdering ordering = FillOrdering::amd;  // resolved: amd or metis
   /// P of Eq. 4 for every source vertex and axis, as mid-ranks: the source's half of the
   /// lookup table.
   Vertices source_ranks;
@@ -343,7 +344,8 @@ const char* to_string(TransferMethod method) {
 }
 
 StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const FacesRef& F,
-                                               double lam, GradientWeighting weighting) {
+                                               double lam, GradientWeighting weighting,
+                                               FillOrdering requested) {
   validate_mesh(V, F, "V", "F");
   validate_lambda(lam, "lam");
   auto impl = std::make_unique<Impl>();
@@ -352,16 +354,17 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   impl->lam = lam;
   impl->weighting = weighting;
   const Index n = V.rows();
+  impl->ordering = resolve_fill_ordering(requested, n);
 
-  // The AMD ordering needs only the mesh's connectivity: compute it on a second thread
-  // while this one builds the CDF ranks, K, I + λK and λKs (joined before anything throws
-  // out of this scope).
+  // The fill-reducing ordering needs only the mesh's connectivity: compute it on a second
+  // thread while this one builds the CDF ranks, K, I + λK and λKs (joined before anything
+  // throws out of this scope).
   const SparseMatrix pattern = mesh_pattern(F, n);
   Eigen::VectorXi ordering;
   std::exception_ptr ordering_error;
-  std::thread ordering_thread([&] {
+  std::thread ordering_thread([&, resolved = impl->ordering] {
     try {
-      ordering = CholeskySolver::amd_ordering(pattern);
+      ordering = blendcore::fill_ordering(pattern, resolved);
     } catch (...) {
       ordering_error = std::current_exception();
     }
@@ -493,5 +496,7 @@ const SparseMatrix& StructureAwareTransfer::system_matrix() const { return impl_
 Index StructureAwareTransfer::factor_nonzeros() const {
   return impl_->factor->factor_nonzeros();
 }
+
+FillOrdering StructureAwareTransfer::fill_ordering() const { return impl_->ordering; }
 
 }  // namespace blendcore

@@ -5,9 +5,11 @@
 #include <blendcore/cholesky_solver.hpp>
 #include <blendcore/fill_ordering.hpp>
 #include <blendcore/gradient_operator.hpp>
+#include <blendcore/structure_aware_transfer.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <numeric>
 #include <random>
@@ -290,4 +292,31 @@ TEST_F(Metis, ConcurrentCallsGiveTheSameOrdering) {
   }
   for (auto& t : threads) t.join();
   for (const auto& r : results) EXPECT_EQ(r, serial);
+}
+
+TEST_F(Metis, StructureAwareTransferWithMetisEqualsAmd) {
+  const auto mesh = test_meshes::sample_neutral();
+  const StructureAwareTransfer amd(mesh.V, mesh.F, 1.0, GradientWeighting::uniform,
+                                   FillOrdering::amd);
+  const StructureAwareTransfer metis(mesh.V, mesh.F, 1.0, GradientWeighting::uniform,
+                                     FillOrdering::metis);
+  const StructureAwareTransfer automatic(mesh.V, mesh.F, 1.0);
+  EXPECT_EQ(amd.fill_ordering(), FillOrdering::amd);
+  EXPECT_EQ(metis.fill_ordering(), FillOrdering::metis);
+  EXPECT_EQ(automatic.fill_ordering(), FillOrdering::amd);  // 9,409 < kMetisMinRows
+  EXPECT_EQ(automatic.factor_nonzeros(), amd.factor_nonzeros());
+  EXPECT_NE(metis.factor_nonzeros(), amd.factor_nonzeros());
+  Vertices reference = mesh.V;
+  for (Index i = 0; i < reference.rows(); ++i) {
+    reference(i, 1) += 0.3 * std::sin(reference(i, 0));
+    reference(i, 2) *= 1.1;
+  }
+  for (const TransferMethod method : {TransferMethod::fast, TransferMethod::reference}) {
+    const TransferOptions options{method, 0};
+    const Vertices a = amd.transfer(reference, mesh.V, options);
+    const Vertices m = metis.transfer(reference, mesh.V, options);
+    EXPECT_LT(relative_difference(m, a), 1e-12) << to_string(method);
+    EXPECT_LT(relative_difference(metis.transfer(reference, options),
+                                  amd.transfer(reference, options)), 1e-12);
+  }
 }

@@ -12,7 +12,8 @@
 //
 // Everything that depends only on the source and λ is computed in the constructor and
 // kept: the source's CDF levels, λKs and the LDLᵀ factorization of I + λK (Eigen's
-// SimplicialLDLT, AMD ordering). A transfer is then table look-ups and one back-substitution;
+// SimplicialLDLT; AMD ordering, or METIS nested dissection on large meshes, see
+// fill_ordering.hpp). A transfer is then table look-ups and one back-substitution;
 // transfer_many solves all blendshapes as one multi-column right-hand side. The object is
 // immutable after construction: every const member is safe to call from several threads
 // at once.
@@ -30,6 +31,7 @@
 #include <string>
 #include <vector>
 
+#include "blendcore/fill_ordering.hpp"
 #include "blendcore/gradient_operator.hpp"
 #include "blendcore/types.hpp"
 
@@ -53,10 +55,13 @@ const char* to_string(TransferMethod method);
 class StructureAwareTransfer {
  public:
   /// V  n by 3 source vertices; F  m by 3 source triangles; lam  λ > 0 (Eq. 1's weight of
-  /// gradient maintenance). Throws std::invalid_argument for bad input and NumericalError if
-  /// the factorization fails.
+  /// gradient maintenance); ordering  the factorization's fill-reducing ordering
+  /// (fill_ordering.hpp; automatic: AMD, or METIS from kMetisMinRows vertices). Throws
+  /// std::invalid_argument for bad input (metis included, in a build without METIS) and
+  /// NumericalError if the factorization fails.
   StructureAwareTransfer(const VerticesRef& V, const FacesRef& F, double lam = 1.0,
-                         GradientWeighting weighting = GradientWeighting::uniform);
+                         GradientWeighting weighting = GradientWeighting::uniform,
+                         FillOrdering ordering = FillOrdering::automatic);
   ~StructureAwareTransfer();
   StructureAwareTransfer(StructureAwareTransfer&&) noexcept;
   StructureAwareTransfer& operator=(StructureAwareTransfer&&) noexcept;
@@ -102,6 +107,8 @@ class StructureAwareTransfer {
   const SparseMatrix& system_matrix() const;
   /// Non-zeros of the factor L (strictly lower part) — the work of one back-substitution.
   Index factor_nonzeros() const;
+  /// The fill-reducing ordering the factorization used: amd or metis (automatic resolved).
+  FillOrdering fill_ordering() const;
 
  private:
   struct Impl;
