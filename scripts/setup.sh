@@ -9,7 +9,8 @@ cd "$(dirname "$0")/.."
 with_tests=0
 [ "${1:-}" = "--test" ] && with_tests=1
 
-packages=(build-essential git python3 python3-dev python3-venv libeigen3-dev libopenmesh-dev)
+packages=(build-essential git python3 python3-dev python3-venv libeigen3-dev libopenmesh-dev
+          libmetis-dev)
 [ "$with_tests" = 1 ] && packages+=(libgtest-dev)
 
 missing=()
