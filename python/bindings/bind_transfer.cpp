@@ -1,7 +1,9 @@
-// Bindings for blendcore/structure_aware_transfer.hpp. The solver is built (and factorized)
-// and every transfer runs with the GIL released, so Python threads can share one solver.
+// Bindings for blendcore/structure_aware_transfer.hpp (and fill_ordering.hpp's
+// metis_available). The solver is built (and factorized) and every transfer runs with the
+// GIL released, so Python threads can share one solver.
 #include <pybind11/eigen.h>
 
+#include <blendcore/fill_ordering.hpp>
 #include <blendcore/structure_aware_transfer.hpp>
 #include <memory>
 #include <optional>
@@ -12,16 +14,19 @@
 namespace blendcore::python {
 
 void bind_transfer(py::module_& m) {
+  m.def("metis_available", &metis_available, doc::metis_available);
   py::class_<StructureAwareTransfer>(m, "StructureAwareTransfer", doc::solver)
       .def(py::init([](const py::handle& V, const py::handle& F, double lam,
-                       const std::string& weighting) {
+                       const std::string& weighting, const std::string& ordering) {
              const GradientWeighting w = parse_gradient_weighting(weighting);
+             const FillOrdering o = parse_fill_ordering(ordering);
              const VerticesView vertices = as_vertices(V, "V");
              const RowMatrixXi faces = as_faces(F, "F");
              py::gil_scoped_release release;
-             return std::make_unique<StructureAwareTransfer>(vertices.map, faces, lam, w);
+             return std::make_unique<StructureAwareTransfer>(vertices.map, faces, lam, w, o);
            }),
-           py::arg("V"), py::arg("F"), py::arg("lam") = 1.0, py::arg("weighting") = "uniform")
+           py::arg("V"), py::arg("F"), py::arg("lam") = 1.0, py::arg("weighting") = "uniform",
+           py::arg("ordering") = "auto")
       .def(
           "transfer",
           [](const StructureAwareTransfer& self, const py::handle& reference_V,
@@ -84,13 +89,18 @@ void bind_transfer(py::module_& m) {
           "source_vertices",
           [](const StructureAwareTransfer& self) { return Vertices(self.source_vertices()); })
       .def_property_readonly("factor_nonzeros", &StructureAwareTransfer::factor_nonzeros)
+      .def_property_readonly("fill_ordering",
+                             [](const StructureAwareTransfer& self) {
+                               return std::string(to_string(self.fill_ordering()));
+                             })
       .def("system_matrix",
            [](const StructureAwareTransfer& self) { return SparseMatrix(self.system_matrix()); })
       .def("__repr__", [](const StructureAwareTransfer& self) {
         return "StructureAwareTransfer(vertex_count=" + std::to_string(self.vertex_count()) +
                ", face_count=" + std::to_string(self.face_count()) +
                ", lam=" + std::to_string(self.lam()) + ", weighting=\"" +
-               to_string(self.weighting()) + "\")";
+               to_string(self.weighting()) + "\", fill_ordering=\"" +
+               to_string(self.fill_ordering()) + "\")";
       });
 }
 

@@ -67,12 +67,22 @@ inline constexpr const char* distribution_error = R"(distribution_error(output_V
 
 The distribution term of Eq. 8 alone (see transfer_error).)";
 
-inline constexpr const char* solver = R"(StructureAwareTransfer(V, F, lam=1.0, weighting="uniform")
+inline constexpr const char* solver = R"(StructureAwareTransfer(V, F, lam=1.0, weighting="uniform", ordering="auto")
 
 The paper's method for one source mesh (V, F): everything that depends only on the source
 and lam is computed here, once — the source's CDF table, lam*K*s and the LDLᵀ factorization
 of I + lam*K (Eigen SimplicialLDLT). Each transfer is then table look-ups and a
-back-substitution. Immutable and thread-safe; the GIL is released while it works.)";
+back-substitution. Immutable and thread-safe; the GIL is released while it works.
+ordering: the factorization's fill-reducing ordering — "amd" (approximate minimum degree),
+"metis" (METIS nested dissection: slower to compute, a smaller factor on large meshes, so
+faster transfers; only where metis_available()) or "auto" (default: "metis" from 150,000
+vertices when available, else "amd"). Every choice gives the same result to rounding; the
+property fill_ordering tells which one was used. A bad value raises ValueError.)";
+
+inline constexpr const char* metis_available = R"(metis_available() -> bool
+
+Whether this build of blendcore has METIS (C++ option BLENDCORE_WITH_METIS), i.e. whether
+StructureAwareTransfer(..., ordering="metis") works.)";
 
 inline constexpr const char* transfer = R"(transfer(reference_V, reference_neutral=None, method="fast", threads=0) -> ndarray (n, 3)
 

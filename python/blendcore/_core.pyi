@@ -16,6 +16,7 @@ __version__: str
 
 _Array = npt.ArrayLike
 _Weighting = Literal["uniform", "area"]
+_Ordering = Literal["auto", "amd", "metis"]
 _Path = Union[str, bytes, os.PathLike]
 
 def read_mesh(path: _Path) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.int32]]:
@@ -73,7 +74,10 @@ class CdfTable:
 class StructureAwareTransfer:
     """The paper's method for one source mesh (V, F), factorized once; immutable and thread-safe."""
 
-    def __init__(self, V: _Array, F: _Array, lam: float = 1.0, weighting: _Weighting = "uniform") -> None: ...
+    def __init__(self, V: _Array, F: _Array, lam: float = 1.0, weighting: _Weighting = "uniform",
+                 ordering: _Ordering = "auto") -> None:
+        """ordering: the factorization's fill-reducing ordering, "amd", "metis" (nested
+        dissection; only where metis_available()) or "auto" ("metis" from 150,000 vertices)."""
     def transfer(self, reference_V: _Array, reference_neutral: Optional[_Array] = None,
                  method: Literal["fast", "reference"] = "fast",
                  threads: int = 0) -> npt.NDArray[np.float64]:
@@ -100,6 +104,12 @@ class StructureAwareTransfer:
     def source_vertices(self) -> npt.NDArray[np.float64]: ...
     @property
     def factor_nonzeros(self) -> int: ...
+    @property
+    def fill_ordering(self) -> Literal["amd", "metis"]:
+        """The ordering the factorization used ("auto" resolved)."""
+
+def metis_available() -> bool:
+    """Whether this build has METIS, i.e. whether ordering="metis" works."""
 
 # --- baselines of the paper's comparison (expression_cloning.hpp, example_based_cloning.hpp,
 # rbf_warp.hpp, closest_point.hpp) ---------------------------------------------------------
