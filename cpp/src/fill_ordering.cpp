@@ -138,9 +138,10 @@ const char* metis_status_name(int status) {
   }
 }
 
-/// METIS 5.1 is not safe to call from several threads at once (GKlib's random-number state
-/// is global and it installs process-wide signal handlers for the duration of a call), so
-/// calls are serialized; the default seed makes the result the same for every call.
+/// METIS 5.1 is not safe to call from several threads at once: its random numbers come from
+/// the process-wide rand() (each call reseeds it with srand), and it installs process-wide
+/// signal handlers for the duration of a call. Four concurrent orderings of a 22k-vertex grid
+/// all differed from the serial one; serialized, every call gives the same ordering.
 std::mutex& metis_mutex() {
   static std::mutex mutex;
   return mutex;

@@ -58,7 +58,8 @@ FillOrdering resolve_fill_ordering(FillOrdering ordering, Index n);
 /// values and the diagonal are ignored; automatic is resolved with n = pattern.rows()).
 /// Row i of the matrix becomes row result[i] of the factor. Throws std::invalid_argument if
 /// the pattern is not square (or metis is asked for without METIS), NumericalError if METIS
-/// fails. Thread-safe (calls into METIS, which is not, are serialized).
+/// fails. Thread-safe and deterministic (calls into METIS, which is neither when called
+/// concurrently, are serialized; note that METIS reseeds the C library's rand()).
 Eigen::VectorXi fill_ordering(const SparseMatrix& pattern, FillOrdering ordering);
 
 }  // namespace blendcore
