@@ -23,6 +23,10 @@ namespace blendcore {
 namespace {
 /// Blendshapes per right-hand-side panel of the fast path (see transfer_fast).
 constexpr Index kPanelShapes = 4;
+/// A lone panel is worked by a team of threads only from this many source vertices: below
+/// it the threads' start and meetings cost what the split saves (measured: the 9,409-vertex
+/// face region gains nothing, the 26,719-vertex head 15 %, 105k vertices 40 %).
+constexpr Index kTeamMinVertices = 16000;
 }  // namespace
 
 struct StructureAwareTransfer::Impl {
@@ -170,8 +174,21 @@ struct StructureAwareTransfer::Impl {
     }
     const int available = detail::resolve_thread_count(options.threads);
     const int workers = static_cast<int>(std::min<Index>(available, static_cast<Index>(panels.size())));
+    // Per-thread buffers, grown as needed and never zero-filled (every entry is written
+    // before it is read).
+    struct Buffer {
+      std::unique_ptr<double[]> data;
+      Index size = 0;
+      double* reserve(Index count) {
+        if (count > size) {
+          data.reset(new double[static_cast<size_t>(count)]);
+          size = count;
+        }
+        return data.get();
+      }
+    };
     struct Buffers {
-      std::vector<double> panel, sorted;
+      Buffer panel, sorted;
       detail::RadixScratch scratch;
     };
     Vertices out(n * shape_count, 3);
@@ -237,30 +254,31 @@ struct StructureAwareTransfer::Impl {
     // memory anyway), are worked one at a time by one team of threads that sorts the axes,
     // fills rows, solves split along the elimination tree and scatters rows together.
     const Index widest_panel_bytes = n * 3 * panels.front().shapes * Index(sizeof(double));
-    if (available > 1 &&
-        (panels.size() == 1 || widest_panel_bytes > options.panel_per_thread_bytes)) {
+    const bool lone_panel = panels.size() == 1 && n >= kTeamMinVertices;
+    if (available > 1 && (lone_panel || widest_panel_bytes > options.panel_per_thread_bytes)) {
       const Index S_max = panels.front().shapes;
-      std::vector<double> panel(static_cast<size_t>(n * 3 * S_max));
-      std::vector<double> sorted_all(static_cast<size_t>(3 * S_max * padded));
+      Buffer panel_buffer, sorted_buffer;
+      double* const panel = panel_buffer.reserve(n * 3 * S_max);
+      double* const sorted_all = sorted_buffer.reserve(3 * S_max * padded);
       std::vector<detail::RadixScratch> scratch(static_cast<size_t>(available));
-      constexpr Index kRowChunk = 8192;
+      constexpr Index kRowChunk = 2048;
       const Index chunks = (n + kRowChunk - 1) / kRowChunk;
       detail::run_team(available, [&](detail::Team& team) {
         for (const Panel& p : panels) {  // every thread walks the same panels (SPMD)
           const Index S = p.shapes;
           const double* sorted[3];
-          for (int axis = 0; axis < 3; ++axis) sorted[axis] = sorted_all.data() + axis * S * padded;
+          for (int axis = 0; axis < 3; ++axis) sorted[axis] = sorted_all + axis * S * padded;
           team.for_each(3 * S, [&](Index task, int worker) {
             const int axis = static_cast<int>(task % 3);
-            sort_into(sorted_all.data() + axis * S * padded, S, task / 3, p.first_shape + task / 3,
+            sort_into(sorted_all + axis * S * padded, S, task / 3, p.first_shape + task / 3,
                       axis, scratch[static_cast<size_t>(worker)]);
           });
           team.for_each(chunks, [&](Index c, int) {
-            fill_rows(panel.data(), S, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
+            fill_rows(panel, S, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
           });
-          factor->solve_permuted(panel.data(), 3 * S, team);
+          factor->solve_permuted(panel, 3 * S, team);
           team.for_each(chunks, [&](Index c, int) {
-            if (!scatter_rows(panel.data(), S, p.first_shape, c * kRowChunk,
+            if (!scatter_rows(panel, S, p.first_shape, c * kRowChunk,
                               std::min(n, (c + 1) * kRowChunk))) {
               finite = false;
             }
@@ -273,12 +291,11 @@ struct StructureAwareTransfer::Impl {
         const Panel p = panels[static_cast<size_t>(t)];
         const Index W = 3 * p.shapes;
         Buffers& b = buffers[static_cast<size_t>(worker)];
-        b.panel.resize(static_cast<size_t>(n * W));
-        b.sorted.resize(static_cast<size_t>(3 * p.shapes * padded));
-        double* panel = b.panel.data();
+        double* panel = b.panel.reserve(n * W);
+        double* sorted_all = b.sorted.reserve(3 * p.shapes * padded);
         const double* sorted[3];
         for (int axis = 0; axis < 3; ++axis) {
-          double* sorted_axis = b.sorted.data() + axis * p.shapes * padded;
+          double* sorted_axis = sorted_all + axis * p.shapes * padded;
           for (Index s = 0; s < p.shapes; ++s) {
             sort_into(sorted_axis, p.shapes, s, p.first_shape + s, axis, b.scratch);
           }
