@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <sstream>
 #include <stdexcept>
 
@@ -20,6 +22,24 @@ void validate_vertices(const VerticesRef& V, const char* name) {
     throw std::invalid_argument(std::string(name) + " must have shape (n, 3) with n >= 1, got " +
                                 shape_string(V.rows(), V.cols()));
   }
+  // A fast sweep first (an OR over the exponent bits, which vectorizes); only if it finds a
+  // non-finite value is the array searched again for the first one, to name it.
+  const auto non_finite = [](double v) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &v, sizeof bits);
+    return ((bits >> 52) & 0x7ff) == 0x7ff;  // exponent all ones: inf or NaN
+  };
+  bool any = false;
+  if (V.rowStride() == 3) {
+    const double* p = V.data();
+    for (Index i = 0; i < 3 * V.rows(); ++i) any |= non_finite(p[i]);
+  } else {
+    for (Index i = 0; i < V.rows(); ++i) {
+      const double* p = V.data() + i * V.rowStride();
+      any |= non_finite(p[0]) | non_finite(p[1]) | non_finite(p[2]);
+    }
+  }
+  if (!any) return;
   for (Index i = 0; i < V.rows(); ++i) {
     for (Index k = 0; k < 3; ++k) {
       if (!std::isfinite(V(i, k))) {
