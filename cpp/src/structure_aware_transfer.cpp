@@ -198,36 +198,28 @@ struct StructureAwareTransfer::Impl {
     auto reference_axis = [&](Index shape, int axis) {
       return references.data() + shape * n_r * stride + axis;
     };
-    // Panel rows [begin, end) of a panel of S shapes (width 3S). sorted[axis] holds the S
-    // shapes' sorted values interleaved (entry e of shape s at e·S + s, plus the padding
-    // entry n_r), so one look-up position serves every shape of the panel from one or two
-    // cache lines, and each panel row is written once, whole.
-    auto fill_rows = [&](double* panel, Index S, const double* const* sorted, Index begin,
+    // Panel rows [begin, end) of the panel's shape s (panel width W) from that shape's sorted
+    // axes (each with the padding entry n_r). Shape by shape, so the three sorted arrays in
+    // use (n_r values each) stay in cache while the panel is filled (interleaving a panel's
+    // shapes into one look-up measured 15 % slower on the head: 12 arrays evict the panel).
+    auto fill_rows = [&](double* panel, Index W, Index s, const double* sorted, Index begin,
                          Index end) {
-      const Index W = 3 * S;
-      double* row = panel + begin * W;
+      double* row = panel + begin * W + 3 * s;
       for (Index r = begin; r < end; ++r, row += W) {
         for (int axis = 0; axis < 3; ++axis) {
-          const double* p = sorted[axis] + below(r, axis) * S;
-          const double t = weight(r, axis);
-          const double constant = lam_K_source_f(r, axis);
-          const double relative = neutral_V != nullptr ? neutral_term(r, axis) : 0.0;
-          for (Index s = 0; s < S; ++s) {
-            const double a = p[s];
-            double f = a + t * (p[S + s] - a);
-            if (neutral_V != nullptr) f += relative;
-            row[3 * s + axis] = f + constant;
-          }
+          const double* p = sorted + axis * padded + below(r, axis);
+          const double a = p[0];
+          double f = a + weight(r, axis) * (p[1] - a);
+          if (neutral_V != nullptr) f += neutral_term(r, axis);
+          row[axis] = f + lam_K_source_f(r, axis);
         }
       }
     };
-    // Sorts axis `axis` of the panel's shape s (global index `shape`) into its interleaved
-    // slot and pads it.
-    auto sort_into = [&](double* sorted_axis, Index S, Index s, Index shape, int axis,
-                         detail::RadixScratch& scratch) {
-      detail::radix_sort_values(reference_axis(shape, axis), n_r, stride, sorted_axis + s,
-                                scratch, S);
-      sorted_axis[n_r * S + s] = sorted_axis[(n_r - 1) * S + s];
+    // Sorts axis `axis` of global shape `shape` into sorted + axis·padded and pads it.
+    auto sort_into = [&](double* sorted, Index shape, int axis, detail::RadixScratch& scratch) {
+      double* column = sorted + axis * padded;
+      detail::radix_sort_values(reference_axis(shape, axis), n_r, stride, column, scratch);
+      column[n_r] = column[n_r - 1];
     };
     // Solution rows [begin, end) of a panel of S shapes (the first is global shape `first`)
     // back in vertex order, in one pass over the panel; false if a value is inf or NaN.
@@ -266,15 +258,15 @@ struct StructureAwareTransfer::Impl {
       detail::run_team(available, [&](detail::Team& team) {
         for (const Panel& p : panels) {  // every thread walks the same panels (SPMD)
           const Index S = p.shapes;
-          const double* sorted[3];
-          for (int axis = 0; axis < 3; ++axis) sorted[axis] = sorted_all + axis * S * padded;
           team.for_each(3 * S, [&](Index task, int worker) {
-            const int axis = static_cast<int>(task % 3);
-            sort_into(sorted_all + axis * S * padded, S, task / 3, p.first_shape + task / 3,
-                      axis, scratch[static_cast<size_t>(worker)]);
+            sort_into(sorted_all + (task / 3) * 3 * padded, p.first_shape + task / 3,
+                      static_cast<int>(task % 3), scratch[static_cast<size_t>(worker)]);
           });
           team.for_each(chunks, [&](Index c, int) {
-            fill_rows(panel, S, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
+            for (Index s = 0; s < S; ++s) {
+              fill_rows(panel, 3 * S, s, sorted_all + s * 3 * padded, c * kRowChunk,
+                        std::min(n, (c + 1) * kRowChunk));
+            }
           });
           factor->solve_permuted(panel, 3 * S, team);
           team.for_each(chunks, [&](Index c, int) {
@@ -292,16 +284,11 @@ struct StructureAwareTransfer::Impl {
         const Index W = 3 * p.shapes;
         Buffers& b = buffers[static_cast<size_t>(worker)];
         double* panel = b.panel.reserve(n * W);
-        double* sorted_all = b.sorted.reserve(3 * p.shapes * padded);
-        const double* sorted[3];
-        for (int axis = 0; axis < 3; ++axis) {
-          double* sorted_axis = sorted_all + axis * p.shapes * padded;
-          for (Index s = 0; s < p.shapes; ++s) {
-            sort_into(sorted_axis, p.shapes, s, p.first_shape + s, axis, b.scratch);
-          }
-          sorted[axis] = sorted_axis;
+        double* sorted = b.sorted.reserve(3 * padded);
+        for (Index s = 0; s < p.shapes; ++s) {
+          for (int axis = 0; axis < 3; ++axis) sort_into(sorted, p.first_shape + s, axis, b.scratch);
+          fill_rows(panel, W, s, sorted, 0, n);
         }
-        fill_rows(panel, p.shapes, sorted, 0, n);
         factor->solve_permuted(panel, W);
         if (!scatter_rows(panel, p.shapes, p.first_shape, 0, n)) finite = false;
       });

@@ -43,19 +43,23 @@ inline void wait_for(const std::atomic<Index>& progress, Index r) {
 // they round identically.
 
 /// Forward step of column j over its entries [begin, end), then the 1/d_j scaling if asked.
+/// The factor's arrays are passed as plain pointers (hoisted out of the loops by the
+/// callers): read through the view struct inside the loop, they were reloaded per entry.
 template <int W>
-[[gnu::always_inline]] inline void forward_column(const LdltFactorView& f, double* X, Index j,
+[[gnu::always_inline]] inline void forward_column(const int* __restrict inner,
+                                                  const double* __restrict values,
+                                                  const double* inv_diag, double* X, Index j,
                                                   int begin, int end, bool scale) {
   double* xj = X + j * W;
   double t[W];
   for (int c = 0; c < W; ++c) t[c] = xj[c];
   for (int p = begin; p < end; ++p) {
-    const double v = f.values[p];
-    double* xi = X + static_cast<Index>(f.inner[p]) * W;
+    const double v = values[p];
+    double* xi = X + static_cast<Index>(inner[p]) * W;
     for (int c = 0; c < W; ++c) xi[c] -= t[c] * v;
   }
   if (scale) {
-    const double s = f.inv_diag[j];
+    const double s = inv_diag[j];
     for (int c = 0; c < W; ++c) xj[c] = s * t[c];
   }
 }
@@ -64,28 +68,31 @@ template <int W>
 /// the chain of dependent multiply-adds; x_j = (x_j − Σ_even) − Σ_odd differs from the
 /// one-sum order by rounding.
 template <int W>
-[[gnu::always_inline]] inline void backward_column(const LdltFactorView& f, double* X, Index j) {
+[[gnu::always_inline]] inline void backward_column(const int* __restrict outer,
+                                                   const int* __restrict inner,
+                                                   const double* __restrict values, double* X,
+                                                   Index j) {
   double* xj = X + j * W;
   double t[W], u[W];
   for (int c = 0; c < W; ++c) {
     t[c] = xj[c];
     u[c] = 0.0;
   }
-  int p = f.outer[j];
-  const int end = f.outer[j + 1];
+  int p = outer[j];
+  const int end = outer[j + 1];
   for (; p + 1 < end; p += 2) {
-    const double v0 = f.values[p];
-    const double v1 = f.values[p + 1];
-    const double* x0 = X + static_cast<Index>(f.inner[p]) * W;
-    const double* x1 = X + static_cast<Index>(f.inner[p + 1]) * W;
+    const double v0 = values[p];
+    const double v1 = values[p + 1];
+    const double* x0 = X + static_cast<Index>(inner[p]) * W;
+    const double* x1 = X + static_cast<Index>(inner[p + 1]) * W;
     for (int c = 0; c < W; ++c) {
       t[c] -= v0 * x0[c];
       u[c] += v1 * x1[c];
     }
   }
   if (p < end) {
-    const double v = f.values[p];
-    const double* xi = X + static_cast<Index>(f.inner[p]) * W;
+    const double v = values[p];
+    const double* xi = X + static_cast<Index>(inner[p]) * W;
     for (int c = 0; c < W; ++c) t[c] -= v * xi[c];
   }
   for (int c = 0; c < W; ++c) xj[c] = t[c] - u[c];
@@ -93,25 +100,43 @@ template <int W>
 
 template <int W>
 [[gnu::always_inline]] inline void solve_whole(const LdltFactorView& f, double* X) {
-  for (Index j = 0; j < f.n; ++j) forward_column<W>(f, X, j, f.outer[j], f.outer[j + 1], true);
-  for (Index j = f.n - 1; j >= 0; --j) backward_column<W>(f, X, j);
+  const int* outer = f.outer;
+  const int* inner = f.inner;
+  const double* values = f.values;
+  const double* inv_diag = f.inv_diag;
+  const Index n = f.n;
+  for (Index j = 0; j < n; ++j) {
+    forward_column<W>(inner, values, inv_diag, X, j, outer[j], outer[j + 1], true);
+  }
+  for (Index j = n - 1; j >= 0; --j) backward_column<W>(outer, inner, values, X, j);
 }
 
 template <int W>
 [[gnu::always_inline]] inline void forward_pieces(const LdltFactorView& f, double* X,
                                                   const ColumnRange* r, Index count) {
-  for (Index k = 0; k < count; ++k) forward_column<W>(f, X, r[k].column, r[k].begin, r[k].end, r[k].scale != 0);
+  const int* inner = f.inner;
+  const double* values = f.values;
+  const double* inv_diag = f.inv_diag;
+  for (Index k = 0; k < count; ++k) {
+    forward_column<W>(inner, values, inv_diag, X, r[k].column, r[k].begin, r[k].end,
+                      r[k].scale != 0);
+  }
 }
 
 template <int W>
 [[gnu::always_inline]] inline void backward_pieces(const LdltFactorView& f, double* X,
                                                    const ColumnRange* r, Index count) {
-  for (Index k = count - 1; k >= 0; --k) backward_column<W>(f, X, r[k].column);
+  const int* outer = f.outer;
+  const int* inner = f.inner;
+  const double* values = f.values;
+  for (Index k = count - 1; k >= 0; --k) backward_column<W>(outer, inner, values, X, r[k].column);
 }
 
 template <int W>
 [[gnu::always_inline]] inline void forward_block(const LdltFactorView& f, double* X,
                                                  const Pieces& p) {
+  const int* inner = f.inner;
+  const double* values = f.values;
   const int stride = p.blocks + 1;
   for (Index r = 0; r < p.count; ++r) {
     const int* split = p.split + r * stride + p.block;
@@ -121,7 +146,7 @@ template <int W>
     }
     if (split[0] == split[1]) continue;
     if (owner >= 0 && owner != p.block) wait_for(p.progress[owner], r);
-    forward_column<W>(f, X, p.ranges[r].column, split[0], split[1], false);
+    forward_column<W>(inner, values, f.inv_diag, X, p.ranges[r].column, split[0], split[1], false);
   }
   p.progress[p.block].store(p.count, std::memory_order_release);
 }
