@@ -61,12 +61,38 @@ FillOrdering resolve_fill_ordering(FillOrdering ordering, Index n) {
 
 namespace {
 
+/// True if every stored (row, column) has its (column, row): the rows of each column are
+/// sorted, so each mirror entry is a binary search.
+bool structurally_symmetric(const SparseMatrix& pattern) {
+  const int* outer = pattern.outerIndexPtr();
+  const int* inner = pattern.innerIndexPtr();
+  if (!pattern.isCompressed()) return false;
+  for (Index c = 0; c < pattern.cols(); ++c) {
+    for (int p = outer[c]; p < outer[c + 1]; ++p) {
+      const int r = inner[p];
+      if (p > outer[c] && inner[p - 1] >= r) return false;  // unsorted or repeated rows
+      if (!std::binary_search(inner + outer[r], inner + outer[r + 1], static_cast<int>(c))) {
+        return false;
+      }
+    }
+  }
+  return true;
+}
+
 /// What SimplicialLDLT<…, AMDOrdering> does inside: AMD on the symmetric pattern gives the
-/// inverse permutation (the elimination order); its inverse is P.
+/// inverse permutation (the elimination order); its inverse is P. Eigen's AMDOrdering first
+/// forms Aᵀ + A; a pattern that is already symmetric (a mesh's always is) goes to the
+/// minimum-degree routine directly — the same structure, so the same ordering, without the
+/// transpose and the sum (a quarter of the ordering's time on the head).
 Eigen::VectorXi amd_ordering(const SparseMatrix& pattern) {
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> Pinv;
-  Eigen::AMDOrdering<int> amd;
-  amd(pattern, Pinv);
+  if (structurally_symmetric(pattern)) {
+    SparseMatrix C = pattern;  // minimum_degree_ordering works in place, with elbow room
+    Eigen::internal::minimum_degree_ordering(C, Pinv);
+  } else {
+    Eigen::AMDOrdering<int> amd;
+    amd(pattern, Pinv);
+  }
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P = Pinv.inverse();
   return P.indices();
 }

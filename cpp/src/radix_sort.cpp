@@ -60,10 +60,10 @@ constexpr std::uint32_t kSign32 = std::uint32_t(1) << 31;
 constexpr int kPasses32 = 3;  // 3 · 11 = 33 ≥ 32 bits
 
 /// Sorts as 32-bit keys if every value is exactly a float32; false (nothing written to out)
-/// otherwise. The exactness check is folded into the key-building sweep, so the data is swept
-/// 1 + (passes) + 1 times.
+/// otherwise. The exactness check is folded into the key-building sweep, and the last pass
+/// writes the decoded doubles, so the data is swept 1 + (passes) times.
 bool radix_sort_float32(const double* values, Index n, Index stride, double* out,
-                        Index out_stride, RadixScratch& scratch) {
+                        RadixScratch& scratch) {
   // Most columns that are not float32 show it in their first values: skip the full sweep.
   for (Index i = 0; i < std::min<Index>(n, 16); ++i) {
     const double v = values[i * stride];
@@ -92,28 +92,42 @@ bool radix_sort_float32(const double* values, Index n, Index stride, double* out
     std::memcpy(&f, &bits, sizeof f);
     return static_cast<double>(f);
   };
-  // The passes move 32-bit keys; the decoded doubles are written in one sequential sweep at
-  // the end (random writes of doubles, interleaved by out_stride, would cost more).
+  int last = -1;
+  bool moves[kPasses32];
   for (int p = 0; p < kPasses32; ++p) {
-    if (!prefix_sums(hist[p], n)) continue;  // every key has the same digit
+    moves[p] = prefix_sums(hist[p], n);
+    if (moves[p]) last = p;
+  }
+  if (last < 0) {  // all keys equal
+    for (Index i = 0; i < n; ++i) out[i] = decode(src[i]);
+    return true;
+  }
+  for (int p = 0; p <= last; ++p) {
+    if (!moves[p]) continue;
     const int shift = p * kDigitBits;
     std::uint32_t* offset = hist[p].data();
-    for (Index i = 0; i < n; ++i) {
-      const std::uint32_t k = src[i];
-      dst[offset[(k >> shift) & (kBuckets - 1)]++] = k;
+    if (p == last) {
+      for (Index i = 0; i < n; ++i) {
+        const std::uint32_t k = src[i];
+        out[offset[(k >> shift) & (kBuckets - 1)]++] = decode(k);
+      }
+    } else {
+      for (Index i = 0; i < n; ++i) {
+        const std::uint32_t k = src[i];
+        dst[offset[(k >> shift) & (kBuckets - 1)]++] = k;
+      }
+      std::swap(src, dst);
     }
-    std::swap(src, dst);
   }
-  for (Index i = 0; i < n; ++i) out[i * out_stride] = decode(src[i]);
   return true;
 }
 
 }  // namespace
 
 void radix_sort_values(const double* values, Index n, Index stride, double* out,
-                       RadixScratch& scratch, Index out_stride) {
+                       RadixScratch& scratch) {
   if (n <= 0) return;
-  if (radix_sort_float32(values, n, stride, out, out_stride, scratch)) return;
+  if (radix_sort_float32(values, n, stride, out, scratch)) return;
   scratch.keys.resize(static_cast<size_t>(n));
   scratch.keys_tmp.resize(static_cast<size_t>(n));
   std::uint64_t* src = scratch.keys.data();
@@ -130,7 +144,7 @@ void radix_sort_values(const double* values, Index n, Index stride, double* out,
     }
     std::swap(src, dst);
   }
-  for (Index i = 0; i < n; ++i) out[i * out_stride] = from_key(src[i]);
+  for (Index i = 0; i < n; ++i) out[i] = from_key(src[i]);
 }
 
 void radix_sort_order(const double* values, Index n, Index stride, double* out,

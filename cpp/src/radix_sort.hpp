@@ -27,10 +27,9 @@ struct RadixScratch {
 };
 
 /// Sorts the n values values[0], values[stride], …, values[(n−1)·stride] ascending and writes
-/// them to out[0], out[out_stride], …, out[(n−1)·out_stride] (contiguously by default; a
-/// wider out_stride interleaves several sorted arrays). `values` must be finite.
+/// them contiguously to out[0 … n−1]. `values` must be finite.
 void radix_sort_values(const double* values, Index n, Index stride, double* out,
-                       RadixScratch& scratch, Index out_stride = 1);
+                       RadixScratch& scratch);
 
 /// The same, but also returns the permutation: order[r] is the index (0 … n−1) of the value of
 /// rank r. Stable: equal values keep their index order (as std::stable_sort would).

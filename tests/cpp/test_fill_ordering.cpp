@@ -8,6 +8,8 @@
 #include <blendcore/structure_aware_transfer.hpp>
 #include <gtest/gtest.h>
 
+#include <Eigen/OrderingMethods>
+
 #include <algorithm>
 #include <cmath>
 #include <iostream>
@@ -128,6 +130,23 @@ TEST(FillOrdering, AutomaticOrderingOfASmallPatternIsAmd) {
   const SparseMatrix A = system_of(mesh, 1.0);
   EXPECT_EQ(fill_ordering(A, FillOrdering::automatic), CholeskySolver::amd_ordering(A));
   EXPECT_EQ(fill_ordering(A, FillOrdering::amd), CholeskySolver::amd_ordering(A));
+}
+
+TEST(FillOrdering, AmdOfASymmetricPatternIsEigensAmdOrdering) {
+  // A symmetric pattern skips Eigen's Aᵀ + A; the ordering must be exactly Eigen's.
+  for (const auto& mesh : {test_meshes::sample_neutral(), test_meshes::grid(23, 17, 1.0, 1.0, 0.3)}) {
+    const SparseMatrix A = system_of(mesh, 1.0);
+    Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> Pinv;
+    Eigen::AMDOrdering<int> amd;
+    amd(A, Pinv);
+    const Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P = Pinv.inverse();
+    const Eigen::VectorXi expected = P.indices();
+    EXPECT_TRUE((fill_ordering(A, FillOrdering::amd).array() == expected.array()).all());
+    // An asymmetric pattern (lower triangle only) still gets a valid AMD ordering.
+    const SparseMatrix lower = A.triangularView<Eigen::Lower>();
+    EXPECT_TRUE(is_permutation(fill_ordering(lower, FillOrdering::amd), A.rows()));
+    EXPECT_TRUE((fill_ordering(lower, FillOrdering::amd).array() == expected.array()).all());
+  }
 }
 
 TEST(FillOrdering, RejectsNonSquarePatterns) {
