@@ -35,7 +35,12 @@ struct StructureAwareTransfer::Impl {
   double lam = 1.0;
   GradientWeighting weighting = GradientWeighting::uniform;
   FillOrdering ordering = FillOrdering::amd;  // resolved: amd or metis
-  SparseMatrix system;  // I + λK
+  /// The source's triangles, kept to rebuild I + λK on demand (system_matrix()): the matrix
+  /// itself is dropped after the factorization (on a 1.7M-vertex head it is 150 MB, the
+  /// triangles 40 MB).
+  Faces faces;
+  mutable std::once_flag system_once;
+  mutable SparseMatrix system;
   std::unique_ptr<CholeskySolver> factor;
   /// Kept with their rows in the factor's order (row r holds vertex factor_to_vertex[r];
   /// vertex i is row factor->permutation()[i]), so the fast path fills panels contiguously;
@@ -251,23 +256,22 @@ struct StructureAwareTransfer::Impl {
       const Index S_max = panels.front().shapes;
       Buffer panel_buffer, sorted_buffer;
       double* const panel = panel_buffer.reserve(n * 3 * S_max);
-      double* const sorted_all = sorted_buffer.reserve(3 * S_max * padded);
+      double* const sorted = sorted_buffer.reserve(3 * padded);
       std::vector<detail::RadixScratch> scratch(static_cast<size_t>(available));
       constexpr Index kRowChunk = 2048;
       const Index chunks = (n + kRowChunk - 1) / kRowChunk;
       detail::run_team(available, [&](detail::Team& team) {
         for (const Panel& p : panels) {  // every thread walks the same panels (SPMD)
           const Index S = p.shapes;
-          team.for_each(3 * S, [&](Index task, int worker) {
-            sort_into(sorted_all + (task / 3) * 3 * padded, p.first_shape + task / 3,
-                      static_cast<int>(task % 3), scratch[static_cast<size_t>(worker)]);
-          });
-          team.for_each(chunks, [&](Index c, int) {
-            for (Index s = 0; s < S; ++s) {
-              fill_rows(panel, 3 * S, s, sorted_all + s * 3 * padded, c * kRowChunk,
-                        std::min(n, (c + 1) * kRowChunk));
-            }
-          });
+          for (Index s = 0; s < S; ++s) {  // shape by shape: one set of sorted axes in memory
+            team.for_each(3, [&](Index axis, int worker) {
+              sort_into(sorted, p.first_shape + s, static_cast<int>(axis),
+                        scratch[static_cast<size_t>(worker)]);
+            });
+            team.for_each(chunks, [&](Index c, int) {
+              fill_rows(panel, 3 * S, s, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));
+            });
+          }
           factor->solve_permuted(panel, 3 * S, team);
           team.for_each(chunks, [&](Index c, int) {
             if (!scatter_rows(panel, S, p.first_shape, c * kRowChunk,
@@ -430,6 +434,22 @@ SparseMatrix assemble_energy(const VerticesRef& V, const FacesRef& F,
   return K;
 }
 
+/// I + λK in the mesh pattern, entry for entry as identity + lam * K computes it, and (if
+/// asked) λKs as lam * (K * s).
+SparseMatrix system_matrix_of(const VerticesRef& V, const FacesRef& F, double lam,
+                              GradientWeighting weighting, const SparseMatrix& pattern,
+                              Vertices* lam_K_source) {
+  SparseMatrix system = assemble_energy(V, F, weighting, pattern);
+  if (lam_K_source != nullptr) *lam_K_source = lam * (system * V);
+  const Index n = system.cols();
+  for (Index c = 0; c < n; ++c) {
+    for (SparseMatrix::InnerIterator it(system, c); it; ++it) {
+      it.valueRef() = it.row() == c ? 1.0 + lam * it.value() : lam * it.value();
+    }
+  }
+  return system;
+}
+
 }  // namespace
 
 TransferMethod parse_transfer_method(const std::string& method) {
@@ -476,22 +496,14 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
 
   const Vertices source_ranks = CdfTable(V).mid_ranks();
   Vertices lam_K_source;
-  {
-    // I + λK and λKs, entry for entry as identity + lam * K and lam * (K * s) compute them.
-    const SparseMatrix K = assemble_energy(V, F, weighting, pattern);
-    lam_K_source = lam * (K * impl->source);
-    impl->system = K;
-    for (Index c = 0; c < n; ++c) {
-      for (SparseMatrix::InnerIterator it(impl->system, c); it; ++it) {
-        it.valueRef() = it.row() == c ? 1.0 + lam * it.value() : lam * it.value();
-      }
-    }
-  }
+  SparseMatrix system = system_matrix_of(V, F, lam, weighting, pattern, &lam_K_source);
+  impl->faces = F;
 
   ordering_thread.join();
   if (ordering_error) std::rethrow_exception(ordering_error);
   pattern = SparseMatrix();  // not needed any more: free it before the factor is allocated
-  impl->factor = std::make_unique<CholeskySolver>(impl->system, ordering);
+  impl->factor = std::make_unique<CholeskySolver>(system, ordering);
+  system = SparseMatrix();
   const Eigen::VectorXi& perm = impl->factor->permutation();
   impl->factor_to_vertex.resize(n);
   impl->source_f.resize(n, 3);
@@ -596,7 +608,14 @@ Index StructureAwareTransfer::face_count() const { return impl_->face_count; }
 double StructureAwareTransfer::lam() const { return impl_->lam; }
 GradientWeighting StructureAwareTransfer::weighting() const { return impl_->weighting; }
 const Vertices& StructureAwareTransfer::source_vertices() const { return impl_->source; }
-const SparseMatrix& StructureAwareTransfer::system_matrix() const { return impl_->system; }
+const SparseMatrix& StructureAwareTransfer::system_matrix() const {
+  const Impl& impl = *impl_;
+  std::call_once(impl.system_once, [&] {
+    impl.system = system_matrix_of(impl.source, impl.faces, impl.lam, impl.weighting,
+                                   mesh_pattern(impl.faces, impl.source.rows()), nullptr);
+  });
+  return impl.system;
+}
 Index StructureAwareTransfer::factor_nonzeros() const {
   return impl_->factor->factor_nonzeros();
 }
