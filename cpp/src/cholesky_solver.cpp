@@ -133,6 +133,15 @@ CholeskySolver::CholeskySolver(const SparseMatrix& A, FillOrdering ordering)
     : CholeskySolver(A, ordering_of_lower(A, ordering)) {}
 
 CholeskySolver::CholeskySolver(const SparseMatrix& A, const Eigen::VectorXi& ordering) {
+  factorize(A, ordering, nullptr);
+}
+
+CholeskySolver::CholeskySolver(SparseMatrix&& A, const Eigen::VectorXi& ordering) {
+  factorize(A, ordering, &A);
+}
+
+void CholeskySolver::factorize(const SparseMatrix& A, const Eigen::VectorXi& ordering,
+                               SparseMatrix* release) {
   if (A.rows() != A.cols() || A.rows() == 0) {
     throw std::invalid_argument("A must be a non-empty square matrix, got shape " +
                                 shape_string(A.rows(), A.cols()));
@@ -157,6 +166,7 @@ CholeskySolver::CholeskySolver(const SparseMatrix& A, const Eigen::VectorXi& ord
   {
     SparseMatrix permuted(n, n);
     permuted.selfadjointView<Eigen::Lower>() = A.selfadjointView<Eigen::Lower>().twistedBy(impl->P);
+    if (release != nullptr) *release = SparseMatrix();  // A is not needed any more
     impl->factor.compute(permuted);
   }
   if (impl->factor.info() != Eigen::Success) {

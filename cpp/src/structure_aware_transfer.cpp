@@ -45,11 +45,10 @@ struct StructureAwareTransfer::Impl {
   /// Kept with their rows in the factor's order (row r holds vertex factor_to_vertex[r];
   /// vertex i is row factor->permutation()[i]), so the fast path fills panels contiguously;
   /// one copy each, the reference path reads them through the permutation:
-  ///   source_f        the source vertices s;
   ///   ranks_f         P of Eq. 4 for every vertex and axis, as mid-ranks (the source's half
   ///                   of the lookup table);
   ///   lam_K_source_f  λ K s, the constant part of Eq. 6's right-hand side.
-  Vertices source_f, ranks_f, lam_K_source_f;
+  Vertices ranks_f, lam_K_source_f;
   Eigen::VectorXi factor_to_vertex;
 
   /// Where each source vertex reads a reference's sorted values: entry `below` and weight t
@@ -73,7 +72,7 @@ struct StructureAwareTransfer::Impl {
       std::lock_guard<std::mutex> lock(lookup_mutex);
       if (last_lookup && last_lookup->n_r == n_r) return last_lookup;
     }
-    const Index n = source_f.rows();
+    const Index n = ranks_f.rows();
     auto table = std::make_shared<LookupTable>();
     table->n_r = n_r;
     table->below.resize(n, 3);
@@ -162,7 +161,8 @@ struct StructureAwareTransfer::Impl {
                                   sorted.data(), scratch);
         sorted[static_cast<size_t>(n_r)] = sorted[static_cast<size_t>(n_r - 1)];
         for (Index r = 0; r < n; ++r) {
-          neutral_term(r, axis) = source_f(r, axis) - lookup(sorted.data(), r, axis);
+          neutral_term(r, axis) =
+              source(factor_to_vertex[r], axis) - lookup(sorted.data(), r, axis);
         }
       }
     }
@@ -502,17 +502,14 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   ordering_thread.join();
   if (ordering_error) std::rethrow_exception(ordering_error);
   pattern = SparseMatrix();  // not needed any more: free it before the factor is allocated
-  impl->factor = std::make_unique<CholeskySolver>(system, ordering);
-  system = SparseMatrix();
+  impl->factor = std::make_unique<CholeskySolver>(std::move(system), ordering);
   const Eigen::VectorXi& perm = impl->factor->permutation();
   impl->factor_to_vertex.resize(n);
-  impl->source_f.resize(n, 3);
   impl->ranks_f.resize(n, 3);
   impl->lam_K_source_f.resize(n, 3);
   for (Index i = 0; i < n; ++i) {
     const Index r = perm[i];
     impl->factor_to_vertex[r] = static_cast<int>(i);
-    impl->source_f.row(r) = impl->source.row(i);
     impl->ranks_f.row(r) = source_ranks.row(i);
     impl->lam_K_source_f.row(r) = lam_K_source.row(i);
   }

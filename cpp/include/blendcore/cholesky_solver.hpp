@@ -41,6 +41,9 @@ class CholeskySolver {
   /// thread of its own while A is assembled): row i of A becomes row ordering[i] of the
   /// factor. Throws std::invalid_argument if ordering is not a permutation of 0 … n−1.
   CholeskySolver(const SparseMatrix& A, const Eigen::VectorXi& ordering);
+  /// The same, taking A over: it is released as soon as its permuted lower triangle exists,
+  /// before the factor is allocated (lower peak memory on large meshes).
+  CholeskySolver(SparseMatrix&& A, const Eigen::VectorXi& ordering);
   /// The AMD ordering of a symmetric sparsity pattern (both triangles and the diagonal
   /// present; values are ignored): fill_ordering(pattern, FillOrdering::amd).
   static Eigen::VectorXi amd_ordering(const SparseMatrix& pattern);
@@ -82,6 +85,7 @@ class CholeskySolver {
   Index factor_nonzeros() const;
 
  private:
+  void factorize(const SparseMatrix& A, const Eigen::VectorXi& ordering, SparseMatrix* release);
   struct Impl;
   std::unique_ptr<const Impl> impl_;
 };
