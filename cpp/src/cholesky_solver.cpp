@@ -19,7 +19,9 @@ namespace blendcore {
 
 struct CholeskySolver::Impl {
   /// LDLᵀ of P A Pᵀ (already permuted, so Eigen's own ordering step is skipped).
-  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::NaturalOrdering<int>> factor;
+  /// Given the upper triangle: Eigen's simplicial factorization reads that one, so a lower
+  /// triangle would be transposed inside every compute().
+  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Upper, Eigen::NaturalOrdering<int>> factor;
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P, Pinv;
   /// Row i of A is row permutation[i] of the factor (identity when Eigen did not permute).
   Eigen::VectorXi permutation;
@@ -165,7 +167,7 @@ void CholeskySolver::factorize(const SparseMatrix& A, const Eigen::VectorXi& ord
   impl->Pinv = impl->P.inverse();
   {
     SparseMatrix permuted(n, n);
-    permuted.selfadjointView<Eigen::Lower>() = A.selfadjointView<Eigen::Lower>().twistedBy(impl->P);
+    permuted.selfadjointView<Eigen::Upper>() = A.selfadjointView<Eigen::Lower>().twistedBy(impl->P);
     if (release != nullptr) *release = SparseMatrix();  // A is not needed any more
     impl->factor.compute(permuted);
   }

@@ -9,6 +9,7 @@
 
 #include "blendcore/errors.hpp"
 #include "blendcore/validation.hpp"
+#include "fill_ordering_internal.hpp"
 
 #if BLENDCORE_HAVE_METIS
 #include <metis.h>
@@ -84,9 +85,9 @@ bool structurally_symmetric(const SparseMatrix& pattern) {
 /// forms Aᵀ + A; a pattern that is already symmetric (a mesh's always is) goes to the
 /// minimum-degree routine directly — the same structure, so the same ordering, without the
 /// transpose and the sum (a quarter of the ordering's time on the head).
-Eigen::VectorXi amd_ordering(const SparseMatrix& pattern) {
+Eigen::VectorXi amd_ordering(const SparseMatrix& pattern, bool known_symmetric) {
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> Pinv;
-  if (structurally_symmetric(pattern)) {
+  if (known_symmetric || structurally_symmetric(pattern)) {
     SparseMatrix C = pattern;  // minimum_degree_ordering works in place, with elbow room
     Eigen::internal::minimum_degree_ordering(C, Pinv);
   } else {
@@ -214,7 +215,10 @@ Eigen::VectorXi metis_ordering(const SparseMatrix& pattern) {
 
 }  // namespace
 
-Eigen::VectorXi fill_ordering(const SparseMatrix& pattern, FillOrdering ordering) {
+namespace detail {
+
+Eigen::VectorXi fill_ordering(const SparseMatrix& pattern, FillOrdering ordering,
+                              bool known_symmetric) {
   if (pattern.rows() != pattern.cols()) {
     throw std::invalid_argument("pattern must be square, got shape " +
                                 shape_string(pattern.rows(), pattern.cols()));
@@ -226,7 +230,13 @@ Eigen::VectorXi fill_ordering(const SparseMatrix& pattern, FillOrdering ordering
 #else
   (void)resolved;  // always amd here (metis threw above)
 #endif
-  return amd_ordering(pattern);
+  return amd_ordering(pattern, known_symmetric);
+}
+
+}  // namespace detail
+
+Eigen::VectorXi fill_ordering(const SparseMatrix& pattern, FillOrdering ordering) {
+  return detail::fill_ordering(pattern, ordering, false);
 }
 
 }  // namespace blendcore

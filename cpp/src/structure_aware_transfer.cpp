@@ -13,6 +13,7 @@
 #include "blendcore/cholesky_solver.hpp"
 #include "blendcore/errors.hpp"
 #include "blendcore/validation.hpp"
+#include "fill_ordering_internal.hpp"
 #include "hat_gradients.hpp"
 #include "parallel.hpp"
 #include "quantile.hpp"
@@ -476,15 +477,17 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   const Index n = V.rows();
   impl->ordering = resolve_fill_ordering(requested, n);
 
-  // The fill-reducing ordering needs only the mesh's connectivity: compute it on a second
-  // thread while this one builds the CDF ranks, K, I + λK and λKs (joined before anything
-  // throws out of this scope).
+  // The fill-reducing ordering needs only the mesh's connectivity: compute it (and the
+  // source's CDF ranks) on a second thread while this one builds K, I + λK and λKs (joined
+  // before anything throws out of this scope).
   SparseMatrix pattern = mesh_pattern(F, n);
   Eigen::VectorXi ordering;
+  Vertices source_ranks;  // P of Eq. 4 per vertex and axis (mid-ranks), on the same thread
   std::exception_ptr ordering_error;
   std::thread ordering_thread([&, resolved = impl->ordering] {
     try {
-      ordering = blendcore::fill_ordering(pattern, resolved);
+      ordering = detail::fill_ordering(pattern, resolved, /*known_symmetric=*/true);
+      source_ranks = CdfTable(V).mid_ranks();
     } catch (...) {
       ordering_error = std::current_exception();
     }
@@ -494,7 +497,6 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
     ~Join() { if (t.joinable()) t.join(); }
   } join{ordering_thread};
 
-  const Vertices source_ranks = CdfTable(V).mid_ranks();
   Vertices lam_K_source;
   SparseMatrix system = system_matrix_of(V, F, lam, weighting, pattern, &lam_K_source);
   impl->faces = F;
