@@ -78,7 +78,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     source = source_rig.with_targets([], np.zeros((0, source_rig.vertex_count, 3)))
     read_time = time.perf_counter() - start
 
-    options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute)
+    options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute,
+                                       ordering=args.ordering)
     if args.landmarks is not None:
         options.source_landmarks = _read_indices(args.landmarks)
     if args.source_landmarks is not None:
@@ -236,6 +237,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lam", type=_positive, default=1.0, help="lambda, weight of gradient maintenance (default 1)")
     p.add_argument("--weighting", choices=["uniform", "area"], default="uniform",
                    help="gradient weighting (default uniform, the paper's)")
+    p.add_argument("--ordering", choices=["auto", "amd", "metis"], default="auto",
+                   help="structure-aware: fill-reducing ordering of the factorization (default auto: "
+                        "AMD below 150,000 vertices, METIS above; the result is the same to rounding)")
     p.add_argument("--shapes", type=_shape_list, metavar="a,b,c", help="only these blendshapes, in this order")
     p.add_argument("--absolute", action="store_true",
                    help="structure-aware: the paper's plain mode (ignore the reference neutral)")

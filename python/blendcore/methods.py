@@ -28,6 +28,8 @@ class TransferOptions:
     Attributes:
         lam: λ, the weight of gradient maintenance (structure-aware).
         weighting: ``"uniform"`` or ``"area"`` gradient weighting (structure-aware).
+        ordering: the factorization's fill-reducing ordering, ``"auto"``, ``"amd"`` or
+            ``"metis"`` (structure-aware; same result to rounding, see docs/performance.md).
         absolute: structure-aware only: the paper's plain mode (no reference neutral).
         source_landmarks / reference_landmarks: vertex indices for landmark-based methods.
         extra: further method-specific keyword arguments passed to the class.
@@ -35,6 +37,7 @@ class TransferOptions:
 
     lam: float = 1.0
     weighting: str = "uniform"
+    ordering: str = "auto"
     absolute: bool = False
     source_landmarks: Optional[np.ndarray] = None
     reference_landmarks: Optional[np.ndarray] = None
@@ -59,7 +62,8 @@ def _bc():
 
 
 def _structure_aware(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
-    solver = _bc().StructureAwareTransfer(source.neutral, source.triangles, lam=o.lam, weighting=o.weighting)
+    solver = _bc().StructureAwareTransfer(source.neutral, source.triangles, lam=o.lam, weighting=o.weighting,
+                                          ordering=o.ordering)
     neutral = None if o.absolute else reference.neutral
     return lambda refs: solver.transfer_many(refs, reference_neutral=neutral)
 

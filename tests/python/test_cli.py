@@ -71,6 +71,26 @@ def test_transfer_to_obj_folder(tmp_path, expected):
     assert [l for l in (out / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")] == keep
 
 
+@pytest.mark.parametrize("ordering", ["amd", "metis"])
+def test_transfer_with_an_explicit_ordering(tmp_path, expected, ordering):
+    if ordering == "metis" and not bc.metis_available():
+        result = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "rig", "--ordering", ordering)
+        assert_input_error(result, "METIS")
+        return
+    source, reference, solver = expected
+    out = tmp_path / "rig"
+    result = run("transfer", REFERENCE, SOURCE, "-o", out, "--ordering", ordering)
+    assert result.returncode == 0, result.stderr
+    want = solver.transfer_many(reference.targets, reference_neutral=reference.neutral)
+    # another ordering only changes the rounding
+    np.testing.assert_allclose(bc.read_blendshapes(out).targets, want, atol=1e-9)
+
+
+def test_transfer_rejects_an_unknown_ordering(tmp_path):
+    result = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "rig", "--ordering", "nested")
+    assert result.returncode == 2 and "--ordering" in result.stderr
+
+
 def test_transfer_into_a_folder_with_other_files_says_so(tmp_path):
     out = tmp_path / "rig"
     out.mkdir()
