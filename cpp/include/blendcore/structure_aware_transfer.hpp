@@ -20,9 +20,12 @@
 //
 // Two paths give the same result (to rounding, ~1e-15 relative; see TransferMethod):
 //   * fast (default): each reference axis is radix-sorted (no CDF table is built for it),
-//     the look-ups are written straight into row-major panels of up to 8 blendshapes in the
-//     factor's order, each panel is solved in one pass over L per direction, and panels run
-//     on several std::threads (sorting included);
+//     the look-ups are written straight into row-major panels of up to 4 blendshapes in the
+//     factor's order, and each panel is solved in one pass over L per direction. Several
+//     panels run on several std::threads (sorting included); a lone panel (one blendshape,
+//     the interactive case) on a mesh of 16k+ vertices, and every panel of a large mesh, is
+//     worked by all threads together: parallel sorts and row fills, and a solve split along
+//     the factor's elimination tree — bit for bit the one-thread result;
 //   * reference: the original code path — a CdfTable per reference and Eigen's per-column
 //     SimplicialLDLT solve — kept as the correctness reference for every fast path.
 #pragma once
