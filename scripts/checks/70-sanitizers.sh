@@ -6,7 +6,9 @@
 #      reused), and the core part of the Python tests run against it with libasan preloaded
 #      (leak detection off: CPython keeps its interned objects until exit);
 #   3. ThreadSanitizer: tests/cpp/test_concurrency.cpp (8 threads share one
-#      StructureAwareTransfer, and read/write meshes, results bit-identical to a serial run).
+#      StructureAwareTransfer, and read/write meshes, results bit-identical to a serial run)
+#      and tests/cpp/test_split_solve.cpp (one solve split over a team of threads: barriers,
+#      the row blocks' progress counters, concurrent callers with their own teams).
 # GCC's sanitizer runtimes come with Debian's g++ (libasan8, libubsan1, libtsan2): nothing is
 # installed. Run from the repository root (scripts/test.sh does).
 set -euo pipefail
@@ -57,12 +59,13 @@ if [[ $which == *address* ]]; then
 fi
 
 if [[ $which == *thread* ]]; then
-  echo "sanitizers: ThreadSanitizer build of test_concurrency ($root/tsan)"
+  echo "sanitizers: ThreadSanitizer build of test_concurrency and test_split_solve ($root/tsan)"
   cmake -S . -B "$root/tsan" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBLENDCORE_BUILD_TESTS=ON \
     -DBLENDCORE_BUILD_PYTHON=OFF \
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$common -fsanitize=thread" \
     -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=thread" > /dev/null
-  cmake --build "$root/tsan" -j "$jobs" --target test_concurrency
+  cmake --build "$root/tsan" -j "$jobs" --target test_concurrency test_split_solve
   TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 "$root/tsan"/tests/cpp/test_concurrency
+  TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 "$root/tsan"/tests/cpp/test_split_solve
 fi
 echo "sanitizers: no reports"

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <random>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include "parallel.hpp"
@@ -209,6 +210,33 @@ TEST(SplitSolve, SingleTransferIsTheSameForEveryThreadCount) {
                 0.0);
     }
   }
+}
+
+TEST(SplitSolve, ConcurrentSingleTransfersOnALargeMeshAgreeWithSerialOnes) {
+  // 17k vertices: above the size where a lone panel is split over a team. Four callers at
+  // once, each with its own team, share the lazily built schedule and look-up table.
+  const auto mesh = test_meshes::grid(130, 130, 1.0, 1.0, 0.3);
+  const StructureAwareTransfer solver(mesh.V, mesh.F, 1.0);
+  std::vector<Vertices> references, expected;
+  TransferOptions serial;
+  serial.threads = 1;
+  for (int k = 0; k < 4; ++k) {
+    Vertices r = mesh.V;
+    r.col(2).array() += 0.05 * (k + 1) * r.col(0).array().sin();
+    references.push_back(r);
+  }
+  for (const Vertices& r : references) expected.push_back(solver.transfer(r, serial));
+  std::vector<Vertices> results(4);
+  std::vector<std::thread> pool;
+  for (int k = 0; k < 4; ++k) {
+    pool.emplace_back([&, k] {
+      TransferOptions two;
+      two.threads = 2;
+      for (int repeat = 0; repeat < 3; ++repeat) results[k] = solver.transfer(references[k], two);
+    });
+  }
+  for (auto& t : pool) t.join();
+  for (int k = 0; k < 4; ++k) EXPECT_EQ((results[k] - expected[k]).cwiseAbs().maxCoeff(), 0.0) << k;
 }
 
 TEST(Team, ATaskThatThrowsStopsTheTeamAndIsRethrown) {
