@@ -19,7 +19,23 @@ Contenders, each measured in its own subprocess. Peak RSS is that process's high
                        Eigen's SimplicialLDLT solve column by column (the naive C++ baseline);
   scipy-splu           the same algorithm in numpy/scipy, splu factored once;
   scipy-spsolve        the same, spsolve (factorize) in every call;
-  libigl               igl.grad + scipy (K = G^T G, factorized once with splu).
+  libigl               igl.grad + scipy (K = G^T G, factorized once with splu);
+and blendcore's baselines of the paper's comparison (default on face and head only):
+  delta                 DeltaTransfer, o = s + (r - n);
+  deformation-transfer  DeformationTransfer (Sumner & Popovic 2004), factorized once;
+  contact-aware         ContactAwareTransfer (Saito 2013): openings = the face region's eyes
+                        and mouth, contacts found in eyeBlink_L/R and mouthClose;
+  expression-cloning    ExpressionCloning (Noh & Neumann 2001), the 68 ICT landmarks;
+  example-based         ExampleBasedCloning (Pyun et al. 2003), 8 key shapes.
+The baselines run with the mesh's own neutral as source and reference neutral (the ICT rig on
+the same mesh; the source keys of example-based are the rig's own targets), so each of them
+reproduces its targets (example-based: its keys; checked on one, "self_error" in --json):
+a timing comparison, not a quality one (benchmarks/paper_tables.py compares quality).
+Set-up = the constructor (landmarks, keys, contact shapes and opening loops are prepared
+before it); one = transfer; all 53 = transfer_many. Deformation transfer and contact-aware
+are skipped above 1,000,000 vertices (sub3: their set-up, a sparse factorization of n + m
+unknowns, would take minutes); above 50,000 vertices a baseline's set-up is measured once and
+its calls are extrapolated like the other non-blendcore contenders' (see the notes).
 
 Also printed: nnz(L), the bytes one back-substitution reads (forward + backward over L's
 values and row indices), the bandwidth that implies for blendcore's 3-column solve, and the
@@ -51,6 +67,20 @@ FACE_VERTICES = 9409
 FACE_POLYGONS = 9230
 LAM = 1.0
 CONTENDERS = ["blendcore", "blendcore-reference", "scipy-splu", "scipy-spsolve", "libigl"]
+BASELINES = ["delta", "deformation-transfer", "contact-aware", "expression-cloning", "example-based"]
+BASELINE_MESHES = ("face", "head")  # where the baselines are part of the default contenders
+SKIP_ABOVE = {"deformation-transfer": 1_000_000, "contact-aware": 1_000_000}  # vertices
+# As in benchmarks/paper_tables.py: the 68 Multi-PIE landmarks of the ICT face (face-region
+# vertices, so valid on the head and its subdivisions, which keep the original vertices first),
+# Pyun's 8 key shapes and Saito's closing shapes.
+LANDMARKS = np.array(
+    "1225 1888 1052 367 1719 1722 2199 1447 966 3661 4390 3927 3924 2608 3272 4088 3443 268 493 "
+    "1914 2044 1401 3615 4240 4114 2734 2509 978 4527 4942 4857 1140 2075 1147 4269 3360 1507 1542 "
+    "1537 1528 1518 1511 3742 3751 3756 3721 3725 3732 5708 5695 2081 0 4275 6200 6213 6346 6461 "
+    "5518 5957 5841 5702 5711 5533 6216 6207 6470 5517 5966".split(), dtype=np.int64)
+EXAMPLE_KEYS = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthPucker", "mouthFunnel",
+                "browInnerUp_L", "browInnerUp_R", "cheekPuff_L")
+CONTACT_SHAPES = ("eyeBlink_L", "eyeBlink_R", "mouthClose")
 MESHES = ["face", "head", "sub1", "sub2", "sub3"]
 BIG = 300_000  # meshes above this many vertices get fewer repetitions and batched targets
 
@@ -86,6 +116,26 @@ def subdivide(F, n):
     return F2, S
 
 
+def refine_loop(loop, S, n):
+    """A vertex loop of a mesh with n vertices, after midpoint subdivision with averaging
+    matrix S: every edge's midpoint inserted between its two ends."""
+    S = S.tocsr()
+    start = S.indptr[n:-1]  # rows n.. are the midpoints, two entries each
+    a, b = S.indices[start], S.indices[start + 1]
+    keys = np.minimum(a, b).astype(np.int64) * n + np.maximum(a, b)
+    order = np.argsort(keys)
+    loop = np.asarray(loop, dtype=np.int64)
+    following = np.roll(loop, -1)
+    wanted = np.minimum(loop, following) * n + np.maximum(loop, following)
+    at = np.minimum(np.searchsorted(keys[order], wanted), len(keys) - 1)
+    if not np.array_equal(keys[order][at], wanted):
+        raise ValueError("the loop's edges are not edges of the mesh")
+    out = np.empty(2 * len(loop), dtype=np.int32)
+    out[0::2] = loop
+    out[1::2] = n + order[at]
+    return out
+
+
 class Mesh:
     """A source mesh (V, F) and a way to produce its 53 expression targets."""
 
@@ -96,6 +146,10 @@ class Mesh:
         neutral = data["neutral"].astype(np.float64)
         expressions = data["expressions"]  # float32, (53, 26719, 3)
         polygons = data["polygons"].astype(np.int64)
+        self.name = name
+        self.names = [str(x) for x in data["expression_names"]]
+        self._face = (neutral[:FACE_VERTICES], triangulate(polygons[:FACE_POLYGONS]))
+        self._levels = []  # (S, vertex count before) per subdivision
         if name == "face":
             self.V = neutral[:FACE_VERTICES].copy()
             self.F = triangulate(polygons[:FACE_POLYGONS])
@@ -119,6 +173,7 @@ class Mesh:
                 np.savez(path, F=F2, data=S.data, indices=S.indices, indptr=S.indptr,
                          shape=np.array(S.shape))
             S_total = S if S_total is None else (S @ S_total).tocsr()
+            self._levels.append((S, n))
             F, n = F2, S.shape[0]
         self.F = F
         self._S = S_total
@@ -134,6 +189,23 @@ class Mesh:
         if self._S is None:
             return np.ascontiguousarray(base)
         return np.stack([self._S @ b for b in base])
+
+    def shapes(self, names):
+        """The named expressions on this mesh, (len(names), n, 3) float64."""
+        return np.stack([self.targets(self.names.index(k), 1)[0] for k in names])
+
+    def openings(self):
+        """The eye and mouth loops of the face region, on this mesh; None on the face region
+        itself, where they are ContactAwareTransfer's default (its boundary loops but the
+        rim). On the head they are no boundary loops (the sockets continue there)."""
+        if self.name == "face":
+            return None
+        import blendcore as bc
+
+        loops = bc.find_openings(*self._face)
+        for S, n in self._levels:
+            loops = [refine_loop(loop, S, n) for loop in loops]
+        return loops
 
 
 # ---- contenders ---------------------------------------------------------------------------
@@ -224,7 +296,38 @@ class ScipyTransfer:
         return np.stack([x[:, 3 * k:3 * k + 3] for k in range(len(refs))])
 
 
-def make(contender, V, F):
+def baseline_inputs(contender, mesh):
+    """What a baseline needs besides (V, F), prepared before its set-up is timed."""
+    if contender == "contact-aware":
+        return {"openings": mesh.openings(), "contact_shapes": mesh.shapes(CONTACT_SHAPES)}
+    if contender == "expression-cloning":
+        return {"landmarks": LANDMARKS}
+    if contender == "example-based":
+        return {"keys": mesh.shapes(EXAMPLE_KEYS)}
+    return {}
+
+
+def make(contender, V, F, inputs=None):
+    """(set-up object, one transfer, all-transfer) of a contender; the baselines get the
+    source's own neutral as reference neutral and the extra inputs of baseline_inputs."""
+    inputs = inputs or {}
+    if contender in BASELINES:
+        import blendcore as bc
+
+        if contender == "delta":
+            obj = bc.DeltaTransfer(V, F, V)
+        elif contender == "deformation-transfer":
+            obj = bc.DeformationTransfer(V, F, V, F)
+        elif contender == "contact-aware":
+            obj = bc.ContactAwareTransfer(V, F, V, F, openings=inputs.get("openings"),
+                                          contact_shapes=inputs.get("contact_shapes"))
+        elif contender == "expression-cloning":
+            L = inputs["landmarks"]
+            obj = bc.ExpressionCloning(V, F, V, F, L, L)
+        else:  # example-based: source = reference, so the source keys are the reference keys
+            keys = inputs["keys"]
+            obj = bc.ExampleBasedCloning(V, F, keys, V, keys)
+        return obj, obj.transfer, obj.transfer_many
     if contender in ("blendcore", "blendcore-reference"):
         import blendcore as bc
 
@@ -290,6 +393,13 @@ def median_time(fn, reps, warmup=1):
 def worker(mesh_name, contender, quick, cache):
     mesh = Mesh(mesh_name, cache)
     V, F, n = mesh.V, mesh.F, mesh.n
+    baseline = contender in BASELINES
+    if baseline and n > SKIP_ABOVE.get(contender, n):
+        print(json.dumps({"mesh": mesh_name, "contender": contender, "n": n,
+                          "faces": int(F.shape[0]),
+                          "skipped": f"skipped above {SKIP_ABOVE[contender]:,} vertices "
+                                     "(its set-up would take minutes)", "notes": []}))
+        return
     big = n > BIG
     # Contenders that would take minutes are measured on a few calls and extrapolated (each
     # such figure is marked in the notes under its table).
@@ -298,6 +408,7 @@ def worker(mesh_name, contender, quick, cache):
     batch = 4 if big else 53
     first = mesh.targets(0, 1)[0]
     held = None if big else mesh.targets(0, 53)
+    inputs = baseline_inputs(contender, mesh) if baseline else None
     import gc
 
     gc.collect()
@@ -311,14 +422,32 @@ def worker(mesh_name, contender, quick, cache):
 
     # set-up
     setup_reps = 1 if (big or quick) else 5
+    once = baseline and n > 50_000  # seconds each at these sizes: once is enough
+    if once:
+        setup_reps = 1
+        result["notes"].append("set-up measured once")
     times = []
     obj = None
-    for _ in range(setup_reps + (0 if big else 1)):
+    for _ in range(setup_reps + (0 if big or once else 1)):
         obj = None
         t = time.perf_counter()
-        obj, one, many = make(contender, V, F)
+        obj, one, many = make(contender, V, F, inputs)
         times.append(time.perf_counter() - t)
     result["setup"] = statistics.median(times[-setup_reps:])
+    if baseline:
+        # Source = reference: the output should be the target itself (motion error, untimed;
+        # example-based reproduces its keys, and projects other targets onto their span).
+        r = inputs["keys"][0] if contender == "example-based" else first
+        result["self_error"] = float(np.linalg.norm(one(r) - r) /
+                                     max(np.linalg.norm(r - V), 1e-300))
+        if not result["self_error"] < 1e-6:
+            result["notes"].append(f"does not reproduce its target (motion error "
+                                   f"{result['self_error']:.2g})")
+        if contender == "contact-aware" and inputs["openings"] is not None:
+            result["notes"].append("openings: the face region's eye and mouth loops")
+        if hasattr(obj, "factor_nonzeros"):
+            result["notes"].append(f"nnz(L) = {int(obj.factor_nonzeros):,} for "
+                                   f"{int(obj.system_size):,} unknowns")
     if contender.startswith("blendcore"):
         result["factor_nonzeros"] = int(obj.factor_nonzeros)
         f = first  # a solve alone: maintain_gradients (3 columns)
@@ -436,9 +565,15 @@ def table(results, bandwidth):
         out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             def ratio(key):
-                if base is None or r is base:
+                if r is base:
                     return "1"
-                return f"{r[key] / base[key]:.1f}×"
+                if base is None:  # blendcore was not measured: nothing to compare with
+                    return "—"
+                x = r[key] / base[key]
+                return f"{x:.1f}×" if x >= 0.1 else f"{x:.2g}×"
+            if "skipped" in r:
+                out.append(f"| {r['contender']} | {r['skipped']} |" + " — |" * 10)
+                continue
             out.append(
                 f"| {r['contender']} | {fmt_time(r['setup'])} | {fmt_time(r['one'])} | "
                 f"{fmt_time(r['all53'])} | {fmt_time(r['all53'] / 53)} | {fmt_time(r['53x10'])} | "
@@ -451,11 +586,26 @@ def table(results, bandwidth):
     return "\n".join(out)
 
 
+def contender_plan(meshes, contenders=None):
+    """{mesh: contenders}: the given comma list on every mesh, or by default CONTENDERS and,
+    on BASELINE_MESHES, the baselines too."""
+    if contenders is None:
+        return {m: CONTENDERS + (BASELINES if m in BASELINE_MESHES else []) for m in meshes}
+    chosen = contenders.split(",")
+    known = CONTENDERS + BASELINES
+    unknown = [c for c in chosen if c not in known]
+    if unknown:
+        raise ValueError(f"unknown contender(s) {', '.join(unknown)} (known: {', '.join(known)})")
+    return {m: list(chosen) for m in meshes}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="face region only, few repetitions")
     parser.add_argument("--meshes", default=None, help=f"comma list of {MESHES}")
-    parser.add_argument("--contenders", default=",".join(CONTENDERS))
+    parser.add_argument("--contenders", default=None,
+                        help=f"comma list (default: {','.join(CONTENDERS)}, and on "
+                             f"{' and '.join(BASELINE_MESHES)} also {','.join(BASELINES)})")
     parser.add_argument("--cache", type=Path, default=Path("/tmp/blendcore-bench-cache"))
     parser.add_argument("--json", type=Path, default=None, help="also write the raw results")
     parser.add_argument("--worker", nargs=2, metavar=("MESH", "CONTENDER"), help=argparse.SUPPRESS)
@@ -464,12 +614,15 @@ def main():
         worker(args.worker[0], args.worker[1], args.quick, args.cache)
         return
     meshes = (args.meshes or ("face" if args.quick else "face,head,sub1,sub2")).split(",")
-    contenders = args.contenders.split(",")
+    try:
+        plan = contender_plan(meshes, args.contenders)
+    except ValueError as e:
+        parser.error(str(e))
     try:
         import igl  # noqa: F401
     except ImportError:
-        if "libigl" in contenders:
-            contenders.remove("libigl")
+        if any("libigl" in chosen for chosen in plan.values()):
+            plan = {m: [c for c in chosen if c != "libigl"] for m, chosen in plan.items()}
             print("libigl not installed: skipping that contender", file=sys.stderr)
     print("# bench_transfer — " + time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
     for line in machine():
@@ -478,7 +631,7 @@ def main():
     print(f"- memory bandwidth (numpy copy of 256 MiB, read + write): {bandwidth:.1f} GB/s")
     results = []
     for mesh in meshes:
-        for contender in contenders:
+        for contender in plan[mesh]:
             cmd = [sys.executable, __file__, "--worker", mesh, contender, "--cache", str(args.cache)]
             if args.quick:
                 cmd.append("--quick")
