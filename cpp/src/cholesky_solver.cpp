@@ -17,11 +17,22 @@
 
 namespace blendcore {
 
+/// Eigen's SimplicialLDLT on a matrix that is already permuted, given as its upper
+/// triangle. SimplicialLDLT::compute would run its ordering step even with NaturalOrdering<int>
+/// (Eigen 3.4 tests for NaturalOrdering<Index>): a full symmetric copy and another copy of the
+/// triangle, the latter alive while L is allocated. The protected preordered steps skip both.
+class PreorderedLDLT
+    : public Eigen::SimplicialLDLT<SparseMatrix, Eigen::Upper, Eigen::NaturalOrdering<int>> {
+ public:
+  void compute_preordered(const SparseMatrix& upper) {
+    analyzePattern_preordered(upper, true);
+    factorize_preordered<true>(upper);
+  }
+};
+
 struct CholeskySolver::Impl {
-  /// LDLᵀ of P A Pᵀ (already permuted, so Eigen's own ordering step is skipped).
-  /// Given the upper triangle: Eigen's simplicial factorization reads that one, so a lower
-  /// triangle would be transposed inside every compute().
-  Eigen::SimplicialLDLT<SparseMatrix, Eigen::Upper, Eigen::NaturalOrdering<int>> factor;
+  /// LDLᵀ of P A Pᵀ (no permutation inside Eigen).
+  PreorderedLDLT factor;
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P, Pinv;
   /// Row i of A is row permutation[i] of the factor (identity when Eigen did not permute).
   Eigen::VectorXi permutation;
@@ -29,62 +40,38 @@ struct CholeskySolver::Impl {
   Eigen::VectorXd inv_diag;
   /// L's arrays, viewed in place (no copy of the factor is kept).
   detail::LdltFactorView view;
-  /// How one panel's solve splits over threads; built on first use (most solvers never
-  /// need it: batches are split by panels), hence mutable behind a once_flag.
+  /// How one panel's solve splits over threads, built for the machine's thread count on
+  /// first use (most solvers never need it: batches are split by panels), hence mutable
+  /// behind a once_flag. Teams of any size run it. Always built before a team starts, so
+  /// nothing inside a team can throw.
   mutable std::once_flag schedule_once;
   mutable detail::SubtreeSchedule schedule;
 
-  const detail::SubtreeSchedule& subtree_schedule(int threads) const {
-    std::call_once(schedule_once, [&] { schedule = detail::build_subtree_schedule(view, threads); });
+  const detail::SubtreeSchedule& subtree_schedule() const {
+    std::call_once(schedule_once, [&] {
+      schedule = detail::build_subtree_schedule(view, detail::resolve_thread_count(0));
+    });
     return schedule;
   }
 
-  /// One panel solved by a team split along the elimination tree (subtree_schedule.hpp):
-  /// bit for bit the one-thread sweep. Every member of the team calls it.
-  void solve_split(double* X, Index width, detail::Team& team) const {
-    const detail::SubtreeSchedule& s = subtree_schedule(team.size());
-    if (team.size() < 2 || !s.useful()) {
-      team.single([&] { detail::ldlt_solve_block(view, X, width); });
-      return;
-    }
-    const Index ranges = static_cast<Index>(s.serial_forward.size());
-    // Row blocks of the by-rows part: a team smaller than the schedule's block count takes
-    // several blocks per thread, lowest first (lower blocks never wait for higher ones).
-    std::atomic<Index>* progress = team.shared<std::atomic<Index>>(s.row_blocks, -1);
-    team.for_each(s.tasks(), [&](Index t, int) {
-      const Index first = s.task_start[static_cast<size_t>(t)];
-      detail::ldlt_forward_ranges(view, X, width, s.task_ranges.data() + first,
-                                  s.task_start[static_cast<size_t>(t + 1)] - first);
-    });
-    team.each_worker([&](int worker) {
-      for (int block = worker; block < s.row_blocks; block += team.size()) {
-        detail::ldlt_forward_block(view, X, width, s.serial_forward.data(), ranges,
-                                   s.block_split.data(), s.row_blocks, block, s.owner.data(),
-                                   progress);
-      }
-    });
-    team.single([&] {
-      for (const detail::ColumnRange& r : s.serial_forward) {
-        double* x = X + static_cast<Index>(r.column) * width;
-        const double d = view.inv_diag[r.column];
-        for (Index c = 0; c < width; ++c) x[c] = d * x[c];
-      }
-      detail::ldlt_backward_columns(view, X, width, s.top_columns.data(),
-                                    static_cast<Index>(s.top_columns.size()));
-    });
-    team.for_each(s.tasks(), [&](Index t, int) {
-      const Index first = s.task_start[static_cast<size_t>(t)];
-      detail::ldlt_backward_columns(view, X, width, s.task_ranges.data() + first,
-                                    s.task_start[static_cast<size_t>(t + 1)] - first);
-    });
+  /// True if a panel is worth splitting over `threads` threads.
+  bool split_pays(int threads) const {
+    return threads > 1 && view.n >= kSplitMinRows && subtree_schedule().useful();
   }
 
+  /// One panel on `threads` threads split along the elimination tree, or on this thread
+  /// when that does not pay: bit for bit the same either way.
   void solve_split(double* X, Index width, int threads) const {
-    if (threads < 2) {
+    if (!split_pays(threads)) {
       detail::ldlt_solve_block(view, X, width);
       return;
     }
-    detail::run_team(threads, [&](detail::Team& team) { solve_split(X, width, team); });
+    const detail::SubtreeSchedule& s = subtree_schedule();
+    const int team_size = static_cast<int>(
+        std::min<Index>(threads, std::max<Index>(s.tasks(), s.row_blocks)));
+    detail::run_team(team_size, [&](detail::Team& team) {
+      detail::split_solve(view, s, X, width, team);
+    });
   }
 };
 
@@ -169,7 +156,7 @@ void CholeskySolver::factorize(const SparseMatrix& A, const Eigen::VectorXi& ord
     SparseMatrix permuted(n, n);
     permuted.selfadjointView<Eigen::Upper>() = A.selfadjointView<Eigen::Lower>().twistedBy(impl->P);
     if (release != nullptr) *release = SparseMatrix();  // A is not needed any more
-    impl->factor.compute(permuted);
+    impl->factor.compute_preordered(permuted);
   }
   if (impl->factor.info() != Eigen::Success) {
     throw NumericalError("blendcore: the LDLT factorization failed (matrix not positive "
@@ -213,7 +200,7 @@ void solve_in_panels(const Impl& impl, Index n, Index columns, int threads, Gath
                      Scatter&& scatter) {
   const auto parts = panels(columns);
   const int workers = detail::resolve_thread_count(threads);
-  if (parts.size() == 1 && workers > 1) {  // one panel: split the solve itself
+  if (parts.size() == 1 && impl.split_pays(workers)) {  // one panel: split the solve itself
     std::vector<double> panel(static_cast<size_t>(n * columns));
     gather(panel.data(), 0, columns);
     impl.solve_split(panel.data(), columns, workers);
@@ -309,8 +296,16 @@ void CholeskySolver::solve_permuted(double* X, Index width, int threads) const {
   impl_->solve_split(X, width, detail::resolve_thread_count(threads));
 }
 
+bool CholeskySolver::prepare_split_solve(int threads) const {
+  return impl_->split_pays(detail::resolve_thread_count(threads));
+}
+
 void CholeskySolver::solve_permuted(double* X, Index width, detail::Team& team) const {
-  impl_->solve_split(X, width, team);
+  if (team.size() > 1 && impl_->split_pays(team.size())) {
+    detail::split_solve(impl_->view, impl_->subtree_schedule(), X, width, team);
+  } else {
+    team.single([&] { detail::ldlt_solve_block(impl_->view, X, width); });
+  }
 }
 
 Index CholeskySolver::size() const { return impl_->factor.rows(); }

@@ -12,6 +12,7 @@
 #include <memory>
 #include <exception>
 #include <mutex>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -58,7 +59,12 @@ void parallel_tasks(Index count, int threads, Task&& task) {
   };
   std::vector<std::thread> pool;
   pool.reserve(static_cast<size_t>(workers - 1));
-  for (int w = 1; w < workers; ++w) pool.emplace_back(run, w);
+  try {
+    for (int w = 1; w < workers; ++w) pool.emplace_back(run, w);
+  } catch (const std::system_error&) {
+    // No more threads to be had (a process or cgroup limit): the ones started and this one
+    // take all the tasks from the shared counter.
+  }
   run(0);
   for (auto& th : pool) th.join();
   if (error) std::rethrow_exception(error);
@@ -69,6 +75,8 @@ class TeamState {
  public:
   explicit TeamState(int size) : size_(size) {}
   int size() const { return size_; }
+  /// Before any member starts (run_team): the team is smaller than asked for.
+  void shrink_to(int size) { size_ = size; }
 
   /// Blocks until every thread of the team has arrived (sense-reversing; spins briefly, then
   /// yields, so an oversubscribed machine is not starved).
@@ -80,9 +88,10 @@ class TeamState {
       generation_.store(generation + 1, std::memory_order_release);
       return;
     }
-    for (int spin = 0; generation_.load(std::memory_order_acquire) == generation; ++spin) {
+    for (int spin = 0; generation_.load(std::memory_order_acquire) == generation;) {
       if (spin < 4096) {
         BLENDCORE_CPU_RELAX();
+        ++spin;
       } else {
         std::this_thread::yield();
       }
@@ -124,7 +133,7 @@ class TeamState {
     Counter(Counter&& other) noexcept : value(other.value.load()) {}
     std::atomic<Index> value;
   };
-  const int size_;
+  int size_;
   std::atomic<int> arrived_{0};
   std::atomic<unsigned> generation_{0};
   std::mutex mutex_;
@@ -149,8 +158,9 @@ class Team {
   /// task(t, worker) for t = 0 … count−1, handed out from a shared counter; then a barrier.
   template <typename Task>
   void for_each(Index count, Task&& task) {
-    std::atomic<Index>& next = state_.counter(phase_++);
+    const Index phase = phase_++;
     try {
+      std::atomic<Index>& next = state_.counter(phase);
       for (Index t = next++; t < count && !state_.failed(); t = next++) task(t, worker_);
     } catch (...) {
       state_.fail(std::current_exception());
@@ -200,12 +210,6 @@ class Team {
     return objects;
   }
 
-  /// The rows [begin, end) of `rows` that this thread handles in an even split.
-  std::pair<Index, Index> share(Index rows) const {
-    const Index per = (rows + size() - 1) / size();
-    const Index begin = std::min(rows, per * worker_);
-    return {begin, std::min(rows, begin + per)};
-  }
 
  private:
   TeamState& state_;
@@ -214,11 +218,16 @@ class Team {
 };
 
 /// Runs body(team) on `threads` threads (the calling thread is worker 0) and joins them.
+/// If fewer threads can be started (a process or cgroup limit), the team is those: members
+/// wait at a start gate until its size is known.
 template <typename Body>
 void run_team(int threads, Body&& body) {
   const int size = std::max(1, threads);
   TeamState state(size);
+  std::atomic<bool> gate{false};
   auto run = [&](int worker) {
+    while (!gate.load(std::memory_order_acquire)) std::this_thread::yield();
+    if (worker >= state.size()) return;
     Team team(state, worker);
     try {
       body(team);
@@ -228,7 +237,12 @@ void run_team(int threads, Body&& body) {
   };
   std::vector<std::thread> pool;
   pool.reserve(static_cast<size_t>(size - 1));
-  for (int w = 1; w < size; ++w) pool.emplace_back(run, w);
+  try {
+    for (int w = 1; w < size; ++w) pool.emplace_back(run, w);
+  } catch (const std::system_error&) {
+    state.shrink_to(static_cast<int>(pool.size()) + 1);
+  }
+  gate.store(true, std::memory_order_release);
   run(0);
   for (auto& th : pool) th.join();
   if (state.error()) std::rethrow_exception(state.error());

@@ -1,6 +1,7 @@
 #include "blendcore/structure_aware_transfer.hpp"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <memory>
 #include <mutex>
@@ -24,10 +25,6 @@ namespace blendcore {
 namespace {
 /// Blendshapes per right-hand-side panel of the fast path (see transfer_fast).
 constexpr Index kPanelShapes = 4;
-/// A lone panel is worked by a team of threads only from this many source vertices: below
-/// it the threads' start and meetings cost what the split saves (measured: the 9,409-vertex
-/// face region gains nothing, the 26,719-vertex head 15 %, 105k vertices 40 %).
-constexpr Index kTeamMinVertices = 16000;
 }  // namespace
 
 struct StructureAwareTransfer::Impl {
@@ -252,22 +249,26 @@ struct StructureAwareTransfer::Impl {
     // memory anyway), are worked one at a time by one team of threads that sorts the axes,
     // fills rows, solves split along the elimination tree and scatters rows together.
     const Index widest_panel_bytes = n * 3 * panels.front().shapes * Index(sizeof(double));
-    const bool lone_panel = panels.size() == 1 && n >= kTeamMinVertices;
+    // A lone panel is worked by a team only where splitting its solve pays (16k+ vertices,
+    // CholeskySolver::kSplitMinRows; the face region gains nothing, the head 15 %, 105k
+    // vertices 40 %). Building the split happens here, before any team starts.
+    const bool lone_panel = panels.size() == 1 && factor->prepare_split_solve(available);
     if (available > 1 && (lone_panel || widest_panel_bytes > options.panel_per_thread_bytes)) {
+      factor->prepare_split_solve(available);
       const Index S_max = panels.front().shapes;
       Buffer panel_buffer, sorted_buffer;
       double* const panel = panel_buffer.reserve(n * 3 * S_max);
       double* const sorted = sorted_buffer.reserve(3 * padded);
-      std::vector<detail::RadixScratch> scratch(static_cast<size_t>(available));
+      std::array<detail::RadixScratch, 3> scratch;  // per axis: each axis is one task
       constexpr Index kRowChunk = 2048;
       const Index chunks = (n + kRowChunk - 1) / kRowChunk;
       detail::run_team(available, [&](detail::Team& team) {
         for (const Panel& p : panels) {  // every thread walks the same panels (SPMD)
           const Index S = p.shapes;
           for (Index s = 0; s < S; ++s) {  // shape by shape: one set of sorted axes in memory
-            team.for_each(3, [&](Index axis, int worker) {
+            team.for_each(3, [&](Index axis, int) {
               sort_into(sorted, p.first_shape + s, static_cast<int>(axis),
-                        scratch[static_cast<size_t>(worker)]);
+                        scratch[static_cast<size_t>(axis)]);
             });
             team.for_each(chunks, [&](Index c, int) {
               fill_rows(panel, 3 * S, s, sorted, c * kRowChunk, std::min(n, (c + 1) * kRowChunk));

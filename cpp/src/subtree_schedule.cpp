@@ -5,6 +5,8 @@
 #include <queue>
 #include <utility>
 
+#include "parallel.hpp"
+
 namespace blendcore::detail {
 
 SubtreeSchedule build_subtree_schedule(const LdltFactorView& f, int threads) {
@@ -59,7 +61,7 @@ SubtreeSchedule build_subtree_schedule(const LdltFactorView& f, int threads) {
       heap.emplace(subtree[children[p]], children[p]);
     }
   }
-  if (heap.size() < 2) return out;
+  if (heap.size() < 2) return out;  // nothing to split: an empty (not useful) schedule
 
   // Label every column with its task (−1: top). Tasks are numbered by decreasing work.
   std::vector<Candidate> roots;
@@ -105,10 +107,11 @@ SubtreeSchedule build_subtree_schedule(const LdltFactorView& f, int threads) {
     }
   }
   out.serial_share = total > 0.0 ? serial / total : 1.0;
+  if (!out.useful()) return SubtreeSchedule{};  // keep no memory for a schedule never run
 
   // Row blocks of the by-rows part: cut the top rows (by index) where the entries landing
   // on them reach equal shares.
-  const int blocks = threads;
+  const int blocks = std::min(threads, kMaxRowBlocks);
   std::vector<double> landing(static_cast<size_t>(n), 0.0);
   double landing_total = 0.0;
   for (const ColumnRange& r : out.serial_forward) {
@@ -145,6 +148,37 @@ SubtreeSchedule build_subtree_schedule(const LdltFactorView& f, int threads) {
     }
   }
   return out;
+}
+
+void split_solve(const LdltFactorView& view, const SubtreeSchedule& s, double* X, Index width,
+                 Team& team) {
+  const Index ranges = static_cast<Index>(s.serial_forward.size());
+  std::atomic<Index>* progress = team.shared<std::atomic<Index>>(s.row_blocks, -1);
+  team.for_each(s.tasks(), [&](Index t, int) {
+    const Index first = s.task_start[static_cast<size_t>(t)];
+    ldlt_forward_ranges(view, X, width, s.task_ranges.data() + first,
+                        s.task_start[static_cast<size_t>(t + 1)] - first);
+  });
+  team.each_worker([&](int worker) {
+    for (int block = worker; block < s.row_blocks; block += team.size()) {
+      ldlt_forward_block(view, X, width, s.serial_forward.data(), ranges, s.block_split.data(),
+                         s.row_blocks, block, s.owner.data(), progress);
+    }
+  });
+  team.single([&] {
+    for (const ColumnRange& r : s.serial_forward) {
+      double* x = X + static_cast<Index>(r.column) * width;
+      const double d = view.inv_diag[r.column];
+      for (Index c = 0; c < width; ++c) x[c] = d * x[c];
+    }
+    ldlt_backward_columns(view, X, width, s.top_columns.data(),
+                          static_cast<Index>(s.top_columns.size()));
+  });
+  team.for_each(s.tasks(), [&](Index t, int) {
+    const Index first = s.task_start[static_cast<size_t>(t)];
+    ldlt_backward_columns(view, X, width, s.task_ranges.data() + first,
+                          s.task_start[static_cast<size_t>(t + 1)] - first);
+  });
 }
 
 }  // namespace blendcore::detail

@@ -59,9 +59,24 @@ struct SubtreeSchedule {
   bool useful() const { return tasks() >= 2 && serial_share < 0.5; }
 };
 
-/// Chooses subtrees for `threads` threads: starting from the roots, the heaviest subtree is
-/// split (its root moves to the top, its children become candidates) while the estimated
-/// time, serial work + max(heaviest subtree, subtree work / threads), improves.
+/// Row blocks of the by-rows part at most (each block walks every range of that part, so
+/// more blocks cost more than they save).
+constexpr int kMaxRowBlocks = 8;
+
+/// Chooses subtrees for `threads` threads: starting from the roots, the heaviest candidate
+/// subtree is split (its root moves to the top, its children become candidates) until each
+/// candidate holds at most 1/(2·threads) of the subtree work or the top holds half of all
+/// work; the top rows get min(threads, kMaxRowBlocks) row blocks. A schedule that is not
+/// useful() comes back empty.
 SubtreeSchedule build_subtree_schedule(const LdltFactorView& factor, int threads);
+
+class Team;
+
+/// Solves L D Lᵀ X = B in place (X n by width, row-major) by the schedule, as one step of a
+/// team (parallel.hpp) that every member calls; any team size works (a member takes several
+/// row blocks, lowest first, when the team is smaller than the schedule's block count). The
+/// schedule must be useful(). Bit for bit ldlt_solve_block.
+void split_solve(const LdltFactorView& factor, const SubtreeSchedule& schedule, double* X,
+                 Index width, Team& team);
 
 }  // namespace blendcore::detail

@@ -24,11 +24,12 @@ struct Pieces {
 /// Waits until another block's thread has reached range r: spins (the wait is usually a
 /// few hundred nanoseconds), then yields so a descheduled producer can run.
 inline void wait_for(const std::atomic<Index>& progress, Index r) {
-  for (int spin = 0; progress.load(std::memory_order_acquire) < r; ++spin) {
+  for (int spin = 0; progress.load(std::memory_order_acquire) < r;) {
     if (spin < 8192) {
 #if defined(__x86_64__)
       __builtin_ia32_pause();
 #endif
+      ++spin;
     } else {
       std::this_thread::yield();
     }

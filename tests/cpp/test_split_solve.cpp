@@ -76,21 +76,6 @@ std::vector<double> random_block(Index rows, Index width, int seed) {
   return X;
 }
 
-void expect_split_equals_serial(const SparseMatrix& A, const char* what) {
-  const CholeskySolver solver(A);
-  for (const Index width : {1, 3, 5, 12}) {
-    const std::vector<double> B = random_block(solver.size(), width, int(width));
-    std::vector<double> serial = B;
-    solver.solve_permuted(serial.data(), width);
-    for (const int threads : {2, 3, 4, 7}) {
-      std::vector<double> split = B;
-      solver.solve_permuted(split.data(), width, threads);
-      EXPECT_EQ(std::memcmp(split.data(), serial.data(), split.size() * sizeof(double)), 0)
-          << what << ": width " << width << ", " << threads << " threads";
-    }
-  }
-}
-
 struct Factor {
   Eigen::SimplicialLDLT<SparseMatrix> ldlt;
   Eigen::VectorXd inv_diag;
@@ -103,21 +88,91 @@ struct Factor {
   }
 };
 
+/// The split solve by schedules built for 2, 3, 4 and 7 threads (2 to 7 row blocks), each run
+/// by teams of 1 to 7 threads (a member then takes several blocks), against the one-thread
+/// sweep: memcmp-equal.
+/// Returns how many of the four schedules were useful (and so run).
+int expect_split_equals_serial(const SparseMatrix& A, const char* what, bool splittable) {
+  const Factor f(A);
+  int run = 0;
+  for (const int built_for : {2, 3, 4, 7}) {
+    const detail::SubtreeSchedule s = detail::build_subtree_schedule(f.view, built_for);
+    // A small mesh may have too little independent work for more than two threads: those
+    // schedules may decline (and come back empty), the two-thread one must not.
+    if (built_for == 2 || !splittable) {
+      EXPECT_EQ(s.useful(), splittable) << what << ", schedule for " << built_for;
+    }
+    if (!s.useful()) {
+      EXPECT_EQ(s.tasks(), 0);
+      continue;
+    }
+    ++run;
+    EXPECT_EQ(s.row_blocks, std::min(built_for, detail::kMaxRowBlocks));
+    for (const Index width : {1, 3, 5, 12}) {
+      const std::vector<double> B = random_block(f.view.n, width, int(width));
+      std::vector<double> serial = B;
+      detail::ldlt_solve_block(f.view, serial.data(), width);
+      for (const int team : {1, 2, 3, 7}) {
+        std::vector<double> split = B;
+        detail::run_team(team, [&](detail::Team& t) {
+          detail::split_solve(f.view, s, split.data(), width, t);
+        });
+        EXPECT_EQ(std::memcmp(split.data(), serial.data(), split.size() * sizeof(double)), 0)
+            << what << ": width " << width << ", schedule for " << built_for << ", team of "
+            << team;
+      }
+    }
+  }
+  return run;
+}
+
 }  // namespace
 
 TEST(SplitSolve, BitIdenticalToOneThreadOnMeshes) {
-  expect_split_equals_serial(system_of(test_meshes::sample_neutral()), "sample face");
-  expect_split_equals_serial(system_of(components(7)), "7 components");
-  expect_split_equals_serial(system_of(test_meshes::grid(40, 37, 1.0, 1.0, 0.3)), "grid");
+  expect_split_equals_serial(system_of(test_meshes::sample_neutral()), "sample face", true);
+  // Several components: independent work for 3, 4 (and with 14 of them 7) row blocks too.
+  EXPECT_GE(expect_split_equals_serial(system_of(components(7)), "7 components", true), 3);
+  EXPECT_EQ(expect_split_equals_serial(system_of(components(14)), "14 components", true), 4);
+  expect_split_equals_serial(system_of(test_meshes::grid(40, 37, 1.0, 1.0, 0.3)), "grid", true);
 }
 
 TEST(SplitSolve, BitIdenticalOnDegenerateTrees) {
-  expect_split_equals_serial(system_of(test_meshes::tetrahedron()), "tetrahedron");
-  expect_split_equals_serial(chain(300), "chain");
+  expect_split_equals_serial(chain(300), "chain", false);  // one path: nothing to split
   SparseMatrix D(50, 50);
   D.setIdentity();
   D *= 2.0;
-  expect_split_equals_serial(D, "diagonal");  // no entries in L: all subtrees single columns
+  expect_split_equals_serial(D, "diagonal", true);  // no entries in L: 50 one-column trees
+  // Through the solver: below kSplitMinRows it stays on one thread, and says so.
+  const CholeskySolver small(system_of(test_meshes::tetrahedron()));
+  EXPECT_FALSE(small.prepare_split_solve(4));
+  std::vector<double> X = random_block(small.size(), 3, 1), Y = X;
+  small.solve_permuted(X.data(), 3, 4);
+  small.solve_permuted(Y.data(), 3);
+  EXPECT_EQ(std::memcmp(X.data(), Y.data(), X.size() * sizeof(double)), 0);
+}
+
+TEST(SplitSolve, SolverSplitsALargeMeshBitForBit) {
+  const auto mesh = test_meshes::grid(130, 130, 1.0, 1.0, 0.3);  // 17,161 vertices
+  const CholeskySolver solver(system_of(mesh));
+  ASSERT_GE(solver.size(), CholeskySolver::kSplitMinRows);
+  ASSERT_TRUE(solver.prepare_split_solve(2));
+  for (const Index width : {3, 12}) {
+    const std::vector<double> B = random_block(solver.size(), width, 7);
+    std::vector<double> serial = B;
+    solver.solve_permuted(serial.data(), width);
+    for (const int threads : {2, 3, 5}) {
+      std::vector<double> split = B;
+      solver.solve_permuted(split.data(), width, threads);
+      EXPECT_EQ(std::memcmp(split.data(), serial.data(), split.size() * sizeof(double)), 0)
+          << width << " " << threads;
+    }
+    // solve() with one panel takes the split too: equal to the serial column solve.
+    Eigen::MatrixXd Bm(solver.size(), width);
+    for (Index i = 0; i < solver.size(); ++i) {
+      for (Index c = 0; c < width; ++c) Bm(i, c) = B[static_cast<size_t>(i * width + c)];
+    }
+    EXPECT_EQ((solver.solve(Bm, 2) - solver.solve(Bm, 1)).cwiseAbs().maxCoeff(), 0.0);
+  }
 }
 
 TEST(SplitSolve, ScheduleCoversEveryEntryOnce) {
@@ -155,6 +210,24 @@ TEST(SplitSolve, ScheduleCoversEveryEntryOnce) {
       }
       // A top column is owned by the block that holds its row; deferred tails by none.
       EXPECT_EQ(s.owner[r] >= 0, in_task[range.column] < 0);
+    }
+    // The by-rows entries land on top rows only, each row always in the same block, and the
+    // owner of a top column's range is the block that holds its row.
+    std::vector<int> block_of_row(static_cast<size_t>(n), -1);
+    for (size_t r = 0; r < s.serial_forward.size(); ++r) {
+      const int* split = s.block_split.data() + r * static_cast<size_t>(s.row_blocks + 1);
+      for (int b = 0; b < s.row_blocks; ++b) {
+        for (int p = split[b]; p < split[b + 1]; ++p) {
+          const int row = f.view.inner[p];
+          EXPECT_LT(in_task[row], 0) << "entry lands on a subtree row";
+          if (block_of_row[row] < 0) block_of_row[row] = b;
+          EXPECT_EQ(block_of_row[row], b) << "row " << row << " in two blocks";
+        }
+      }
+    }
+    for (size_t r = 0; r < s.serial_forward.size(); ++r) {
+      const int column = s.serial_forward[r].column;
+      if (s.owner[r] >= 0 && block_of_row[column] >= 0) EXPECT_EQ(s.owner[r], block_of_row[column]);
     }
     for (int a : applied) ASSERT_EQ(a, 1);
     for (int c : scaled) ASSERT_EQ(c, 1);

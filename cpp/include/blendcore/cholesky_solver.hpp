@@ -41,8 +41,9 @@ class CholeskySolver {
   /// thread of its own while A is assembled): row i of A becomes row ordering[i] of the
   /// factor. Throws std::invalid_argument if ordering is not a permutation of 0 … n−1.
   CholeskySolver(const SparseMatrix& A, const Eigen::VectorXi& ordering);
-  /// The same, taking A over: it is released as soon as its permuted lower triangle exists,
-  /// before the factor is allocated (lower peak memory on large meshes).
+  /// The same, taking A over: it is released as soon as its permuted upper triangle exists,
+  /// before the factor is allocated (lower peak memory on large meshes); A is left empty
+  /// even if the factorization then throws.
   CholeskySolver(SparseMatrix&& A, const Eigen::VectorXi& ordering);
   /// The AMD ordering of a symmetric sparsity pattern (both triangles and the diagonal
   /// present; values are ignored): fill_ordering(pattern, FillOrdering::amd).
@@ -76,8 +77,17 @@ class CholeskySolver {
   /// them by row blocks. The result is bit for bit that of the one-thread call.
   void solve_permuted(double* X, Index width, int threads) const;
   /// Internal: the same as one step of a team of threads that every member calls (see
-  /// cpp/src/parallel.hpp), so a caller can put its own phases around it in one team.
+  /// cpp/src/parallel.hpp), so a caller can put its own phases around it in one team. Call
+  /// prepare_split_solve first (outside the team): it builds what the split needs, which may
+  /// allocate and so throw; nothing in here throws.
   void solve_permuted(double* X, Index width, detail::Team& team) const;
+  /// Builds (once) how a solve splits over threads; true if splitting pays for `threads`
+  /// threads (0: all hardware threads), i.e. n ≥ kSplitMinRows and the elimination tree has
+  /// independent subtrees to give out.
+  bool prepare_split_solve(int threads) const;
+  /// Below this size one panel's solve is not split (thread start and barriers cost what the
+  /// split saves: measured on the 9,409-vertex face region; the 26,719-vertex head gains).
+  static constexpr Index kSplitMinRows = 16000;
 
   /// n.
   Index size() const;
