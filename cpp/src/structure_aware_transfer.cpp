@@ -505,17 +505,21 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   ordering_thread.join();
   if (ordering_error) std::rethrow_exception(ordering_error);
   pattern = SparseMatrix();  // not needed any more: free it before the factor is allocated
-  impl->factor = std::make_unique<CholeskySolver>(std::move(system), ordering);
-  const Eigen::VectorXi& perm = impl->factor->permutation();
+  // The per-vertex tables in the factor's order (row ordering[i] holds vertex i; the
+  // ordering is a permutation, fill_ordering checks it), the vertex-order ones released
+  // before the factor is allocated.
   impl->factor_to_vertex.resize(n);
   impl->ranks_f.resize(n, 3);
   impl->lam_K_source_f.resize(n, 3);
   for (Index i = 0; i < n; ++i) {
-    const Index r = perm[i];
+    const Index r = ordering[i];
     impl->factor_to_vertex[r] = static_cast<int>(i);
     impl->ranks_f.row(r) = source_ranks.row(i);
     impl->lam_K_source_f.row(r) = lam_K_source.row(i);
   }
+  source_ranks = Vertices();
+  lam_K_source = Vertices();
+  impl->factor = std::make_unique<CholeskySolver>(std::move(system), ordering);
   impl_ = std::move(impl);
 }
 

@@ -10,8 +10,9 @@
 // Per column j the operations are those of Eigen's sparse triangular solves, in the same
 // order: forward x_i −= L_ij · x_j for the rows i > j of column j, then x_j ← x_j · (1/d_j);
 // backward x_j −= Σ_i L_ij · x_i over the same entries (summed in two interleaved partial
-// sums). Only that summation order and the compiler's fusing of multiply-add (in the
-// AVX2/AVX-512 versions chosen at run time) change rounding: ~1e-16 relative.
+// sums by the fixed-width kernels, in one by the any-width ones). Only that summation order
+// and the compiler's fusing of multiply-add (in the AVX2/AVX-512 versions chosen at run
+// time) change rounding: ~1e-16 relative.
 #pragma once
 
 #include <atomic>
