@@ -70,17 +70,11 @@ CONTENDERS = ["blendcore", "blendcore-reference", "scipy-splu", "scipy-spsolve",
 BASELINES = ["delta", "deformation-transfer", "contact-aware", "expression-cloning", "example-based"]
 BASELINE_MESHES = ("face", "head")  # where the baselines are part of the default contenders
 SKIP_ABOVE = {"deformation-transfer": 1_000_000, "contact-aware": 1_000_000}  # vertices
-# As in benchmarks/paper_tables.py: the 68 Multi-PIE landmarks of the ICT face (face-region
-# vertices, so valid on the head and its subdivisions, which keep the original vertices first),
-# Pyun's 8 key shapes and Saito's closing shapes.
-LANDMARKS = np.array(
-    "1225 1888 1052 367 1719 1722 2199 1447 966 3661 4390 3927 3924 2608 3272 4088 3443 268 493 "
-    "1914 2044 1401 3615 4240 4114 2734 2509 978 4527 4942 4857 1140 2075 1147 4269 3360 1507 1542 "
-    "1537 1528 1518 1511 3742 3751 3756 3721 3725 3732 5708 5695 2081 0 4275 6200 6213 6346 6461 "
-    "5518 5957 5841 5702 5711 5533 6216 6207 6470 5517 5966".split(), dtype=np.int64)
-EXAMPLE_KEYS = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "mouthPucker", "mouthFunnel",
-                "browInnerUp_L", "browInnerUp_R", "cheekPuff_L")
-CONTACT_SHAPES = ("eyeBlink_L", "eyeBlink_R", "mouthClose")
+# The inputs the baselines need, shared with benchmarks/paper_tables.py: the 68 Multi-PIE
+# landmarks of the ICT face (face-region vertices, so valid on the head and its subdivisions,
+# which keep the original vertices first), Pyun's 8 key shapes and Saito's closing shapes.
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from paper_tables import CONTACT_SHAPES, EXAMPLE_KEYS, LANDMARKS  # noqa: E402
 MESHES = ["face", "head", "sub1", "sub2", "sub3"]
 BIG = 300_000  # meshes above this many vertices get fewer repetitions and batched targets
 
