@@ -133,11 +133,11 @@ template <int W>
   for (Index k = count - 1; k >= 0; --k) backward_column<W>(outer, inner, values, X, r[k].column);
 }
 
-template <int W>
-[[gnu::always_inline]] inline void forward_block(const LdltFactorView& f, double* X,
-                                                 const Pieces& p) {
-  const int* inner = f.inner;
-  const double* values = f.values;
+/// Row block p.block of a forward part split by rows: for each range, publish x_j if this
+/// block owns it, wait for another owner, then step(column, begin, end) over the block's
+/// entries. The waiting is the same for every width; `step` is the width's column update.
+template <typename Step>
+[[gnu::always_inline]] inline void walk_block(const Pieces& p, Step&& step) {
   const int stride = p.blocks + 1;
   for (Index r = 0; r < p.count; ++r) {
     const int* split = p.split + r * stride + p.block;
@@ -147,9 +147,19 @@ template <int W>
     }
     if (split[0] == split[1]) continue;
     if (owner >= 0 && owner != p.block) wait_for(p.progress[owner], r);
-    forward_column<W>(inner, values, f.inv_diag, X, p.ranges[r].column, split[0], split[1], false);
+    step(p.ranges[r].column, split[0], split[1]);
   }
   p.progress[p.block].store(p.count, std::memory_order_release);
+}
+
+template <int W>
+[[gnu::always_inline]] inline void forward_block(const LdltFactorView& f, double* X,
+                                                 const Pieces& p) {
+  const int* inner = f.inner;
+  const double* values = f.values;
+  walk_block(p, [&](int j, int begin, int end) {
+    forward_column<W>(inner, values, f.inv_diag, X, j, begin, end, false);
+  });
 }
 
 // Any width: the same loops with a run-time length (for widths without a template).
@@ -211,18 +221,9 @@ template <int W>
 }
 [[gnu::always_inline]] inline void any_forward_block(const LdltFactorView& f, double* X,
                                                      Index W, Pieces p) {
-  const int stride = p.blocks + 1;
-  for (Index r = 0; r < p.count; ++r) {
-    const int* split = p.split + r * stride + p.block;
-    const int owner = p.owner[r];
-    if (owner == p.block) {  // x_j is final: tell the blocks that wait for it
-      p.progress[p.block].store(r, std::memory_order_release);
-    }
-    if (split[0] == split[1]) continue;
-    if (owner >= 0 && owner != p.block) wait_for(p.progress[owner], r);
-    forward_column_any(f, X, W, p.ranges[r].column, split[0], split[1], false);
-  }
-  p.progress[p.block].store(p.count, std::memory_order_release);
+  walk_block(p, [&](int j, int begin, int end) {
+    forward_column_any(f, X, W, j, begin, end, false);
+  });
 }
 
 // One copy of every entry point per instruction set, selected once at run time from the
