@@ -54,9 +54,11 @@ struct CholeskySolver::Impl {
     return schedule;
   }
 
-  /// True if a panel is worth splitting over `threads` threads.
+  /// True if a panel is worth splitting over `threads` threads: the factor is big enough,
+  /// its tree has independent subtrees, and the machine's cores are not already taken.
   bool split_pays(int threads) const {
-    return threads > 1 && view.n >= kSplitMinRows && subtree_schedule().useful();
+    return threads > 1 && view.n >= kSplitMinRows && !detail::machine_is_busy() &&
+           subtree_schedule().useful();
   }
 
   /// One panel on `threads` threads split along the elimination tree, or on this thread

@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <cstdlib>
 #include <deque>
 #include <map>
 #include <memory>
@@ -32,6 +34,41 @@ inline int resolve_thread_count(int requested) {
   if (requested > 0) return requested;
   const unsigned hw = std::thread::hardware_concurrency();
   return hw == 0 ? 1 : static_cast<int>(hw);
+}
+
+/// True when the machine's cores are already taken: the 1-minute load average (read at most
+/// every quarter second) is at least the number of hardware threads. Work split finely
+/// over a team of threads that meet at barriers (the split solve) is then not split: a
+/// member that the scheduler parks stalls the whole team (measured on the head while a
+/// build ran on both cores: 5.4 ms instead of 1.3 ms serial). Where the load average cannot
+/// be read, false. Tests pin the answer through busy_override() (one test-only switch, so
+/// they take the same path on a loaded CI machine).
+inline std::atomic<int>& busy_override() {
+  static std::atomic<int> value{-1};  // −1: measure; 0: never busy; 1: always busy (tests)
+  return value;
+}
+
+inline bool machine_is_busy() {
+  const int forced = busy_override().load(std::memory_order_relaxed);
+  if (forced >= 0) return forced == 1;
+#if defined(__unix__) || defined(__APPLE__)
+  using Clock = std::chrono::steady_clock;
+  static std::atomic<Clock::rep> checked{0};  // 0: never (the clock starts at boot)
+  static std::atomic<bool> busy{false};
+  const Clock::rep now = Clock::now().time_since_epoch().count();
+  const Clock::rep every =
+      std::chrono::duration_cast<Clock::duration>(std::chrono::milliseconds(250)).count();
+  Clock::rep last = checked.load(std::memory_order_relaxed);
+  if ((last == 0 || now - last >= every) && checked.compare_exchange_strong(last, now)) {
+    double load[1];
+    const unsigned hw = std::thread::hardware_concurrency();
+    busy.store(getloadavg(load, 1) == 1 && hw > 0 && load[0] >= static_cast<double>(hw),
+               std::memory_order_relaxed);
+  }
+  return busy.load(std::memory_order_relaxed);
+#else
+  return false;
+#endif
 }
 
 /// Runs task(t, worker) for t = 0 … count−1 on up to `threads` threads (the calling thread

@@ -151,11 +151,27 @@ TEST(SplitSolve, BitIdenticalOnDegenerateTrees) {
   EXPECT_EQ(std::memcmp(X.data(), Y.data(), X.size() * sizeof(double)), 0);
 }
 
+/// Pins machine_is_busy() for a test (the split path must not depend on the CI's load).
+struct PinnedLoad {
+  explicit PinnedLoad(bool busy) { detail::busy_override() = busy ? 1 : 0; }
+  ~PinnedLoad() { detail::busy_override() = -1; }
+};
+
 TEST(SplitSolve, SolverSplitsALargeMeshBitForBit) {
+  const PinnedLoad quiet(false);
   const auto mesh = test_meshes::grid(130, 130, 1.0, 1.0, 0.3);  // 17,161 vertices
   const CholeskySolver solver(system_of(mesh));
   ASSERT_GE(solver.size(), CholeskySolver::kSplitMinRows);
   ASSERT_TRUE(solver.prepare_split_solve(2));
+  {
+    const PinnedLoad busy(true);  // a busy machine: no split, the same answer
+    EXPECT_FALSE(solver.prepare_split_solve(2));
+    std::vector<double> a = random_block(solver.size(), 3, 3), b = a;
+    solver.solve_permuted(a.data(), 3, 2);
+    solver.solve_permuted(b.data(), 3);
+    EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0);
+  }
+  detail::busy_override() = 0;
   for (const Index width : {3, 12}) {
     const std::vector<double> B = random_block(solver.size(), width, 7);
     std::vector<double> serial = B;
@@ -286,6 +302,7 @@ TEST(SplitSolve, SingleTransferIsTheSameForEveryThreadCount) {
 }
 
 TEST(SplitSolve, ConcurrentSingleTransfersOnALargeMeshAgreeWithSerialOnes) {
+  const PinnedLoad quiet(false);
   // 17k vertices: above the size where a lone panel is split over a team. Four callers at
   // once, each with its own team, share the lazily built schedule and look-up table.
   const auto mesh = test_meshes::grid(130, 130, 1.0, 1.0, 0.3);

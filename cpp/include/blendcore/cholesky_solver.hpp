@@ -82,8 +82,10 @@ class CholeskySolver {
   /// allocate and so throw; nothing in here throws.
   void solve_permuted(double* X, Index width, detail::Team& team) const;
   /// Builds (once) how a solve splits over threads; true if splitting pays for `threads`
-  /// threads (0: all hardware threads), i.e. n ≥ kSplitMinRows and the elimination tree has
-  /// independent subtrees to give out.
+  /// threads (0: all hardware threads), i.e. n ≥ kSplitMinRows, the elimination tree has
+  /// independent subtrees to give out, and the machine is not already busy (its 1-minute
+  /// load average below its hardware thread count: a team whose member the scheduler parks
+  /// stalls at its barriers). The result is bit for bit the same either way.
   bool prepare_split_solve(int threads) const;
   /// Below this size one panel's solve is not split (thread start and barriers cost what the
   /// split saves: measured on the 9,409-vertex face region; the 26,719-vertex head gains).
