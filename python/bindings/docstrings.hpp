@@ -93,7 +93,10 @@ neutral itself transfers to the source unchanged.
 method="fast" (default: radix-sorted look-ups and a blocked, multi-threaded solve) or
 "reference" (a CdfTable per reference and Eigen's per-column SimplicialLDLT solve, the
 correctness reference); both give the same result to rounding (~1e-15 relative).
-threads: 0 uses every hardware thread, 1 only the calling one (fast path only).)";
+threads: 0 uses every hardware thread, 1 only the calling one (fast path only). On a mesh
+of 16,000+ vertices a single blendshape's solve is split over the threads along the
+factor's elimination tree (unless the machine is already busy); results are bit-identical
+whatever the thread count.)";
 
 inline constexpr const char* transfer_many = R"(transfer_many(references, reference_neutral=None, method="fast", threads=0) -> ndarray (k, n, 3)
 
