@@ -252,9 +252,9 @@ struct StructureAwareTransfer::Impl {
     // A lone panel is worked by a team only where splitting its solve pays (16k+ vertices,
     // CholeskySolver::kSplitMinRows; the face region gains nothing, the head 15 %, 105k
     // vertices 40 %). Building the split happens here, before any team starts.
-    const bool lone_panel = panels.size() == 1 && factor->prepare_split_solve(available);
+    const bool split_pays = available > 1 && factor->prepare_split_solve(available);
+    const bool lone_panel = panels.size() == 1 && split_pays;
     if (available > 1 && (lone_panel || widest_panel_bytes > options.panel_per_thread_bytes)) {
-      factor->prepare_split_solve(available);
       const Index S_max = panels.front().shapes;
       Buffer panel_buffer, sorted_buffer;
       double* const panel = panel_buffer.reserve(n * 3 * S_max);
