@@ -1,5 +1,6 @@
 #include "mesh_file_check.hpp"
 
+#include <climits>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -677,9 +678,20 @@ bool obj_face_line_would_assert(const std::string& line, size_t start) {
   Tokens corners(line, start);
   std::string corner;
   bool has_vertex = false;
+  // Whether `std::istringstream(s) >> int` succeeds: an optional sign, at least one digit,
+  // and a value that fits an int (an overflowing one fails, so OpenMesh skips that corner:
+  // "f 77777777777 /1" then reaches the texture index with no vertex).
   auto parses_as_int = [](const std::string& s) {
+    const bool negative = !s.empty() && s[0] == '-';
     size_t i = (!s.empty() && (s[0] == '-' || s[0] == '+')) ? 1 : 0;
-    return i < s.size() && s[i] >= '0' && s[i] <= '9';
+    if (i >= s.size() || s[i] < '0' || s[i] > '9') return false;
+    const long long limit = negative ? -static_cast<long long>(INT_MIN) : INT_MAX;
+    long long value = 0;
+    for (; i < s.size() && s[i] >= '0' && s[i] <= '9'; ++i) {
+      value = 10 * value + (s[i] - '0');
+      if (value > limit) return false;
+    }
+    return true;
   };
   while (corners.next(corner)) {
     int component = 0;

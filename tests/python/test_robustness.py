@@ -379,6 +379,9 @@ BAD_FILES = {
     "obj out-of-range index": (".obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", r"could be read"),
     "obj zero index": (".obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", r"could be read"),
     "obj texture before vertex": (".obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf /1 2 3\n", r"no vertex index"),
+    # a vertex index that overflows int is skipped by OpenMesh, so "/1" then has no vertex
+    "obj overflowing index then texture": (".obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 77777777777777777777 /1 2 3\n",
+                                           r"no vertex index"),
     "obj NaN": (".obj", b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n", r"could be read"),
     "obj overflow": (".obj", b"v 0 0 0\nv 1e999 0 0\nv 0 1 0\nf 1 2 3\n", r"could be read|non-finite"),
     "obj duplicate face": (".obj", TRIANGLE[".obj"] + b"f 1 2 3\n", r"non-manifold"),
