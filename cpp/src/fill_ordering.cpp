@@ -10,6 +10,7 @@
 #include "blendcore/errors.hpp"
 #include "blendcore/validation.hpp"
 #include "fill_ordering_internal.hpp"
+#include "sorted_buckets.hpp"
 
 #if BLENDCORE_HAVE_METIS
 #include <metis.h>
@@ -140,18 +141,7 @@ Graph adjacency(const SparseMatrix& pattern) {
   // Each edge of a symmetric pattern arrives twice (from (r, c) and from (c, r)): sort each
   // list and keep one copy, compacting in place.
   Graph graph;
-  graph.xadj.resize(static_cast<size_t>(n + 1));
-  graph.xadj[0] = 0;
-  size_t kept = 0;
-  for (Index i = 0; i < n; ++i) {
-    auto first = neighbours.begin() + start[static_cast<size_t>(i)];
-    auto last = neighbours.begin() + start[static_cast<size_t>(i + 1)];
-    std::sort(first, last);
-    last = std::unique(first, last);
-    for (auto it = first; it != last; ++it) neighbours[kept++] = *it;
-    graph.xadj[static_cast<size_t>(i + 1)] = static_cast<idx_t>(kept);
-  }
-  neighbours.resize(kept);
+  detail::sort_unique_buckets(neighbours, start, n, graph.xadj);
   graph.adjncy = std::move(neighbours);
   return graph;
 }

@@ -19,6 +19,7 @@
 #include "parallel.hpp"
 #include "quantile.hpp"
 #include "radix_sort.hpp"
+#include "sorted_buckets.hpp"
 
 namespace blendcore {
 
@@ -381,21 +382,13 @@ SparseMatrix mesh_pattern(const FacesRef& F, Index n) {
       rows[static_cast<size_t>(at[static_cast<size_t>(b)]++)] = a;
     }
   }
+  std::vector<int> outer;
+  detail::sort_unique_buckets(rows, start, n, outer);
+  const Index kept = static_cast<Index>(rows.size());
   SparseMatrix pattern(n, n);
-  std::vector<int> outer(static_cast<size_t>(n + 1), 0);
-  Index kept = 0;
-  for (Index c = 0; c < n; ++c) {
-    auto first = rows.begin() + start[static_cast<size_t>(c)];
-    auto last = rows.begin() + start[static_cast<size_t>(c + 1)];
-    std::sort(first, last);
-    last = std::unique(first, last);
-    for (auto it = first; it != last; ++it) rows[static_cast<size_t>(kept++)] = *it;
-    outer[static_cast<size_t>(c + 1)] = static_cast<int>(kept);
-  }
-  pattern.resize(n, n);
   pattern.resizeNonZeros(kept);
   std::copy(outer.begin(), outer.end(), pattern.outerIndexPtr());
-  std::copy(rows.begin(), rows.begin() + kept, pattern.innerIndexPtr());
+  std::copy(rows.begin(), rows.end(), pattern.innerIndexPtr());
   std::fill(pattern.valuePtr(), pattern.valuePtr() + kept, 1.0);
   return pattern;
 }
