@@ -7,7 +7,8 @@
 // Six passes of 11-bit digits; a pass whose digit is the same for every key is skipped.
 // radix_sort_values sorts a column whose values are all exactly float32 (as rigs stored in
 // float32 are) as 32-bit keys instead: three passes over half the bytes.
-// O(n) time, no comparisons, no branches on the data.
+// O(n) time, no comparisons, no branches on the data. The key sweep also tells whether every
+// value is finite, which is how the fast transfer path validates its references.
 #pragma once
 
 #include <cstdint>
@@ -27,13 +28,15 @@ struct RadixScratch {
 };
 
 /// Sorts the n values values[0], values[stride], …, values[(n−1)·stride] ascending and writes
-/// them contiguously to out[0 … n−1]. `values` must be finite.
-void radix_sort_values(const double* values, Index n, Index stride, double* out,
+/// them contiguously to out[0 … n−1]. Returns false if a value is inf or NaN (found in the
+/// sweep that builds the keys, so a caller need not check its input beforehand); out then
+/// holds the values in an unspecified order.
+bool radix_sort_values(const double* values, Index n, Index stride, double* out,
                        RadixScratch& scratch);
 
 /// The same, but also returns the permutation: order[r] is the index (0 … n−1) of the value of
 /// rank r. Stable: equal values keep their index order (as std::stable_sort would).
-void radix_sort_order(const double* values, Index n, Index stride, double* out,
+bool radix_sort_order(const double* values, Index n, Index stride, double* out,
                       std::int32_t* order, RadixScratch& scratch);
 
 }  // namespace blendcore::detail

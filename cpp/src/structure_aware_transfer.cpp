@@ -16,6 +16,7 @@
 #include "blendcore/validation.hpp"
 #include "fill_ordering_internal.hpp"
 #include "hat_gradients.hpp"
+#include "huge_pages.hpp"
 #include "parallel.hpp"
 #include "quantile.hpp"
 #include "radix_sort.hpp"
@@ -26,6 +27,22 @@ namespace blendcore {
 namespace {
 /// Blendshapes per right-hand-side panel of the fast path (see transfer_fast).
 constexpr Index kPanelShapes = 4;
+
+/// Every coordinate of a validated stack of shape_count blendshapes must be finite; a bad one
+/// is named by its index ("references[7] has a non-finite coordinate ..."), or as
+/// "reference_V" when `single` (transfer()).
+void validate_reference_values(const VerticesRef& references, Index shape_count, bool single) {
+  if (single) {
+    validate_vertices(references, "reference_V");
+    return;
+  }
+  if (shape_count == 0) return;
+  const Index n_r = references.rows() / shape_count;
+  for (Index k = 0; k < shape_count; ++k) {
+    const std::string item = "references[" + std::to_string(k) + "]";
+    validate_vertices(references.middleRows(k * n_r, n_r), item.c_str());
+  }
+}
 }  // namespace
 
 struct StructureAwareTransfer::Impl {
@@ -132,8 +149,12 @@ struct StructureAwareTransfer::Impl {
   }
 
   /// The fast path; same result as transfer_stacked. neutral_V may be null (absolute mode).
+  /// The references' values are checked for inf and NaN by the sorts (radix_sort_values), not
+  /// in a sweep of their own (a batch onto the head is 34 MB, and the sorts read it anyway):
+  /// if one is found, validate_reference_values names it once the threads are done.
   Vertices transfer_fast(const VerticesRef& references, Index shape_count,
-                         const VerticesRef* neutral_V, const TransferOptions& options) const {
+                         const VerticesRef* neutral_V, const TransferOptions& options,
+                         bool single) const {
     const Index n = source.rows();
     if (shape_count == 0) return Vertices(0, 3);
     const Index n_r = references.rows() / shape_count;
@@ -187,6 +208,7 @@ struct StructureAwareTransfer::Impl {
         if (count > size) {
           data.reset(new double[static_cast<size_t>(count)]);
           size = count;
+          detail::advise_huge_pages(data.get(), static_cast<size_t>(count) * sizeof(double));
         }
         return data.get();
       }
@@ -196,8 +218,10 @@ struct StructureAwareTransfer::Impl {
       detail::RadixScratch scratch;
     };
     Vertices out(n * shape_count, 3);
+    detail::advise_huge_pages(out.data(), static_cast<size_t>(out.size()) * sizeof(double));
     const Index stride = references.rowStride();
-    std::atomic<bool> finite{true};
+    std::atomic<bool> finite{true};        // the solution
+    std::atomic<bool> finite_input{true};  // the references, as their sorts find them
     const Index padded = n_r + 1;
     auto reference_axis = [&](Index shape, int axis) {
       return references.data() + shape * n_r * stride + axis;
@@ -222,7 +246,9 @@ struct StructureAwareTransfer::Impl {
     // Sorts axis `axis` of global shape `shape` into sorted + axis·padded and pads it.
     auto sort_into = [&](double* sorted, Index shape, int axis, detail::RadixScratch& scratch) {
       double* column = sorted + axis * padded;
-      detail::radix_sort_values(reference_axis(shape, axis), n_r, stride, column, scratch);
+      if (!detail::radix_sort_values(reference_axis(shape, axis), n_r, stride, column, scratch)) {
+        finite_input = false;
+      }
       column[n_r] = column[n_r - 1];
     };
     // Solution rows [begin, end) of a panel of S shapes (the first is global shape `first`)
@@ -300,6 +326,10 @@ struct StructureAwareTransfer::Impl {
         if (!scatter_rows(panel, p.shapes, p.first_shape, 0, n)) finite = false;
       });
     }
+    if (!finite_input) {
+      validate_reference_values(references, shape_count, single);  // throws, naming the value
+      throw std::invalid_argument("references have a non-finite coordinate");
+    }
     if (!finite) {
       throw NumericalError("blendcore: the sparse solve produced non-finite values");
     }
@@ -309,23 +339,25 @@ struct StructureAwareTransfer::Impl {
   /// Solves (I + λK) X = B for an n by c right-hand side (columns independent).
   Eigen::MatrixXd solve(const Eigen::MatrixXd& rhs) const { return factor->solve(rhs); }
 
-  Vertices run(const VerticesRef& references, Index shape_count,
-               const VerticesRef* neutral_V, const TransferOptions& options) const {
+  /// `references` has passed validate_reference_layout; `single`: it came from transfer().
+  Vertices run(const VerticesRef& references, Index shape_count, const VerticesRef* neutral_V,
+               const TransferOptions& options, bool single) const {
     if (options.method == TransferMethod::reference) {
+      validate_reference_values(references, shape_count, single);
       if (neutral_V == nullptr) return transfer_stacked(references, shape_count, nullptr);
       const CdfTable neutral(*neutral_V);
       return transfer_stacked(references, shape_count, &neutral);
     }
-    return transfer_fast(references, shape_count, neutral_V, options);
+    return transfer_fast(references, shape_count, neutral_V, options, single);
   }
 };
 
 namespace {
 
-// A stack of shape_count blendshapes; each is checked on its own so that a bad one is
-// named by its index ("references[7] has a non-finite coordinate ...").
-void validate_reference_block(const VerticesRef& references, Index shape_count,
-                              const char* name) {
+// The layout of a stack of shape_count blendshapes (3 columns, equal vertex counts); the
+// values are checked by validate_reference_values (the fast path: by its sorts).
+void validate_reference_layout(const VerticesRef& references, Index shape_count,
+                               const char* name) {
   if (references.cols() != 3) {
     throw std::invalid_argument(std::string(name) + " must have 3 columns (x, y, z), got shape " +
                                 shape_string(references.rows(), references.cols()));
@@ -337,11 +369,6 @@ void validate_reference_block(const VerticesRef& references, Index shape_count,
     out << name << " must stack shape_count = " << shape_count
         << " blendshapes of equal vertex count (>= 1), got " << references.rows() << " rows";
     throw std::invalid_argument(out.str());
-  }
-  const Index n_r = references.rows() / shape_count;
-  for (Index k = 0; k < shape_count; ++k) {
-    const std::string item = std::string(name) + "[" + std::to_string(k) + "]";
-    validate_vertices(references.middleRows(k * n_r, n_r), item.c_str());
   }
 }
 
@@ -542,31 +569,31 @@ Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references, In
 
 Vertices StructureAwareTransfer::transfer(const VerticesRef& reference_V,
                                           const TransferOptions& options) const {
-  validate_vertices(reference_V, "reference_V");
-  return impl_->run(reference_V, 1, nullptr, options);
+  validate_vertex_shape(reference_V, "reference_V");
+  return impl_->run(reference_V, 1, nullptr, options, /*single=*/true);
 }
 
 Vertices StructureAwareTransfer::transfer(const VerticesRef& reference_V,
                                           const VerticesRef& reference_neutral,
                                           const TransferOptions& options) const {
-  validate_vertices(reference_V, "reference_V");
+  validate_vertex_shape(reference_V, "reference_V");
   validate_neutral(reference_neutral, reference_V.rows());
-  return impl_->run(reference_V, 1, &reference_neutral, options);
+  return impl_->run(reference_V, 1, &reference_neutral, options, /*single=*/true);
 }
 
 Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references, Index shape_count,
                                                const TransferOptions& options) const {
-  validate_reference_block(references, shape_count, "references");
-  return impl_->run(references, shape_count, nullptr, options);
+  validate_reference_layout(references, shape_count, "references");
+  return impl_->run(references, shape_count, nullptr, options, /*single=*/false);
 }
 
 Vertices StructureAwareTransfer::transfer_many(const VerticesRef& references, Index shape_count,
                                                const VerticesRef& reference_neutral,
                                                const TransferOptions& options) const {
-  validate_reference_block(references, shape_count, "references");
+  validate_reference_layout(references, shape_count, "references");
   validate_neutral(reference_neutral, shape_count > 0 ? references.rows() / shape_count
                                                      : reference_neutral.rows());
-  return impl_->run(references, shape_count, &reference_neutral, options);
+  return impl_->run(references, shape_count, &reference_neutral, options, /*single=*/false);
 }
 
 std::vector<Vertices> StructureAwareTransfer::transfer_many(

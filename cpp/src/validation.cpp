@@ -17,11 +17,15 @@ std::string shape_string(Index rows, Index cols) {
   return out.str();
 }
 
-void validate_vertices(const VerticesRef& V, const char* name) {
+void validate_vertex_shape(const VerticesRef& V, const char* name) {
   if (V.cols() != 3 || V.rows() < 1) {
     throw std::invalid_argument(std::string(name) + " must have shape (n, 3) with n >= 1, got " +
                                 shape_string(V.rows(), V.cols()));
   }
+}
+
+void validate_vertices(const VerticesRef& V, const char* name) {
+  validate_vertex_shape(V, name);
   // A fast sweep first (an OR over the exponent bits, which vectorizes); only if it finds a
   // non-finite value is the array searched again for the first one, to name it.
   const auto non_finite = [](double v) {

@@ -2,8 +2,13 @@
 #include <blendcore/structure_aware_transfer.hpp>
 #include <gtest/gtest.h>
 
+#include <limits>
+#include <sstream>
+#include <string>
 #include <thread>
 #include <vector>
+
+#include "expect_invalid.hpp"
 
 #include "test_meshes.hpp"
 
@@ -96,4 +101,60 @@ TEST(StructureAwareTransfer, RejectsBadInput) {
   EXPECT_THROW(solver.transfer(mesh.V, mesh.V.topRows(3)), std::invalid_argument);
   EXPECT_THROW(solver.transfer_many(mesh.V, 3), std::invalid_argument);  // 16 rows, 3 shapes
   EXPECT_THROW(solver.maintain_gradients(mesh.V.topRows(4)), std::invalid_argument);
+}
+
+// The fast path finds inf and NaN in the sweep that builds its sort keys (radix_sort.hpp)
+// rather than in a validation pass of its own; every way through it must still name the
+// blendshape, vertex and axis: float32-exact columns (32-bit keys) and others (64-bit), one
+// thread and several, panels per thread and a team (forced by panel_per_thread_bytes = 0),
+// single transfers and batches, absolute and relative mode, and the reference path.
+TEST(StructureAwareTransfer, NamesNonFiniteReferencesOnEveryPath) {
+  using test_support::expect_invalid;
+  const double bad_values[] = {std::numeric_limits<double>::quiet_NaN(),
+                               std::numeric_limits<double>::infinity(),
+                               -std::numeric_limits<double>::infinity()};
+  for (const bool large : {false, true}) {  // 16 vertices; 17,161 (a lone panel's team path)
+    const auto mesh = large ? test_meshes::grid(130, 130, 1.0, 1.0, 0.3) : test_meshes::grid(3, 3);
+    const StructureAwareTransfer solver(mesh.V, mesh.F);
+    const Index n = mesh.V.rows();
+    for (const bool float32 : {false, true}) {
+      Vertices shape = bulge(mesh.V, 0.1);
+      if (float32) shape = shape.cast<float>().cast<double>();
+      for (const double bad : bad_values) {
+        const Index vertex = n - 1 - n / 3;
+        Vertices broken = shape;
+        broken(vertex, 1) = bad;
+        RowMatrixXd stack(3 * n, 3);
+        stack << shape, shape, broken;
+        const std::string where =
+            "has a non-finite coordinate (" + [&] {
+              std::ostringstream v;
+              v << bad;
+              return v.str();
+            }() + ") at vertex " + std::to_string(vertex) + ", axis 1";
+        for (const TransferMethod method : {TransferMethod::fast, TransferMethod::reference}) {
+          for (const int threads : {1, 2}) {
+            for (const Index panel_bytes : {Index(48) << 20, Index(0)}) {
+              TransferOptions options;
+              options.method = method;
+              options.threads = threads;
+              options.panel_per_thread_bytes = panel_bytes;
+              SCOPED_TRACE(std::string(to_string(method)) + " threads " + std::to_string(threads) +
+                           " n " + std::to_string(n) + (float32 ? " float32" : " float64") +
+                           " panel bytes " + std::to_string(panel_bytes));
+              expect_invalid([&] { solver.transfer(broken, options); }, "reference_V " + where);
+              expect_invalid([&] { solver.transfer(broken, shape, options); },
+                             "reference_V " + where);
+              expect_invalid([&] { solver.transfer_many(stack, 3, options); },
+                             "references[2] " + where);
+              expect_invalid([&] { solver.transfer_many(stack, 3, shape, options); },
+                             "references[2] " + where);
+            }
+          }
+        }
+      }
+    }
+    // The same references without the bad value go through on the fast path.
+    EXPECT_NO_THROW(solver.transfer(bulge(mesh.V, 0.1)));
+  }
 }

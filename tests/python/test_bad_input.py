@@ -113,3 +113,23 @@ def test_bad_intermediate_and_metric_inputs(solver):
 def test_no_nan_ever_comes_back(solver):
     o = solver.transfer(V * 1e6)
     assert np.isfinite(o).all()
+
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_non_finite_reference_named_on_every_path(solver, method, bad, dtype):
+    # The fast path finds inf and NaN while building its sort keys, not in a pass of its own:
+    # the message must still name the blendshape, vertex and axis, for float32-exact
+    # coordinates (sorted as 32-bit keys) and others alike.
+    shape = (V + 0.1 * np.sin(7.0 * V)).astype(dtype).astype(np.float64)
+    broken = shape.copy()
+    broken[11, 2] = bad
+    where = rf"has a non-finite coordinate \({'nan' if np.isnan(bad) else ('-inf' if bad < 0 else 'inf')}\) at vertex 11, axis 2"
+    with pytest.raises(ValueError, match="reference_V " + where):
+        solver.transfer(broken, method=method)
+    with pytest.raises(ValueError, match=r"references\[2\] " + where):
+        solver.transfer_many(np.stack([shape, shape, broken]), method=method)
+    with pytest.raises(ValueError, match=r"references\[2\] " + where):
+        solver.transfer_many(np.stack([shape, shape, broken]), reference_neutral=shape,
+                             method=method)

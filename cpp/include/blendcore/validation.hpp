@@ -14,6 +14,9 @@ namespace blendcore {
 
 /// V must be n by 3 with n >= 1 and every coordinate finite.
 void validate_vertices(const VerticesRef& V, const char* name);
+/// Only the shape half of validate_vertices (n by 3, n >= 1), for callers that find
+/// non-finite values in a sweep of their own (the fast transfer path's sorts).
+void validate_vertex_shape(const VerticesRef& V, const char* name);
 
 /// F must be m by 3 with m >= 1 and every index in [0, vertex_count).
 void validate_faces(const FacesRef& F, Index vertex_count, const char* name);
