@@ -1,6 +1,6 @@
-// Internal: compacting adjacency lists gathered bucket by bucket (the mesh pattern of the
-// structure-aware transfer, the METIS graph of a sparsity pattern): each bucket's values are
-// sorted, repeats dropped, and the buckets moved together in place.
+// Internal: compacting adjacency lists gathered bucket by bucket (the METIS graph of a
+// sparsity pattern): each bucket's values are sorted, repeats dropped, and the buckets moved
+// together in place.
 #pragma once
 
 #include <algorithm>

@@ -20,7 +20,6 @@
 #include "parallel.hpp"
 #include "quantile.hpp"
 #include "radix_sort.hpp"
-#include "sorted_buckets.hpp"
 
 namespace blendcore {
 
@@ -389,34 +388,59 @@ namespace {
 /// The sparsity pattern of I + λK (values 1): the diagonal and both directions of every edge
 /// of F, columns sorted. It depends on F alone, so its fill-reducing ordering can be computed
 /// on another thread while K is assembled.
+///
+/// Built without sorting: vertex i's neighbours (itself and the corners of its faces) are
+/// collected once each with a marker array, in no particular order; the pattern is symmetric,
+/// so column v is {i : v is a neighbour of i}, and writing those i in ascending order (one
+/// counting-sort transposition) gives sorted columns whose sizes are the neighbour counts.
 SparseMatrix mesh_pattern(const FacesRef& F, Index n) {
-  std::vector<int> start(static_cast<size_t>(n + 1), 0);
-  for (Index i = 0; i < n; ++i) ++start[static_cast<size_t>(i + 1)];
-  for (Index f = 0; f < F.rows(); ++f) {
-    for (int j = 0; j < 3; ++j) {
-      ++start[static_cast<size_t>(F(f, j)) + 1];
-      ++start[static_cast<size_t>(F(f, (j + 1) % 3)) + 1];
+  const Index m = F.rows();
+  // The faces around each vertex (a counting sort of the 3m corners by vertex).
+  std::vector<int> face_start(static_cast<size_t>(n + 1), 0);
+  for (Index f = 0; f < m; ++f) {
+    for (int j = 0; j < 3; ++j) ++face_start[static_cast<size_t>(F(f, j)) + 1];
+  }
+  for (Index i = 0; i < n; ++i) face_start[static_cast<size_t>(i + 1)] += face_start[static_cast<size_t>(i)];
+  std::vector<int> faces_of(static_cast<size_t>(3 * m));
+  {
+    std::vector<int> at(face_start.begin(), face_start.end() - 1);
+    for (Index f = 0; f < m; ++f) {
+      for (int j = 0; j < 3; ++j) faces_of[static_cast<size_t>(at[static_cast<size_t>(F(f, j))]++)] = int(f);
     }
   }
-  for (Index i = 0; i < n; ++i) start[static_cast<size_t>(i + 1)] += start[static_cast<size_t>(i)];
-  std::vector<int> rows(static_cast<size_t>(start[static_cast<size_t>(n)]));
-  std::vector<int> at(start.begin(), start.end() - 1);
-  for (Index i = 0; i < n; ++i) rows[static_cast<size_t>(at[static_cast<size_t>(i)]++)] = int(i);
-  for (Index f = 0; f < F.rows(); ++f) {
-    for (int j = 0; j < 3; ++j) {
-      const int a = F(f, j), b = F(f, (j + 1) % 3);
-      rows[static_cast<size_t>(at[static_cast<size_t>(a)]++)] = b;
-      rows[static_cast<size_t>(at[static_cast<size_t>(b)]++)] = a;
+  // Each vertex's distinct neighbours, itself included, unordered (branch-free: a candidate is
+  // always written and kept only if the marker says it is new).
+  std::vector<int> outer(static_cast<size_t>(n + 1), 0);
+  std::vector<int> neighbours(static_cast<size_t>(3 * m + n + 2));  // ≤ 2 per corner + self
+  std::vector<int> mark(static_cast<size_t>(n), -1);
+  size_t count = 0;
+  for (Index i = 0; i < n; ++i) {
+    const int self = static_cast<int>(i);
+    mark[static_cast<size_t>(i)] = self;
+    neighbours[count++] = self;
+    for (int k = face_start[static_cast<size_t>(i)]; k < face_start[static_cast<size_t>(i + 1)]; ++k) {
+      const Index f = faces_of[static_cast<size_t>(k)];
+      for (int j = 0; j < 3; ++j) {
+        const int v = F(f, j);
+        if (count + 1 >= neighbours.size()) neighbours.resize(2 * neighbours.size());
+        neighbours[count] = v;
+        count += mark[static_cast<size_t>(v)] != self;
+        mark[static_cast<size_t>(v)] = self;
+      }
     }
+    outer[static_cast<size_t>(i + 1)] = static_cast<int>(count);
   }
-  std::vector<int> outer;
-  detail::sort_unique_buckets(rows, start, n, outer);
-  const Index kept = static_cast<Index>(rows.size());
   SparseMatrix pattern(n, n);
-  pattern.resizeNonZeros(kept);
+  pattern.resizeNonZeros(static_cast<Index>(count));
   std::copy(outer.begin(), outer.end(), pattern.outerIndexPtr());
-  std::copy(rows.begin(), rows.end(), pattern.innerIndexPtr());
-  std::fill(pattern.valuePtr(), pattern.valuePtr() + kept, 1.0);
+  int* inner = pattern.innerIndexPtr();
+  std::vector<int> at(outer.begin(), outer.end() - 1);
+  for (Index i = 0; i < n; ++i) {
+    for (int k = outer[static_cast<size_t>(i)]; k < outer[static_cast<size_t>(i + 1)]; ++k) {
+      inner[at[static_cast<size_t>(neighbours[static_cast<size_t>(k)])]++] = static_cast<int>(i);
+    }
+  }
+  std::fill(pattern.valuePtr(), pattern.valuePtr() + count, 1.0);
   return pattern;
 }
 
@@ -456,13 +480,36 @@ SparseMatrix assemble_energy(const VerticesRef& V, const FacesRef& F,
   return K;
 }
 
+/// K s as Eigen's K * s computes it, bit for bit (row i accumulates K(i, j) s_j column after
+/// column, from zero; K assembled by assemble_energy is symmetric only to rounding, so
+/// gathering rows instead would differ), without its per-entry cost for a dynamic-width
+/// row-major right-hand side (2–4 ms on the head, this loop 0.3 ms).
+Vertices product_with_vertices(const SparseMatrix& K, const VerticesRef& s) {
+  const Index n = K.cols();
+  Vertices out = Vertices::Zero(n, 3);
+  const int* outer = K.outerIndexPtr();
+  const int* inner = K.innerIndexPtr();
+  const double* values = K.valuePtr();
+  for (Index j = 0; j < n; ++j) {
+    const double x = s(j, 0), y = s(j, 1), z = s(j, 2);
+    for (int p = outer[j]; p < outer[j + 1]; ++p) {
+      const double v = values[p];
+      double* row = out.data() + static_cast<Index>(inner[p]) * 3;
+      row[0] += v * x;
+      row[1] += v * y;
+      row[2] += v * z;
+    }
+  }
+  return out;
+}
+
 /// I + λK in the mesh pattern, entry for entry as identity + lam * K computes it, and (if
 /// asked) λKs as lam * (K * s).
 SparseMatrix system_matrix_of(const VerticesRef& V, const FacesRef& F, double lam,
                               GradientWeighting weighting, const SparseMatrix& pattern,
                               Vertices* lam_K_source) {
   SparseMatrix system = assemble_energy(V, F, weighting, pattern);
-  if (lam_K_source != nullptr) *lam_K_source = lam * (system * V);
+  if (lam_K_source != nullptr) *lam_K_source = lam * product_with_vertices(system, V);
   const Index n = system.cols();
   for (Index c = 0; c < n; ++c) {
     for (SparseMatrix::InnerIterator it(system, c); it; ++it) {
@@ -498,17 +545,16 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   const Index n = V.rows();
   impl->ordering = resolve_fill_ordering(requested, n);
 
-  // The fill-reducing ordering needs only the mesh's connectivity: compute it (and the
-  // source's CDF ranks) on a second thread while this one builds K, I + λK and λKs (joined
-  // before anything throws out of this scope).
+  // The fill-reducing ordering needs only the mesh's connectivity: compute it on a second
+  // thread while this one builds K, I + λK, λKs and the source's CDF ranks (joined before
+  // anything throws out of this scope). On the head the ordering (AMD, 8 ms) is the longer
+  // of the two.
   SparseMatrix pattern = mesh_pattern(F, n);
   Eigen::VectorXi ordering;
-  Vertices source_ranks;  // P of Eq. 4 per vertex and axis (mid-ranks), on the same thread
   std::exception_ptr ordering_error;
   std::thread ordering_thread([&, resolved = impl->ordering] {
     try {
       ordering = detail::fill_ordering(pattern, resolved, /*known_symmetric=*/true);
-      source_ranks = CdfTable(V).mid_ranks();
     } catch (...) {
       ordering_error = std::current_exception();
     }
@@ -521,6 +567,7 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   Vertices lam_K_source;
   SparseMatrix system = system_matrix_of(V, F, lam, weighting, pattern, &lam_K_source);
   impl->faces = F;
+  Vertices source_ranks = CdfTable(V).mid_ranks();  // P of Eq. 4 per vertex and axis
 
   ordering_thread.join();
   if (ordering_error) std::rethrow_exception(ordering_error);
