@@ -51,6 +51,7 @@ add_library(blendcore
   cpp/src/triangular_solve.cpp
   cpp/src/gradient_operator.cpp
   cpp/src/structure_aware_transfer.cpp
+  cpp/src/system_assembly.cpp
   cpp/src/transfer_error.cpp
   cpp/src/mesh_io.cpp
   cpp/src/mesh_file_check.cpp

@@ -22,8 +22,9 @@ CdfTable::CdfTable(const VerticesRef& V) {
   for (int axis = 0; axis < 3; ++axis) {
     // A radix sort (radix_sort.hpp) gives the same sorted values as std::sort; the order of
     // equal values may differ, which the mid-ranks below do not see.
-    detail::radix_sort_order(V.data() + axis * V.colStride(), n, V.rowStride(), column.data(),
-                             order.data(), scratch);
+    // V was validated above, so the sort's own finiteness report is not needed.
+    (void)detail::radix_sort_order(V.data() + axis * V.colStride(), n, V.rowStride(),
+                                   column.data(), order.data(), scratch);
     for (Index r = 0; r < n; ++r) sorted_(r, axis) = column[static_cast<size_t>(r)];
     // Walk runs of equal values; every member of a run gets the run's mean rank.
     Index start = 0;

@@ -1,13 +1,17 @@
 // Internal: asks the kernel to back a large, freshly allocated buffer with transparent huge
 // pages before it is first written.
 //
-// A transfer returns a new array each call (all 53 shapes onto the head: 34 MB), and glibc
-// serves blocks that large with a fresh mmap, so every call first-touches thousands of 4 KiB
-// pages: on the head that page faulting was 8 % of a batch's CPU time. Linux kernels with
-// transparent_hugepage set to "madvise" (the common default) give 2 MiB pages only to ranges
-// marked MADV_HUGEPAGE; "always" does so anyway and "never" ignores the advice. Only the
-// whole 2 MiB pages inside the buffer are marked, so no memory outside it changes. Purely a
-// hint: nothing else changes and failures are ignored; a no-op on other systems.
+// A transfer returns a new array each call (all 53 shapes onto the head: 34 MB), which glibc
+// serves with a fresh mmap, so every call first-touches thousands of 4 KiB pages: on the head
+// that page faulting was 8 % of a batch's CPU time. Linux kernels with transparent_hugepage
+// set to "madvise" (the common default) give 2 MiB pages only to ranges marked
+// MADV_HUGEPAGE; "always" does so anyway and "never" ignores the advice. Only the whole
+// 2 MiB pages inside the buffer are marked, never memory outside it; the advice does not
+// change what the buffer holds. It is given only to buffers of 32 MiB and more: glibc's
+// malloc always maps those freshly and unmaps them on free (its mmap threshold never rises
+// above 32 MiB), so the advice leaves with the buffer instead of staying on heap memory that
+// later, smaller allocations reuse. The kernel may compact memory to find huge pages when the
+// buffer is first written (transparent_hugepage/defrag). A no-op on other systems.
 #pragma once
 
 #include <cstddef>
@@ -19,8 +23,8 @@
 
 namespace blendcore::detail {
 
-/// Below this a buffer is left alone (fewer than two huge pages fit inside it).
-constexpr std::size_t kHugePageAdviceMinBytes = std::size_t(4) << 20;
+/// Below this a buffer is left alone (see above).
+constexpr std::size_t kHugePageAdviceMinBytes = std::size_t(32) << 20;
 
 inline void advise_huge_pages(void* data, std::size_t bytes) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)

@@ -31,12 +31,12 @@ struct RadixScratch {
 /// them contiguously to out[0 … n−1]. Returns false if a value is inf or NaN (found in the
 /// sweep that builds the keys, so a caller need not check its input beforehand); out then
 /// holds the values in an unspecified order.
-bool radix_sort_values(const double* values, Index n, Index stride, double* out,
+[[nodiscard]] bool radix_sort_values(const double* values, Index n, Index stride, double* out,
                        RadixScratch& scratch);
 
 /// The same, but also returns the permutation: order[r] is the index (0 … n−1) of the value of
 /// rank r. Stable: equal values keep their index order (as std::stable_sort would).
-bool radix_sort_order(const double* values, Index n, Index stride, double* out,
+[[nodiscard]] bool radix_sort_order(const double* values, Index n, Index stride, double* out,
                       std::int32_t* order, RadixScratch& scratch);
 
 }  // namespace blendcore::detail

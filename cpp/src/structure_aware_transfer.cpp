@@ -15,11 +15,11 @@
 #include "blendcore/errors.hpp"
 #include "blendcore/validation.hpp"
 #include "fill_ordering_internal.hpp"
-#include "hat_gradients.hpp"
 #include "huge_pages.hpp"
 #include "parallel.hpp"
 #include "quantile.hpp"
 #include "radix_sort.hpp"
+#include "system_assembly.hpp"
 
 namespace blendcore {
 
@@ -176,8 +176,9 @@ struct StructureAwareTransfer::Impl {
       std::vector<double> sorted(static_cast<size_t>(n_r + 1));
       detail::RadixScratch scratch;
       for (int axis = 0; axis < 3; ++axis) {
-        detail::radix_sort_values(neutral_V->data() + axis, n_r, neutral_V->rowStride(),
-                                  sorted.data(), scratch);
+        // The neutral was validated up front (validate_neutral).
+        (void)detail::radix_sort_values(neutral_V->data() + axis, n_r, neutral_V->rowStride(),
+                                        sorted.data(), scratch);
         sorted[static_cast<size_t>(n_r)] = sorted[static_cast<size_t>(n_r - 1)];
         for (Index r = 0; r < n; ++r) {
           neutral_term(r, axis) =
@@ -327,6 +328,7 @@ struct StructureAwareTransfer::Impl {
     }
     if (!finite_input) {
       validate_reference_values(references, shape_count, single);  // throws, naming the value
+      // Not reached: the sorts and validate_vertices test the same exponent bits.
       throw std::invalid_argument("references have a non-finite coordinate");
     }
     if (!finite) {
@@ -383,143 +385,6 @@ void validate_neutral(const VerticesRef& reference_neutral, Index reference_rows
 
 }  // namespace
 
-namespace {
-
-/// The sparsity pattern of I + λK (values 1): the diagonal and both directions of every edge
-/// of F, columns sorted. It depends on F alone, so its fill-reducing ordering can be computed
-/// on another thread while K is assembled.
-///
-/// Built without sorting: vertex i's neighbours (itself and the corners of its faces) are
-/// collected once each with a marker array, in no particular order; the pattern is symmetric,
-/// so column v is {i : v is a neighbour of i}, and writing those i in ascending order (one
-/// counting-sort transposition) gives sorted columns whose sizes are the neighbour counts.
-SparseMatrix mesh_pattern(const FacesRef& F, Index n) {
-  const Index m = F.rows();
-  // The faces around each vertex (a counting sort of the 3m corners by vertex).
-  std::vector<int> face_start(static_cast<size_t>(n + 1), 0);
-  for (Index f = 0; f < m; ++f) {
-    for (int j = 0; j < 3; ++j) ++face_start[static_cast<size_t>(F(f, j)) + 1];
-  }
-  for (Index i = 0; i < n; ++i) face_start[static_cast<size_t>(i + 1)] += face_start[static_cast<size_t>(i)];
-  std::vector<int> faces_of(static_cast<size_t>(3 * m));
-  {
-    std::vector<int> at(face_start.begin(), face_start.end() - 1);
-    for (Index f = 0; f < m; ++f) {
-      for (int j = 0; j < 3; ++j) faces_of[static_cast<size_t>(at[static_cast<size_t>(F(f, j))]++)] = int(f);
-    }
-  }
-  // Each vertex's distinct neighbours, itself included, unordered (branch-free: a candidate is
-  // always written and kept only if the marker says it is new).
-  std::vector<int> outer(static_cast<size_t>(n + 1), 0);
-  std::vector<int> neighbours(static_cast<size_t>(3 * m + n + 2));  // ≤ 2 per corner + self
-  std::vector<int> mark(static_cast<size_t>(n), -1);
-  size_t count = 0;
-  for (Index i = 0; i < n; ++i) {
-    const int self = static_cast<int>(i);
-    mark[static_cast<size_t>(i)] = self;
-    neighbours[count++] = self;
-    for (int k = face_start[static_cast<size_t>(i)]; k < face_start[static_cast<size_t>(i + 1)]; ++k) {
-      const Index f = faces_of[static_cast<size_t>(k)];
-      for (int j = 0; j < 3; ++j) {
-        const int v = F(f, j);
-        if (count + 1 >= neighbours.size()) neighbours.resize(2 * neighbours.size());
-        neighbours[count] = v;
-        count += mark[static_cast<size_t>(v)] != self;
-        mark[static_cast<size_t>(v)] = self;
-      }
-    }
-    outer[static_cast<size_t>(i + 1)] = static_cast<int>(count);
-  }
-  SparseMatrix pattern(n, n);
-  pattern.resizeNonZeros(static_cast<Index>(count));
-  std::copy(outer.begin(), outer.end(), pattern.outerIndexPtr());
-  int* inner = pattern.innerIndexPtr();
-  std::vector<int> at(outer.begin(), outer.end() - 1);
-  for (Index i = 0; i < n; ++i) {
-    for (int k = outer[static_cast<size_t>(i)]; k < outer[static_cast<size_t>(i + 1)]; ++k) {
-      inner[at[static_cast<size_t>(neighbours[static_cast<size_t>(k)])]++] = static_cast<int>(i);
-    }
-  }
-  std::fill(pattern.valuePtr(), pattern.valuePtr() + count, 1.0);
-  return pattern;
-}
-
-/// K = Σ_f w_f ∇φ ∇φᵀ (gradient_operator.hpp's gradient_energy) assembled straight into the
-/// mesh pattern, without a triplet list: per entry the face contributions are summed in face
-/// order from the first one, as setFromTriplets sums them, so K is bit-identical to
-/// gradient_energy(V, F, weighting) and needs no memory beyond its own arrays. Faces are
-/// processed in chunks so the per-face gradients never exist for the whole mesh at once.
-SparseMatrix assemble_energy(const VerticesRef& V, const FacesRef& F,
-                             GradientWeighting weighting, const SparseMatrix& pattern) {
-  SparseMatrix K = pattern;
-  std::fill(K.valuePtr(), K.valuePtr() + K.nonZeros(), 0.0);
-  std::vector<char> touched(static_cast<size_t>(K.nonZeros()), 0);
-  const int* outer = K.outerIndexPtr();
-  const int* inner = K.innerIndexPtr();
-  double* values = K.valuePtr();
-  constexpr Index kChunk = 1 << 15;
-  for (Index f0 = 0; f0 < F.rows(); f0 += kChunk) {
-    const Index count = std::min(kChunk, F.rows() - f0);
-    const auto gradients = detail::hat_gradients(V, F.middleRows(f0, count));
-    for (Index f = 0; f < count; ++f) {
-      const detail::FaceGradients& g = gradients[static_cast<size_t>(f)];
-      const double w = weighting == GradientWeighting::area ? g.area : 1.0;
-      const Eigen::Matrix3d local = w * g.hat * g.hat.transpose();
-      for (int l = 0; l < 3; ++l) {
-        const int column = F(f0 + f, l);
-        for (int j = 0; j < 3; ++j) {
-          const int row = F(f0 + f, j);
-          int p = outer[column];
-          while (inner[p] != row) ++p;  // the pattern holds every (row, column) of a face
-          values[p] = touched[static_cast<size_t>(p)] ? values[p] + local(j, l) : local(j, l);
-          touched[static_cast<size_t>(p)] = 1;
-        }
-      }
-    }
-  }
-  return K;
-}
-
-/// K s as Eigen's K * s computes it, bit for bit (row i accumulates K(i, j) s_j column after
-/// column, from zero; K assembled by assemble_energy is symmetric only to rounding, so
-/// gathering rows instead would differ), without its per-entry cost for a dynamic-width
-/// row-major right-hand side (2–4 ms on the head, this loop 0.3 ms).
-Vertices product_with_vertices(const SparseMatrix& K, const VerticesRef& s) {
-  const Index n = K.cols();
-  Vertices out = Vertices::Zero(n, 3);
-  const int* outer = K.outerIndexPtr();
-  const int* inner = K.innerIndexPtr();
-  const double* values = K.valuePtr();
-  for (Index j = 0; j < n; ++j) {
-    const double x = s(j, 0), y = s(j, 1), z = s(j, 2);
-    for (int p = outer[j]; p < outer[j + 1]; ++p) {
-      const double v = values[p];
-      double* row = out.data() + static_cast<Index>(inner[p]) * 3;
-      row[0] += v * x;
-      row[1] += v * y;
-      row[2] += v * z;
-    }
-  }
-  return out;
-}
-
-/// I + λK in the mesh pattern, entry for entry as identity + lam * K computes it, and (if
-/// asked) λKs as lam * (K * s).
-SparseMatrix system_matrix_of(const VerticesRef& V, const FacesRef& F, double lam,
-                              GradientWeighting weighting, const SparseMatrix& pattern,
-                              Vertices* lam_K_source) {
-  SparseMatrix system = assemble_energy(V, F, weighting, pattern);
-  if (lam_K_source != nullptr) *lam_K_source = lam * product_with_vertices(system, V);
-  const Index n = system.cols();
-  for (Index c = 0; c < n; ++c) {
-    for (SparseMatrix::InnerIterator it(system, c); it; ++it) {
-      it.valueRef() = it.row() == c ? 1.0 + lam * it.value() : lam * it.value();
-    }
-  }
-  return system;
-}
-
-}  // namespace
 
 TransferMethod parse_transfer_method(const std::string& method) {
   if (method == "fast") return TransferMethod::fast;
@@ -549,7 +414,7 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   // thread while this one builds K, I + λK, λKs and the source's CDF ranks (joined before
   // anything throws out of this scope). On the head the ordering (AMD, 8 ms) is the longer
   // of the two.
-  SparseMatrix pattern = mesh_pattern(F, n);
+  SparseMatrix pattern = detail::mesh_pattern(F, n);
   Eigen::VectorXi ordering;
   std::exception_ptr ordering_error;
   std::thread ordering_thread([&, resolved = impl->ordering] {
@@ -565,7 +430,7 @@ StructureAwareTransfer::StructureAwareTransfer(const VerticesRef& V, const Faces
   } join{ordering_thread};
 
   Vertices lam_K_source;
-  SparseMatrix system = system_matrix_of(V, F, lam, weighting, pattern, &lam_K_source);
+  SparseMatrix system = detail::system_matrix_of(V, F, lam, weighting, pattern, &lam_K_source);
   impl->faces = F;
   Vertices source_ranks = CdfTable(V).mid_ranks();  // P of Eq. 4 per vertex and axis
 
@@ -682,8 +547,9 @@ const Vertices& StructureAwareTransfer::source_vertices() const { return impl_->
 const SparseMatrix& StructureAwareTransfer::system_matrix() const {
   const Impl& impl = *impl_;
   std::call_once(impl.system_once, [&] {
-    impl.system = system_matrix_of(impl.source, impl.faces, impl.lam, impl.weighting,
-                                   mesh_pattern(impl.faces, impl.source.rows()), nullptr);
+    impl.system = detail::system_matrix_of(impl.source, impl.faces, impl.lam, impl.weighting,
+                                           detail::mesh_pattern(impl.faces, impl.source.rows()),
+                                           nullptr);
   });
   return impl.system;
 }

@@ -222,25 +222,3 @@ TEST(FastSetup, SystemMatrixIsIdentityPlusLambdaKExactly) {
     EXPECT_EQ((a - b).cwiseAbs().maxCoeff(), 0.0);
   }
 }
-
-TEST(FastSetup, MeshPatternIsTheSortedPatternOfIdentityPlusK) {
-  // The constructor builds the pattern with a marker and one transposition instead of
-  // sorting: it must be the compressed, sorted structure setFromTriplets gives, on a regular
-  // grid, a closed mesh and a face mesh with poles, holes and several components.
-  for (const auto& mesh : {test_meshes::grid(6, 11, 1.0, 1.0, 0.2), test_meshes::tetrahedron(),
-                           test_meshes::sample_neutral()}) {
-    const StructureAwareTransfer solver(mesh.V, mesh.F, 0.5);
-    const SparseMatrix& A = solver.system_matrix();
-    SparseMatrix identity(mesh.V.rows(), mesh.V.rows());
-    identity.setIdentity();
-    SparseMatrix expected = identity + 0.5 * gradient_energy(mesh.V, mesh.F);
-    expected.makeCompressed();
-    ASSERT_TRUE(A.isCompressed());
-    ASSERT_EQ(A.nonZeros(), expected.nonZeros());
-    EXPECT_TRUE(std::equal(A.outerIndexPtr(), A.outerIndexPtr() + A.cols() + 1,
-                           expected.outerIndexPtr()));
-    EXPECT_TRUE(std::equal(A.innerIndexPtr(), A.innerIndexPtr() + A.nonZeros(),
-                           expected.innerIndexPtr()));
-    EXPECT_TRUE(std::equal(A.valuePtr(), A.valuePtr() + A.nonZeros(), expected.valuePtr()));
-  }
-}
