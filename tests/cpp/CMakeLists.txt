@@ -37,6 +37,10 @@ add_executable(test_system_assembly test_system_assembly.cpp)
 target_include_directories(test_system_assembly PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_link_libraries(test_system_assembly PRIVATE blendcore_test_meshes GTest::gtest_main)
 gtest_discover_tests(test_system_assembly DISCOVERY_TIMEOUT 60)
+add_executable(test_huge_pages test_huge_pages.cpp)
+target_include_directories(test_huge_pages PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
+target_link_libraries(test_huge_pages PRIVATE blendcore_test_meshes GTest::gtest_main)
+gtest_discover_tests(test_huge_pages DISCOVERY_TIMEOUT 60)
 # Whether the library was configured with METIS: the test checks metis_available() agrees.
 target_compile_definitions(test_fill_ordering PRIVATE
   BLENDCORE_TEST_WITH_METIS=$<BOOL:${BLENDCORE_WITH_METIS}>)
