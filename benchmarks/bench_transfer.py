@@ -471,8 +471,8 @@ def worker(mesh_name, contender, quick, cache):
         many(held[:k])
         result["all53"] = (time.perf_counter() - t) * 53 / k
         result["notes"].append(f"all53 extrapolated from {k} blendshapes")
-    elif fast:
-        result["all53"] = median_time(lambda: many(held), 1 if quick else 5)
+    elif fast:  # tens of milliseconds: enough runs for a stable median on a shared machine
+        result["all53"] = median_time(lambda: many(held), 1 if quick else 15)
     else:  # seconds per run: one run after the others' warm-up, three on the face region
         result["all53"] = median_time(lambda: many(held), 3 if n < 20_000 and not quick else 1,
                                       warmup=0 if n >= 20_000 else 1)

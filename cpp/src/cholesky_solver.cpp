@@ -79,8 +79,8 @@ struct CholeskySolver::Impl {
 
 namespace {
 
-/// Widest panel the fast path forms: 12 columns of n rows stay in the 2 MiB L2 for a full
-/// head (measured on the head: 0.21 ms per column at 12, 0.23 at 24, 0.28 at 6).
+/// Widest panel the fast path forms: measured fastest on the head (0.21 ms per column at 12,
+/// 0.23 at 24, 0.28 at 6).
 constexpr Index kMaxPanel = 12;
 
 /// Splits c columns into panels: widest first, then the widths that have a kernel.

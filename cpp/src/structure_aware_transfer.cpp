@@ -188,7 +188,8 @@ struct StructureAwareTransfer::Impl {
     }
 
     // Panels of up to kPanelShapes blendshapes (3 columns each), widest first: 12 columns
-    // of n rows stay within this machine's L2 cache for a full head.
+    // measured fastest on the head (2.6 MB a panel; 9 columns, which fit a 2 MiB L2, were
+    // no faster).
     struct Panel { Index first_shape, shapes; };
     std::vector<Panel> panels;
     for (Index k = 0; k < shape_count;) {
