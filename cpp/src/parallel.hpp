@@ -196,41 +196,26 @@ class Team {
   template <typename Task>
   void for_each(Index count, Task&& task) {
     const Index phase = phase_++;
-    try {
+    guarded_phase([&] {
       std::atomic<Index>& next = state_.counter(phase);
       for (Index t = next++; t < count && !state_.failed(); t = next++) task(t, worker_);
-    } catch (...) {
-      state_.fail(std::current_exception());
-    }
-    state_.barrier();
+    });
   }
 
   /// task(worker) on every thread; then a barrier.
   template <typename Task>
   void each_worker(Task&& task) {
     ++phase_;
-    if (!state_.failed()) {
-      try {
-        task(worker_);
-      } catch (...) {
-        state_.fail(std::current_exception());
-      }
-    }
-    state_.barrier();
+    guarded_phase([&] { task(worker_); });
   }
 
   /// task() on the first thread only while the others wait; then a barrier.
   template <typename Task>
   void single(Task&& task) {
     ++phase_;
-    if (worker_ == 0 && !state_.failed()) {
-      try {
-        task();
-      } catch (...) {
-        state_.fail(std::current_exception());
-      }
-    }
-    state_.barrier();
+    guarded_phase([&] {
+      if (worker_ == 0) task();
+    });
   }
 
   /// `count` objects of type T, initialized to `init`, that every member gets the same pointer
@@ -247,8 +232,21 @@ class Team {
     return objects;
   }
 
-
  private:
+  /// One phase's work on this thread, skipped once the team has failed; what it throws stops
+  /// the team (run_team rethrows it); then the phase's barrier.
+  template <typename Work>
+  void guarded_phase(Work&& work) {
+    if (!state_.failed()) {
+      try {
+        work();
+      } catch (...) {
+        state_.fail(std::current_exception());
+      }
+    }
+    state_.barrier();
+  }
+
   TeamState& state_;
   const int worker_;
   Index phase_ = 0;
