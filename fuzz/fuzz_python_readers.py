@@ -16,8 +16,8 @@ from pathlib import Path
 import atheris
 
 with atheris.instrument_imports(include=["blendcore"]):
-    import blendcore.gltf
-    import blendcore.obj_folder
+    import blendcore.formats.gltf
+    import blendcore.formats.obj_folder
 
 import numpy as np
 
@@ -34,7 +34,7 @@ def one_obj(data: bytes):
     path = WORK / "input.obj"
     path.write_bytes(data)
     try:
-        mesh = blendcore.obj_folder.read_obj(path)
+        mesh = blendcore.formats.obj_folder.read_obj(path)
     except (ValueError, FileNotFoundError):
         return
     assert np.isfinite(mesh.vertices).all(), "non-finite vertex returned"
@@ -47,7 +47,7 @@ def one_obj_folder(data: bytes):
     (folder / "neutral.obj").write_bytes(NEUTRAL)
     (folder / "shape.obj").write_bytes(data)
     try:
-        check_rig(blendcore.obj_folder.read_obj_folder(folder))
+        check_rig(blendcore.formats.obj_folder.read_obj_folder(folder))
     except (ValueError, FileNotFoundError):
         return
 
@@ -56,7 +56,7 @@ def one_gltf(data: bytes):
     path = WORK / ("input.glb" if data[:4] == b"glTF" else "input.gltf")
     path.write_bytes(data)
     try:
-        check_rig(blendcore.gltf.read_gltf(path))
+        check_rig(blendcore.formats.gltf.read_gltf(path))
     except (ValueError, FileNotFoundError):
         return
     finally:
@@ -64,11 +64,11 @@ def one_gltf(data: bytes):
 
 
 def one_usd(data: bytes):
-    import blendcore.usd
+    import blendcore.formats.usd
     path = WORK / "input.usda"
     path.write_bytes(data)
     try:
-        check_rig(blendcore.usd.read_usd(path))
+        check_rig(blendcore.formats.usd.read_usd(path))
     except (ValueError, FileNotFoundError):
         return
 

@@ -53,9 +53,9 @@ __all__ = [
 ]
 
 # Rigs in files — OBJ folders, glTF 2.0 morph targets, USD blend shapes (pure-Python I/O glue;
-# rig.py, rig_io.py, obj_folder.py, gltf.py, usd.py). The command line is blendcore.cli.
+# rig.py and the formats/ subpackage: rig_io.py, obj_folder.py, gltf.py, usd.py). The command line is blendcore.cli.
 from .rig import BlendshapeSet, RigFileError
-from .rig_io import read_blendshapes, write_blendshapes
+from .formats.rig_io import read_blendshapes, write_blendshapes
 
 __all__ += ["BlendshapeSet", "RigFileError", "read_blendshapes", "write_blendshapes"]
 

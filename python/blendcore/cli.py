@@ -54,7 +54,7 @@ def _read_indices(path: Path) -> np.ndarray:
 # --- transfer ----------------------------------------------------------------------------
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from . import methods as registry
-    from .rig_io import read_blendshapes, rig_format, write_blendshapes
+    from .formats.rig_io import read_blendshapes, rig_format, write_blendshapes
 
     available = registry.available_methods()
     if args.method not in available:  # the choices list is built at import; re-check for safety
@@ -64,7 +64,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         raise CliError(f"{args.output}: a single mesh file cannot hold blendshapes; "
                        "write a folder, .gltf/.glb or .usd/.usda/.usdc")
     if out_kind == "usd":
-        from .usd import _pxr
+        from .formats.usd import _pxr
         _pxr()  # MissingExtraError naming blendcore[usd] before the work, not after
 
     start = time.perf_counter()
@@ -148,7 +148,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 # --- info --------------------------------------------------------------------------------
 def _cmd_info(args: argparse.Namespace) -> int:
     from .mesh_info import mesh_info
-    from .rig_io import read_blendshapes, rig_format
+    from .formats.rig_io import read_blendshapes, rig_format
 
     rig = read_blendshapes(args.file, neutral=args.neutral)
     info = mesh_info(rig)
@@ -172,7 +172,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 # --- preview -----------------------------------------------------------------------------
 def _cmd_preview(args: argparse.Namespace) -> int:
     from .preview import render_preview
-    from .rig_io import read_blendshapes
+    from .formats.rig_io import read_blendshapes
 
     rig = read_blendshapes(args.rig, neutral=args.neutral)
     other = read_blendshapes(args.compare) if args.compare is not None else None
@@ -308,7 +308,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if getattr(args, "batch", 1) < 1:
         parser.error("--batch must be at least 1")
     from .rig import RigFileError
-    from .usd import MissingExtraError
+    from .formats.usd import MissingExtraError
 
     try:
         return args.run(args)

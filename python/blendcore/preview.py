@@ -90,7 +90,7 @@ def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[Blendsh
     try:
         import matplotlib
     except ImportError as err:
-        from .usd import MissingExtraError
+        from .formats.usd import MissingExtraError
         raise MissingExtraError("previews need matplotlib: pip install 'blendcore[preview]'") from err
 
     matplotlib.use("Agg", force=True)

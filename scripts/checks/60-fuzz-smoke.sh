@@ -65,7 +65,7 @@ if ! python -c "import atheris" 2> /dev/null; then
     python -m pip install -q atheris || echo "fuzz-smoke: atheris could not be installed"
   fi
 fi
-if ! python -c "import blendcore.gltf, blendcore.obj_folder" 2> /dev/null; then
+if ! python -c "import blendcore.formats.gltf, blendcore.formats.obj_folder" 2> /dev/null; then
   echo "fuzz-smoke: the blendcore package with its rig readers is not importable; Python readers not fuzzed"
 elif python -c "import atheris" 2> /dev/null; then
   py_corpus="$build/corpus-python"
@@ -74,7 +74,7 @@ elif python -c "import atheris" 2> /dev/null; then
   python - "$py_corpus/gltf" <<'PY'
 import sys
 import numpy as np
-from blendcore.gltf import write_gltf
+from blendcore.formats.gltf import write_gltf
 from blendcore.rig import BlendshapeSet
 V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.5]], float)
 rig = BlendshapeSet(V, [3, 3], [0, 1, 2, 1, 3, 2], ["a"], (V + 0.1)[None])

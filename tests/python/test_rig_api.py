@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 import blendcore as bc
-from blendcore import _atomic, cli, gltf, mesh_info, methods, obj_folder, preview, rig, rig_io, usd
+from blendcore import _atomic, cli, mesh_info, methods, preview, rig
+from blendcore.formats import gltf, obj_folder, rig_io, usd
 
 MODULES = [rig, rig_io, obj_folder, gltf, usd, cli, methods, mesh_info, preview, _atomic]
 PACKAGE = Path(bc.__file__).resolve().parent

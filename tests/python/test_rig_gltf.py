@@ -12,7 +12,7 @@ import pygltflib
 import pytest
 
 import blendcore as bc
-from blendcore.gltf import gltf_bytes
+from blendcore.formats.gltf import gltf_bytes
 from blendcore.rig import BlendshapeSet, RigFileError
 from conftest import ICT, SAMPLE
 
@@ -176,7 +176,7 @@ def test_unchanged_target_and_empty_rig(tmp_path, sample):
 
 
 def test_failed_write_leaves_no_file(tmp_path, sample, monkeypatch):
-    from blendcore import gltf
+    from blendcore.formats import gltf
 
     def boom(*args, **kwargs):
         raise RuntimeError("simulated")
@@ -293,7 +293,7 @@ def test_required_extension_it_cannot_read(tmp_path):
 
 
 def test_normals_point_out_of_the_face(sample):
-    from blendcore.gltf import vertex_normals
+    from blendcore.formats.gltf import vertex_normals
 
     normals = vertex_normals(sample.neutral, sample.triangles)
     nose = int(np.argmax(sample.neutral[:, 2]))  # the face looks down +z

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import blendcore as bc
-from blendcore import _atomic, obj_folder
+from blendcore import _atomic
+from blendcore.formats import obj_folder
 from blendcore.rig import BlendshapeSet, RigFileError, fan_triangles, polygons_from_fan
 from conftest import FACE_POLYGONS, FACE_VERTICES, ICT, SAMPLE
 

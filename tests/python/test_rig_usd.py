@@ -10,7 +10,7 @@ import pytest
 from pxr import Usd, UsdGeom, UsdSkel
 
 import blendcore as bc
-from blendcore import usd as usd_module
+from blendcore.formats import usd as usd_module
 from blendcore.rig import RigFileError
 from conftest import ICT, SAMPLE
 

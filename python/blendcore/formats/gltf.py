@@ -25,8 +25,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ._atomic import write_bytes_atomic
-from .rig import BlendshapeSet, RigFileError, polygons_from_fan
+from .._atomic import write_bytes_atomic
+from ..rig import BlendshapeSet, RigFileError, polygons_from_fan
 
 PathLike = Union[str, Path]
 
@@ -153,7 +153,7 @@ def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: s
                             extras={POLYGON_SIZES_KEY: _run_lengths(rig.face_counts)})
     mesh_extras: Dict[str, Any] = {"targetNames": list(rig.names)} if rig.names else {}
     mesh = g.Mesh(name=name, primitives=[primitive], weights=[0.0] * len(rig.names), extras=mesh_extras)
-    from . import __version__
+    from .. import __version__
     doc = g.GLTF2(asset=g.Asset(generator=f"blendcore {__version__}", version="2.0"),
                   scene=0, scenes=[g.Scene(nodes=[0])], nodes=[g.Node(mesh=0, name=name)], meshes=[mesh],
                   accessors=accessors, bufferViews=views, buffers=[g.Buffer(byteLength=len(blob))])

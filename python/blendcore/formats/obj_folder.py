@@ -17,8 +17,8 @@ from typing import List, Optional, Sequence, Union
 
 import numpy as np
 
-from ._atomic import atomic_folder, write_bytes_atomic
-from .rig import BlendshapeSet, RigFileError
+from .._atomic import atomic_folder, write_bytes_atomic
+from ..rig import BlendshapeSet, RigFileError
 
 PathLike = Union[str, Path]
 

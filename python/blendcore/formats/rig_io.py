@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Optional, Sequence, Union
 
-from .rig import BlendshapeSet, RigFileError
+from ..rig import BlendshapeSet, RigFileError
 
 PathLike = Union[str, Path]
 
@@ -67,7 +67,7 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
         mesh = read_obj(path)
         rig = BlendshapeSet(mesh.vertices, mesh.face_counts, mesh.face_indices, template=path)
     else:
-        from . import _core
+        from .. import _core
         V, F = _core.read_mesh(path)
         rig = BlendshapeSet.from_triangles(V, F)
     return rig.select(list(shapes)) if shapes is not None else rig
@@ -108,5 +108,5 @@ def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[Pat
                 template = rig.template
             write_obj(path, rig.neutral, rig.face_counts, rig.face_indices, template=template)
         else:
-            from . import _core
+            from .. import _core
             _core.write_mesh(path, rig.neutral, rig.triangles)

@@ -24,8 +24,8 @@ from typing import List, Union
 
 import numpy as np
 
-from ._atomic import atomic_path
-from .rig import BlendshapeSet, RigFileError
+from .._atomic import atomic_path
+from ..rig import BlendshapeSet, RigFileError
 
 PathLike = Union[str, Path]
 USD_EXTRA_HINT = "USD support needs the optional extra: pip install 'blendcore[usd]' (it installs usd-core)"
