@@ -41,30 +41,36 @@ configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/blendc
 
 # ---- the C++ library -------------------------------------------------------------------
 add_library(blendcore
-  cpp/src/validation.cpp
-  cpp/src/cdf_table.cpp
-  cpp/src/hat_gradients.cpp
-  cpp/src/cholesky_solver.cpp
-  cpp/src/fill_ordering.cpp
-  cpp/src/radix_sort.cpp
-  cpp/src/subtree_schedule.cpp
-  cpp/src/triangular_solve.cpp
-  cpp/src/gradient_operator.cpp
-  cpp/src/structure_aware_transfer.cpp
-  cpp/src/system_assembly.cpp
-  cpp/src/transfer_error.cpp
-  cpp/src/mesh_io.cpp
-  cpp/src/mesh_file_check.cpp
-  cpp/src/closest_point.cpp
-  cpp/src/rbf_warp.cpp
-  cpp/src/expression_cloning.cpp
-  cpp/src/example_based_cloning.cpp
-  cpp/src/deformation_system.cpp
-  cpp/src/delta_transfer.cpp
-  cpp/src/deformation_transfer.cpp
-  cpp/src/boundary_loops.cpp
-  cpp/src/contact_detection.cpp
-  cpp/src/contact_aware_transfer.cpp
+  # io/: mesh files and input validation
+  cpp/src/io/validation.cpp
+  cpp/src/io/mesh_io.cpp
+  cpp/src/io/mesh_file_check.cpp
+  # utilities/: private building blocks (radix sort, threads, huge pages)
+  cpp/src/utilities/radix_sort.cpp
+  # linalg/: the cached factorization, its orderings and blocked solves
+  cpp/src/linalg/cholesky_solver.cpp
+  cpp/src/linalg/fill_ordering.cpp
+  cpp/src/linalg/subtree_schedule.cpp
+  cpp/src/linalg/triangular_solve.cpp
+  # transfer/: the paper, Eq. 2-8
+  cpp/src/transfer/cdf_table.cpp
+  cpp/src/transfer/gradient_operator.cpp
+  cpp/src/transfer/system_assembly.cpp
+  cpp/src/transfer/structure_aware_transfer.cpp
+  cpp/src/transfer/transfer_error.cpp
+  # geometry/: what the methods are built from
+  cpp/src/geometry/hat_gradients.cpp
+  cpp/src/geometry/closest_point.cpp
+  cpp/src/geometry/rbf_warp.cpp
+  cpp/src/geometry/boundary_loops.cpp
+  cpp/src/geometry/contact_detection.cpp
+  # methods/: the methods the paper compares with
+  cpp/src/methods/deformation_system.cpp
+  cpp/src/methods/delta_transfer.cpp
+  cpp/src/methods/deformation_transfer.cpp
+  cpp/src/methods/contact_aware_transfer.cpp
+  cpp/src/methods/expression_cloning.cpp
+  cpp/src/methods/example_based_cloning.cpp
 )
 add_library(blendcore::blendcore ALIAS blendcore)
 target_compile_features(blendcore PUBLIC cxx_std_17)

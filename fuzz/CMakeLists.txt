@@ -10,9 +10,9 @@ set(_fuzz_flags -fsanitize=${BLENDCORE_FUZZ_SANITIZERS} -fno-sanitize-recover=al
                 -fno-omit-frame-pointer -g -O1)
 
 add_library(blendcore_fuzz_io STATIC
-  ${PROJECT_SOURCE_DIR}/cpp/src/mesh_io.cpp
-  ${PROJECT_SOURCE_DIR}/cpp/src/mesh_file_check.cpp
-  ${PROJECT_SOURCE_DIR}/cpp/src/validation.cpp)
+  ${PROJECT_SOURCE_DIR}/cpp/src/io/mesh_io.cpp
+  ${PROJECT_SOURCE_DIR}/cpp/src/io/mesh_file_check.cpp
+  ${PROJECT_SOURCE_DIR}/cpp/src/io/validation.cpp)
 target_include_directories(blendcore_fuzz_io
   PUBLIC ${PROJECT_SOURCE_DIR}/cpp/include ${PROJECT_BINARY_DIR}/generated
   PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)

@@ -15,7 +15,7 @@
 #include <string>
 
 #include <blendcore/errors.hpp>
-#include <blendcore/mesh_io.hpp>
+#include <blendcore/io/mesh_io.hpp>
 
 #ifndef BLENDCORE_FUZZ_EXTENSION
 #error "define BLENDCORE_FUZZ_EXTENSION, e.g. \".obj\""

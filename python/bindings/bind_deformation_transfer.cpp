@@ -4,12 +4,12 @@
 #include <pybind11/eigen.h>
 #include <pybind11/stl.h>
 
-#include <blendcore/boundary_loops.hpp>
-#include <blendcore/contact_aware_transfer.hpp>
-#include <blendcore/contact_detection.hpp>
-#include <blendcore/deformation_transfer.hpp>
-#include <blendcore/delta_transfer.hpp>
-#include <blendcore/validation.hpp>
+#include <blendcore/geometry/boundary_loops.hpp>
+#include <blendcore/methods/contact_aware_transfer.hpp>
+#include <blendcore/geometry/contact_detection.hpp>
+#include <blendcore/methods/deformation_transfer.hpp>
+#include <blendcore/methods/delta_transfer.hpp>
+#include <blendcore/io/validation.hpp>
 #include <limits>
 #include <memory>
 #include <optional>

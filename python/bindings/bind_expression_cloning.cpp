@@ -1,11 +1,11 @@
-// Bindings for blendcore/expression_cloning.hpp, example_based_cloning.hpp, rbf_warp.hpp and
+// Bindings for blendcore/methods/expression_cloning.hpp, example_based_cloning.hpp, rbf_warp.hpp and
 // closest_point.hpp. Objects are built and every transfer runs with the GIL released.
 #include <pybind11/eigen.h>
 
-#include <blendcore/closest_point.hpp>
-#include <blendcore/example_based_cloning.hpp>
-#include <blendcore/expression_cloning.hpp>
-#include <blendcore/rbf_warp.hpp>
+#include <blendcore/geometry/closest_point.hpp>
+#include <blendcore/methods/example_based_cloning.hpp>
+#include <blendcore/methods/expression_cloning.hpp>
+#include <blendcore/geometry/rbf_warp.hpp>
 #include <algorithm>
 #include <cmath>
 #include <memory>

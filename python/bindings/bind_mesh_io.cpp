@@ -1,7 +1,7 @@
-// Bindings for blendcore/mesh_io.hpp.
+// Bindings for blendcore/io/mesh_io.hpp.
 #include <pybind11/stl/filesystem.h>
 
-#include <blendcore/mesh_io.hpp>
+#include <blendcore/io/mesh_io.hpp>
 
 #include "conversions.hpp"
 #include "docstrings.hpp"

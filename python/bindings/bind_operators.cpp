@@ -1,10 +1,10 @@
-// Bindings for blendcore/gradient_operator.hpp, cdf_table.hpp and transfer_error.hpp: the
+// Bindings for blendcore/transfer/gradient_operator.hpp, cdf_table.hpp and transfer_error.hpp: the
 // free functions. Sparse results are copied to scipy.sparse (csc) once per call.
 #include <pybind11/eigen.h>
 
-#include <blendcore/cdf_table.hpp>
-#include <blendcore/gradient_operator.hpp>
-#include <blendcore/transfer_error.hpp>
+#include <blendcore/transfer/cdf_table.hpp>
+#include <blendcore/transfer/gradient_operator.hpp>
+#include <blendcore/transfer/transfer_error.hpp>
 
 #include "conversions.hpp"
 #include "docstrings.hpp"

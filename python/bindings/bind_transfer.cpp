@@ -1,10 +1,10 @@
-// Bindings for blendcore/structure_aware_transfer.hpp (and fill_ordering.hpp's
+// Bindings for blendcore/transfer/structure_aware_transfer.hpp (and fill_ordering.hpp's
 // metis_available). The solver is built (and factorized) and every transfer runs with the
 // GIL released, so Python threads can share one solver.
 #include <pybind11/eigen.h>
 
-#include <blendcore/fill_ordering.hpp>
-#include <blendcore/structure_aware_transfer.hpp>
+#include <blendcore/linalg/fill_ordering.hpp>
+#include <blendcore/transfer/structure_aware_transfer.hpp>
 #include <memory>
 #include <optional>
 

@@ -7,7 +7,7 @@
 #      (leak detection off: CPython keeps its interned objects until exit);
 #   3. ThreadSanitizer: tests/cpp/test_concurrency.cpp (8 threads share one
 #      StructureAwareTransfer, and read/write meshes, results bit-identical to a serial run)
-#      and tests/cpp/test_split_solve.cpp (one solve split over a team of threads: barriers,
+#      and tests/cpp/linalg/test_split_solve.cpp (one solve split over a team of threads: barriers,
 #      the row blocks' progress counters, concurrent callers with their own teams).
 # GCC's sanitizer runtimes come with Debian's g++ (libasan8, libubsan1, libtsan2): nothing is
 # installed. Run from the repository root (scripts/test.sh does).

@@ -1,20 +1,21 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# One test file per header of cpp/include/blendcore/.
+# One test file per header, in the subsystem folders of cpp/include/blendcore/ (the
+# cross-cutting robustness and concurrency suites at the top). Executables keep the file's name.
 set(BLENDCORE_CPP_TESTS
-  test_validation
-  test_cdf_table
-  test_gradient_operator
-  test_structure_aware_transfer
-  test_transfer_error
-  test_mesh_io
-  test_expression_cloning
+  io/test_validation
+  io/test_mesh_io
+  transfer/test_cdf_table
+  transfer/test_gradient_operator
+  transfer/test_structure_aware_transfer
+  transfer/test_transfer_error
+  methods/test_expression_cloning
+  methods/test_deformation_transfer
+  linalg/test_cholesky_solver
+  linalg/test_fill_ordering
   test_robustness
   test_concurrency
-  test_cholesky_solver
-  test_deformation_transfer
-  test_fill_ordering
 )
 # The meshes built in code, compiled once and shared by every test executable.
 add_library(blendcore_test_meshes STATIC test_meshes.cpp)
@@ -22,22 +23,23 @@ target_link_libraries(blendcore_test_meshes PUBLIC blendcore::blendcore)
 target_compile_definitions(blendcore_test_meshes PUBLIC
   BLENDCORE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
-foreach(name IN LISTS BLENDCORE_CPP_TESTS)
-  add_executable(${name} ${name}.cpp)
+foreach(path IN LISTS BLENDCORE_CPP_TESTS)
+  get_filename_component(name ${path} NAME)
+  add_executable(${name} ${path}.cpp)
   target_link_libraries(${name} PRIVATE blendcore_test_meshes GTest::gtest_main)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endforeach()
 
 # Internal pieces of the fast path tested directly (their headers live in cpp/src).
-add_executable(test_split_solve test_split_solve.cpp)
+add_executable(test_split_solve linalg/test_split_solve.cpp)
 target_include_directories(test_split_solve PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_link_libraries(test_split_solve PRIVATE blendcore_test_meshes GTest::gtest_main)
 gtest_discover_tests(test_split_solve DISCOVERY_TIMEOUT 60)
-add_executable(test_system_assembly test_system_assembly.cpp)
+add_executable(test_system_assembly transfer/test_system_assembly.cpp)
 target_include_directories(test_system_assembly PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_link_libraries(test_system_assembly PRIVATE blendcore_test_meshes GTest::gtest_main)
 gtest_discover_tests(test_system_assembly DISCOVERY_TIMEOUT 60)
-add_executable(test_huge_pages test_huge_pages.cpp)
+add_executable(test_huge_pages utilities/test_huge_pages.cpp)
 target_include_directories(test_huge_pages PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_link_libraries(test_huge_pages PRIVATE blendcore_test_meshes GTest::gtest_main)
 gtest_discover_tests(test_huge_pages DISCOVERY_TIMEOUT 60)

@@ -4,8 +4,8 @@
 // ThreadSanitizer by scripts/checks/70-sanitizers.sh.
 #include <gtest/gtest.h>
 
-#include <blendcore/mesh_io.hpp>
-#include <blendcore/structure_aware_transfer.hpp>
+#include <blendcore/io/mesh_io.hpp>
+#include <blendcore/transfer/structure_aware_transfer.hpp>
 
 #include <atomic>
 #include <cstdint>

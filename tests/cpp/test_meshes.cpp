@@ -1,6 +1,6 @@
 #include "test_meshes.hpp"
 
-#include <blendcore/mesh_io.hpp>
+#include <blendcore/io/mesh_io.hpp>
 #include <cmath>
 
 namespace blendcore::test_meshes {

@@ -4,11 +4,11 @@
 // nothing behind.
 #include <gtest/gtest.h>
 
-#include <blendcore/cholesky_solver.hpp>
+#include <blendcore/linalg/cholesky_solver.hpp>
 #include <blendcore/errors.hpp>
-#include <blendcore/gradient_operator.hpp>
-#include <blendcore/mesh_io.hpp>
-#include <blendcore/structure_aware_transfer.hpp>
+#include <blendcore/transfer/gradient_operator.hpp>
+#include <blendcore/io/mesh_io.hpp>
+#include <blendcore/transfer/structure_aware_transfer.hpp>
 
 #include <cmath>
 #include <filesystem>

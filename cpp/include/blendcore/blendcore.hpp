@@ -2,28 +2,39 @@
 //
 // blendcore transfers facial blendshapes from a reference rig onto a new face mesh with the
 // structure-aware method of Mousas & Anagnostopoulos: a per-axis distribution transfer
-// (cdf_table.hpp, Eq. 2–4) followed by gradient maintenance (structure_aware_transfer.hpp,
-// Eq. 5–7) on the source's gradient operator (gradient_operator.hpp), scored by the metric
-// of Eq. 8 (transfer_error.hpp).
+// (transfer/cdf_table.hpp, Eq. 2–4) followed by gradient maintenance
+// (transfer/structure_aware_transfer.hpp, Eq. 5–7) on the source's gradient operator
+// (transfer/gradient_operator.hpp), scored by the metric of Eq. 8 (transfer/transfer_error.hpp).
+// The folders are the subsystems (ARCHITECTURE.md at the repository root has the map):
+//   transfer/   the paper's method, Eq. 2–8
+//   linalg/     the cached sparse factorization and its fill-reducing orderings
+//   methods/    the methods the paper compares with (section 4)
+//   geometry/   what those methods are built from: loops, contacts, closest points, RBF warp
+//   io/         mesh files and input validation
 #pragma once
 
-#include "blendcore/boundary_loops.hpp"
-#include "blendcore/cdf_table.hpp"
-#include "blendcore/cholesky_solver.hpp"
-#include "blendcore/closest_point.hpp"
-#include "blendcore/contact_aware_transfer.hpp"
-#include "blendcore/contact_detection.hpp"
-#include "blendcore/deformation_transfer.hpp"
-#include "blendcore/delta_transfer.hpp"
 #include "blendcore/errors.hpp"
-#include "blendcore/example_based_cloning.hpp"
-#include "blendcore/expression_cloning.hpp"
-#include "blendcore/fill_ordering.hpp"
-#include "blendcore/gradient_operator.hpp"
-#include "blendcore/mesh_io.hpp"
-#include "blendcore/rbf_warp.hpp"
-#include "blendcore/structure_aware_transfer.hpp"
-#include "blendcore/transfer_error.hpp"
 #include "blendcore/types.hpp"
-#include "blendcore/validation.hpp"
 #include "blendcore/version.hpp"
+
+#include "blendcore/io/mesh_io.hpp"
+#include "blendcore/io/validation.hpp"
+
+#include "blendcore/linalg/cholesky_solver.hpp"
+#include "blendcore/linalg/fill_ordering.hpp"
+
+#include "blendcore/transfer/cdf_table.hpp"
+#include "blendcore/transfer/gradient_operator.hpp"
+#include "blendcore/transfer/structure_aware_transfer.hpp"
+#include "blendcore/transfer/transfer_error.hpp"
+
+#include "blendcore/geometry/boundary_loops.hpp"
+#include "blendcore/geometry/closest_point.hpp"
+#include "blendcore/geometry/contact_detection.hpp"
+#include "blendcore/geometry/rbf_warp.hpp"
+
+#include "blendcore/methods/contact_aware_transfer.hpp"
+#include "blendcore/methods/deformation_transfer.hpp"
+#include "blendcore/methods/delta_transfer.hpp"
+#include "blendcore/methods/example_based_cloning.hpp"
+#include "blendcore/methods/expression_cloning.hpp"

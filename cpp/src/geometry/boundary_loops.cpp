@@ -1,11 +1,11 @@
-#include "blendcore/boundary_loops.hpp"
+#include "blendcore/geometry/boundary_loops.hpp"
 
 #include <algorithm>
 #include <map>
 #include <stdexcept>
 #include <utility>
 
-#include "blendcore/validation.hpp"
+#include "blendcore/io/validation.hpp"
 
 namespace blendcore {
 

@@ -1,4 +1,4 @@
-#include "blendcore/closest_point.hpp"
+#include "blendcore/geometry/closest_point.hpp"
 
 #include <Eigen/Geometry>
 
@@ -6,7 +6,7 @@
 #include <limits>
 #include <stdexcept>
 
-#include "blendcore/validation.hpp"
+#include "blendcore/io/validation.hpp"
 
 namespace blendcore {
 

@@ -1,4 +1,4 @@
-#include "blendcore/contact_detection.hpp"
+#include "blendcore/geometry/contact_detection.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -6,8 +6,8 @@
 #include <stdexcept>
 #include <unordered_map>
 
-#include "blendcore/closest_point.hpp"
-#include "blendcore/validation.hpp"
+#include "blendcore/geometry/closest_point.hpp"
+#include "blendcore/io/validation.hpp"
 
 namespace blendcore {
 

@@ -1,4 +1,4 @@
-#include "hat_gradients.hpp"
+#include "geometry/hat_gradients.hpp"
 
 #include <Eigen/Geometry>
 

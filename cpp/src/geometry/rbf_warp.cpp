@@ -1,4 +1,4 @@
-#include "blendcore/rbf_warp.hpp"
+#include "blendcore/geometry/rbf_warp.hpp"
 
 #include <Eigen/LU>
 #include <Eigen/SVD>
@@ -9,7 +9,7 @@
 #include <stdexcept>
 
 #include "blendcore/errors.hpp"
-#include "blendcore/validation.hpp"
+#include "blendcore/io/validation.hpp"
 
 namespace blendcore {
 

@@ -1,4 +1,4 @@
-#include "mesh_file_check.hpp"
+#include "io/mesh_file_check.hpp"
 
 #include <climits>
 #include <array>

@@ -1,4 +1,4 @@
-#include "blendcore/mesh_io.hpp"
+#include "blendcore/io/mesh_io.hpp"
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
@@ -26,8 +26,8 @@
 #include <vector>
 
 #include "blendcore/errors.hpp"
-#include "blendcore/validation.hpp"
-#include "mesh_file_check.hpp"
+#include "blendcore/io/validation.hpp"
+#include "io/mesh_file_check.hpp"
 
 namespace blendcore {
 namespace {
@@ -317,7 +317,7 @@ TriangleMesh read_mesh(const std::string& path) {
     corners.clear();
     for (const auto vh : mesh.fv_range(fh)) corners.push_back(vh.idx());
     // fv_range starts at the face's halfedge, which add_face sets to the one ending at the
-    // polygon's first corner: corners come in file order (tests/cpp/test_mesh_io.cpp).
+    // polygon's first corner: corners come in file order (tests/cpp/io/test_mesh_io.cpp).
     for (size_t k = 1; k + 1 < corners.size(); ++k) {
       triangles.emplace_back(corners[0], corners[k], corners[k + 1]);
     }

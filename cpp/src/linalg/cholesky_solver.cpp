@@ -1,4 +1,4 @@
-#include "blendcore/cholesky_solver.hpp"
+#include "blendcore/linalg/cholesky_solver.hpp"
 
 #include <Eigen/OrderingMethods>
 #include <Eigen/SparseCholesky>
@@ -10,10 +10,10 @@
 #include <vector>
 
 #include "blendcore/errors.hpp"
-#include "blendcore/validation.hpp"
-#include "parallel.hpp"
-#include "subtree_schedule.hpp"
-#include "triangular_solve.hpp"
+#include "blendcore/io/validation.hpp"
+#include "utilities/parallel.hpp"
+#include "linalg/subtree_schedule.hpp"
+#include "linalg/triangular_solve.hpp"
 
 namespace blendcore {
 

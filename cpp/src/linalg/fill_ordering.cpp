@@ -1,4 +1,4 @@
-#include "blendcore/fill_ordering.hpp"
+#include "blendcore/linalg/fill_ordering.hpp"
 
 #include <Eigen/OrderingMethods>
 #include <algorithm>
@@ -8,9 +8,9 @@
 #include <vector>
 
 #include "blendcore/errors.hpp"
-#include "blendcore/validation.hpp"
-#include "fill_ordering_internal.hpp"
-#include "sorted_buckets.hpp"
+#include "blendcore/io/validation.hpp"
+#include "linalg/fill_ordering_internal.hpp"
+#include "linalg/sorted_buckets.hpp"
 
 #if BLENDCORE_HAVE_METIS
 #include <metis.h>

@@ -2,7 +2,7 @@
 // structure-aware transfer's mesh pattern), which skips the O(nnz log d) symmetry check.
 #pragma once
 
-#include "blendcore/fill_ordering.hpp"
+#include "blendcore/linalg/fill_ordering.hpp"
 
 namespace blendcore::detail {
 

@@ -1,11 +1,11 @@
-#include "subtree_schedule.hpp"
+#include "linalg/subtree_schedule.hpp"
 
 #include <algorithm>
 #include <cstdint>
 #include <queue>
 #include <utility>
 
-#include "parallel.hpp"
+#include "utilities/parallel.hpp"
 
 namespace blendcore::detail {
 

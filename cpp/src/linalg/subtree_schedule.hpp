@@ -29,7 +29,7 @@
 #include <vector>
 
 #include "blendcore/types.hpp"
-#include "triangular_solve.hpp"
+#include "linalg/triangular_solve.hpp"
 
 namespace blendcore::detail {
 

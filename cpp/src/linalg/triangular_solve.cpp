@@ -1,4 +1,4 @@
-#include "triangular_solve.hpp"
+#include "linalg/triangular_solve.hpp"
 
 #include <cstddef>
 #include <thread>

@@ -1,4 +1,4 @@
-#include "blendcore/contact_aware_transfer.hpp"
+#include "blendcore/methods/contact_aware_transfer.hpp"
 
 #include <Eigen/Geometry>
 #include <Eigen/LU>
@@ -9,9 +9,9 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "blendcore/boundary_loops.hpp"
-#include "blendcore/validation.hpp"
-#include "deformation_system.hpp"
+#include "blendcore/geometry/boundary_loops.hpp"
+#include "blendcore/io/validation.hpp"
+#include "methods/deformation_system.hpp"
 
 namespace blendcore {
 

@@ -1,4 +1,4 @@
-#include "deformation_system.hpp"
+#include "methods/deformation_system.hpp"
 
 #include <Eigen/Geometry>
 #include <Eigen/LU>
@@ -10,7 +10,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "blendcore/validation.hpp"
+#include "blendcore/io/validation.hpp"
 
 namespace blendcore::detail {
 

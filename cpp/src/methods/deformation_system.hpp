@@ -17,7 +17,7 @@
 #include <memory>
 #include <vector>
 
-#include "blendcore/cholesky_solver.hpp"
+#include "blendcore/linalg/cholesky_solver.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore::detail {

@@ -1,12 +1,12 @@
-#include "blendcore/deformation_transfer.hpp"
+#include "blendcore/methods/deformation_transfer.hpp"
 
 #include <Eigen/LU>
 
 #include <sstream>
 #include <stdexcept>
 
-#include "blendcore/validation.hpp"
-#include "deformation_system.hpp"
+#include "blendcore/io/validation.hpp"
+#include "methods/deformation_system.hpp"
 
 namespace blendcore {
 

@@ -1,9 +1,9 @@
-#include "blendcore/delta_transfer.hpp"
+#include "blendcore/methods/delta_transfer.hpp"
 
 #include <stdexcept>
 
-#include "blendcore/validation.hpp"
-#include "deformation_system.hpp"
+#include "blendcore/io/validation.hpp"
+#include "methods/deformation_system.hpp"
 
 namespace blendcore {
 

@@ -1,4 +1,4 @@
-#include "blendcore/example_based_cloning.hpp"
+#include "blendcore/methods/example_based_cloning.hpp"
 
 #include <Eigen/QR>
 
@@ -6,7 +6,7 @@
 #include <stdexcept>
 
 #include "blendcore/errors.hpp"
-#include "blendcore/validation.hpp"
+#include "blendcore/io/validation.hpp"
 
 namespace blendcore {
 

@@ -1,4 +1,4 @@
-#include "blendcore/expression_cloning.hpp"
+#include "blendcore/methods/expression_cloning.hpp"
 
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
@@ -9,8 +9,8 @@
 #include <stdexcept>
 #include <unordered_map>
 
-#include "blendcore/closest_point.hpp"
-#include "blendcore/validation.hpp"
+#include "blendcore/geometry/closest_point.hpp"
+#include "blendcore/io/validation.hpp"
 
 namespace blendcore {
 

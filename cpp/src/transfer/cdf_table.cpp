@@ -1,12 +1,12 @@
-#include "blendcore/cdf_table.hpp"
+#include "blendcore/transfer/cdf_table.hpp"
 
 #include <cmath>
 #include <cstdint>
 #include <vector>
 
-#include "blendcore/validation.hpp"
-#include "quantile.hpp"
-#include "radix_sort.hpp"
+#include "blendcore/io/validation.hpp"
+#include "transfer/quantile.hpp"
+#include "utilities/radix_sort.hpp"
 
 namespace blendcore {
 

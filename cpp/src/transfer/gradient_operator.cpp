@@ -1,10 +1,10 @@
-#include "blendcore/gradient_operator.hpp"
+#include "blendcore/transfer/gradient_operator.hpp"
 
 #include <stdexcept>
 #include <vector>
 
-#include "blendcore/validation.hpp"
-#include "hat_gradients.hpp"
+#include "blendcore/io/validation.hpp"
+#include "geometry/hat_gradients.hpp"
 
 namespace blendcore {
 

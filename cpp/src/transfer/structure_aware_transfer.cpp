@@ -1,4 +1,4 @@
-#include "blendcore/structure_aware_transfer.hpp"
+#include "blendcore/transfer/structure_aware_transfer.hpp"
 
 #include <algorithm>
 #include <array>
@@ -10,16 +10,16 @@
 #include <stdexcept>
 #include <thread>
 
-#include "blendcore/cdf_table.hpp"
-#include "blendcore/cholesky_solver.hpp"
+#include "blendcore/transfer/cdf_table.hpp"
+#include "blendcore/linalg/cholesky_solver.hpp"
 #include "blendcore/errors.hpp"
-#include "blendcore/validation.hpp"
-#include "fill_ordering_internal.hpp"
-#include "huge_pages.hpp"
-#include "parallel.hpp"
-#include "quantile.hpp"
-#include "radix_sort.hpp"
-#include "system_assembly.hpp"
+#include "blendcore/io/validation.hpp"
+#include "linalg/fill_ordering_internal.hpp"
+#include "utilities/huge_pages.hpp"
+#include "utilities/parallel.hpp"
+#include "transfer/quantile.hpp"
+#include "utilities/radix_sort.hpp"
+#include "transfer/system_assembly.hpp"
 
 namespace blendcore {
 

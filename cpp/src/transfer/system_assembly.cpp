@@ -1,9 +1,9 @@
-#include "system_assembly.hpp"
+#include "transfer/system_assembly.hpp"
 
 #include <algorithm>
 #include <vector>
 
-#include "hat_gradients.hpp"
+#include "geometry/hat_gradients.hpp"
 
 namespace blendcore::detail {
 

@@ -4,7 +4,7 @@
 // thread, and assembles the values into it meanwhile.
 #pragma once
 
-#include "blendcore/gradient_operator.hpp"
+#include "blendcore/transfer/gradient_operator.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore::detail {

@@ -1,10 +1,10 @@
-#include "blendcore/transfer_error.hpp"
+#include "blendcore/transfer/transfer_error.hpp"
 
 #include <stdexcept>
 
-#include "blendcore/cdf_table.hpp"
-#include "blendcore/validation.hpp"
-#include "hat_gradients.hpp"
+#include "blendcore/transfer/cdf_table.hpp"
+#include "blendcore/io/validation.hpp"
+#include "geometry/hat_gradients.hpp"
 
 namespace blendcore {
 

@@ -1,5 +1,5 @@
 #include <blendcore/errors.hpp>
-#include <blendcore/mesh_io.hpp>
+#include <blendcore/io/mesh_io.hpp>
 #include <gtest/gtest.h>
 
 #include <filesystem>

@@ -1,4 +1,4 @@
-#include <blendcore/validation.hpp>
+#include <blendcore/io/validation.hpp>
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -1,10 +1,10 @@
-// Tests of blendcore/cholesky_solver.hpp and of every fast path of the transfer
+// Tests of blendcore/linalg/cholesky_solver.hpp and of every fast path of the transfer
 // (structure_aware_transfer.hpp): each must equal the reference path (Eigen's per-column
 // SimplicialLDLT solve, a CdfTable per reference) to ~1e-12 relative. Speed is never tested.
-#include <blendcore/cdf_table.hpp>
-#include <blendcore/cholesky_solver.hpp>
-#include <blendcore/gradient_operator.hpp>
-#include <blendcore/structure_aware_transfer.hpp>
+#include <blendcore/transfer/cdf_table.hpp>
+#include <blendcore/linalg/cholesky_solver.hpp>
+#include <blendcore/transfer/gradient_operator.hpp>
+#include <blendcore/transfer/structure_aware_transfer.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -1,11 +1,11 @@
-// Tests of blendcore/fill_ordering.hpp: the names, the automatic choice, and that each
+// Tests of blendcore/linalg/fill_ordering.hpp: the names, the automatic choice, and that each
 // ordering is a permutation in CholeskySolver's convention (row i of A is row ordering[i] of
 // the factor) that reduces fill — a METIS ordering applied the wrong way round (METIS's perm
 // instead of its iperm) fills in like a random one, which these tests catch.
-#include <blendcore/cholesky_solver.hpp>
-#include <blendcore/fill_ordering.hpp>
-#include <blendcore/gradient_operator.hpp>
-#include <blendcore/structure_aware_transfer.hpp>
+#include <blendcore/linalg/cholesky_solver.hpp>
+#include <blendcore/linalg/fill_ordering.hpp>
+#include <blendcore/transfer/gradient_operator.hpp>
+#include <blendcore/transfer/structure_aware_transfer.hpp>
 #include <gtest/gtest.h>
 
 #include <Eigen/OrderingMethods>

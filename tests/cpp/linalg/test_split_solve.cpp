@@ -1,10 +1,10 @@
-// The split solve of one right-hand-side panel (cpp/src/subtree_schedule.hpp,
+// The split solve of one right-hand-side panel (cpp/src/linalg/subtree_schedule.hpp,
 // CholeskySolver::solve_permuted with threads, the single-transfer fast path): it must be bit
 // for bit the one-thread sweep for every matrix, width and thread count, and the schedule it
 // runs must cover every entry of L exactly once. Internal headers are tested here directly.
-#include <blendcore/cholesky_solver.hpp>
-#include <blendcore/gradient_operator.hpp>
-#include <blendcore/structure_aware_transfer.hpp>
+#include <blendcore/linalg/cholesky_solver.hpp>
+#include <blendcore/transfer/gradient_operator.hpp>
+#include <blendcore/transfer/structure_aware_transfer.hpp>
 #include <gtest/gtest.h>
 
 #include <Eigen/SparseCholesky>
@@ -15,8 +15,8 @@
 #include <thread>
 #include <vector>
 
-#include "parallel.hpp"
-#include "subtree_schedule.hpp"
+#include "utilities/parallel.hpp"
+#include "linalg/subtree_schedule.hpp"
 #include "test_meshes.hpp"
 
 using namespace blendcore;

@@ -1,14 +1,14 @@
-// Tests for blendcore/deformation_transfer.hpp (Sumner & Popović 2004), delta_transfer.hpp and
+// Tests for blendcore/methods/deformation_transfer.hpp (Sumner & Popović 2004), delta_transfer.hpp and
 // boundary_loops.hpp: an independent dense least-squares solve, self-transfer, the neutral,
 // several connected components, a triangle correspondence and bad input.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
-#include <blendcore/boundary_loops.hpp>
-#include <blendcore/contact_aware_transfer.hpp>
-#include <blendcore/contact_detection.hpp>
-#include <blendcore/deformation_transfer.hpp>
-#include <blendcore/delta_transfer.hpp>
+#include <blendcore/geometry/boundary_loops.hpp>
+#include <blendcore/methods/contact_aware_transfer.hpp>
+#include <blendcore/geometry/contact_detection.hpp>
+#include <blendcore/methods/deformation_transfer.hpp>
+#include <blendcore/methods/delta_transfer.hpp>
 #include <cmath>
 #include <numeric>
 #include <random>

@@ -1,10 +1,10 @@
 // Tests for closest_point.hpp, rbf_warp.hpp, expression_cloning.hpp and
 // example_based_cloning.hpp on small meshes built in code.
-#include <blendcore/closest_point.hpp>
+#include <blendcore/geometry/closest_point.hpp>
 #include <blendcore/errors.hpp>
-#include <blendcore/example_based_cloning.hpp>
-#include <blendcore/expression_cloning.hpp>
-#include <blendcore/rbf_warp.hpp>
+#include <blendcore/methods/example_based_cloning.hpp>
+#include <blendcore/methods/expression_cloning.hpp>
+#include <blendcore/geometry/rbf_warp.hpp>
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>

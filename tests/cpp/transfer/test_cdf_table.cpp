@@ -1,4 +1,4 @@
-#include <blendcore/cdf_table.hpp>
+#include <blendcore/transfer/cdf_table.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-#include <blendcore/gradient_operator.hpp>
+#include <blendcore/transfer/gradient_operator.hpp>
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>

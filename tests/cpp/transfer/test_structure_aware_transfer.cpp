@@ -1,5 +1,5 @@
-#include <blendcore/cdf_table.hpp>
-#include <blendcore/structure_aware_transfer.hpp>
+#include <blendcore/transfer/cdf_table.hpp>
+#include <blendcore/transfer/structure_aware_transfer.hpp>
 #include <gtest/gtest.h>
 
 #include <limits>

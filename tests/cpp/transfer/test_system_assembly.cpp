@@ -1,13 +1,13 @@
-// The set-up's assembly of I + λK and λKs (cpp/src/system_assembly.hpp), against Eigen's
+// The set-up's assembly of I + λK and λKs (cpp/src/transfer/system_assembly.hpp), against Eigen's
 // setFromTriplets and sparse product on the same meshes.
-#include <blendcore/gradient_operator.hpp>
+#include <blendcore/transfer/gradient_operator.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
-#include "system_assembly.hpp"
+#include "transfer/system_assembly.hpp"
 #include "test_meshes.hpp"
 
 using namespace blendcore;

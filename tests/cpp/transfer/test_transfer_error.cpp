@@ -1,5 +1,5 @@
-#include <blendcore/gradient_operator.hpp>
-#include <blendcore/transfer_error.hpp>
+#include <blendcore/transfer/gradient_operator.hpp>
+#include <blendcore/transfer/transfer_error.hpp>
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-// The huge-page advice of large per-call buffers (cpp/src/huge_pages.hpp): only whole 2 MiB
+// The huge-page advice of large per-call buffers (cpp/src/utilities/huge_pages.hpp): only whole 2 MiB
 // pages inside the buffer are advised, the environment switch parses as documented, and the
 // advice changes no buffer's contents.
 #include <gtest/gtest.h>
@@ -8,7 +8,7 @@
 #include <memory>
 #include <vector>
 
-#include "huge_pages.hpp"
+#include "utilities/huge_pages.hpp"
 
 using namespace blendcore;
 

@@ -1,4 +1,4 @@
-// blendcore/boundary_loops.hpp — the holes of an open triangle mesh and "virtual triangles"
+// blendcore/geometry/boundary_loops.hpp — the holes of an open triangle mesh and "virtual triangles"
 // that span them (the openings of eyes and mouth in Saito 2013).
 #pragma once
 

@@ -1,4 +1,4 @@
-// blendcore/closest_point.hpp — closest points on a triangle mesh, with barycentric
+// blendcore/geometry/closest_point.hpp — closest points on a triangle mesh, with barycentric
 // coordinates, through an axis-aligned bounding-box (AABB) tree.
 //
 // Used by ExpressionCloning (Noh & Neumann 2001) for its dense correspondence: every source

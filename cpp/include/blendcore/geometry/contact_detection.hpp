@@ -1,4 +1,4 @@
-// blendcore/contact_detection.hpp — where a blendshape makes the surface touch itself
+// blendcore/geometry/contact_detection.hpp — where a blendshape makes the surface touch itself
 // (closed eyelids, pressed lips), found from the blendshape and its neutral.
 //
 // A contact is a vertex i and a point p on a triangle t (barycentric β) such that the

@@ -1,4 +1,4 @@
-// blendcore/rbf_warp.hpp — a radial-basis-function space warp that interpolates landmark
+// blendcore/geometry/rbf_warp.hpp — a radial-basis-function space warp that interpolates landmark
 // pairs exactly (Noh & Neumann 2001, "Expression cloning").
 //
 // Given L landmark positions c_j (the centres, L by 3) and where they should go t_j (L by 3),

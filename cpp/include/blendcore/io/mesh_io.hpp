@@ -1,4 +1,4 @@
-// blendcore/mesh_io.hpp — reading and writing triangle meshes through OpenMesh.
+// blendcore/io/mesh_io.hpp — reading and writing triangle meshes through OpenMesh.
 //
 // Formats: OBJ, PLY, OFF, STL (chosen by the file's extension). Vertex order is kept
 // exactly as in the file (blendshape sets depend on it). Polygons are triangulated on

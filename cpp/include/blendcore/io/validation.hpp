@@ -1,4 +1,4 @@
-// blendcore/validation.hpp — checks run at the boundary of every public function.
+// blendcore/io/validation.hpp — checks run at the boundary of every public function.
 //
 // Each check throws std::invalid_argument with a message that names the argument
 // (`name`) and says what is wrong, e.g. "V must have shape (n, 3), got (120, 2)".

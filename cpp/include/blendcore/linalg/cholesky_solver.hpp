@@ -1,4 +1,4 @@
-// blendcore/cholesky_solver.hpp — factor a sparse symmetric positive-definite matrix once,
+// blendcore/linalg/cholesky_solver.hpp — factor a sparse symmetric positive-definite matrix once,
 // solve against it many times.
 //
 // The one place blendcore factorizes: the structure-aware solver (I + λK) and the baselines'
@@ -19,7 +19,7 @@
 
 #include <memory>
 
-#include "blendcore/fill_ordering.hpp"
+#include "blendcore/linalg/fill_ordering.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore {
@@ -77,7 +77,7 @@ class CholeskySolver {
   /// them by row blocks. The result is bit for bit that of the one-thread call.
   void solve_permuted(double* X, Index width, int threads) const;
   /// Internal: the same as one step of a team of threads that every member calls (see
-  /// cpp/src/parallel.hpp), so a caller can put its own phases around it in one team. Call
+  /// cpp/src/utilities/parallel.hpp), so a caller can put its own phases around it in one team. Call
   /// prepare_split_solve first (outside the team): it builds what the split needs, which may
   /// allocate and so throw; nothing in here throws.
   void solve_permuted(double* X, Index width, detail::Team& team) const;

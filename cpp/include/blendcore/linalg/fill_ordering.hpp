@@ -1,4 +1,4 @@
-// blendcore/fill_ordering.hpp — the fill-reducing ordering of a sparse LDLᵀ factorization.
+// blendcore/linalg/fill_ordering.hpp — the fill-reducing ordering of a sparse LDLᵀ factorization.
 //
 // Two orderings, chosen automatically by size:
 //   * AMD (approximate minimum degree, Eigen's AMDOrdering): fast to compute, the best choice

@@ -1,4 +1,4 @@
-// blendcore/contact_aware_transfer.hpp — Saito 2013, "Smooth contact-aware facial blendshapes
+// blendcore/methods/contact_aware_transfer.hpp — Saito 2013, "Smooth contact-aware facial blendshapes
 // transfer": deformation transfer (deformation_transfer.hpp) plus
 //   * virtual triangles spanning the openings (eyes, mouth): each opening loop is zipped
 //     upper chain to lower chain (boundary_loops.hpp) and the virtual triangles' deformation
@@ -25,7 +25,7 @@
 #include <optional>
 #include <vector>
 
-#include "blendcore/contact_detection.hpp"
+#include "blendcore/geometry/contact_detection.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore {

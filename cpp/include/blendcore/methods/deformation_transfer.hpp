@@ -1,4 +1,4 @@
-// blendcore/deformation_transfer.hpp — Sumner & Popović 2004, "Deformation transfer for
+// blendcore/methods/deformation_transfer.hpp — Sumner & Popović 2004, "Deformation transfer for
 // triangle meshes", as a solver object built once per source mesh.
 //
 // For every reference triangle the deformation gradient from the reference neutral to the

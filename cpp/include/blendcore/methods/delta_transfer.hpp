@@ -1,4 +1,4 @@
-// blendcore/delta_transfer.hpp — the trivial baseline: copy the reference's displacements.
+// blendcore/methods/delta_transfer.hpp — the trivial baseline: copy the reference's displacements.
 //
 // For a source s (n by 3) and a reference neutral n_r with the same vertex count and order,
 // a reference blendshape r becomes  o = s + (r − n_r). Exact for a linear face model whose

@@ -1,4 +1,4 @@
-// blendcore/example_based_cloning.hpp — Pyun et al. 2003, "An example-based approach for
+// blendcore/methods/example_based_cloning.hpp — Pyun et al. 2003, "An example-based approach for
 // facial expression cloning", as a transfer object built once per key-shape set.
 //
 // Inputs: the source neutral s with k key shapes S_1..S_k sculpted for it, and the reference

@@ -1,4 +1,4 @@
-// blendcore/expression_cloning.hpp — Noh & Neumann 2001, "Expression cloning", as a
+// blendcore/methods/expression_cloning.hpp — Noh & Neumann 2001, "Expression cloning", as a
 // transfer object built once per (source, reference neutral) pair.
 //
 // Terminology follows blendcore: the *reference* rig (neutral n, blendshapes r) is the
@@ -44,7 +44,7 @@
 #include <memory>
 #include <vector>
 
-#include "blendcore/rbf_warp.hpp"
+#include "blendcore/geometry/rbf_warp.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore {

@@ -1,4 +1,4 @@
-// blendcore/cdf_table.hpp — per-axis CDF lookup tables and the distribution transfer
+// blendcore/transfer/cdf_table.hpp — per-axis CDF lookup tables and the distribution transfer
 // T(x) = G⁻¹(P(x)) of the paper's Eq. 2–4.
 //
 // Each axis is treated on its own (the paper's one-dimensional solution). A CdfTable holds,

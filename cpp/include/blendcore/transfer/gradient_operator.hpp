@@ -1,4 +1,4 @@
-// blendcore/gradient_operator.hpp — the per-face gradient operator D of a triangle mesh
+// blendcore/transfer/gradient_operator.hpp — the per-face gradient operator D of a triangle mesh
 // (the Dx, Dy, Dz of the paper's Eq. 6–7) and the gradient energy K built from it.
 //
 // For a piecewise-linear function u (one value per vertex) the gradient on face f is

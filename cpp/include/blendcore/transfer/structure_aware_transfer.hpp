@@ -1,4 +1,4 @@
-// blendcore/structure_aware_transfer.hpp — the paper's method (section 3) as a solver
+// blendcore/transfer/structure_aware_transfer.hpp — the paper's method (section 3) as a solver
 // object built once per source mesh.
 //
 // For a source mesh s (V, F) and a reference blendshape r the output o solves Eq. 6:
@@ -34,8 +34,8 @@
 #include <string>
 #include <vector>
 
-#include "blendcore/fill_ordering.hpp"
-#include "blendcore/gradient_operator.hpp"
+#include "blendcore/linalg/fill_ordering.hpp"
+#include "blendcore/transfer/gradient_operator.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore {

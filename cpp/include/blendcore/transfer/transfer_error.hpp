@@ -1,4 +1,4 @@
-// blendcore/transfer_error.hpp — the paper's evaluation metric, Eq. 8:
+// blendcore/transfer/transfer_error.hpp — the paper's evaluation metric, Eq. 8:
 //     e = e_distribution + λ · e_gradient
 //
 // Normalization (the paper divides by M, the number of vertices; so do we, for both terms,
@@ -13,7 +13,7 @@
 // (and length² for area weighting), which is why λ has units (gradient_operator.hpp).
 #pragma once
 
-#include "blendcore/gradient_operator.hpp"
+#include "blendcore/transfer/gradient_operator.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore {
