@@ -16,6 +16,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "bind_transfer_methods.hpp"
 #include "conversions.hpp"
 #include "docstrings_deformation.hpp"
 
@@ -65,43 +66,6 @@ py::tuple contacts_to_python(const Contacts& c) {
   return py::make_tuple(vertex, face, barycentric, distance);
 }
 
-/// transfer / transfer_many bound the same way for every class.
-template <typename Class, typename PyClass>
-void bind_transfer_methods(PyClass& cls) {
-  cls.def(
-         "transfer",
-         [](const Class& self, const py::handle& reference_V) {
-           const VerticesView reference = as_vertices(reference_V, "reference_V");
-           Vertices o;
-           {
-             py::gil_scoped_release release;
-             o = self.transfer(reference.map);
-           }
-           return to_numpy(std::move(o));
-         },
-         py::arg("reference_V"),
-         "transfer(reference_V) -> ndarray (n, 3): one reference blendshape onto the source.")
-      .def(
-          "transfer_many",
-          [](const Class& self, const py::handle& references) {
-            Index count = 0;
-            const VerticesView stack = as_vertex_stack(references, "references", count);
-            Vertices o;
-            {
-              py::gil_scoped_release release;
-              o = self.transfer_many(stack.map, count);
-            }
-            return to_numpy_stack(std::move(o), count, self.vertex_count());
-          },
-          py::arg("references"),
-          "transfer_many(references) -> ndarray (k, n, 3): transfer() for a stack (k, n_r, 3), "
-          "one multi-column solve.")
-      .def_property_readonly("vertex_count", &Class::vertex_count)
-      .def_property_readonly("face_count", &Class::face_count)
-      .def_property_readonly("source_vertices",
-                             [](const Class& self) { return Vertices(self.source_vertices()); });
-}
-
 }  // namespace
 
 void bind_deformation_transfer(py::module_& m) {
@@ -115,7 +79,7 @@ void bind_deformation_transfer(py::module_& m) {
               return std::make_unique<DeltaTransfer>(s.map, f, r.map);
             }),
             py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"));
-  bind_transfer_methods<DeltaTransfer>(delta);
+  bind_transfer_methods<DeltaTransfer>(delta, doc::method_transfer, doc::method_transfer_many);
   delta.def("__repr__", [](const DeltaTransfer& self) {
     return "DeltaTransfer(vertex_count=" + std::to_string(self.vertex_count()) + ")";
   });
@@ -140,7 +104,7 @@ void bind_deformation_transfer(py::module_& m) {
          }),
          py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"),
          py::arg("reference_F"), py::arg("triangle_correspondence") = py::none());
-  bind_transfer_methods<DeformationTransfer>(dt);
+  bind_transfer_methods<DeformationTransfer>(dt, doc::method_transfer, doc::method_transfer_many);
   dt.def_property_readonly("reference_vertex_count", &DeformationTransfer::reference_vertex_count)
       .def_property_readonly("component_count", &DeformationTransfer::component_count)
       .def_property_readonly("system_size", &DeformationTransfer::system_size)
@@ -195,7 +159,7 @@ void bind_deformation_transfer(py::module_& m) {
          py::arg("contact_weight") = 10.0, py::arg("laplacian_weight") = 0.1,
          py::arg("contact_distance") = 0.0, py::arg("min_separation") = 0.0,
          py::arg("min_virtual_quality") = 0.01);
-  bind_transfer_methods<ContactAwareTransfer>(ca);
+  bind_transfer_methods<ContactAwareTransfer>(ca, doc::method_transfer, doc::method_transfer_many);
   ca.def_property_readonly("openings",
                            [](const ContactAwareTransfer& self) { return loops_to_python(self.openings()); })
       .def_property_readonly("virtual_faces",

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "bind_transfer_methods.hpp"
 #include "conversions.hpp"
 #include "docstrings_cloning.hpp"
 
@@ -38,11 +39,6 @@ std::vector<Index> as_indices(const py::handle& obj, const char* name) {
   std::vector<Index> out(static_cast<size_t>(wide.size()));
   for (size_t i = 0; i < out.size(); ++i) out[i] = static_cast<Index>(wide.data()[i]);
   return out;
-}
-
-/// (k, n, 3) result; an empty batch keeps n.
-py::array stack_result(Vertices&& out, Index count, Index n) {
-  return to_numpy_stack(std::move(out), count, n);
 }
 
 }  // namespace
@@ -103,8 +99,10 @@ void bind_expression_cloning(py::module_& m) {
       },
       py::arg("V"), py::arg("F"), py::arg("P"), doc::closest_points);
 
-  py::class_<ExpressionCloning>(m, "ExpressionCloning", doc::expression_cloning)
-      .def(py::init([](const py::handle& source_V, const py::handle& source_F,
+  py::class_<ExpressionCloning> cloning(m, "ExpressionCloning", doc::expression_cloning);
+  bind_transfer_methods<ExpressionCloning>(cloning, doc::cloning_transfer,
+                                           doc::cloning_transfer_many);
+  cloning.def(py::init([](const py::handle& source_V, const py::handle& source_F,
                        const py::handle& reference_neutral, const py::handle& reference_F,
                        const py::handle& source_landmarks, const py::handle& reference_landmarks,
                        const std::string& kernel, int adjustment_rings,
@@ -124,33 +122,6 @@ void bind_expression_cloning(py::module_& m) {
            py::arg("reference_F"), py::arg("source_landmarks"), py::arg("reference_landmarks"),
            py::arg("kernel") = "multiquadric", py::arg("adjustment_rings") = 4,
            py::arg("projection_min_cosine") = 0.0)
-      .def(
-          "transfer",
-          [](const ExpressionCloning& self, const py::handle& reference_V) {
-            const VerticesView reference = as_vertices(reference_V, "reference_V");
-            Vertices o;
-            {
-              py::gil_scoped_release release;
-              o = self.transfer(reference.map);
-            }
-            return to_numpy(std::move(o));
-          },
-          py::arg("reference_V"), doc::cloning_transfer)
-      .def(
-          "transfer_many",
-          [](const ExpressionCloning& self, const py::handle& references) {
-            Index count = 0;
-            const VerticesView stack = as_vertex_stack(references, "references", count);
-            Vertices o;
-            {
-              py::gil_scoped_release release;
-              o = self.transfer_many(stack.map, count);
-            }
-            return stack_result(std::move(o), count, self.vertex_count());
-          },
-          py::arg("references"), doc::cloning_transfer_many)
-      .def_property_readonly("vertex_count", &ExpressionCloning::vertex_count)
-      .def_property_readonly("face_count", &ExpressionCloning::face_count)
       .def_property_readonly("reference_vertex_count", &ExpressionCloning::reference_vertex_count)
       .def_property_readonly("landmark_count", &ExpressionCloning::landmark_count)
       .def_property_readonly("adjustment_rings", &ExpressionCloning::adjustment_rings)
@@ -159,9 +130,6 @@ void bind_expression_cloning(py::module_& m) {
                              [](const ExpressionCloning& self) {
                                return std::string(to_string(self.kernel()));
                              })
-      .def_property_readonly(
-          "source_vertices",
-          [](const ExpressionCloning& self) { return Vertices(self.source_vertices()); })
       .def_property_readonly(
           "warped_reference",
           [](const ExpressionCloning& self) { return Vertices(self.warped_reference()); },
@@ -200,8 +168,10 @@ void bind_expression_cloning(py::module_& m) {
                to_string(self.kernel()) + "\")";
       });
 
-  py::class_<ExampleBasedCloning>(m, "ExampleBasedCloning", doc::example_based_cloning)
-      .def(py::init([](const py::handle& source_neutral, const py::handle& source_F,
+  py::class_<ExampleBasedCloning> example(m, "ExampleBasedCloning", doc::example_based_cloning);
+  bind_transfer_methods<ExampleBasedCloning>(example, doc::cloning_transfer,
+                                             doc::cloning_transfer_many);
+  example.def(py::init([](const py::handle& source_neutral, const py::handle& source_F,
                        const py::handle& source_keys, const py::handle& reference_neutral,
                        const py::handle& reference_keys) {
              const VerticesView s = as_vertices(source_neutral, "source_neutral");
@@ -223,31 +193,6 @@ void bind_expression_cloning(py::module_& m) {
            py::arg("source_neutral"), py::arg("source_F"), py::arg("source_keys"),
            py::arg("reference_neutral"), py::arg("reference_keys"))
       .def(
-          "transfer",
-          [](const ExampleBasedCloning& self, const py::handle& reference_V) {
-            const VerticesView reference = as_vertices(reference_V, "reference_V");
-            Vertices o;
-            {
-              py::gil_scoped_release release;
-              o = self.transfer(reference.map);
-            }
-            return to_numpy(std::move(o));
-          },
-          py::arg("reference_V"), doc::cloning_transfer)
-      .def(
-          "transfer_many",
-          [](const ExampleBasedCloning& self, const py::handle& references) {
-            Index count = 0;
-            const VerticesView stack = as_vertex_stack(references, "references", count);
-            Vertices o;
-            {
-              py::gil_scoped_release release;
-              o = self.transfer_many(stack.map, count);
-            }
-            return stack_result(std::move(o), count, self.vertex_count());
-          },
-          py::arg("references"), doc::cloning_transfer_many)
-      .def(
           "weights",
           [](const ExampleBasedCloning& self, const py::handle& reference_V) {
             const VerticesView reference = as_vertices(reference_V, "reference_V");
@@ -259,14 +204,9 @@ void bind_expression_cloning(py::module_& m) {
             return alpha;
           },
           py::arg("reference_V"), doc::example_weights)
-      .def_property_readonly("vertex_count", &ExampleBasedCloning::vertex_count)
-      .def_property_readonly("face_count", &ExampleBasedCloning::face_count)
       .def_property_readonly("reference_vertex_count",
                              &ExampleBasedCloning::reference_vertex_count)
       .def_property_readonly("key_count", &ExampleBasedCloning::key_count)
-      .def_property_readonly(
-          "source_vertices",
-          [](const ExampleBasedCloning& self) { return Vertices(self.source_vertices()); })
       .def("__repr__", [](const ExampleBasedCloning& self) {
         return "ExampleBasedCloning(vertex_count=" + std::to_string(self.vertex_count()) +
                ", reference_vertex_count=" + std::to_string(self.reference_vertex_count()) +

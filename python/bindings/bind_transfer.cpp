@@ -8,15 +8,41 @@
 #include <memory>
 #include <optional>
 
+#include "bind_transfer_methods.hpp"
 #include "conversions.hpp"
 #include "docstrings.hpp"
 
 namespace blendcore::python {
+namespace {
+
+/// The paper's per-call arguments: the reference neutral (relative mode when given), the
+/// solve path ("fast" or "reference") and the thread count.
+struct StructureAwareCall {
+  StructureAwareCall(const py::object& reference_neutral, const std::string& method, int threads)
+      : options{parse_transfer_method(method), threads} {
+    if (!reference_neutral.is_none()) {
+      neutral.emplace(as_vertices(reference_neutral, "reference_neutral"));
+    }
+  }
+  Vertices transfer(const StructureAwareTransfer& self, const VerticesRef& reference) const {
+    return neutral ? self.transfer(reference, neutral->map, options)
+                   : self.transfer(reference, options);
+  }
+  Vertices transfer_many(const StructureAwareTransfer& self, const VerticesRef& references,
+                         Index count) const {
+    return neutral ? self.transfer_many(references, count, neutral->map, options)
+                   : self.transfer_many(references, count, options);
+  }
+  TransferOptions options;
+  std::optional<VerticesView> neutral;
+};
+
+}  // namespace
 
 void bind_transfer(py::module_& m) {
   m.def("metis_available", &metis_available, doc::metis_available);
-  py::class_<StructureAwareTransfer>(m, "StructureAwareTransfer", doc::solver)
-      .def(py::init([](const py::handle& V, const py::handle& F, double lam,
+  py::class_<StructureAwareTransfer> solver(m, "StructureAwareTransfer", doc::solver);
+  solver.def(py::init([](const py::handle& V, const py::handle& F, double lam,
                        const std::string& weighting, const std::string& ordering) {
              const GradientWeighting w = parse_gradient_weighting(weighting);
              const FillOrdering o = parse_fill_ordering(ordering);
@@ -26,47 +52,12 @@ void bind_transfer(py::module_& m) {
              return std::make_unique<StructureAwareTransfer>(vertices.map, faces, lam, w, o);
            }),
            py::arg("V"), py::arg("F"), py::arg("lam") = 1.0, py::arg("weighting") = "uniform",
-           py::arg("ordering") = "auto")
-      .def(
-          "transfer",
-          [](const StructureAwareTransfer& self, const py::handle& reference_V,
-             const py::object& reference_neutral, const std::string& method, int threads) {
-            const TransferOptions options{parse_transfer_method(method), threads};
-            const VerticesView reference = as_vertices(reference_V, "reference_V");
-            Vertices o;
-            if (reference_neutral.is_none()) {
-              py::gil_scoped_release release;
-              o = self.transfer(reference.map, options);
-            } else {
-              const VerticesView neutral = as_vertices(reference_neutral, "reference_neutral");
-              py::gil_scoped_release release;
-              o = self.transfer(reference.map, neutral.map, options);
-            }
-            return to_numpy(std::move(o));
-          },
-          py::arg("reference_V"), py::arg("reference_neutral") = py::none(),
-          py::arg("method") = "fast", py::arg("threads") = 0, doc::transfer)
-      .def(
-          "transfer_many",
-          [](const StructureAwareTransfer& self, const py::handle& references,
-             const py::object& reference_neutral, const std::string& method, int threads) {
-            const TransferOptions options{parse_transfer_method(method), threads};
-            Index count = 0;
-            const VerticesView stack = as_vertex_stack(references, "references", count);
-            Vertices o;
-            if (reference_neutral.is_none()) {
-              py::gil_scoped_release release;
-              o = self.transfer_many(stack.map, count, options);
-            } else {
-              const VerticesView neutral = as_vertices(reference_neutral, "reference_neutral");
-              py::gil_scoped_release release;
-              o = self.transfer_many(stack.map, count, neutral.map, options);
-            }
-            return to_numpy_stack(std::move(o), count, self.vertex_count());
-          },
-          py::arg("references"), py::arg("reference_neutral") = py::none(),
-          py::arg("method") = "fast", py::arg("threads") = 0, doc::transfer_many)
-      .def(
+           py::arg("ordering") = "auto");
+  bind_transfer_methods<StructureAwareTransfer, StructureAwareCall, const py::object&,
+                        const std::string&, int>(
+      solver, doc::transfer, doc::transfer_many, py::arg("reference_neutral") = py::none(),
+      py::arg("method") = "fast", py::arg("threads") = 0);
+  solver.def(
           "maintain_gradients",
           [](const StructureAwareTransfer& self, const py::handle& f) {
             const VerticesView intermediate = as_vertices(f, "f");
@@ -78,16 +69,11 @@ void bind_transfer(py::module_& m) {
             return to_numpy(std::move(o));
           },
           py::arg("f"), doc::maintain_gradients)
-      .def_property_readonly("vertex_count", &StructureAwareTransfer::vertex_count)
-      .def_property_readonly("face_count", &StructureAwareTransfer::face_count)
       .def_property_readonly("lam", &StructureAwareTransfer::lam)
       .def_property_readonly("weighting",
                              [](const StructureAwareTransfer& self) {
                                return std::string(to_string(self.weighting()));
                              })
-      .def_property_readonly(
-          "source_vertices",
-          [](const StructureAwareTransfer& self) { return Vertices(self.source_vertices()); })
       .def_property_readonly("factor_nonzeros", &StructureAwareTransfer::factor_nonzeros)
       .def_property_readonly("fill_ordering",
                              [](const StructureAwareTransfer& self) {

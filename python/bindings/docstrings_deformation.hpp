@@ -80,4 +80,10 @@ inline constexpr const char* contact_gaps =
 
 |V_i - Σ_k β_k V(F(t, k))| for each contact: the gap a result leaves where a blendshape touched.)";
 
+constexpr const char* method_transfer =
+    "transfer(reference_V) -> ndarray (n, 3): one reference blendshape onto the source.";
+constexpr const char* method_transfer_many =
+    "transfer_many(references) -> ndarray (k, n, 3): transfer() for a stack (k, n_r, 3), one "
+    "multi-column solve.";
+
 }  // namespace blendcore::python::doc
