@@ -5,9 +5,11 @@ correct result or a ValueError / FileNotFoundError naming the problem — never 
 hang, a silent NaN or unbounded memory."""
 
 import os
+import shutil
 import struct
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -493,17 +495,47 @@ def test_failed_writes_leave_nothing_behind(tmp_path):
     assert list((tmp_path / "taken.obj").iterdir()) == []
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores directory permissions")
-def test_unwritable_directory(tmp_path):
-    locked = tmp_path / "locked"
-    locked.mkdir()
-    locked.chmod(0o555)
+def _write_as(uid, path):
+    """bc.write_mesh(path) in a forked child running as `uid` (None: this user); returns the
+    child's verdict: "ValueError: ..." when the write was refused with ValueError, "written"
+    when it succeeded, or the other exception's name."""
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child: report through the pipe, never return into pytest
+        verdict = "written"
+        try:
+            if uid is not None:
+                os.setgid(uid)
+                os.setuid(uid)
+            bc.write_mesh(path, V, F)
+        except ValueError as err:
+            verdict = f"ValueError: {err}"
+        except BaseException as err:  # noqa: BLE001 - reported to the parent
+            verdict = type(err).__name__
+        os.write(write, verdict.encode())
+        os._exit(0)
+    os.close(write)
+    with os.fdopen(read) as pipe:
+        verdict = pipe.read()
+    os.waitpid(pid, 0)
+    return verdict
+
+
+def test_unwritable_directory():
+    # Root ignores directory permissions, so as root the write is tried by a child process that
+    # has dropped to the unprivileged user "nobody" (65534); as anyone else, by this user.
+    base = Path(tempfile.mkdtemp())
     try:
-        with pytest.raises(ValueError, match=r"could not be written"):
-            bc.write_mesh(locked / "m.obj", V, F)
+        base.chmod(0o755)
+        locked = base / "locked"
+        locked.mkdir()
+        locked.chmod(0o555)
+        verdict = _write_as(65534 if os.geteuid() == 0 else None, locked / "m.obj")
+        assert verdict.startswith("ValueError") and "could not be written" in verdict, verdict
         assert list(locked.iterdir()) == []
     finally:
-        locked.chmod(0o755)
+        (base / "locked").chmod(0o755)
+        shutil.rmtree(base)
 
 
 @pytest.mark.parametrize("bad", ["nan", "index", "shape"])
