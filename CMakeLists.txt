@@ -71,6 +71,8 @@ add_library(blendcore
   cpp/src/methods/contact_aware_transfer.cpp
   cpp/src/methods/expression_cloning.cpp
   cpp/src/methods/example_based_cloning.cpp
+  # correspondence/: the automatic fit of a reference onto a source of any topology
+  cpp/src/correspondence/correspondence.cpp
 )
 add_library(blendcore::blendcore ALIAS blendcore)
 target_compile_features(blendcore PUBLIC cxx_std_17)
@@ -129,6 +131,7 @@ if(BLENDCORE_BUILD_PYTHON)
     python/bindings/bind_transfer.cpp
     python/bindings/bind_expression_cloning.cpp
     python/bindings/bind_deformation_transfer.cpp
+    python/bindings/bind_correspondence.cpp
   )
   target_link_libraries(_core PRIVATE blendcore::blendcore)
   target_compile_definitions(_core PRIVATE BLENDCORE_VERSION_INFO="${PROJECT_VERSION}")

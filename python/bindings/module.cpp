@@ -12,6 +12,7 @@ void bind_operators(py::module_& m);
 void bind_transfer(py::module_& m);
 void bind_expression_cloning(py::module_& m);
 void bind_deformation_transfer(py::module_& m);
+void bind_correspondence(py::module_& m);
 }  // namespace blendcore::python
 
 PYBIND11_MODULE(_core, m) {
@@ -31,5 +32,6 @@ PYBIND11_MODULE(_core, m) {
   blendcore::python::bind_transfer(m);
   blendcore::python::bind_expression_cloning(m);
   blendcore::python::bind_deformation_transfer(m);
+  blendcore::python::bind_correspondence(m);
   m.attr("__version__") = BLENDCORE_VERSION_INFO;
 }

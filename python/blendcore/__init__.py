@@ -89,3 +89,9 @@ __all__ += [
     "find_openings",
     "span_opening",
 ]
+
+# Dense correspondence between meshes of any topology (correspondence.py over the C++
+# correspondence/ subsystem): the result type, its .npz files and the automatic fit.
+from .correspondence import Correspondence, load_correspondence
+
+__all__ += ["Correspondence", "load_correspondence"]

@@ -14,12 +14,15 @@ set(BLENDCORE_CPP_TESTS
   methods/test_deformation_transfer
   linalg/test_cholesky_solver
   linalg/test_fill_ordering
+  correspondence/test_correspondence
   test_robustness
   test_concurrency
 )
 # The meshes built in code, compiled once and shared by every test executable.
 add_library(blendcore_test_meshes STATIC test_meshes.cpp)
 target_link_libraries(blendcore_test_meshes PUBLIC blendcore::blendcore)
+# test_meshes.hpp and expect_invalid.hpp, for the tests in the subsystem folders.
+target_include_directories(blendcore_test_meshes PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(blendcore_test_meshes PUBLIC
   BLENDCORE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

@@ -11,6 +11,7 @@
 //   methods/    the methods the paper compares with (section 4)
 //   geometry/   what those methods are built from: loops, contacts, closest points, RBF warp
 //   io/         mesh files and input validation
+//   correspondence/  the automatic dense correspondence between meshes of any topology
 #pragma once
 
 #include "blendcore/errors.hpp"
@@ -38,3 +39,5 @@
 #include "blendcore/methods/delta_transfer.hpp"
 #include "blendcore/methods/example_based_cloning.hpp"
 #include "blendcore/methods/expression_cloning.hpp"
+
+#include "blendcore/correspondence/correspondence.hpp"

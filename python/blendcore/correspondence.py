@@ -1,0 +1,141 @@
+"""Dense correspondence between a source mesh of any topology and a reference mesh.
+
+:class:`Correspondence` (a thin layer over the C++ ``_core.Correspondence``) holds, for every
+source vertex, a point on the reference surface — ``reference_triangles`` (n,) and
+``barycentric`` (n, 3) — whether the reference ``covered`` it, the similarity with
+``source ≈ scale · rotation · reference + translation``, and ``fitted_reference``, the
+reference neutral fitted onto the source (source frame, reference topology). It adds the fit's
+``report`` and ``.npz`` files: :meth:`Correspondence.save` and :func:`load_correspondence`.
+
+:func:`fit_correspondence` computes one from the two meshes alone (see its docstring).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Dict, Optional, Union
+
+import numpy as np
+
+from . import _core
+from ._atomic import atomic_path
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: The arrays of a saved correspondence, with their dtype kinds and ndim.
+_FIELDS = {
+    "reference_triangles": ("iu", 1),
+    "barycentric": ("f", 2),
+    "covered": ("b", 1),
+    "scale": ("f", 0),
+    "rotation": ("f", 2),
+    "translation": ("f", 1),
+    "fitted_reference": ("f", 2),
+    "reference_faces": ("iu", 2),
+}
+_FORMAT = "blendcore.correspondence/1"
+
+
+class Correspondence(_core.Correspondence):
+    """For every source vertex, a point on the reference surface.
+
+    ``Correspondence(reference_triangles, barycentric, covered, scale, rotation, translation,
+    fitted_reference, reference_faces)`` builds one from arrays (every argument is checked;
+    ValueError names the bad one): reference_triangles (n,) ints in [0, m_r); barycentric
+    (n, 3), ≥ 0, rows summing to 1; covered (n,) bool; scale > 0; rotation (3, 3) proper;
+    translation (3,); fitted_reference (n_r, 3) in the source frame; reference_faces (m_r, 3).
+
+    Read-only properties: the arrays above, ``source_vertex_count``, ``reference_vertex_count``
+    and ``report`` (the fit's quality figures, a dict; empty for one built by hand).
+    ``sample(X)`` evaluates reference-vertex data (n_r, 3) or (k, n_r, 3) at the source
+    vertices' points: (n, 3) or (k, n, 3).
+    """
+
+    def __init__(self, reference_triangles: Any, barycentric: Any, covered: Any, scale: float,
+                 rotation: Any, translation: Any, fitted_reference: Any, reference_faces: Any,
+                 report: Optional[Dict[str, Any]] = None) -> None:
+        super().__init__(reference_triangles, barycentric, covered, float(scale), rotation,
+                         translation, fitted_reference, reference_faces)
+        self._report: Dict[str, Any] = dict(report or {})
+
+    @classmethod
+    def _from_core(cls, core: _core.Correspondence, report: Optional[Dict[str, Any]] = None) -> "Correspondence":
+        """Wrap a correspondence computed in C++ (a copy) with its report."""
+        out = cls.__new__(cls)
+        _core.Correspondence.__init__(out, core)
+        out._report = dict(report or {})
+        return out
+
+    @property
+    def report(self) -> Dict[str, Any]:
+        """The fit's quality figures (a copy): residual_median, residual_p95 (source units),
+        covered_fraction, flipped_triangles, seconds, iterations, fitted/left components…;
+        empty for a correspondence built by hand."""
+        return dict(self._report)
+
+    def save(self, path: PathLike) -> None:
+        """Write the correspondence (and its report) to ``path`` as an uncompressed ``.npz``,
+        atomically: a failed write leaves no partial file and never damages an existing one."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            raise ValueError(f"{path}: a correspondence is saved as .npz, got suffix {path.suffix!r}")
+        arrays = {name: getattr(self, name) for name in _FIELDS}
+        arrays["scale"] = np.float64(self.scale)
+        arrays["format"] = np.array(_FORMAT)
+        arrays["report"] = np.array(json.dumps(self._report, sort_keys=True))
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+                f.flush()
+                os.fsync(f.fileno())
+
+    def __repr__(self) -> str:
+        return (f"Correspondence(source_vertex_count={self.source_vertex_count}, "
+                f"reference_vertex_count={self.reference_vertex_count}, "
+                f"covered={int(np.count_nonzero(self.covered))}, scale={self.scale:.6g})")
+
+
+def load_correspondence(path: PathLike) -> Correspondence:
+    """Read a correspondence written by :meth:`Correspondence.save`. Every field is checked
+    (present, dtype, shape, values); a problem raises ValueError naming the file and the field.
+    A missing file raises FileNotFoundError."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such correspondence file")
+    try:
+        data = np.load(path, allow_pickle=False)
+    except Exception as e:  # not a zip / npz
+        raise ValueError(f"{path}: not a correspondence .npz file ({e})") from None
+    with data:
+        names = set(data.files)
+        if "format" not in names or str(data["format"]) != _FORMAT:
+            raise ValueError(f"{path}: field 'format' must be {_FORMAT!r} (not a blendcore "
+                             f"correspondence file)")
+        fields: Dict[str, np.ndarray] = {}
+        for name, (kinds, ndim) in _FIELDS.items():
+            if name not in names:
+                raise ValueError(f"{path}: field {name!r} is missing")
+            try:
+                value = data[name]
+            except Exception as e:
+                raise ValueError(f"{path}: field {name!r} cannot be read ({e})") from None
+            if value.dtype.kind not in kinds or value.ndim != ndim:
+                raise ValueError(f"{path}: field {name!r} has dtype {value.dtype} and shape "
+                                 f"{value.shape}; expected kind {kinds!r} with {ndim} dimension(s)")
+            fields[name] = value
+        report: Dict[str, Any] = {}
+        if "report" in names:
+            try:
+                report = json.loads(str(data["report"]))
+            except ValueError:
+                raise ValueError(f"{path}: field 'report' is not valid JSON") from None
+            if not isinstance(report, dict):
+                raise ValueError(f"{path}: field 'report' must be a JSON object")
+    try:
+        return Correspondence(fields["reference_triangles"], fields["barycentric"], fields["covered"],
+                              float(fields["scale"]), fields["rotation"], fields["translation"],
+                              fields["fitted_reference"], fields["reference_faces"], report=report)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
