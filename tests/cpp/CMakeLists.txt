@@ -14,6 +14,7 @@ set(BLENDCORE_CPP_TESTS
   methods/test_deformation_transfer
   linalg/test_cholesky_solver
   linalg/test_fill_ordering
+  correspondence/test_correspondence
   test_robustness
   test_concurrency
 )
