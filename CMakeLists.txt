@@ -64,8 +64,10 @@ add_library(blendcore
   cpp/src/geometry/rbf_warp.cpp
   cpp/src/geometry/boundary_loops.cpp
   cpp/src/geometry/contact_detection.cpp
+  cpp/src/geometry/coverage_falloff.cpp
   # methods/: the methods the paper compares with
   cpp/src/methods/deformation_system.cpp
+  cpp/src/methods/correspondence_mapping.cpp
   cpp/src/methods/delta_transfer.cpp
   cpp/src/methods/deformation_transfer.cpp
   cpp/src/methods/contact_aware_transfer.cpp

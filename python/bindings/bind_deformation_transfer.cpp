@@ -4,9 +4,11 @@
 #include <pybind11/eigen.h>
 #include <pybind11/stl.h>
 
+#include <blendcore/correspondence/correspondence.hpp>
 #include <blendcore/geometry/boundary_loops.hpp>
 #include <blendcore/methods/contact_aware_transfer.hpp>
 #include <blendcore/geometry/contact_detection.hpp>
+#include <blendcore/geometry/coverage_falloff.hpp>
 #include <blendcore/methods/deformation_transfer.hpp>
 #include <blendcore/methods/delta_transfer.hpp>
 #include <blendcore/io/validation.hpp>
@@ -41,6 +43,31 @@ std::vector<int> as_index_vector(const py::handle& obj, const char* name) {
   return out;
 }
 
+/// None or a blendcore.Correspondence (the C++ object); TypeError names the argument otherwise.
+const Correspondence* as_correspondence(const py::object& obj) {
+  if (obj.is_none()) return nullptr;
+  try {
+    return &obj.cast<const Correspondence&>();
+  } catch (const py::cast_error&) {
+    throw std::invalid_argument(
+        "correspondence must be a blendcore.Correspondence (from blendcore.fit_correspondence "
+        "or blendcore.load_correspondence), got " +
+        std::string(py::str(py::type::of(obj).attr("__name__"))));
+  }
+}
+
+/// A 1-D array-like of n truth values (bool or 0/1 integers); ValueError naming `name`.
+std::vector<std::uint8_t> as_mask(const py::handle& obj, const char* name) {
+  py::array a = py::array::ensure(obj);
+  if (!a || a.ndim() != 1 || std::string("biu").find(a.dtype().kind()) == std::string::npos) {
+    throw std::invalid_argument(std::string(name) + " must be a 1-D boolean array");
+  }
+  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
+  std::vector<std::uint8_t> out(static_cast<size_t>(a.shape(0)));
+  for (size_t i = 0; i < out.size(); ++i) out[i] = wide.data()[i] != 0 ? 1 : 0;
+  return out;
+}
+
 py::list loops_to_python(const std::vector<std::vector<int>>& loops) {
   py::list out;
   for (const auto& loop : loops) {
@@ -71,15 +98,27 @@ py::tuple contacts_to_python(const Contacts& c) {
 void bind_deformation_transfer(py::module_& m) {
   py::class_<DeltaTransfer> delta(m, "DeltaTransfer", doc::delta_transfer);
   delta.def(py::init([](const py::handle& source_V, const py::handle& source_F,
-                        const py::handle& reference_neutral) {
+                        const py::handle& reference_neutral, const py::object& correspondence,
+                        double falloff_band) {
               const VerticesView s = as_vertices(source_V, "source_V");
               const RowMatrixXi f = as_faces(source_F, "source_F");
               const VerticesView r = as_vertices(reference_neutral, "reference_neutral");
+              const Correspondence* through = as_correspondence(correspondence);
               py::gil_scoped_release release;
+              if (through != nullptr) {
+                return std::make_unique<DeltaTransfer>(s.map, f, r.map, *through, falloff_band);
+              }
               return std::make_unique<DeltaTransfer>(s.map, f, r.map);
             }),
-            py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"));
+            py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"),
+            py::kw_only(), py::arg("correspondence") = py::none(),
+            py::arg("falloff_band") = 0.0);
   bind_transfer_methods<DeltaTransfer>(delta, doc::method_transfer, doc::method_transfer_many);
+  delta.def_property_readonly("reference_vertex_count", &DeltaTransfer::reference_vertex_count)
+      .def_property_readonly(
+          "falloff", [](const DeltaTransfer& self) { return Eigen::VectorXd(self.falloff()); },
+          "(n,) through a correspondence: 1 where the reference covers the source, fading to 0; "
+          "empty for the same topology.");
   delta.def("__repr__", [](const DeltaTransfer& self) {
     return "DeltaTransfer(vertex_count=" + std::to_string(self.vertex_count()) + ")";
   });
@@ -87,11 +126,22 @@ void bind_deformation_transfer(py::module_& m) {
   py::class_<DeformationTransfer> dt(m, "DeformationTransfer", doc::deformation_transfer);
   dt.def(py::init([](const py::handle& source_V, const py::handle& source_F,
                      const py::handle& reference_neutral, const py::handle& reference_F,
-                     const py::object& triangle_correspondence) {
+                     const py::object& triangle_correspondence, const py::object& correspondence_,
+                     double falloff_band) {
            const VerticesView s = as_vertices(source_V, "source_V");
            const RowMatrixXi f = as_faces(source_F, "source_F");
            const VerticesView r = as_vertices(reference_neutral, "reference_neutral");
            const RowMatrixXi rf = as_faces(reference_F, "reference_F");
+           const Correspondence* through = as_correspondence(correspondence_);
+           if (through != nullptr) {
+             if (!triangle_correspondence.is_none()) {
+               throw std::invalid_argument(
+                   "give either correspondence or triangle_correspondence, not both");
+             }
+             py::gil_scoped_release release;
+             return std::make_unique<DeformationTransfer>(s.map, f, r.map, rf, *through,
+                                                          falloff_band);
+           }
            std::vector<int> correspondence;
            if (!triangle_correspondence.is_none()) {
              correspondence = as_index_vector(triangle_correspondence, "triangle_correspondence");
@@ -103,7 +153,8 @@ void bind_deformation_transfer(py::module_& m) {
            return std::make_unique<DeformationTransfer>(s.map, f, r.map, rf, correspondence);
          }),
          py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"),
-         py::arg("reference_F"), py::arg("triangle_correspondence") = py::none());
+         py::arg("reference_F"), py::arg("triangle_correspondence") = py::none(),
+         py::kw_only(), py::arg("correspondence") = py::none(), py::arg("falloff_band") = 0.0);
   bind_transfer_methods<DeformationTransfer>(dt, doc::method_transfer, doc::method_transfer_many);
   dt.def_property_readonly("reference_vertex_count", &DeformationTransfer::reference_vertex_count)
       .def_property_readonly("component_count", &DeformationTransfer::component_count)
@@ -113,6 +164,9 @@ void bind_deformation_transfer(py::module_& m) {
                              [](const DeformationTransfer& self) {
                                return self.triangle_correspondence();
                              })
+      .def_property_readonly("anchors",
+                             [](const DeformationTransfer& self) { return self.anchors(); },
+                             "Source vertices held at rest (far from the covered region).")
       .def("__repr__", [](const DeformationTransfer& self) {
         return "DeformationTransfer(vertex_count=" + std::to_string(self.vertex_count()) +
                ", face_count=" + std::to_string(self.face_count()) + ")";
@@ -124,7 +178,8 @@ void bind_deformation_transfer(py::module_& m) {
                      const py::object& openings, const py::object& contact_shapes,
                      double virtual_weight, double contact_weight, double laplacian_weight,
                      double contact_distance, double min_separation,
-                     double min_virtual_quality) {
+                     double min_virtual_quality, const py::object& correspondence,
+                     double falloff_band) {
            const VerticesView s = as_vertices(source_V, "source_V");
            const RowMatrixXi f = as_faces(source_F, "source_F");
            const VerticesView r = as_vertices(reference_neutral, "reference_neutral");
@@ -144,21 +199,28 @@ void bind_deformation_transfer(py::module_& m) {
            options.contact_distance = contact_distance;
            options.min_separation = min_separation;
            options.min_virtual_quality = min_virtual_quality;
+           options.falloff_band = falloff_band;
+           const Correspondence* through = as_correspondence(correspondence);
            Index count = 0;
            std::optional<VerticesView> shapes;
            if (!contact_shapes.is_none()) shapes.emplace(as_vertex_stack(contact_shapes, "contact_shapes", count));
            const RowMatrixXd none(0, 3);
+           const VerticesRef contact = shapes ? VerticesRef(shapes->map) : VerticesRef(none);
            py::gil_scoped_release release;
-           return std::make_unique<ContactAwareTransfer>(
-               s.map, f, r.map, rf, shapes ? VerticesRef(shapes->map) : VerticesRef(none), count,
-               options);
+           if (through != nullptr) {
+             return std::make_unique<ContactAwareTransfer>(s.map, f, r.map, rf, contact, count,
+                                                           *through, options);
+           }
+           return std::make_unique<ContactAwareTransfer>(s.map, f, r.map, rf, contact, count,
+                                                         options);
          }),
          py::arg("source_V"), py::arg("source_F"), py::arg("reference_neutral"),
          py::arg("reference_F"), py::arg("openings") = py::none(),
          py::arg("contact_shapes") = py::none(), py::arg("virtual_weight") = 1.0,
          py::arg("contact_weight") = 10.0, py::arg("laplacian_weight") = 0.1,
          py::arg("contact_distance") = 0.0, py::arg("min_separation") = 0.0,
-         py::arg("min_virtual_quality") = 0.01);
+         py::arg("min_virtual_quality") = 0.01, py::arg("correspondence") = py::none(),
+         py::arg("falloff_band") = 0.0);
   bind_transfer_methods<ContactAwareTransfer>(ca, doc::method_transfer, doc::method_transfer_many);
   ca.def_property_readonly("openings",
                            [](const ContactAwareTransfer& self) { return loops_to_python(self.openings()); })
@@ -172,6 +234,9 @@ void bind_deformation_transfer(py::module_& m) {
                              [](const ContactAwareTransfer& self) { return self.options().contact_weight; })
       .def_property_readonly("laplacian_weight",
                              [](const ContactAwareTransfer& self) { return self.options().laplacian_weight; })
+      .def_property_readonly("anchors",
+                             [](const ContactAwareTransfer& self) { return self.anchors(); },
+                             "Source vertices held at rest (far from the covered region).")
       .def_property_readonly("component_count", &ContactAwareTransfer::component_count)
       .def_property_readonly("system_size", &ContactAwareTransfer::system_size)
       .def_property_readonly("factor_nonzeros", &ContactAwareTransfer::factor_nonzeros)
@@ -188,6 +253,26 @@ void bind_deformation_transfer(py::module_& m) {
         return loops_to_python(boundary_loops(as_faces(F, "F"), vertex_count));
       },
       py::arg("F"), py::arg("vertex_count"), doc::boundary_loops);
+  m.def(
+      "distance_to_covered",
+      [](const py::handle& V, const py::handle& F, const py::handle& covered) {
+        const VerticesView v = as_vertices(V, "V");
+        const RowMatrixXi f = as_faces(F, "F");
+        const std::vector<std::uint8_t> mask = as_mask(covered, "covered");
+        py::gil_scoped_release release;
+        return distance_to_covered(v.map, f, mask);
+      },
+      py::arg("V"), py::arg("F"), py::arg("covered"), doc::distance_to_covered);
+  m.def(
+      "coverage_falloff",
+      [](const py::handle& V, const py::handle& F, const py::handle& covered, double band) {
+        const VerticesView v = as_vertices(V, "V");
+        const RowMatrixXi f = as_faces(F, "F");
+        const std::vector<std::uint8_t> mask = as_mask(covered, "covered");
+        py::gil_scoped_release release;
+        return coverage_falloff(v.map, f, mask, band);
+      },
+      py::arg("V"), py::arg("F"), py::arg("covered"), py::arg("band"), doc::coverage_falloff);
   m.def(
       "find_openings",
       [](const py::handle& V, const py::handle& F) {

@@ -6,16 +6,22 @@
 
 namespace blendcore::python::doc {
 
-inline constexpr const char* delta_transfer = R"(DeltaTransfer(source_V, source_F, reference_neutral)
+inline constexpr const char* delta_transfer = R"(DeltaTransfer(source_V, source_F, reference_neutral, *, correspondence=None, falloff_band=0.0)
 
 The trivial baseline: copy the reference's displacements, o = s + (r - n).
 source_V (n, 3), source_F (m, 3); reference_neutral (n, 3) in the source's vertex order.
 Exact for a linear face model (ICT-FaceKit), blind to scale, rotation and shape otherwise.
-transfer(reference_V) -> (n, 3); transfer_many(references (k, n, 3)) -> (k, n, 3).
+
+correspondence (a blendcore.Correspondence fitted from this source to this reference): any
+topology, pose and units. reference_neutral is then (n_r, 3); the displacement is evaluated at
+every source vertex's point on the reference, d = sample(r - n), faded out where the reference
+does not cover the source (w: 1 covered, smoothly to 0 within falloff_band source units; 0 picks
+a tenth of the fitted reference's size) and mapped by the similarity: o = s + scale R (w d).
+transfer(reference_V (n_r, 3)) -> (n, 3); transfer_many(references (k, n_r, 3)) -> (k, n, 3).
 Immutable and thread-safe; the GIL is released while it works.)";
 
 inline constexpr const char* deformation_transfer =
-    R"(DeformationTransfer(source_V, source_F, reference_neutral, reference_F, triangle_correspondence=None)
+    R"(DeformationTransfer(source_V, source_F, reference_neutral, reference_F, triangle_correspondence=None, *, correspondence=None, falloff_band=0.0)
 
 Sumner & Popović 2004. For every reference triangle the deformation gradient
 Q = Ṽ V⁻¹ from the reference neutral to the blendshape is taken with the normal-offset fourth
@@ -31,11 +37,20 @@ therefore reproduces the reference exactly, and the neutral transfers to the sou
 
 triangle_correspondence: None for the same triangulation (triangle j <-> triangle j), or an
 integer array (m,) giving each source triangle's reference triangle (different topologies).
+
+correspondence (a blendcore.Correspondence fitted from this source to this reference; not
+with triangle_correspondence): any topology, pose and units. The work is done in the
+reference's frame (the source mapped by the inverse similarity, the result mapped back, so
+rotating or scaling the source rotates or scales the result); each source triangle takes the
+gradient of the reference triangle under its centroid on the fitted reference; triangles the
+reference does not cover keep their shape, and source vertices farther than falloff_band (source
+units; 0: a tenth of the fitted reference's size) from the covered region are held at rest
+(`anchors`), so motion fades smoothly to zero there.
 transfer(reference_V (n_r, 3)) -> (n, 3); transfer_many(references (k, n_r, 3)) -> (k, n, 3).
 Immutable and thread-safe; the GIL is released while it works.)";
 
 inline constexpr const char* contact_aware_transfer =
-    R"(ContactAwareTransfer(source_V, source_F, reference_neutral, reference_F, openings=None, contact_shapes=None, virtual_weight=1.0, contact_weight=10.0, laplacian_weight=0.1, contact_distance=0.0, min_separation=0.0, min_virtual_quality=0.01)
+    R"(ContactAwareTransfer(source_V, source_F, reference_neutral, reference_F, openings=None, contact_shapes=None, virtual_weight=1.0, contact_weight=10.0, laplacian_weight=0.1, contact_distance=0.0, min_separation=0.0, min_virtual_quality=0.01, correspondence=None, falloff_band=0.0)
 
 Saito 2013: deformation transfer (as DeformationTransfer, same translation fix) plus
 - virtual triangles spanning the openings: each opening loop (default: every boundary loop of
@@ -49,9 +64,16 @@ Saito 2013: deformation transfer (as DeformationTransfer, same translation fix) 
 - a Laplacian smoothness term, weight laplacian_weight: ||L(x - s) - L(r - n)||² with L the
   source's uniform graph Laplacian.
 Contact and Laplacian rows are divided by the mean edge length (dimensionless weights). The
-source and the reference must share their topology (same vertex count, reference_F equal to
-source_F). The matrix is factorized once; transfer / transfer_many as DeformationTransfer.
-Properties: openings, virtual_faces, contacts (vertex, face, barycentric, distance).)";
+source and the reference share their topology (same vertex count, reference_F equal to
+source_F), or correspondence is given (a blendcore.Correspondence fitted from this source to
+this reference): then the work is done in the reference's frame as in DeformationTransfer,
+real triangles take the reference triangle under their centroid, the openings are the
+source's own loops and their virtual triangles follow the corresponding reference points,
+contacts are found on the reference (contact_shapes (k, n_r, 3)) and carried onto the source
+through the fitted reference, and motion fades to zero beyond falloff_band of the covered
+region. The matrix is factorized once; transfer / transfer_many as DeformationTransfer.
+Properties: openings, virtual_faces, contacts (vertex, face, barycentric, distance; on the
+source), anchors.)";
 
 inline constexpr const char* boundary_loops = R"(boundary_loops(F, vertex_count) -> list of int32 arrays
 
@@ -79,6 +101,20 @@ inline constexpr const char* contact_gaps =
     R"(contact_gaps(V, F, vertex, face, barycentric) -> ndarray (k,)
 
 |V_i - Σ_k β_k V(F(t, k))| for each contact: the gap a result leaves where a blendshape touched.)";
+
+inline constexpr const char* distance_to_covered =
+    R"(distance_to_covered(V, F, covered) -> ndarray (n,)
+
+The shortest-path distance along the mesh's edges (in the mesh's units) from every vertex to
+the nearest vertex with covered[i] true; inf where none is reachable.)";
+
+inline constexpr const char* coverage_falloff =
+    R"(coverage_falloff(V, F, covered, band) -> ndarray (n,)
+
+The weight that fades a transferred motion out where a correspondence does not cover the
+source: w = t²(3 − 2t), t = clip(1 − d / band, 0, 1), d = distance_to_covered(V, F, covered).
+1 on the covered region, 0 from distance band on (and on components it does not reach), with
+zero slope at both ends. band > 0, in the mesh's units.)";
 
 constexpr const char* method_transfer =
     "transfer(reference_V) -> ndarray (n, 3): one reference blendshape onto the source.";

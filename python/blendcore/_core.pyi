@@ -196,15 +196,21 @@ class ExampleBasedCloning:
     def vertex_count(self) -> int: ...
 
 class DeltaTransfer:
-    """Copy the reference's displacements: o = s + (r - n) (same vertex order)."""
+    """Copy the reference's displacements: o = s + (r - n) (same vertex order), or through a
+    correspondence o = s + scale R (w * sample(r - n)) for any topology."""
 
-    def __init__(self, source_V: _Array, source_F: _Array, reference_neutral: _Array) -> None: ...
+    def __init__(self, source_V: _Array, source_F: _Array, reference_neutral: _Array, *,
+                 correspondence: Optional[Correspondence] = None, falloff_band: float = 0.0) -> None: ...
     def transfer(self, reference_V: _Array) -> npt.NDArray[np.float64]:
-        """One reference blendshape (n, 3) -> (n, 3)."""
+        """One reference blendshape (n_r, 3) -> (n, 3)."""
     def transfer_many(self, references: _Array) -> npt.NDArray[np.float64]:
-        """A stack (k, n, 3) -> (k, n, 3)."""
+        """A stack (k, n_r, 3) -> (k, n, 3)."""
     @property
     def face_count(self) -> int: ...
+    @property
+    def falloff(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def reference_vertex_count(self) -> int: ...
     @property
     def source_vertices(self) -> npt.NDArray[np.float64]: ...
     @property
@@ -214,11 +220,14 @@ class DeformationTransfer:
     """Sumner & Popović 2004 deformation transfer, factorized once per source mesh."""
 
     def __init__(self, source_V: _Array, source_F: _Array, reference_neutral: _Array, reference_F: _Array,
-                 triangle_correspondence: Optional[_Array] = None) -> None: ...
+                 triangle_correspondence: Optional[_Array] = None, *,
+                 correspondence: Optional[Correspondence] = None, falloff_band: float = 0.0) -> None: ...
     def transfer(self, reference_V: _Array) -> npt.NDArray[np.float64]:
         """One reference blendshape (n_r, 3) -> (n, 3)."""
     def transfer_many(self, references: _Array) -> npt.NDArray[np.float64]:
         """A stack (k, n_r, 3) -> (k, n, 3)."""
+    @property
+    def anchors(self) -> list[int]: ...
     @property
     def component_count(self) -> int: ...
     @property
@@ -240,17 +249,20 @@ _Contacts = Tuple[npt.NDArray[np.int32], npt.NDArray[np.int32], npt.NDArray[np.f
 
 class ContactAwareTransfer:
     """Saito 2013: deformation transfer + virtual triangles over the openings, contact rows and a
-    Laplacian term (same topology as the reference)."""
+    Laplacian term (same topology as the reference, or through a correspondence)."""
 
     def __init__(self, source_V: _Array, source_F: _Array, reference_neutral: _Array, reference_F: _Array,
                  openings: Optional[list[_Array]] = None, contact_shapes: Optional[_Array] = None,
                  virtual_weight: float = 1.0, contact_weight: float = 10.0, laplacian_weight: float = 0.1,
                  contact_distance: float = 0.0, min_separation: float = 0.0,
-                 min_virtual_quality: float = 0.01) -> None: ...
+                 min_virtual_quality: float = 0.01, correspondence: Optional[Correspondence] = None,
+                 falloff_band: float = 0.0) -> None: ...
     def transfer(self, reference_V: _Array) -> npt.NDArray[np.float64]:
-        """One reference blendshape (n, 3) -> (n, 3)."""
+        """One reference blendshape (n_r, 3) -> (n, 3)."""
     def transfer_many(self, references: _Array) -> npt.NDArray[np.float64]:
-        """A stack (k, n, 3) -> (k, n, 3)."""
+        """A stack (k, n_r, 3) -> (k, n, 3)."""
+    @property
+    def anchors(self) -> list[int]: ...
     @property
     def component_count(self) -> int: ...
     @property
@@ -282,6 +294,8 @@ def span_opening(V: _Array, loop: _Array) -> npt.NDArray[np.int32]: ...
 def find_contacts(neutral: _Array, F: _Array, blendshape: _Array, contact_distance: float = 0.0,
                   min_separation: float = 0.0) -> _Contacts: ...
 def contact_gaps(V: _Array, F: _Array, vertex: _Array, face: _Array, barycentric: _Array) -> npt.NDArray[np.float64]: ...
+def distance_to_covered(V: _Array, F: _Array, covered: _Array) -> npt.NDArray[np.float64]: ...
+def coverage_falloff(V: _Array, F: _Array, covered: _Array, band: float) -> npt.NDArray[np.float64]: ...
 
 class Correspondence:
     """A dense correspondence: for every source vertex a point on the reference surface."""

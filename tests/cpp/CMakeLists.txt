@@ -12,6 +12,7 @@ set(BLENDCORE_CPP_TESTS
   transfer/test_transfer_error
   methods/test_expression_cloning
   methods/test_deformation_transfer
+  methods/test_transfer_through_correspondence
   linalg/test_cholesky_solver
   linalg/test_fill_ordering
   correspondence/test_correspondence

@@ -5,20 +5,35 @@
 
 #include <cmath>
 #include <map>
+#include <numeric>
 #include <set>
 #include <sstream>
 #include <stdexcept>
 
 #include "blendcore/geometry/boundary_loops.hpp"
 #include "blendcore/io/validation.hpp"
+#include "blendcore/geometry/closest_point.hpp"
+#include "methods/correspondence_mapping.hpp"
 #include "methods/deformation_system.hpp"
 
 namespace blendcore {
 
 struct ContactAwareTransfer::Impl {
   Vertices source;
+  /// The positions the system is built on: the source, or the source in the reference frame.
+  Vertices rest;
   Faces F;
   Vertices neutral;
+  Faces reference_F;
+  /// The reference neutral at the source's vertices: the neutral itself for the same
+  /// topology, sample(n_r) through a correspondence.
+  Vertices sampled_neutral;
+  /// Source triangle -> reference triangle (-1: not covered, Q = I).
+  std::vector<int> triangle_map;
+  /// Per source vertex: 1 covered ... 0 far from the covered region.
+  Eigen::VectorXd falloff;
+  std::vector<int> anchors;
+  std::shared_ptr<const Correspondence> through;
   ContactAwareOptions options;
   std::vector<std::vector<int>> openings;
   Faces virtual_F;
@@ -32,6 +47,11 @@ struct ContactAwareTransfer::Impl {
   detail::DeformationSystem system;
 
   explicit Impl(Index n) : system(n) {}
+
+  /// A reference-topology array (n_r by 3) at the source's vertices.
+  Vertices at_source(const Vertices& reference_data) const {
+    return through ? through->sample(reference_data) : reference_data;
+  }
 
   /// (L V)_i / ℓ for every vertex with neighbours, as rows of the Laplacian block.
   void laplacian_targets(const Vertices& V, Eigen::Ref<RowMatrixXd> out) const {
@@ -72,6 +92,120 @@ Eigen::RowVector3d point_on(const Vertices& V, const Faces& F, int t,
 
 }  // namespace
 
+namespace {
+
+/// The reference's contacts (found on the reference's own topology) carried onto the source
+/// through the fitted reference: the touching vertex to the source vertex nearest its fitted
+/// position, the touched point to the source surface point under its fitted position, both
+/// among triangles facing the same way (so a lid maps onto the same lid). Contacts that land
+/// on uncovered vertices, farther than one mean edge length from the source surface, or on a
+/// triangle holding the vertex itself are dropped; each source vertex keeps its closest one.
+Contacts carry_contacts(const Contacts& on_reference, const Correspondence& correspondence,
+                        const Vertices& source, const Faces& F, double edge_length) {
+  const Vertices& fitted = correspondence.fitted_reference();
+  const Faces& RF = correspondence.reference_faces();
+  const TriangleTree tree(source, F);
+  // Unit normals of the fitted reference's triangles and (area-weighted) vertices.
+  Eigen::MatrixXd face_normal(RF.rows(), 3);
+  Eigen::MatrixXd vertex_normal = Eigen::MatrixXd::Zero(fitted.rows(), 3);
+  for (Index t = 0; t < RF.rows(); ++t) {
+    const Eigen::RowVector3d c = (fitted.row(RF(t, 1)) - fitted.row(RF(t, 0)))
+                                     .cross(fitted.row(RF(t, 2)) - fitted.row(RF(t, 0)));
+    const double length = c.norm();
+    face_normal.row(t) = length > 0.0 ? Eigen::RowVector3d(c / length) : Eigen::RowVector3d::Zero();
+    for (int k = 0; k < 3; ++k) vertex_normal.row(RF(t, k)) += c;
+  }
+  std::map<int, size_t> best;
+  Contacts out;
+  const std::vector<std::uint8_t>& covered = correspondence.covered();
+  for (size_t c = 0; c < on_reference.size(); ++c) {
+    const int a = on_reference.vertex[c];
+    const int t = on_reference.face[c];
+    const Eigen::Vector3d& beta = on_reference.barycentric[c];
+    Eigen::Vector3d a_normal = vertex_normal.row(a).transpose();
+    if (a_normal.norm() > 0.0) a_normal.normalize();
+    const Eigen::Vector3d a_fitted = fitted.row(a).transpose();
+    const SurfacePoint at_vertex = tree.closest_point(a_fitted, a_normal, 0.5);
+    int corner = 0;  // the source vertex: the corner with the largest weight
+    for (int k = 1; k < 3; ++k) {
+      if (at_vertex.barycentric(k) > at_vertex.barycentric(corner)) corner = k;
+    }
+    const int i = F(at_vertex.face, corner);
+    if ((source.row(i).transpose() - a_fitted).norm() > edge_length) continue;
+    const Eigen::Vector3d p_fitted = (beta(0) * fitted.row(RF(t, 0)) + beta(1) * fitted.row(RF(t, 1)) +
+                                      beta(2) * fitted.row(RF(t, 2)))
+                                         .transpose();
+    const SurfacePoint at_point =
+        tree.closest_point(p_fitted, face_normal.row(t).transpose(), 0.5);
+    if (std::sqrt(at_point.squared_distance) > edge_length) continue;
+    const int face = at_point.face;
+    if (F(face, 0) == i || F(face, 1) == i || F(face, 2) == i) continue;
+    if (!covered[static_cast<size_t>(i)] || !covered[static_cast<size_t>(F(face, 0))] ||
+        !covered[static_cast<size_t>(F(face, 1))] || !covered[static_cast<size_t>(F(face, 2))]) {
+      continue;
+    }
+    auto it = best.find(i);
+    if (it != best.end() && out.distance[it->second] <= on_reference.distance[c]) continue;
+    if (it == best.end()) {
+      best[i] = out.size();
+      out.vertex.push_back(i);
+      out.face.push_back(face);
+      out.barycentric.push_back(at_point.barycentric);
+      out.distance.push_back(on_reference.distance[c]);
+    } else {
+      out.face[it->second] = face;
+      out.barycentric[it->second] = at_point.barycentric;
+      out.distance[it->second] = on_reference.distance[c];
+    }
+  }
+  Contacts sorted;  // by source vertex
+  for (const auto& [vertex, index] : best) {
+    sorted.vertex.push_back(out.vertex[index]);
+    sorted.face.push_back(out.face[index]);
+    sorted.barycentric.push_back(out.barycentric[index]);
+    sorted.distance.push_back(out.distance[index]);
+  }
+  return sorted;
+}
+
+/// Per vertex, the closest contact over all `contact_shape_count` shapes of the mesh
+/// (neutral, F), sorted by vertex.
+Contacts closest_contacts(const Vertices& neutral, const Faces& F, const VerticesRef& contact_shapes,
+                          Index contact_shape_count, const ContactAwareOptions& options) {
+  const Index n = neutral.rows();
+  std::map<int, size_t> best;
+  Contacts all;
+  for (Index k = 0; k < contact_shape_count; ++k) {
+    const Contacts c = find_contacts(neutral, F, contact_shapes.middleRows(k * n, n),
+                                     options.contact_distance, options.min_separation);
+    for (size_t i = 0; i < c.size(); ++i) {
+      auto it = best.find(c.vertex[i]);
+      if (it != best.end() && all.distance[it->second] <= c.distance[i]) continue;
+      if (it == best.end()) {
+        best[c.vertex[i]] = all.size();
+        all.vertex.push_back(c.vertex[i]);
+        all.face.push_back(c.face[i]);
+        all.barycentric.push_back(c.barycentric[i]);
+        all.distance.push_back(c.distance[i]);
+      } else {
+        all.face[it->second] = c.face[i];
+        all.barycentric[it->second] = c.barycentric[i];
+        all.distance[it->second] = c.distance[i];
+      }
+    }
+  }
+  Contacts out;
+  for (const auto& [vertex, index] : best) {  // sorted by vertex
+    out.vertex.push_back(all.vertex[index]);
+    out.face.push_back(all.face[index]);
+    out.barycentric.push_back(all.barycentric[index]);
+    out.distance.push_back(all.distance[index]);
+  }
+  return out;
+}
+
+}  // namespace
+
 ContactAwareTransfer::ContactAwareTransfer(const VerticesRef& source_V, const FacesRef& source_F,
                                            const VerticesRef& reference_neutral,
                                            const FacesRef& reference_F,
@@ -84,28 +218,72 @@ ContactAwareTransfer::ContactAwareTransfer(const VerticesRef& source_V, const Fa
   if (reference_neutral.rows() != n) {
     throw std::invalid_argument(
         "reference_neutral must have the source's vertex count (ContactAwareTransfer needs the "
-        "same topology): expected " + shape_string(n, 3) + ", got " +
+        "same topology, or a correspondence): expected " + shape_string(n, 3) + ", got " +
         shape_string(reference_neutral.rows(), reference_neutral.cols()));
   }
   if (reference_F.rows() != source_F.rows() || reference_F != source_F) {
     throw std::invalid_argument(
-        "reference_F must equal source_F (ContactAwareTransfer needs the same topology)");
+        "reference_F must equal source_F (ContactAwareTransfer needs the same topology, or a "
+        "correspondence)");
   }
+  build(source_V, source_F, reference_neutral, reference_F, contact_shapes, contact_shape_count,
+        nullptr, options);
+}
+
+ContactAwareTransfer::ContactAwareTransfer(const VerticesRef& source_V, const FacesRef& source_F,
+                                           const VerticesRef& reference_neutral,
+                                           const FacesRef& reference_F,
+                                           const VerticesRef& contact_shapes,
+                                           Index contact_shape_count,
+                                           const Correspondence& correspondence,
+                                           const ContactAwareOptions& options) {
+  validate_mesh(source_V, source_F, "source_V", "source_F");
+  validate_mesh(reference_neutral, reference_F, "reference_neutral", "reference_F");
+  detail::validate_correspondence(correspondence, source_V.rows(), reference_neutral, reference_F);
+  build(source_V, source_F, reference_neutral, reference_F, contact_shapes, contact_shape_count,
+        &correspondence, options);
+}
+
+void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& source_F,
+                                 const VerticesRef& reference_neutral, const FacesRef& reference_F,
+                                 const VerticesRef& contact_shapes, Index contact_shape_count,
+                                 const Correspondence* correspondence,
+                                 const ContactAwareOptions& options) {
+  const Index n = source_V.rows();
+  const Index n_r = reference_neutral.rows();
   validate_weight(options.virtual_weight, "virtual_weight");
   validate_weight(options.contact_weight, "contact_weight");
   validate_weight(options.laplacian_weight, "laplacian_weight");
   validate_weight(options.min_virtual_quality, "min_virtual_quality");
-  detail::validate_reference_stack(contact_shapes, contact_shape_count, n, "contact_shapes");
+  validate_weight(options.falloff_band, "falloff_band");
+  detail::validate_reference_stack(contact_shapes, contact_shape_count, n_r, "contact_shapes");
 
   auto impl = std::make_unique<Impl>(n);
   Impl& d = *impl;
   d.source = source_V;
   d.F = source_F;
   d.neutral = reference_neutral;
+  d.reference_F = reference_F;
   d.options = options;
-  d.edge_length = mean_edge_length(d.source, d.F);
+  if (correspondence != nullptr) {
+    detail::CorrespondenceMapping mapping =
+        detail::map_through(*correspondence, source_V, source_F, options.falloff_band);
+    d.through = std::make_shared<const Correspondence>(*correspondence);
+    d.rest = std::move(mapping.source_in_reference);
+    d.triangle_map = std::move(mapping.triangle_map);
+    d.falloff = std::move(mapping.falloff);
+    d.anchors = std::move(mapping.anchors);
+    d.sampled_neutral = d.through->sample(d.neutral);
+  } else {
+    d.rest = d.source;
+    d.triangle_map.resize(static_cast<size_t>(source_F.rows()));
+    std::iota(d.triangle_map.begin(), d.triangle_map.end(), 0);
+    d.falloff = Eigen::VectorXd::Ones(n);
+    d.sampled_neutral = d.neutral;
+  }
+  d.edge_length = mean_edge_length(d.rest, d.F);
 
-  // Openings and their virtual triangles.
+  // Openings (the source's own loops) and their virtual triangles.
   d.openings = options.openings ? *options.openings : find_openings(d.source, d.F);
   std::vector<Eigen::RowVector3i> kept;
   for (size_t o = 0; o < d.openings.size(); ++o) {
@@ -125,53 +303,34 @@ ContactAwareTransfer::ContactAwareTransfer(const VerticesRef& source_V, const Fa
     const Faces spanned = span_opening(d.source, loop);
     for (Index t = 0; t < spanned.rows(); ++t) {
       const auto f = spanned.row(t);
-      if (detail::triangle_quality(d.source.row(f(0)), d.source.row(f(1)), d.source.row(f(2))) <
+      if (detail::triangle_quality(d.rest.row(f(0)), d.rest.row(f(1)), d.rest.row(f(2))) <
               options.min_virtual_quality ||
-          detail::triangle_quality(d.neutral.row(f(0)), d.neutral.row(f(1)),
-                                   d.neutral.row(f(2))) < options.min_virtual_quality) {
+          detail::triangle_quality(d.sampled_neutral.row(f(0)), d.sampled_neutral.row(f(1)),
+                                   d.sampled_neutral.row(f(2))) < options.min_virtual_quality) {
         continue;
       }
+      if (d.falloff(f(0)) < 1.0 || d.falloff(f(1)) < 1.0 || d.falloff(f(2)) < 1.0) continue;
       kept.push_back(f);
     }
   }
   d.virtual_F.resize(static_cast<Index>(kept.size()), 3);
   for (size_t t = 0; t < kept.size(); ++t) d.virtual_F.row(static_cast<Index>(t)) = kept[t];
 
-  // Contacts: per vertex the closest over all contact shapes.
-  std::map<int, size_t> best;
-  Contacts all;
-  for (Index k = 0; k < contact_shape_count; ++k) {
-    const Contacts c = find_contacts(d.neutral, d.F, contact_shapes.middleRows(k * n, n),
-                                     options.contact_distance, options.min_separation);
-    for (size_t i = 0; i < c.size(); ++i) {
-      auto it = best.find(c.vertex[i]);
-      if (it != best.end() && all.distance[it->second] <= c.distance[i]) continue;
-      if (it == best.end()) {
-        best[c.vertex[i]] = all.size();
-        all.vertex.push_back(c.vertex[i]);
-        all.face.push_back(c.face[i]);
-        all.barycentric.push_back(c.barycentric[i]);
-        all.distance.push_back(c.distance[i]);
-      } else {
-        all.face[it->second] = c.face[i];
-        all.barycentric[it->second] = c.barycentric[i];
-        all.distance[it->second] = c.distance[i];
-      }
-    }
-  }
-  for (const auto& [vertex, index] : best) {  // sorted by vertex
-    d.contacts.vertex.push_back(all.vertex[index]);
-    d.contacts.face.push_back(all.face[index]);
-    d.contacts.barycentric.push_back(all.barycentric[index]);
-    d.contacts.distance.push_back(all.distance[index]);
+  // Contacts: per vertex the closest over all contact shapes, found on the reference's
+  // topology and, through a correspondence, carried onto the source.
+  d.contacts = closest_contacts(d.neutral, d.reference_F, contact_shapes, contact_shape_count, options);
+  if (d.through) {
+    d.contacts = carry_contacts(d.contacts, *d.through, d.source, d.F,
+                                mean_edge_length(d.source, d.F));
   }
   for (size_t c = 0; c < d.contacts.size(); ++c) {
     const int i = d.contacts.vertex[c];
-    const Eigen::Vector3d on = (d.neutral.row(i) - point_on(d.neutral, d.F, d.contacts.face[c],
-                                                            d.contacts.barycentric[c]))
+    const Eigen::Vector3d on = (d.sampled_neutral.row(i) -
+                                point_on(d.sampled_neutral, d.F, d.contacts.face[c],
+                                         d.contacts.barycentric[c]))
                                    .transpose();
-    const Eigen::Vector3d os = (d.source.row(i) - point_on(d.source, d.F, d.contacts.face[c],
-                                                           d.contacts.barycentric[c]))
+    const Eigen::Vector3d os = (d.rest.row(i) - point_on(d.rest, d.F, d.contacts.face[c],
+                                                         d.contacts.barycentric[c]))
                                    .transpose();
     Eigen::Matrix3d map = Eigen::Matrix3d::Identity();
     if (on.norm() > 0.0 && os.norm() > 0.0) {
@@ -197,16 +356,16 @@ ContactAwareTransfer::ContactAwareTransfer(const VerticesRef& source_V, const Fa
                                                 adjacent[static_cast<size_t>(i)].end());
   }
 
-  // The system: real triangles, virtual triangles, contact rows, Laplacian rows.
-  d.real_inverse = rest_inverses(d.neutral, d.F);
-  d.system.add_triangles(d.source, d.F, 1.0);
+  // The system: real triangles, virtual triangles, contact rows, Laplacian rows, anchors.
+  d.real_inverse = rest_inverses(d.neutral, d.reference_F);
+  d.system.add_triangles(d.rest, d.F, 1.0);
   // A zero weight drops a term entirely: its rows would leave unknowns (fourth vertices)
   // unconstrained or join components that nothing ties together.
   if (options.virtual_weight == 0.0) d.virtual_F.resize(0, 3);
   if (options.contact_weight == 0.0) d.contacts = Contacts{};
   if (options.contact_weight == 0.0) d.contact_map.clear();
-  d.virtual_inverse = rest_inverses(d.neutral, d.virtual_F);
-  d.virtual_row = d.system.add_triangles(d.source, d.virtual_F, options.virtual_weight);
+  d.virtual_inverse = rest_inverses(d.sampled_neutral, d.virtual_F);
+  d.virtual_row = d.system.add_triangles(d.rest, d.virtual_F, options.virtual_weight);
   std::vector<Eigen::Triplet<double>> entries;
   for (size_t c = 0; c < d.contacts.size(); ++c) {
     const int row = static_cast<int>(c);
@@ -230,6 +389,7 @@ ContactAwareTransfer::ContactAwareTransfer(const VerticesRef& source_V, const Fa
     }
   }
   d.laplacian_row = d.system.add_rows(laplacian_rows, entries, options.laplacian_weight);
+  d.system.fix_vertices(d.anchors);
   d.system.finalize();
   impl_ = std::move(impl);
 }
@@ -253,11 +413,13 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
                                              Index shape_count) const {
   const Impl& d = *impl_;
   const Index n = d.source.rows();
+  const Index n_r = d.neutral.rows();
   const Index m = d.F.rows();
-  detail::validate_reference_stack(references, shape_count, n, "reference_V");
+  const Index m_r = d.reference_F.rows();
+  detail::validate_reference_stack(references, shape_count, n_r, "reference_V");
   if (shape_count == 0) return Vertices(0, 3);
   if (shape_count > detail::kShapesPerSolve) {
-    return detail::transfer_in_chunks(references, shape_count, n, n,
+    return detail::transfer_in_chunks(references, shape_count, n_r, n,
                                       [this](const VerticesRef& chunk, Index count) {
                                         return transfer_many(chunk, count);
                                       });
@@ -265,45 +427,65 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
 
   RowMatrixXd targets = RowMatrixXd::Zero(d.system.row_count(), 3 * shape_count);
   std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));
+  std::vector<Eigen::Matrix3d> Q(static_cast<size_t>(m_r));
+  Eigen::MatrixXd reference_shift(m_r, 3);
+  RowMatrixXd fixed(static_cast<Index>(d.anchors.size()), 3 * shape_count);
   for (Index k = 0; k < shape_count; ++k) {
     // Row-major like VerticesRef, so that no call below makes a converted copy of it.
-    const Vertices r = references.middleRows(k * n, n);
+    const Vertices r = references.middleRows(k * n_r, n_r);
+    // The reference blendshape at the source's vertices (itself for the same topology).
+    const Vertices rs = d.at_source(r);
+    for (Index f = 0; f < m_r; ++f) {
+      const Eigen::RowVector3i tri = d.reference_F.row(f);
+      Q[static_cast<size_t>(f)] =
+          detail::deformation_gradient(d.real_inverse[static_cast<size_t>(f)], r, tri);
+      reference_shift.row(f) =
+          ((r.row(tri(0)) + r.row(tri(1)) + r.row(tri(2))) -
+           (d.neutral.row(tri(0)) + d.neutral.row(tri(1)) + d.neutral.row(tri(2)))) /
+          3.0;
+    }
     Eigen::MatrixXd& shift = centroid_shift[static_cast<size_t>(k)];
     shift.resize(m, 3);
     for (Index f = 0; f < m; ++f) {
-      const Eigen::RowVector3i tri = d.F.row(f);
-      targets.block(3 * f, 3 * k, 3, 3) =
-          detail::deformation_gradient(d.real_inverse[static_cast<size_t>(f)], r, tri)
-              .transpose();
-      shift.row(f) = ((r.row(tri(0)) + r.row(tri(1)) + r.row(tri(2))) -
-                      (d.neutral.row(tri(0)) + d.neutral.row(tri(1)) + d.neutral.row(tri(2)))) /
-                     3.0;
+      const int c = d.triangle_map[static_cast<size_t>(f)];
+      if (c < 0) {
+        targets.block(3 * f, 3 * k, 3, 3).setIdentity();
+        shift.row(f).setZero();
+        continue;
+      }
+      targets.block(3 * f, 3 * k, 3, 3) = Q[static_cast<size_t>(c)].transpose();
+      shift.row(f) = reference_shift.row(c);
     }
     for (Index f = 0; f < d.virtual_F.rows(); ++f) {
       const Eigen::RowVector3i tri = d.virtual_F.row(f);
       targets.block(d.virtual_row + 3 * f, 3 * k, 3, 3) =
-          detail::deformation_gradient(d.virtual_inverse[static_cast<size_t>(f)], r, tri)
+          detail::deformation_gradient(d.virtual_inverse[static_cast<size_t>(f)], rs, tri)
               .transpose();
     }
     for (size_t c = 0; c < d.contacts.size(); ++c) {
       const Eigen::Vector3d offset =
-          (r.row(d.contacts.vertex[c]) -
-           point_on(r, d.F, d.contacts.face[c], d.contacts.barycentric[c]))
+          (rs.row(d.contacts.vertex[c]) -
+           point_on(rs, d.F, d.contacts.face[c], d.contacts.barycentric[c]))
               .transpose();
       targets.block(d.contact_row + static_cast<Index>(c), 3 * k, 1, 3) =
           (d.contact_map[c] * offset).transpose() / d.edge_length;
     }
-    // Laplacian of s + (r − n): the rows ask L x = L s + L (r − n).
-    const Vertices goal = d.source + (r - d.neutral);
+    // Laplacian of s + w ⊙ (r − n) (at the source's vertices): L x = L s + L (w ⊙ (r − n)).
+    const Vertices goal = d.rest + d.falloff.asDiagonal() * (rs - d.sampled_neutral);
     const Index laplacian_count = d.system.row_count() - d.laplacian_row;
     d.laplacian_targets(goal, targets.block(d.laplacian_row, 3 * k, laplacian_count, 3));
+    for (size_t a = 0; a < d.anchors.size(); ++a) {
+      fixed.block(static_cast<Index>(a), 3 * k, 1, 3) = d.rest.row(d.anchors[a]);
+    }
   }
-  RowMatrixXd X = d.system.solve(targets);
+  RowMatrixXd X = d.system.solve(targets, fixed);
   Vertices out(n * shape_count, 3);
   for (Index k = 0; k < shape_count; ++k) {
     auto block = X.middleCols(3 * k, 3);
-    detail::shift_components(block, d.source, d.F, centroid_shift[static_cast<size_t>(k)],
-                             d.system.component(), d.system.component_count());
+    detail::shift_components(block, d.rest, d.F, centroid_shift[static_cast<size_t>(k)],
+                             d.system.component(), d.system.component_count(),
+                             &d.system.component_anchored());
+    if (d.through) detail::to_source_in_place(*d.through, block);
     out.middleRows(k * n, n) = block;
   }
   return out;
@@ -317,6 +499,8 @@ const std::vector<std::vector<int>>& ContactAwareTransfer::openings() const {
 }
 const Faces& ContactAwareTransfer::virtual_faces() const { return impl_->virtual_F; }
 const Contacts& ContactAwareTransfer::contacts() const { return impl_->contacts; }
+const Correspondence* ContactAwareTransfer::correspondence() const { return impl_->through.get(); }
+const std::vector<int>& ContactAwareTransfer::anchors() const { return impl_->anchors; }
 const ContactAwareOptions& ContactAwareTransfer::options() const { return impl_->options; }
 int ContactAwareTransfer::component_count() const { return impl_->system.component_count(); }
 Index ContactAwareTransfer::system_size() const { return impl_->system.normal_matrix().rows(); }

@@ -78,6 +78,10 @@ Index DeformationSystem::add_rows(Index row_count,
   return first;
 }
 
+void DeformationSystem::fix_vertices(const std::vector<int>& vertices) {
+  fixed_ = vertices;
+}
+
 namespace {
 int find_root(std::vector<int>& parent, int i) {
   while (parent[static_cast<size_t>(i)] != i) {
@@ -114,8 +118,16 @@ void DeformationSystem::finalize() {
       }
     }
   }
+  // Components holding a fixed vertex are determined by it: nothing else is pinned there.
+  std::vector<std::uint8_t> root_anchored(static_cast<size_t>(unknowns_), 0);
+  std::vector<std::uint8_t> is_fixed(static_cast<size_t>(unknowns_), 0);
+  for (int v : fixed_) {
+    is_fixed[static_cast<size_t>(v)] = 1;
+    root_anchored[static_cast<size_t>(find_root(parent, v))] = 1;
+  }
   std::vector<int> label(static_cast<size_t>(unknowns_), -1);
   component_.assign(static_cast<size_t>(n_), -1);
+  component_anchored_.clear();
   reduced_.assign(static_cast<size_t>(unknowns_), -1);
   component_count_ = 0;
   Index kept = 0;
@@ -123,11 +135,20 @@ void DeformationSystem::finalize() {
   // (fourth vertices always share a component with their triangle's corners).
   for (Index u = 0; u < unknowns_; ++u) {
     const int root = find_root(parent, static_cast<int>(u));
+    const bool anchored = root_anchored[static_cast<size_t>(root)] != 0;
     if (label[static_cast<size_t>(root)] < 0) {
-      label[static_cast<size_t>(root)] = component_count_++;  // u is pinned
-    } else {
-      reduced_[static_cast<size_t>(u)] = kept++;
+      label[static_cast<size_t>(root)] = component_count_++;
+      component_anchored_.push_back(anchored ? 1 : 0);
+      if (!anchored) {
+        if (u < n_) component_[static_cast<size_t>(u)] = label[static_cast<size_t>(root)];
+        continue;  // u is pinned
+      }
     }
+    if (is_fixed[static_cast<size_t>(u)]) {  // known: it goes to the right-hand side
+      component_[static_cast<size_t>(u)] = label[static_cast<size_t>(root)];
+      continue;
+    }
+    reduced_[static_cast<size_t>(u)] = kept++;
     if (u < n_) component_[static_cast<size_t>(u)] = label[static_cast<size_t>(root)];
   }
   std::vector<Eigen::Triplet<double>> reduced_entries;
@@ -140,12 +161,22 @@ void DeformationSystem::finalize() {
       if (rr >= 0) reduced_entries.emplace_back(static_cast<int>(rr), static_cast<int>(rc), it.value());
     }
   }
+  // The coupling of the kept unknowns to the fixed vertices, M(kept, fixed).
+  std::vector<Eigen::Triplet<double>> coupling_entries;
+  for (size_t k = 0; k < fixed_.size(); ++k) {
+    for (SparseMatrix::InnerIterator it(M, fixed_[k]); it; ++it) {
+      const Index rr = reduced_[static_cast<size_t>(it.row())];
+      if (rr >= 0) coupling_entries.emplace_back(static_cast<int>(rr), static_cast<int>(k), it.value());
+    }
+  }
+  coupling_ = SparseMatrix(kept, static_cast<Index>(fixed_.size()));
+  coupling_.setFromTriplets(coupling_entries.begin(), coupling_entries.end());
   normal_ = SparseMatrix(kept, kept);
   normal_.setFromTriplets(reduced_entries.begin(), reduced_entries.end());
   if (kept > 0) solver_ = std::make_unique<CholeskySolver>(normal_);
 }
 
-RowMatrixXd DeformationSystem::solve(const RowMatrixXd& targets) const {
+RowMatrixXd DeformationSystem::solve(const RowMatrixXd& targets, const RowMatrixXd& fixed) const {
   const RowMatrixXd rhs = weighted_transpose_ * targets;  // unknowns by 3k
   RowMatrixXd reduced_rhs(normal_.rows(), targets.cols());
   for (Index u = 0; u < unknowns_; ++u) {
@@ -153,6 +184,10 @@ RowMatrixXd DeformationSystem::solve(const RowMatrixXd& targets) const {
     if (r >= 0) reduced_rhs.row(r) = rhs.row(u);
   }
   RowMatrixXd X = RowMatrixXd::Zero(n_, targets.cols());
+  if (!fixed_.empty()) {
+    reduced_rhs -= coupling_ * fixed;
+    for (size_t k = 0; k < fixed_.size(); ++k) X.row(fixed_[k]) = fixed.row(static_cast<Index>(k));
+  }
   if (normal_.rows() == 0) return X;
   const RowMatrixXd solution = solver_->solve_rows(reduced_rhs);
   for (Index v = 0; v < n_; ++v) {
@@ -182,7 +217,7 @@ void validate_reference_stack(const VerticesRef& references, Index shape_count,
 
 void shift_components(Eigen::Ref<RowMatrixXd> X, const VerticesRef& rest, const Faces& F,
                       const Eigen::MatrixXd& target, const std::vector<int>& component,
-                      int component_count) {
+                      int component_count, const std::vector<std::uint8_t>* anchored) {
   // Per component: Σ (target − current centroid displacement) and the triangle count.
   Eigen::MatrixXd gap = Eigen::MatrixXd::Zero(component_count, 3);
   Eigen::VectorXd count = Eigen::VectorXd::Zero(component_count);
@@ -202,6 +237,7 @@ void shift_components(Eigen::Ref<RowMatrixXd> X, const VerticesRef& rest, const 
   }
   for (Index v = 0; v < X.rows(); ++v) {
     const int c = component[static_cast<size_t>(v)];
+    if (anchored != nullptr && (*anchored)[static_cast<size_t>(c)]) continue;
     if (count(c) > 0) {
       X.row(v) += shift.row(c);
     } else {

@@ -10,10 +10,15 @@
 // M is singular along translations of each connected component (all terms see only
 // differences of positions). One vertex per component is pinned at 0 (its row and column are
 // removed, which makes M positive definite) and the caller shifts each component afterwards
-// (shift_components), which changes no residual.
+// (shift_components), which changes no residual. Vertices can also be fixed (fix_vertices:
+// used where a correspondence leaves the source uncovered, so that far vertices stay exactly
+// where they are): they leave the system like the pinned ones, their known positions move to
+// the right-hand side (Dirichlet conditions), and a component holding one is determined by it:
+// it is not pinned and not shifted.
 #pragma once
 
 #include <algorithm>
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -51,20 +56,29 @@ class DeformationSystem {
   Index add_rows(Index row_count, const std::vector<Eigen::Triplet<double>>& entries,
                  double weight);
 
+  /// Holds `vertices` (source vertex indices, increasing) at positions given to solve(). Call
+  /// before finalize(). Components holding a fixed vertex are not pinned (see above).
+  void fix_vertices(const std::vector<int>& vertices);
+
   /// Builds M, pins one vertex per connected component (components are joined by every row)
   /// and factorizes. No rows may be added afterwards.
   void finalize();
 
   /// Least-squares vertex positions for targets (rows by 3k: blendshape k in columns 3k..3k+2),
-  /// with each component's pinned vertex at 0. Returns n by 3k. Row-major throughout: the
-  /// sparse Aᵀ D² product then reads and writes whole rows, and the solve takes row panels.
-  RowMatrixXd solve(const RowMatrixXd& targets) const;
+  /// with each component's pinned vertex at 0 and the fixed vertices at `fixed` (one row per
+  /// fixed vertex, in fix_vertices' order, 3k columns; empty when none are fixed). Returns
+  /// n by 3k. Row-major throughout: the sparse Aᵀ D² product then reads and writes whole rows,
+  /// and the solve takes row panels.
+  RowMatrixXd solve(const RowMatrixXd& targets, const RowMatrixXd& fixed = RowMatrixXd()) const;
+  const std::vector<int>& fixed_vertices() const { return fixed_; }
 
   Index row_count() const { return rows_; }
   Index vertex_count() const { return n_; }
   /// Connected component of every vertex (vertices in no row are components of their own).
   const std::vector<int>& component() const { return component_; }
   int component_count() const { return component_count_; }
+  /// 1 for the components that hold a fixed vertex (absolute positions, not to be shifted).
+  const std::vector<std::uint8_t>& component_anchored() const { return component_anchored_; }
   Index factor_nonzeros() const { return solver_->factor_nonzeros(); }
   const SparseMatrix& normal_matrix() const { return normal_; }
 
@@ -81,6 +95,9 @@ class DeformationSystem {
   SparseMatrix normal_;                          // reduced Aᵀ D² A
   std::vector<Index> reduced_;                   // unknown -> reduced index or -1 (pinned)
   std::vector<int> component_;
+  std::vector<int> fixed_;                         // fixed vertices, increasing
+  SparseMatrix coupling_;                          // reduced unknowns by fixed: M's block
+  std::vector<std::uint8_t> component_anchored_;   // per component: holds a fixed vertex
   int component_count_ = 0;
   std::unique_ptr<CholeskySolver> solver_;
 };
@@ -95,9 +112,11 @@ void validate_reference_stack(const VerticesRef& references, Index shape_count,
 /// centroids of its triangles, X − rest, equals the mean of `target` over the same triangles
 /// (target: one 3-vector per triangle of F). Components without triangles get the mean
 /// target over all triangles. This fixes the translation the gradient terms leave free.
+/// Components flagged in `anchored` (if not null) already have absolute positions: unchanged.
 void shift_components(Eigen::Ref<RowMatrixXd> X, const VerticesRef& rest, const Faces& F,
                       const Eigen::MatrixXd& target, const std::vector<int>& component,
-                      int component_count);
+                      int component_count,
+                      const std::vector<std::uint8_t>* anchored = nullptr);
 
 /// Shapes solved together: 4 blendshapes are 12 columns, one panel of the blocked solve, and
 /// keep the 3m by 3k target block in cache (all 53 ICT shapes at once made a 70 MB block and

@@ -2,25 +2,46 @@
 
 #include <Eigen/LU>
 
+#include <cmath>
 #include <sstream>
 #include <stdexcept>
+#include <string>
+
+#include "blendcore/geometry/contact_detection.hpp"
 
 #include "blendcore/io/validation.hpp"
+#include "methods/correspondence_mapping.hpp"
 #include "methods/deformation_system.hpp"
 
 namespace blendcore {
 
 struct DeformationTransfer::Impl {
   Vertices source;
+  /// The positions the system is built on: the source, or the source in the reference frame.
+  Vertices rest;
   Faces source_F;
   Vertices neutral;
   Faces reference_F;
   std::vector<int> correspondence;
   /// V⁻¹ of every reference triangle on the neutral (their Eq. 3's rest frame).
   std::vector<Eigen::Matrix3d> reference_inverse;
+  std::shared_ptr<const Correspondence> through;  // null: same topology or a triangle map
+  std::vector<int> anchors;
   detail::DeformationSystem system;
 
   explicit Impl(Index n) : system(n) {}
+
+  void set_reference(const VerticesRef& reference_neutral, const FacesRef& reference_F_) {
+    neutral = reference_neutral;
+    reference_F = reference_F_;
+    reference_inverse.resize(static_cast<size_t>(reference_F.rows()));
+    for (Index f = 0; f < reference_F.rows(); ++f) {
+      reference_inverse[static_cast<size_t>(f)] =
+          detail::triangle_frame(neutral.row(reference_F(f, 0)), neutral.row(reference_F(f, 1)),
+                                 neutral.row(reference_F(f, 2)))
+              .inverse();
+    }
+  }
 };
 
 DeformationTransfer::DeformationTransfer(const VerticesRef& source_V, const FacesRef& source_F,
@@ -61,19 +82,39 @@ DeformationTransfer::DeformationTransfer(const VerticesRef& source_V, const Face
 
   auto impl = std::make_unique<Impl>(source_V.rows());
   impl->source = source_V;
+  impl->rest = source_V;
   impl->source_F = source_F;
-  impl->neutral = reference_neutral;
-  impl->reference_F = reference_F;
+  impl->set_reference(reference_neutral, reference_F);
   impl->correspondence = std::move(correspondence);
-  impl->reference_inverse.resize(static_cast<size_t>(m_r));
-  for (Index f = 0; f < m_r; ++f) {
-    impl->reference_inverse[static_cast<size_t>(f)] =
-        detail::triangle_frame(impl->neutral.row(reference_F(f, 0)),
-                               impl->neutral.row(reference_F(f, 1)),
-                               impl->neutral.row(reference_F(f, 2)))
-            .inverse();
+  impl->system.add_triangles(impl->rest, impl->source_F, 1.0);
+  impl->system.finalize();
+  impl_ = std::move(impl);
+}
+
+DeformationTransfer::DeformationTransfer(const VerticesRef& source_V, const FacesRef& source_F,
+                                         const VerticesRef& reference_neutral,
+                                         const FacesRef& reference_F,
+                                         const Correspondence& correspondence,
+                                         double falloff_band) {
+  validate_mesh(source_V, source_F, "source_V", "source_F");
+  validate_mesh(reference_neutral, reference_F, "reference_neutral", "reference_F");
+  if (!std::isfinite(falloff_band) || falloff_band < 0.0) {
+    throw std::invalid_argument("falloff_band must be finite and >= 0 (0: the default), got " +
+                                std::to_string(falloff_band));
   }
-  impl->system.add_triangles(impl->source, impl->source_F, 1.0);
+  detail::validate_correspondence(correspondence, source_V.rows(), reference_neutral, reference_F);
+  detail::CorrespondenceMapping mapping =
+      detail::map_through(correspondence, source_V, source_F, falloff_band);
+  auto impl = std::make_unique<Impl>(source_V.rows());
+  impl->source = source_V;
+  impl->rest = std::move(mapping.source_in_reference);
+  impl->source_F = source_F;
+  impl->set_reference(reference_neutral, reference_F);
+  impl->correspondence = std::move(mapping.triangle_map);
+  impl->through = std::make_shared<const Correspondence>(correspondence);
+  impl->anchors = std::move(mapping.anchors);
+  impl->system.add_triangles(impl->rest, impl->source_F, 1.0);
+  impl->system.fix_vertices(impl->anchors);
   impl->system.finalize();
   impl_ = std::move(impl);
 }
@@ -102,8 +143,10 @@ Vertices DeformationTransfer::transfer_many(const VerticesRef& references,
                                       });
   }
 
-  // Targets: row 3j + b, column 3k + a holds Q_c(j)(a, b) of blendshape k.
-  RowMatrixXd targets(3 * m, 3 * shape_count);
+  // Targets: row 3j + b, column 3k + a holds Q_c(j)(a, b) of blendshape k (Q = I where the
+  // reference does not cover triangle j); anchors are held at their rest position.
+  RowMatrixXd targets(d.system.row_count(), 3 * shape_count);
+  RowMatrixXd fixed(static_cast<Index>(d.anchors.size()), 3 * shape_count);
   std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));
   std::vector<Eigen::Matrix3d> Q(static_cast<size_t>(m_r));
   Eigen::MatrixXd reference_shift(m_r, 3);
@@ -122,16 +165,26 @@ Vertices DeformationTransfer::transfer_many(const VerticesRef& references,
     shift.resize(m, 3);
     for (Index j = 0; j < m; ++j) {
       const int c = d.correspondence[static_cast<size_t>(j)];
+      if (c < 0) {
+        targets.block(3 * j, 3 * k, 3, 3).setIdentity();
+        shift.row(j).setZero();
+        continue;
+      }
       targets.block(3 * j, 3 * k, 3, 3) = Q[static_cast<size_t>(c)].transpose();
       shift.row(j) = reference_shift.row(c);
     }
+    for (size_t a = 0; a < d.anchors.size(); ++a) {
+      fixed.block(static_cast<Index>(a), 3 * k, 1, 3) = d.rest.row(d.anchors[a]);
+    }
   }
-  RowMatrixXd X = d.system.solve(targets);
+  RowMatrixXd X = d.system.solve(targets, fixed);
   Vertices out(n * shape_count, 3);
   for (Index k = 0; k < shape_count; ++k) {
     auto block = X.middleCols(3 * k, 3);
-    detail::shift_components(block, d.source, d.source_F, centroid_shift[static_cast<size_t>(k)],
-                             d.system.component(), d.system.component_count());
+    detail::shift_components(block, d.rest, d.source_F, centroid_shift[static_cast<size_t>(k)],
+                             d.system.component(), d.system.component_count(),
+                             &d.system.component_anchored());
+    if (d.through) detail::to_source_in_place(*d.through, block);
     out.middleRows(k * n, n) = block;
   }
   return out;
@@ -144,6 +197,8 @@ const Vertices& DeformationTransfer::source_vertices() const { return impl_->sou
 const std::vector<int>& DeformationTransfer::triangle_correspondence() const {
   return impl_->correspondence;
 }
+const Correspondence* DeformationTransfer::correspondence() const { return impl_->through.get(); }
+const std::vector<int>& DeformationTransfer::anchors() const { return impl_->anchors; }
 int DeformationTransfer::component_count() const { return impl_->system.component_count(); }
 Index DeformationTransfer::system_size() const { return impl_->system.normal_matrix().rows(); }
 Index DeformationTransfer::factor_nonzeros() const { return impl_->system.factor_nonzeros(); }

@@ -17,14 +17,31 @@
 // divided by the source's mean edge length so that the weights are dimensionless.
 // Every term is linear with weights fixed at construction, so the normal matrix is factorized
 // once and all blendshapes are one multi-column solve; translation is fixed as in
-// DeformationTransfer. The source and the reference must share their topology (same vertex
-// count and triangles): contacts and Laplacian targets are vertex-to-vertex.
+// DeformationTransfer. Without a correspondence the source and the reference share their
+// topology (same vertex count and triangles): contacts and Laplacian targets are
+// vertex-to-vertex.
+//
+// Through a Correspondence (Saito across topologies; correspondence/correspondence.hpp), the
+// work happens in the reference frame (the source mapped by the inverse similarity, the result
+// mapped back) and every reference quantity is carried onto the source's own elements:
+//   * real triangles take the gradient of the reference triangle under their centroid
+//     (Q = I where the reference does not cover them);
+//   * the openings are the SOURCE's own loops (find_openings on the source), and their virtual
+//     triangles take the gradient of the same triangle spanned by the corresponding reference
+//     points, sample(n_r) -> sample(r);
+//   * contacts are found on the reference (exactly as for the same topology) and carried over:
+//     the touching reference vertex to the source vertex under its fitted position, the touched
+//     reference point to the source surface point under its fitted position (normal-compatible,
+//     so a lid maps to the same lid); their targets use sample(r);
+//   * the Laplacian target is L(s + w ⊙ sample(r − n_r)), w the coverage falloff;
+//   * source vertices farther than falloff_band from the covered region are anchored at rest.
 #pragma once
 
 #include <memory>
 #include <optional>
 #include <vector>
 
+#include "blendcore/correspondence/correspondence.hpp"
 #include "blendcore/geometry/contact_detection.hpp"
 #include "blendcore/types.hpp"
 
@@ -42,6 +59,9 @@ struct ContactAwareOptions {
   /// Virtual triangles whose quality (double area / longest edge²) on the source or on the
   /// reference neutral is below this are dropped (slivers at the corners of an opening).
   double min_virtual_quality = 0.01;
+  /// Through a correspondence only: the distance (source units) over which motion fades to zero
+  /// beyond the covered region; 0 picks a tenth of the fitted reference's bounding-box diagonal.
+  double falloff_band = 0.0;
 };
 
 class ContactAwareTransfer {
@@ -52,6 +72,14 @@ class ContactAwareTransfer {
   ContactAwareTransfer(const VerticesRef& source_V, const FacesRef& source_F,
                        const VerticesRef& reference_neutral, const FacesRef& reference_F,
                        const VerticesRef& contact_shapes, Index contact_shape_count,
+                       const ContactAwareOptions& options = {});
+  /// Any topology, through `correspondence` (fitted from this source to this reference):
+  /// reference_neutral n_r by 3 with reference_F (the triangles it was fitted to);
+  /// contact_shapes (count·n_r) by 3 reference blendshapes. Openings are the source's own.
+  ContactAwareTransfer(const VerticesRef& source_V, const FacesRef& source_F,
+                       const VerticesRef& reference_neutral, const FacesRef& reference_F,
+                       const VerticesRef& contact_shapes, Index contact_shape_count,
+                       const Correspondence& correspondence,
                        const ContactAwareOptions& options = {});
   /// The same without contact shapes (no contact rows): virtual triangles and Laplacian only.
   ContactAwareTransfer(const VerticesRef& source_V, const FacesRef& source_F,
@@ -72,8 +100,14 @@ class ContactAwareTransfer {
   const std::vector<std::vector<int>>& openings() const;
   /// The virtual triangles kept (k by 3).
   const Faces& virtual_faces() const;
-  /// The contacts found in the contact shapes (one per vertex, the closest over all shapes).
+  /// The contacts found in the contact shapes (one per vertex, the closest over all shapes), on
+  /// the SOURCE (vertex and triangle indices of the source; carried over through a
+  /// correspondence).
   const Contacts& contacts() const;
+  /// The correspondence it transfers through, or null for the same topology.
+  const Correspondence* correspondence() const;
+  /// Source vertices held at their rest position (far from the covered region).
+  const std::vector<int>& anchors() const;
   const ContactAwareOptions& options() const;
   int component_count() const;
   Index system_size() const;
@@ -82,6 +116,10 @@ class ContactAwareTransfer {
  private:
   struct Impl;
   std::unique_ptr<const Impl> impl_;
+  void build(const VerticesRef& source_V, const FacesRef& source_F,
+             const VerticesRef& reference_neutral, const FacesRef& reference_F,
+             const VerticesRef& contact_shapes, Index contact_shape_count,
+             const Correspondence* correspondence, const ContactAwareOptions& options);
 };
 
 }  // namespace blendcore

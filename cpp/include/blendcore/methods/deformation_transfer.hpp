@@ -16,11 +16,20 @@
 // mean displacement of the corresponding reference triangles' centroids (r − n_r). With the
 // source equal to the reference neutral this reproduces the reference blendshape exactly,
 // and the reference neutral itself transfers to the source unchanged (Q = I).
+//
+// Through a Correspondence (any topology, pose and units; correspondence/correspondence.hpp):
+// the source is mapped into the reference frame by the inverse similarity, each source
+// triangle takes the deformation gradient of the reference triangle under its centroid on the
+// fitted reference, triangles the reference does not cover keep their shape (Q = I), source
+// vertices farther than `falloff_band` from the covered region are anchored at their rest
+// position (so motion fades to zero there, smoothly, through the least squares), and the result
+// is mapped back by the similarity: rotating or scaling the source rotates or scales the result.
 #pragma once
 
 #include <memory>
 #include <vector>
 
+#include "blendcore/correspondence/correspondence.hpp"
 #include "blendcore/types.hpp"
 
 namespace blendcore {
@@ -35,6 +44,11 @@ class DeformationTransfer {
   DeformationTransfer(const VerticesRef& source_V, const FacesRef& source_F,
                       const VerticesRef& reference_neutral, const FacesRef& reference_F,
                       const std::vector<int>& triangle_correspondence = {});
+  /// Any topology, through `correspondence` (fitted from this source to this reference).
+  /// falloff_band: source units; 0 picks a tenth of the fitted reference's bounding-box diagonal.
+  DeformationTransfer(const VerticesRef& source_V, const FacesRef& source_F,
+                      const VerticesRef& reference_neutral, const FacesRef& reference_F,
+                      const Correspondence& correspondence, double falloff_band = 0.0);
   ~DeformationTransfer();
   DeformationTransfer(DeformationTransfer&&) noexcept;
   DeformationTransfer& operator=(DeformationTransfer&&) noexcept;
@@ -51,7 +65,12 @@ class DeformationTransfer {
   Index face_count() const;
   Index reference_vertex_count() const;
   const Vertices& source_vertices() const;
+  /// The reference triangle of every source triangle (-1: not covered, keeps its shape).
   const std::vector<int>& triangle_correspondence() const;
+  /// The correspondence it transfers through, or null.
+  const Correspondence* correspondence() const;
+  /// Source vertices held at their rest position (far from the covered region).
+  const std::vector<int>& anchors() const;
   /// Connected components of the source (one translation fixed per component).
   int component_count() const;
   /// Size of the factorized normal matrix (n + m unknowns less one pinned per component).
