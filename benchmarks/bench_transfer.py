@@ -62,7 +62,9 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-ICT = REPO.parent / "shared" / "data" / "ict-facekit" / "ict_facekit.npz"
+sys.path.insert(0, str(REPO / "data" / "ict"))
+import ict_facekit  # noqa: E402  (the repository's ICT-FaceKit subset, data/ict)
+
 FACE_VERTICES = 9409
 FACE_POLYGONS = 9230
 LAM = 1.0
@@ -136,7 +138,7 @@ class Mesh:
     def __init__(self, name, cache: Path):
         import scipy.sparse as sp
 
-        data = np.load(ICT)
+        data = ict_facekit.load()
         neutral = data["neutral"].astype(np.float64)
         expressions = data["expressions"]  # float32, (53, 26719, 3)
         polygons = data["polygons"].astype(np.int64)

@@ -40,7 +40,9 @@ from typing import Any, Callable, Dict, List, Optional, Sequence
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT_DATA = REPO.parent / "shared" / "data" / "ict-facekit"
+sys.path.insert(0, str(REPO / "data" / "ict"))
+import ict_facekit  # noqa: E402  (the repository's ICT-FaceKit subset, data/ict)
+
 DEFAULT_OUTPUT = REPO / "benchmarks" / "results"
 
 FACE_VERTICES, FACE_POLYGONS = 9409, 9230        # ICT "full face area"
@@ -109,12 +111,13 @@ class Rig:
         return self.names.index(name)
 
 
-def load_rig(data: Path, quick: bool = False) -> Rig:
-    """The ICT face region (the narrow face area with --quick) as the reference rig."""
-    path = Path(data) / "ict_facekit.npz"
-    if not path.exists():
-        raise FileNotFoundError(f"ICT-FaceKit data not found: {path}")
-    z = np.load(path)
+def load_rig(data: Optional[Path] = None, quick: bool = False) -> Rig:
+    """The ICT face region (the narrow face area with --quick) as the reference rig.
+
+    data: None for the repository's subset (data/ict: every array the sources use, identity
+    modes 0-19), or the full ICT-FaceKit folder (ict_facekit.npz, 100 identity modes); the
+    sources built from either are the same."""
+    z = ict_facekit.load(data)
     nv, npoly = (NARROW_VERTICES, NARROW_POLYGONS) if quick else (FACE_VERTICES, FACE_POLYGONS)
     polygons = z["polygons"][:npoly].astype(np.int64)
     names = [str(n) for n in z["expression_names"]]
@@ -962,7 +965,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="narrow face area, 5 blendshapes, 4 sources (CI)")
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help="folder for tables and the figure")
-    parser.add_argument("--data", type=Path, default=DEFAULT_DATA, help="ICT-FaceKit folder (ict_facekit.npz)")
+    parser.add_argument("--data", type=Path, default=None,
+                        help="full ICT-FaceKit folder (ict_facekit.npz); default: the repository's subset in data/ict")
     parser.add_argument("--figure", type=Path, default=None, help="figure path (default OUTPUT/figure5.png)")
     parser.add_argument("--no-figure", action="store_true")
     parser.add_argument("--note", default="", help="a line added to the machine block (e.g. which commit was built)")

@@ -1,17 +1,22 @@
-"""Regenerate the sample rig in this folder from the ICT-FaceKit data in ../shared.
+"""Regenerate the sample rig in this folder from the repository's ICT-FaceKit subset (data/ict).
 
 Writes the face region (first 9,409 vertices and 9,230 polygons, mostly quads) of
   reference/neutral.obj            the generic neutral (the reference rig's neutral)
   reference/<expression>.obj       five ARKit-style expressions of the reference rig
   source_face.obj                  a new identity: neutral + 3 (identity000 - neutral)
                                    - 2 (identity001 - neutral) + 2 (identity002 - neutral)
-Run from the repository root:  python data/sample/make_sample.py ../shared/data/ict-facekit
+Run from the repository root:  python data/sample/make_sample.py
+(or with the full ICT-FaceKit folder as argument: the same files come out, byte for byte).
+tests/python/test_ict_subset.py checks that the committed files are what this script writes.
 """
 
 import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ict"))
+import ict_facekit  # noqa: E402
 
 FACE_VERTICES = 9409
 FACE_POLYGONS = 9230
@@ -28,9 +33,9 @@ def write_obj(path: Path, vertices: np.ndarray, polygons: np.ndarray, comment: s
     path.write_text("\n".join(lines) + "\n")
 
 
-def main(ict_folder: str) -> None:
-    data = np.load(Path(ict_folder) / "ict_facekit.npz")
-    here = Path(__file__).resolve().parent
+def main(ict_folder=None, here: Path = Path(__file__).resolve().parent) -> None:
+    """Write the sample into ``here``; ict_folder None reads data/ict, else a full ICT-FaceKit folder."""
+    data = ict_facekit.load(ict_folder)
     (here / "reference").mkdir(exist_ok=True)
     polygons = data["polygons"][:FACE_POLYGONS]
     assert polygons.max() < FACE_VERTICES
@@ -47,4 +52,4 @@ def main(ict_folder: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "../shared/data/ict-facekit")
+    main(sys.argv[1] if len(sys.argv) > 1 else None)

@@ -1,9 +1,15 @@
 """Shared fixtures: real ICT-FaceKit meshes and small meshes built in code.
 
-The full ICT-FaceKit model is read from ../shared/data/ict-facekit (beside the repository,
-as laid out for developers and CI); the shipped face-region sample from data/sample.
+Everything comes from inside the repository: the ICT-FaceKit model from its compact subset in
+data/ict (read by data/ict/ict_facekit.py, bit for bit the full model's arrays, 20 of its 100
+identity modes), the shipped sample rig from data/sample.
+
+``ICT`` is a folder laid out as ICT-FaceKit's: ``ICT / "obj"`` holds its six OBJ files byte for
+byte (unpacked from data/ict/obj.tar.xz when this module is imported), ``ICT / "README.md"``
+lists the 68 landmarks, ``ICT / "landmarks.txt"`` has them alone.
 """
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,9 +17,13 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "data" / "sample"
-ICT = REPO.parent / "shared" / "data" / "ict-facekit"
-FACE_VERTICES = 9409
-FACE_POLYGONS = 9230
+ICT = REPO / "data" / "ict"
+sys.path.insert(0, str(ICT))
+import ict_facekit  # noqa: E402
+
+ict_facekit.obj_folder()  # ICT / "obj": the six OBJ files, unpacked once
+FACE_VERTICES = ict_facekit.FACE_VERTICES
+FACE_POLYGONS = ict_facekit.FACE_POLYGONS
 
 
 def triangulate(polygons: np.ndarray) -> np.ndarray:
@@ -29,10 +39,13 @@ def triangulate(polygons: np.ndarray) -> np.ndarray:
 
 
 class IctModel:
-    """The ICT-FaceKit linear model as float64 arrays."""
+    """The ICT-FaceKit linear model as float64 arrays: neutral (26719, 3), polygons (26384, 4)
+    (-1 pads triangles), F (52220, 3) fan triangles, expressions (53, 26719, 3) with their
+    expression_names, identities (20, 26719, 3) (modes 0-19), face_F the face region's triangles.
+    Centimetres, y up. ``path`` None: the repository subset; else a full ICT-FaceKit folder."""
 
-    def __init__(self, path: Path):
-        data = np.load(path / "ict_facekit.npz")
+    def __init__(self, path=None):
+        data = ict_facekit.load(path)
         self.neutral = data["neutral"].astype(np.float64)
         self.polygons = data["polygons"].astype(np.int64)
         self.F = triangulate(self.polygons)
@@ -54,9 +67,7 @@ class IctModel:
 
 @pytest.fixture(scope="session")
 def ict() -> IctModel:
-    if not (ICT / "ict_facekit.npz").exists():
-        pytest.fail(f"ICT-FaceKit data not found at {ICT} (expected ../shared beside the repo)")
-    return IctModel(ICT)
+    return IctModel()
 
 
 @pytest.fixture(scope="session")

@@ -15,15 +15,13 @@ import numpy as np
 import pytest
 
 import blendcore as bc
-from conftest import ICT, REPO
+from conftest import REPO
 
 SCRIPT = REPO / "benchmarks" / "bench_transfer.py"
 
 
 @pytest.fixture(scope="module")
 def bench():
-    if not (ICT / "ict_facekit.npz").exists():
-        pytest.fail(f"ICT-FaceKit data not found at {ICT}")
     spec = importlib.util.spec_from_file_location("bench_transfer", SCRIPT)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

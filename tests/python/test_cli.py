@@ -274,11 +274,9 @@ def test_registry_lists_methods_whose_classes_exist(monkeypatch):
 def test_expression_cloning_with_landmarks(tmp_path):
     from conftest import ICT
 
-    text = (ICT / "README.md").read_text()
-    landmarks = text.split("68 Multi-PIE facial landmarks (vertex indices, 0-based):")[1].split("\n\n")[0]
-    (tmp_path / "landmarks.txt").write_text(landmarks)
+    # the shipped file of the 68 ICT landmarks, as a user passes it
     result = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "rig.glb", "--method", "expression-cloning",
-                 "--landmarks", tmp_path / "landmarks.txt")
+                 "--landmarks", ICT / "landmarks.txt")
     assert result.returncode == 0, result.stderr
     assert bc.read_blendshapes(tmp_path / "rig.glb").names == SHAPES
     assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x.glb", "--method",

@@ -12,7 +12,7 @@ from scipy.spatial.transform import Rotation
 import blendcore as bc
 from conftest import FACE_POLYGONS, FACE_VERTICES, grid
 
-# The 68 Multi-PIE landmarks of the ICT face (../shared/data/ict-facekit/README.md).
+# The 68 Multi-PIE landmarks of the ICT face (data/ict/landmarks.txt, ICT-FaceKit's README).
 LANDMARKS = np.array(
     "1225 1888 1052 367 1719 1722 2199 1447 966 3661 4390 3927 3924 2608 3272 4088 3443 268 493 "
     "1914 2044 1401 3615 4240 4114 2734 2509 978 4527 4942 4857 1140 2075 1147 4269 3360 1507 1542 "

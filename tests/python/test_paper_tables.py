@@ -13,7 +13,6 @@ import pytest
 import blendcore as bc
 
 REPO = Path(__file__).resolve().parents[2]
-ICT = REPO.parent / "shared" / "data" / "ict-facekit"
 
 
 def _load():
@@ -30,10 +29,8 @@ pt = _load()
 
 @pytest.fixture(scope="module")
 def quick():
-    """The --quick rig (ICT narrow face area, 5 blendshapes) and its sources."""
-    if not (ICT / "ict_facekit.npz").exists():
-        pytest.fail(f"ICT-FaceKit data not found at {ICT}")
-    rig = pt.load_rig(ICT, quick=True)
+    """The --quick rig (ICT narrow face area, 5 blendshapes, from the repository's subset) and its sources."""
+    rig = pt.load_rig(quick=True)
     return rig, {s.name: s for s in pt.make_sources(rig, quick=True)}
 
 
