@@ -46,6 +46,17 @@ NARROW_VERTICES, NARROW_POLYGONS = 6706, 6560    # ICT "narrow face area"
 ARRAYS = ("neutral", "polygons", "expression_names", "expressions", "identity_names", "identities")
 
 
+def triangulate(polygons: np.ndarray) -> np.ndarray:
+    """(T, 3) int64 triangles of ICT polygons (P, 4) (-1 marks a triangle's missing 4th corner),
+    in order: a triangle stays, a quad (a, b, c, d) becomes (a, b, c), (a, c, d)."""
+    quads = polygons[:, 3] >= 0
+    out = np.empty((len(polygons) + quads.sum(), 3), dtype=np.int64)
+    rows = np.arange(len(polygons)) + np.concatenate([[0], np.cumsum(quads)[:-1]])
+    out[rows] = polygons[:, [0, 1, 2]]
+    out[rows[quads] + 1] = polygons[quads][:, [0, 2, 3]]
+    return out
+
+
 def landmarks() -> np.ndarray:
     """The 68 Multi-PIE facial landmarks of the ICT face: (68,) int64 vertex indices, 0-based,
     all inside the narrow face area (landmarks.txt, one line of whitespace-separated integers)."""
