@@ -2,7 +2,7 @@
 # Installs what blendcore needs on a Debian 12 machine and builds the Python package into
 # .venv. Run as root (or with sudo available). Idempotent: a second run only rebuilds.
 #   scripts/setup.sh          the library and its runtime dependencies
-#   scripts/setup.sh --test   also the test dependencies (libigl, pytest, GoogleTest)
+#   scripts/setup.sh --test   also the test dependencies (libigl, pytest, pymeshlab, GoogleTest)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -12,6 +12,9 @@ with_tests=0
 packages=(build-essential git python3 python3-dev python3-venv libeigen3-dev libopenmesh-dev
           libmetis-dev)
 [ "$with_tests" = 1 ] && packages+=(libgtest-dev)
+# the system OpenGL libraries that pymeshlab (requirements-test.txt: it re-makes data/sample/new_head.obj
+# in tests/python/test_new_head.py) links against; its wheel bundles the rest
+[ "$with_tests" = 1 ] && packages+=(libgl1 libopengl0)
 
 missing=()
 for p in "${packages[@]}"; do
