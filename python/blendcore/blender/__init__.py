@@ -1,0 +1,38 @@
+"""blendcore's Blender add-on: ``bpy.ops.blendcore.transfer_shape_keys``.
+
+Transfers the shape keys of a reference mesh onto another mesh with blendcore, following
+Blender's own convention (as ``object.shape_key_transfer``): select the reference (which has a
+Basis and shape keys), then the target last, so it is the active object, and run
+"Transfer Shape Keys (blendcore)" from the Shape Keys panel's specials menu or the 3D
+Viewport's sidebar (tab blendcore). See :mod:`blendcore.blender.operator` for the options and
+how spaces, transforms and modifiers are handled, and docs/user_guide.md ("Blender add-on").
+
+Use it from Python (``import blendcore.blender; blendcore.blender.register()``), or install the
+extension zip that ``scripts/build_blender_extension.py`` builds (Blender 4.2+: Preferences >
+Get Extensions > Install from Disk), whose ``__init__.py`` calls :func:`register` and
+:func:`unregister` here. Importing this module needs ``bpy``; the rest of blendcore does not.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+from .operator import BLENDCORE_OT_transfer_shape_keys
+from .ui import BLENDCORE_PT_shape_key_transfer, draw_menu_entry
+
+CLASSES = (BLENDCORE_OT_transfer_shape_keys, BLENDCORE_PT_shape_key_transfer)
+
+
+def register() -> None:
+    """Register the operator, the sidebar panel and the Shape Keys specials menu entry."""
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.MESH_MT_shape_key_context_menu.append(draw_menu_entry)
+
+
+def unregister() -> None:
+    """Undo :func:`register` (safe to call after a partial registration)."""
+    bpy.types.MESH_MT_shape_key_context_menu.remove(draw_menu_entry)
+    for cls in reversed(CLASSES):
+        if getattr(cls, "is_registered", False):
+            bpy.utils.unregister_class(cls)

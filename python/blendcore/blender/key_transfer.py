@@ -1,0 +1,148 @@
+"""The transfer behind the Blender operator, without Blender: reference shape keys in, the
+target's new shape keys out, as arrays.
+
+Vocabulary: in Blender's terms (as ``object.shape_key_transfer``) the *target* is the mesh that
+receives new shape keys and the *reference* the mesh that has them; in blendcore's terms the
+target is the *source mesh* (the new character) and the reference the *reference rig*. All
+positions are float64 ``(n, 3)`` in one coordinate frame (the caller picks it: the target's
+object space). Topology is given as polygons (``face_counts``, ``face_indices``), fan-triangulated
+exactly as :func:`blendcore.read_mesh` and :class:`blendcore.BlendshapeSet` do, so a transfer
+here gives what the Python API gives on the same rig.
+
+Methods are the command line's (:mod:`blendcore.methods`). Those that need one topology on both
+meshes (delta, deformation, contact-aware) get a vertex correspondence from
+``blendcore.fit_correspondence`` when the meshes differ and this blendcore has it; otherwise
+they refuse with a ValueError naming the vertex counts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Callable, List, Optional, Sequence
+
+import numpy as np
+
+from .. import methods as registry
+from ..rig import BlendshapeSet
+
+#: ``progress(done, total)``: called after every batch of keys (and with done = 0 first).
+ProgressCallback = Callable[[int, int], None]
+
+
+@dataclass
+class KeyTransferResult:
+    """What :func:`transfer_keys` made.
+
+    Attributes:
+        names: the reference key names, in the order given.
+        positions: float64 ``(k, n, 3)``, the target's new key positions (full positions, not
+            deltas), in the frame of the target neutral that was passed in.
+        correspondence: the fitted correspondence object when the topologies differed and one
+            was fitted, else None.
+    """
+
+    names: List[str]
+    positions: np.ndarray
+    correspondence: Optional[object] = None
+
+
+@dataclass
+class KeyTransferSettings:
+    """The operator's options, by the registry's names.
+
+    Attributes:
+        method: a name of :func:`blendcore.methods.available_methods` (``"structure-aware"`` …).
+        options: the registry's :class:`~blendcore.methods.TransferOptions` (λ, weighting,
+            ordering, absolute, landmarks, extra keyword arguments).
+        batch: keys solved together between two progress updates (>= 1).
+    """
+
+    method: str = "structure-aware"
+    options: registry.TransferOptions = field(default_factory=registry.TransferOptions)
+    batch: int = 8
+
+
+def needs_correspondence(method: str, target: BlendshapeSet, reference: BlendshapeSet) -> bool:
+    """True when ``method`` needs one topology on both meshes and these two differ."""
+    entry = registry.available_methods().get(method)
+    return bool(entry is not None and entry.needs_same_topology and not target.same_topology(reference))
+
+
+def transfer_keys(target: BlendshapeSet, reference: BlendshapeSet, settings: KeyTransferSettings,
+                  progress: Optional[ProgressCallback] = None) -> KeyTransferResult:
+    """Transfer every target of ``reference`` (its neutral is the Basis) onto ``target``'s neutral.
+
+    Args:
+        target: the mesh receiving the keys; only its neutral and polygons are used.
+        reference: the reference mesh with its keys as targets (full positions).
+        settings: method, options and batch size.
+        progress: optional ``progress(done, total)`` callback.
+
+    Returns:
+        :class:`KeyTransferResult` with ``positions`` ``(k, n_target, 3)``.
+
+    Raises:
+        KeyError: unknown method (the message lists the available ones).
+        ValueError: bad options, a method that cannot work on these meshes (e.g. different
+            topologies without ``blendcore.fit_correspondence``), or bad meshes (from the core).
+        RuntimeError: the transfer produced non-finite positions.
+    """
+    if settings.batch < 1:
+        raise ValueError(f"batch must be at least 1, got {settings.batch}")
+    if len(reference) == 0:
+        raise ValueError("the reference has no shape keys besides its Basis")
+    methods = registry.available_methods()
+    if settings.method not in methods:
+        raise KeyError(f"unknown method {settings.method!r} (available: {', '.join(methods)})")
+    source = target.with_targets([], np.zeros((0, target.vertex_count, 3)))
+    correspondence = None
+    if needs_correspondence(settings.method, source, reference):
+        correspondence = _fit_correspondence(settings.method, source, reference)
+        options = replace(settings.options, extra={**settings.options.extra, "correspondence": correspondence})
+        # build_transfer would refuse the different topologies; the correspondence bridges them.
+        transfer = methods[settings.method].build(source, reference, options)
+    else:
+        transfer = registry.build_transfer(settings.method, source, reference, settings.options)
+
+    k = len(reference)
+    positions = np.empty((k, target.vertex_count, 3))
+    if progress is not None:
+        progress(0, k)
+    for first in range(0, k, settings.batch):
+        block = slice(first, min(first + settings.batch, k))
+        positions[block] = transfer(reference.targets[block])
+        if progress is not None:
+            progress(block.stop, k)
+    if not np.isfinite(positions).all():
+        raise RuntimeError(f"the {settings.method} transfer produced non-finite positions")
+    return KeyTransferResult(list(reference.names), positions, correspondence)
+
+
+def _fit_correspondence(method: str, source: BlendshapeSet, reference: BlendshapeSet) -> object:
+    import blendcore
+
+    fit = getattr(blendcore, "fit_correspondence", None)
+    if fit is None:
+        raise ValueError(f"method {method} needs the target and the reference to share one topology (target "
+                         f"{source.vertex_count} vertices, reference {reference.vertex_count}); this blendcore "
+                         "has no fit_correspondence to bridge different topologies: use structure-aware")
+    return fit(source.neutral, source.triangles, reference.neutral, reference.triangles)
+
+
+def landmark_indices(target_group: Sequence[int], reference_group: Optional[Sequence[int]],
+                     target_count: int, reference_count: int) -> tuple:
+    """Landmarks for the landmark-based methods from vertex groups: the target group's vertex
+    indices (ascending) paired in order with the reference group's, or with the same indices
+    when the reference has no such group (same topology). Returns ``(source, reference)``
+    int64 arrays. Raises ValueError for an empty group, different counts or out-of-range
+    indices."""
+    src = np.sort(np.asarray(target_group, dtype=np.int64))
+    ref = src if reference_group is None else np.sort(np.asarray(reference_group, dtype=np.int64))
+    if src.size == 0:
+        raise ValueError("the landmark vertex group of the target is empty")
+    if src.size != ref.size:
+        raise ValueError(f"the landmark vertex groups differ in size: target {src.size}, reference {ref.size}")
+    if src.max() >= target_count or ref.max() >= reference_count:
+        raise ValueError("a landmark vertex index lies outside its mesh (the reference has no group of that name "
+                         "and fewer vertices than the target)")
+    return src, ref
