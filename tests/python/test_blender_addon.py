@@ -1,0 +1,474 @@
+"""The Blender add-on (blendcore.blender) driven headless through bpy from PyPI (4.5 LTS).
+
+The sample rig (data/sample/reference: a Basis and five keys) and the sample face
+(data/sample/source_face.obj, same topology) become a reference and a target object; the
+operator's keys are compared with what blendcore's Python API gives on the same float32
+coordinates Blender holds (to 1e-6 of the face's size), for every method of the menu. Errors
+must come back as Blender reports (bpy raises them as ``RuntimeError("Error: …")``) and leave
+the target unchanged. Finally the extension zip (scripts/build_blender_extension.py, with the
+session's self-contained wheel) passes Blender's own manifest validator and is installed into a
+temporary Blender user folder by ``bpy.ops.extensions.package_install_files``, in a process that
+cannot see this environment's blendcore, where it registers and runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bpy  # noqa: E402  (bpy 4.5 LTS from PyPI; requirements-test.txt)
+
+import blendcore as bc
+import blendcore.blender as addon
+from blendcore.blender.key_transfer import KeyTransferSettings, transfer_keys
+from conftest import REPO, SAMPLE
+from wheel_build import repaired_wheel
+
+KEYS = ["eyeBlink_L", "eyeBlink_R", "jawOpen", "mouthClose", "mouthSmile_L"]
+
+
+# --- scene helpers -------------------------------------------------------------------------
+def f32(a: np.ndarray) -> np.ndarray:
+    """What Blender stores: float32 coordinates, back in float64."""
+    return np.asarray(a, dtype=np.float32).astype(np.float64)
+
+
+def make_mesh_object(name: str, rig: bc.BlendshapeSet) -> "bpy.types.Object":
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(rig.neutral.tolist(), [], [p.tolist() for p in rig.polygons])
+    mesh.update()
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    if len(rig):
+        obj.shape_key_add(name="Basis", from_mix=False)
+        for key, positions in rig:
+            block = obj.shape_key_add(name=key, from_mix=False)
+            block.data.foreach_set("co", positions.astype(np.float32).ravel())
+    return obj
+
+
+def key_positions(obj, name: str) -> np.ndarray:
+    flat = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
+    obj.data.shape_keys.key_blocks[name].data.foreach_get("co", flat)
+    return flat.reshape(-1, 3).astype(np.float64)
+
+
+def key_names(obj):
+    return None if obj.data is None or getattr(obj.data, "shape_keys", None) is None else \
+        [b.name for b in obj.data.shape_keys.key_blocks]
+
+
+def select(target, *others) -> None:
+    for obj in bpy.context.scene.objects:
+        obj.select_set(False)
+    for obj in others:
+        obj.select_set(True)
+    if target is not None:
+        target.select_set(True)
+    bpy.context.view_layer.objects.active = target
+
+
+def clear_scene() -> None:
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    bpy.context.view_layer.update()
+    for data in (bpy.data.meshes, bpy.data.curves, bpy.data.shape_keys):
+        for block in list(data):
+            if block.users == 0 and hasattr(data, "remove"):
+                data.remove(block)
+
+
+# --- fixtures ------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def registered():
+    """The add-on registered from the source tree for this module's tests."""
+    addon.register()
+    yield
+    addon.unregister()
+
+
+@pytest.fixture(scope="module")
+def rigs():
+    """(reference, target) as Blender will hold them: float32 coordinates, quads kept."""
+    reference = bc.read_blendshapes(SAMPLE / "reference")
+    target = bc.read_blendshapes(SAMPLE / "source_face.obj")
+    assert reference.names == KEYS and reference.same_topology(target)
+    reference = bc.BlendshapeSet(f32(reference.neutral), reference.face_counts, reference.face_indices,
+                                 reference.names, f32(reference.targets))
+    target = bc.BlendshapeSet(f32(target.neutral), target.face_counts, target.face_indices)
+    return reference, target
+
+
+@pytest.fixture
+def scene(registered, rigs):
+    """A fresh scene with the reference and the target selected, the target active."""
+    clear_scene()
+    reference_rig, target_rig = rigs
+    reference = make_mesh_object("reference", reference_rig)
+    target = make_mesh_object("target", target_rig)
+    select(target, reference)
+    yield reference, target
+    clear_scene()
+
+
+def size_of(rig: bc.BlendshapeSet) -> float:
+    return float(np.linalg.norm(rig.neutral.max(0) - rig.neutral.min(0)))
+
+
+def assert_keys_match(target, names, expected, size) -> None:
+    assert key_names(target) == ["Basis", *names]
+    for i, name in enumerate(names):
+        got = key_positions(target, name)
+        np.testing.assert_allclose(got, expected[i], rtol=0, atol=1e-6 * size, err_msg=name)
+        assert target.data.shape_keys.key_blocks[name].relative_key.name == "Basis"
+        assert target.data.shape_keys.key_blocks[name].value == 0.0
+    basis = key_positions(target, "Basis")
+    moved = max(np.linalg.norm(expected[i] - basis, axis=1).max() for i in range(len(names)))
+    assert moved > 1e-3 * size  # the keys really move: the comparison is not of Basis copies
+
+
+# --- registration --------------------------------------------------------------------------
+def test_register_adds_the_operator_panel_and_menu_entry(registered):
+    assert hasattr(bpy.types, "BLENDCORE_OT_transfer_shape_keys")
+    assert hasattr(bpy.types, "BLENDCORE_PT_shape_key_transfer")
+    assert bpy.ops.blendcore.transfer_shape_keys.idname() == "BLENDCORE_OT_transfer_shape_keys"
+    draw_functions = bpy.types.MESH_MT_shape_key_context_menu._dyn_ui_initialize()
+    assert addon.ui.draw_menu_entry in draw_functions
+    methods = {item.identifier for item in
+               bpy.ops.blendcore.transfer_shape_keys.get_rna_type().properties["method"].enum_items}
+    assert methods == {m.upper().replace("-", "_") for m in bc.methods.available_methods()}
+
+
+def test_unregister_removes_everything_and_register_again_works(registered):
+    addon.unregister()
+    assert not hasattr(bpy.types, "BLENDCORE_OT_transfer_shape_keys")
+    assert addon.ui.draw_menu_entry not in bpy.types.MESH_MT_shape_key_context_menu._dyn_ui_initialize()
+    addon.register()
+    assert hasattr(bpy.types, "BLENDCORE_OT_transfer_shape_keys")
+
+
+# --- the transfer against the API ----------------------------------------------------------
+def api_result(method: str, target_rig, reference_rig, **options) -> np.ndarray:
+    """What blendcore's Python API gives, called directly (not through the registry)."""
+    S, F = target_rig.neutral, target_rig.triangles
+    n, Fr, refs = reference_rig.neutral, reference_rig.triangles, reference_rig.targets
+    if method == "structure-aware":
+        solver = bc.StructureAwareTransfer(S, F, lam=options.get("lam", 1.0),
+                                           weighting=options.get("weighting", "uniform"))
+        return solver.transfer_many(refs, reference_neutral=None if options.get("absolute") else n)
+    if method == "delta":
+        return bc.DeltaTransfer(S, F, n).transfer_many(refs)
+    if method == "deformation":
+        return bc.DeformationTransfer(S, F, n, Fr).transfer_many(refs)
+    if method == "contact-aware":
+        return bc.ContactAwareTransfer(S, F, n, Fr).transfer_many(refs)
+    raise AssertionError(method)
+
+
+@pytest.mark.parametrize("method, options", [
+    ("structure-aware", {}),
+    ("structure-aware", {"lam": 4.0, "weighting": "area", "absolute": True}),
+    ("delta", {}),
+    ("deformation", {}),
+    ("contact-aware", {}),
+])
+def test_one_new_key_per_reference_key_equal_to_the_api(scene, rigs, method, options):
+    reference_rig, target_rig = rigs
+    reference, target = scene
+    result = bpy.ops.blendcore.transfer_shape_keys(method=method.upper().replace("-", "_"), **options)
+    assert result == {"FINISHED"}
+    assert_keys_match(target, KEYS, api_result(method, target_rig, reference_rig, **options), size_of(target_rig))
+    assert key_names(reference) == ["Basis", *KEYS]  # the reference is left alone
+
+
+def test_expression_cloning_takes_landmarks_from_a_vertex_group(scene, rigs):
+    reference_rig, target_rig = rigs
+    reference, target = scene
+    landmarks = np.linspace(0, target_rig.vertex_count - 1, 24).astype(np.int64)
+    group = target.vertex_groups.new(name="landmarks")
+    group.add(landmarks.tolist(), 1.0, "REPLACE")
+    assert bpy.ops.blendcore.transfer_shape_keys(method="EXPRESSION_CLONING") == {"FINISHED"}
+    expected = bc.ExpressionCloning(target_rig.neutral, target_rig.triangles, reference_rig.neutral,
+                                    reference_rig.triangles, landmarks, landmarks).transfer_many(reference_rig.targets)
+    assert_keys_match(target, KEYS, expected, size_of(target_rig))
+
+
+def test_example_based_cloning_uses_the_targets_sculpted_keys(scene, rigs):
+    reference_rig, target_rig = rigs
+    reference, target = scene
+    sculpted = {"jawOpen": target_rig.neutral + 0.8 * reference_rig.deltas[KEYS.index("jawOpen")],
+                "eyeBlink_L": target_rig.neutral + 1.1 * reference_rig.deltas[KEYS.index("eyeBlink_L")]}
+    target.shape_key_add(name="Basis", from_mix=False)
+    for name, positions in sculpted.items():
+        target.shape_key_add(name=name, from_mix=False).data.foreach_set("co", positions.astype(np.float32).ravel())
+    examples = [n for n in sculpted]  # the target's key order
+    source_keys = np.stack([f32(sculpted[n]) for n in examples])
+    assert bpy.ops.blendcore.transfer_shape_keys(method="EXAMPLE_BASED") == {"FINISHED"}
+    expected = bc.ExampleBasedCloning(target_rig.neutral, target_rig.triangles, source_keys, reference_rig.neutral,
+                                      reference_rig.select(examples).targets).transfer_many(reference_rig.targets)
+    # The sculpted keys are replaced in place; the others are added after them.
+    names = examples + [n for n in KEYS if n not in sculpted]
+    assert key_names(target) == ["Basis", *names]
+    size = size_of(target_rig)
+    for name in KEYS:
+        np.testing.assert_allclose(key_positions(target, name), expected[KEYS.index(name)], rtol=0, atol=1e-6 * size)
+
+
+def test_world_space_maps_the_reference_through_both_transforms(scene, rigs):
+    reference_rig, target_rig = rigs
+    reference, target = scene
+    reference.location = (30.0, -4.0, 2.0)
+    reference.scale = (2.0, 2.0, 2.0)
+    target.location = (-5.0, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA", space="WORLD") == {"FINISHED"}
+    # Relative to the target, the reference is twice as large: its deltas arrive doubled.
+    doubled = target_rig.neutral[None] + 2.0 * reference_rig.deltas
+    assert_keys_match(target, KEYS, doubled, size_of(target_rig))
+
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA", space="OBJECT") == {"FINISHED"}
+    assert_keys_match(target, KEYS, target_rig.neutral[None] + reference_rig.deltas, size_of(target_rig))
+
+
+def test_a_key_relative_to_another_key_stays_relative_to_its_copy(scene):
+    reference, target = scene
+    blocks = reference.data.shape_keys.key_blocks
+    blocks["mouthClose"].relative_key = blocks["jawOpen"]
+    blocks["jawOpen"].slider_max = 2.5
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA") == {"FINISHED"}
+    out = target.data.shape_keys.key_blocks
+    assert out["mouthClose"].relative_key.name == "jawOpen"
+    assert out["jawOpen"].relative_key.name == "Basis"
+    assert out["jawOpen"].slider_max == pytest.approx(2.5)
+
+
+def test_replace_existing_off_adds_numbered_keys(scene):
+    reference, target = scene
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA") == {"FINISHED"}
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA", replace_existing=False) == {"FINISHED"}
+    assert key_names(target) == ["Basis", *KEYS, *[k + ".001" for k in KEYS]]
+    np.testing.assert_array_equal(key_positions(target, "jawOpen"), key_positions(target, "jawOpen.001"))
+
+
+def test_progress_is_reported_per_batch_and_batches_do_not_change_the_result(rigs):
+    reference_rig, target_rig = rigs
+    calls = []
+    result = transfer_keys(target_rig, reference_rig, KeyTransferSettings(batch=2), lambda d, t: calls.append((d, t)))
+    assert calls == [(0, 5), (2, 5), (4, 5), (5, 5)]
+    whole = transfer_keys(target_rig, reference_rig, KeyTransferSettings(batch=8))
+    np.testing.assert_allclose(result.positions, whole.positions, rtol=0, atol=1e-12 * size_of(target_rig))
+
+
+# --- errors as Blender reports -------------------------------------------------------------
+def _no_reference(reference, target):
+    select(target)
+    return "no reference selected"
+
+
+def _reference_without_keys(reference, target):
+    reference.shape_key_clear()
+    return "has no shape keys besides its Basis"
+
+
+def _active_is_not_a_mesh(reference, target):
+    empty = bpy.data.objects.new("empty", None)
+    bpy.context.scene.collection.objects.link(empty)
+    select(empty, reference, target)
+    return "'empty' is a empty, not a mesh"
+
+
+def _reference_is_not_a_mesh(reference, target):
+    curve = bpy.data.objects.new("curve", bpy.data.curves.new("curve", "CURVE"))
+    bpy.context.scene.collection.objects.link(curve)
+    select(target, curve)
+    return "the reference 'curve' is a curve, not a mesh"
+
+
+def _two_references(reference, target):
+    other = bpy.data.objects.new("other", reference.data)
+    bpy.context.scene.collection.objects.link(other)
+    select(target, reference, other)
+    return "2 objects are selected besides the target"
+
+
+def _nothing_active(reference, target):
+    select(None, reference, target)
+    return "no active object"
+
+
+@pytest.mark.parametrize("make_bad", [_no_reference, _reference_without_keys, _active_is_not_a_mesh,
+                                      _reference_is_not_a_mesh, _two_references, _nothing_active])
+def test_bad_selections_are_reported_and_cancelled(scene, make_bad):
+    reference, target = scene
+    message = make_bad(reference, target)
+    with pytest.raises(RuntimeError) as caught:
+        bpy.ops.blendcore.transfer_shape_keys()
+    text = str(caught.value)
+    assert text.startswith("Error: ") and message in text, text  # a report, not a traceback
+    assert "Traceback" not in text
+    assert key_names(target) is None  # nothing written
+
+
+def test_a_method_that_needs_one_topology_on_another_topology_is_reported(scene, rigs, monkeypatch):
+    reference_rig, target_rig = rigs
+    reference, target = scene
+    # A target with another topology: the sample face without its last 200 polygons (and the
+    # vertices only they used).
+    kept = bc.BlendshapeSet(target_rig.neutral, target_rig.face_counts[:-200],
+                            target_rig.face_indices[:int(target_rig.face_counts[:-200].sum())])
+    used = np.unique(kept.face_indices)
+    remap = np.full(target_rig.vertex_count, -1)
+    remap[used] = np.arange(len(used))
+    smaller = make_mesh_object("smaller", bc.BlendshapeSet(kept.neutral[used], kept.face_counts,
+                                                           remap[kept.face_indices]))
+    select(smaller, reference)
+    monkeypatch.delattr(bc, "fit_correspondence", raising=False)
+    with pytest.raises(RuntimeError, match=r"^Error: blendcore: method delta needs the target and the reference "
+                                           r"to share one topology \(target \d+ vertices, reference 9409\)"):
+        bpy.ops.blendcore.transfer_shape_keys(method="DELTA")
+    assert key_names(smaller) is None
+    # structure-aware needs no correspondence: it works on the other topology.
+    assert bpy.ops.blendcore.transfer_shape_keys(method="STRUCTURE_AWARE") == {"FINISHED"}
+    assert key_names(smaller) == ["Basis", *KEYS]
+
+
+def test_a_degenerate_target_is_reported_not_raised(scene, rigs):
+    reference_rig, target_rig = rigs
+    reference, target = scene
+    flat = target_rig.neutral.copy()
+    flat[target_rig.face_indices[:3]] = flat[target_rig.face_indices[0]]  # collapse the first face
+    target.data.vertices.foreach_set("co", flat.astype(np.float32).ravel())
+    target.data.update()
+    with pytest.raises(RuntimeError, match=r"^Error: blendcore: .*degenerate"):
+        bpy.ops.blendcore.transfer_shape_keys(method="STRUCTURE_AWARE")
+    assert key_names(target) is None
+
+
+# --- the extension zip in a stock Blender --------------------------------------------------
+BLENDER_EXT = Path(bpy.utils.system_resource("SCRIPTS")) / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
+
+INSTALL_AND_RUN = r'''
+import importlib.machinery, json, os, site, sys
+
+# Blender without blendcore: hide this environment's blendcore, so that only the extension's
+# bundled wheel can provide it.
+hidden = {os.path.realpath(p) for p in site.getsitepackages() + [site.getusersitepackages()]}
+hidden |= {os.path.realpath(p) for p in sys.path if os.path.isdir(os.path.join(p, "blendcore"))
+           and "extensions" not in p}
+
+class HideInstalledBlendcore:
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        if name != "blendcore":
+            return None
+        paths = [p for p in sys.path if os.path.realpath(p) not in hidden]
+        spec = importlib.machinery.PathFinder.find_spec(name, paths)
+        if spec is None:
+            raise ModuleNotFoundError("No module named 'blendcore'", name=name)
+        return spec
+
+sys.meta_path.insert(0, HideInstalledBlendcore)
+try:
+    import blendcore
+    raise SystemExit("blendcore is importable before the extension is installed")
+except ModuleNotFoundError:
+    pass
+
+import bpy
+import numpy as np
+
+result = bpy.ops.extensions.package_install_files(filepath=sys.argv[1], repo="user_default",
+                                                  enable_on_install=True)
+import blendcore
+out = {"install": sorted(result), "blendcore_file": blendcore.__file__,
+       "addons": sorted(bpy.context.preferences.addons.keys()),
+       "registered": hasattr(bpy.types, "BLENDCORE_OT_transfer_shape_keys")}
+
+# A small grid with one key on the reference, and the same grid as target.
+n = 6
+xy = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).reshape(-1, 2).astype(float)
+V = np.column_stack([xy, 0.1 * np.sin(xy[:, 0])])
+faces = [(i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1) for i in range(n - 1) for j in range(n - 1)]
+objs = []
+for name in ("reference", "target"):
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(V.tolist(), [], faces)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    objs.append(obj)
+reference, target = objs
+reference.shape_key_add(name="Basis")
+key = reference.shape_key_add(name="lift")
+lifted = V.copy(); lifted[:, 2] += 0.5 * (xy[:, 0] == 2)
+key.data.foreach_set("co", lifted.astype(np.float32).ravel())
+for obj in bpy.context.scene.objects:
+    obj.select_set(False)
+reference.select_set(True); target.select_set(True)
+bpy.context.view_layer.objects.active = target
+out["run"] = sorted(bpy.ops.blendcore.transfer_shape_keys(method="DELTA"))
+flat = np.empty(len(V) * 3, np.float32)
+target.data.shape_keys.key_blocks["lift"].data.foreach_get("co", flat)
+out["max_error"] = float(np.abs(flat.reshape(-1, 3) - lifted).max())
+out["keys"] = [b.name for b in target.data.shape_keys.key_blocks]
+print("RESULT " + json.dumps(out))
+'''
+
+
+@pytest.fixture(scope="module")
+def extension_zip(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("extension")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    done = subprocess.run([sys.executable, str(REPO / "scripts" / "build_blender_extension.py"),
+                           "--wheel", str(repaired_wheel()), "--output-dir", str(out)], env=env,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=1800)
+    assert done.returncode == 0, done.stderr
+    return Path(done.stdout.strip().splitlines()[-1])
+
+
+def test_the_extension_zip_holds_a_valid_manifest_and_every_wheel(extension_zip):
+    archive = zipfile.ZipFile(extension_zip)
+    names = archive.namelist()
+    manifest = tomllib.loads(archive.read("blender_manifest.toml").decode())
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]
+    assert manifest["schema_version"] == "1.0.0" and manifest["id"] == "blendcore"
+    assert manifest["version"] == project["version"] and manifest["type"] == "add-on"
+    assert manifest["blender_version_min"] == "4.2.0" and manifest["license"] == ["SPDX:MIT"]
+    assert manifest["platforms"] == ["linux-x64"]
+    wheels = [Path(w).name for w in manifest["wheels"]]
+    assert sorted("wheels/" + w for w in wheels) == sorted(n for n in names if n.endswith(".whl"))
+    projects = {w.split("-")[0].lower() for w in wheels}
+    assert {"blendcore", "scipy", "pygltflib", "tqdm"} <= projects
+    assert "numpy" not in projects  # Blender's own NumPy is used
+    assert all("-cp311-" in w or w.endswith("-none-any.whl") for w in wheels), wheels
+    assert "__init__.py" in names
+    # Blender's own validator (bl_pkg's command-line tool, as `blender --command extension validate`).
+    done = subprocess.run([sys.executable, str(BLENDER_EXT), "validate", str(extension_zip)],
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert done.returncode == 0, done.stdout
+    assert "Success" in done.stdout, done.stdout
+
+
+def test_the_extension_installs_registers_and_runs_in_a_blender_without_blendcore(extension_zip, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["BLENDER_USER_RESOURCES"] = str(tmp_path / "blender-user")
+    script = tmp_path / "install_and_run.py"
+    script.write_text(INSTALL_AND_RUN)
+    done = subprocess.run([sys.executable, str(script), str(extension_zip)], env=env, cwd=tmp_path,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, timeout=600)
+    lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
+    assert done.returncode == 0 and lines, done.stdout[-3000:] + done.stderr[-3000:]
+    result = json.loads(lines[-1][len("RESULT "):])
+    assert result["install"] == ["FINISHED"]
+    site = tmp_path / "blender-user" / "extensions" / ".local"
+    assert Path(result["blendcore_file"]).resolve().is_relative_to(site.resolve()), result["blendcore_file"]
+    assert "bl_ext.user_default.blendcore" in result["addons"]
+    assert result["registered"] and result["run"] == ["FINISHED"]
+    assert result["keys"] == ["Basis", "lift"] and result["max_error"] < 1e-6
