@@ -35,9 +35,21 @@ PATH="$(dirname "$("$python" -c 'import sys; print(sys.executable)')"):$PATH"
 raw="$out/unrepaired"
 rm -rf "$raw"
 mkdir -p "$raw" "$out"
+# The licences of the libraries auditwheel will bundle travel in the wheel's .dist-info/licenses/
+# (BSD-3-Clause and Apache-2.0 ask for their notices with binary copies): the Debian packages'
+# copyright files, which name every licence in those libraries.
+licenses=build/wheel-licenses
+rm -rf "$licenses"
+mkdir -p "$licenses"
+for package in libopenmesh-dev libmetis5; do
+  if [ -f "/usr/share/doc/$package/copyright" ]; then
+    cp "/usr/share/doc/$package/copyright" "$licenses/${package%-dev}.copyright"
+  fi
+done
 echo "build_wheel: compiling (pip wheel, ${CMAKE_BUILD_PARALLEL_LEVEL:-2} jobs)" >&2
 CMAKE_BUILD_PARALLEL_LEVEL=${CMAKE_BUILD_PARALLEL_LEVEL:-2} \
-  "$python" -m pip wheel --no-build-isolation --no-deps -q -w "$raw" .
+  "$python" -m pip wheel --no-build-isolation --no-deps -q -w "$raw" \
+  -C "wheel.license-files=LICEN[CS]E*;COPYING*;NOTICE*;$licenses/*" .
 wheel=$(ls "$raw"/blendcore-*.whl)
 echo "build_wheel: repairing $wheel (auditwheel, --plat $plat)" >&2
 rm -f "$out"/blendcore-*.whl

@@ -2,7 +2,8 @@
 # Installs what blendcore needs on a Debian 12 machine and builds the Python package into
 # .venv. Run as root (or with sudo available). Idempotent: a second run only rebuilds.
 #   scripts/setup.sh          the library and its runtime dependencies
-#   scripts/setup.sh --test   also the test dependencies (libigl, pytest, GoogleTest)
+#   scripts/setup.sh --test   also the test dependencies (libigl, pytest, GoogleTest, bpy and the
+#                             libraries it loads, auditwheel and patchelf)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,7 +12,10 @@ with_tests=0
 
 packages=(build-essential git python3 python3-dev python3-venv libeigen3-dev libopenmesh-dev
           libmetis-dev)
-[ "$with_tests" = 1 ] && packages+=(libgtest-dev)
+# bpy (Blender as a module, requirements-test.txt) loads these X11/GL client libraries even
+# headless; auditwheel (the self-contained wheel test) runs patchelf from PyPI, needs nothing more.
+[ "$with_tests" = 1 ] && packages+=(libgtest-dev libgl1 libsm6 libice6 libx11-6 libxext6 libxfixes3 libxi6
+                                    libxkbcommon0 libxrender1)
 
 missing=()
 for p in "${packages[@]}"; do
