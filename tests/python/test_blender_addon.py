@@ -77,6 +77,8 @@ def select(target, *others) -> None:
 
 
 def clear_scene() -> None:
+    if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
     bpy.context.view_layer.update()
@@ -304,8 +306,14 @@ def _nothing_active(reference, target):
     return "no active object"
 
 
+def _in_edit_mode(reference, target):
+    bpy.ops.object.mode_set(mode="EDIT")
+    return "switch to Object Mode first"
+
+
 @pytest.mark.parametrize("make_bad", [_no_reference, _reference_without_keys, _active_is_not_a_mesh,
-                                      _reference_is_not_a_mesh, _two_references, _nothing_active])
+                                      _reference_is_not_a_mesh, _two_references, _nothing_active,
+                                      _in_edit_mode])
 def test_bad_selections_are_reported_and_cancelled(scene, make_bad):
     reference, target = scene
     message = make_bad(reference, target)

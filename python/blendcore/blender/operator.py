@@ -47,9 +47,15 @@ def method_name(identifier: str) -> str:
     return identifier.lower().replace("_", "-")
 
 
+#: How the menu names the registry's methods (others: their name in title case).
+METHOD_LABELS = {"structure-aware": "Structure-Aware (paper)", "delta": "Delta", "deformation": "Deformation Transfer",
+                 "contact-aware": "Contact-Aware Transfer", "expression-cloning": "Expression Cloning",
+                 "example-based": "Example-Based Cloning"}
+
+
 def _method_items():
-    return [(method_identifier(m.name), m.name.replace("-", " ").title().replace("Aware", "aware"),
-             m.description) for m in registry.available_methods().values()]
+    return [(method_identifier(m.name), METHOD_LABELS.get(m.name, m.name.replace("-", " ").title()), m.description)
+            for m in registry.available_methods().values()]
 
 
 class Refusal(Exception):
