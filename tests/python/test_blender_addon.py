@@ -325,18 +325,21 @@ def test_bad_selections_are_reported_and_cancelled(scene, make_bad):
     assert key_names(target) is None  # nothing written
 
 
+def cropped(rig: bc.BlendshapeSet, drop: int = 200):
+    """The rig's neutral without its last ``drop`` polygons and the vertices only they used:
+    another topology. Returns (mesh, the kept vertices' indices in ``rig``)."""
+    counts = rig.face_counts[:-drop]
+    indices = rig.face_indices[:int(counts.sum())]
+    used = np.unique(indices)
+    remap = np.full(rig.vertex_count, -1)
+    remap[used] = np.arange(len(used))
+    return bc.BlendshapeSet(rig.neutral[used], counts, remap[indices]), used
+
+
 def test_a_method_that_needs_one_topology_on_another_topology_is_reported(scene, rigs, monkeypatch):
     reference_rig, target_rig = rigs
     reference, target = scene
-    # A target with another topology: the sample face without its last 200 polygons (and the
-    # vertices only they used).
-    kept = bc.BlendshapeSet(target_rig.neutral, target_rig.face_counts[:-200],
-                            target_rig.face_indices[:int(target_rig.face_counts[:-200].sum())])
-    used = np.unique(kept.face_indices)
-    remap = np.full(target_rig.vertex_count, -1)
-    remap[used] = np.arange(len(used))
-    smaller = make_mesh_object("smaller", bc.BlendshapeSet(kept.neutral[used], kept.face_counts,
-                                                           remap[kept.face_indices]))
+    smaller = make_mesh_object("smaller", cropped(target_rig)[0])
     select(smaller, reference)
     monkeypatch.delattr(bc, "fit_correspondence", raising=False)
     with pytest.raises(RuntimeError, match=r"^Error: blendcore: method delta needs the target and the reference "
@@ -346,6 +349,49 @@ def test_a_method_that_needs_one_topology_on_another_topology_is_reported(scene,
     # structure-aware needs no correspondence: it works on the other topology.
     assert bpy.ops.blendcore.transfer_shape_keys(method="STRUCTURE_AWARE") == {"FINISHED"}
     assert key_names(smaller) == ["Basis", *KEYS]
+
+
+def test_another_topology_goes_through_fit_correspondence(scene, rigs, monkeypatch):
+    """Where blendcore has fit_correspondence, delta/deformation/contact-aware transfer onto another
+    topology use it: the add-on fits once on (target, reference) and passes correspondence= on.
+    The fit is replaced here by the exact correspondence of a cropped copy (every target vertex
+    is a reference vertex), so the keys must equal the API's through that correspondence and
+    the reference's own displacements at those vertices."""
+    reference_rig, target_rig = rigs
+    reference, target = scene
+    small, used = cropped(target_rig)
+    smaller = make_mesh_object("smaller", small)
+    select(smaller, reference)
+    F_r = reference_rig.triangles
+    # For each kept vertex, a reference triangle that has it as a corner, with weight 1 there.
+    corner_of = np.full(reference_rig.vertex_count, -1)
+    corner_at = np.zeros(reference_rig.vertex_count, dtype=np.int64)
+    for corner in range(3):
+        free = corner_of[F_r[:, corner]] < 0
+        corner_of[F_r[free, corner]] = np.nonzero(free)[0]
+        corner_at[F_r[free, corner]] = corner
+    barycentric = np.zeros((len(used), 3))
+    barycentric[np.arange(len(used)), corner_at[used]] = 1.0
+    exact = bc.Correspondence(corner_of[used], barycentric, np.ones(len(used), bool), 1.0, np.eye(3), np.zeros(3),
+                              reference_rig.neutral, F_r)
+    calls = []
+
+    def fit_correspondence(source_V, source_F, reference_V, reference_F):
+        calls.append((source_V, source_F, reference_V, reference_F))
+        return exact
+
+    monkeypatch.setattr(bc, "fit_correspondence", fit_correspondence, raising=False)
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA") == {"FINISHED"}
+    (source_V, source_F, reference_V, reference_F), = calls
+    np.testing.assert_array_equal(source_V, small.neutral)
+    np.testing.assert_array_equal(source_F, small.triangles)
+    np.testing.assert_array_equal(reference_V, reference_rig.neutral)
+    np.testing.assert_array_equal(reference_F, F_r)
+    expected = bc.DeltaTransfer(small.neutral, small.triangles, reference_rig.neutral,
+                                correspondence=exact).transfer_many(reference_rig.targets)
+    assert_keys_match(smaller, KEYS, expected, size_of(small))
+    own = small.neutral[None] + reference_rig.deltas[:, used]
+    np.testing.assert_allclose(expected, own, rtol=0, atol=1e-6 * size_of(small))
 
 
 def test_a_degenerate_target_is_reported_not_raised(scene, rigs):
