@@ -85,5 +85,11 @@ def test_every_compiled_name_is_exported_and_documented():
     for name, value in vars(_core).items():
         if name.startswith("_") or not (inspect.isclass(value) or inspect.isbuiltin(value)):
             continue
-        assert name in bc.__all__ and getattr(bc, name) is value, f"blendcore does not export {name}"
+        exported = getattr(bc, name, None)
+        # the compiled object itself, or a documented Python subclass of it (Correspondence adds
+        # the fit's report and .npz files over the C++ class)
+        same = exported is value or (inspect.isclass(value) and inspect.isclass(exported)
+                                     and issubclass(exported, value))
+        assert name in bc.__all__ and same, f"blendcore does not export {name}"
         assert value.__doc__ and value.__doc__.strip(), f"blendcore.{name} has no docstring"
+        assert exported.__doc__ and exported.__doc__.strip(), f"blendcore.{name} has no docstring"
