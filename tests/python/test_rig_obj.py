@@ -11,7 +11,7 @@ import pytest
 import blendcore as bc
 from blendcore import _atomic
 from blendcore.formats import obj_folder
-from blendcore.rig import BlendshapeSet, RigFileError, fan_triangles, polygons_from_fan
+from blendcore.rig import BlendshapeSet, RigFileError, RigFormatWarning, fan_triangles, polygons_from_fan
 from conftest import FACE_POLYGONS, FACE_VERTICES, ICT, SAMPLE
 
 ICT_OBJ = ICT / "obj"
@@ -103,10 +103,40 @@ f 1 2 3 5 4  # a comment
 
 def test_hand_made_obj_with_uvs_normals_relative_indices_and_comments(tmp_path):
     path = write(tmp_path / "hand.obj", HAND.replace("\n", "\r\n"))
-    mesh = obj_folder.read_obj(path)
+    with pytest.warns(RigFormatWarning, match="face corners have no v[tn] index") as caught:
+        mesh = obj_folder.read_obj(path)
+    assert sorted(str(w.message).split()[-5] for w in caught) == ["vn", "vt"]  # the last face has neither
+    assert mesh.uvs is None and mesh.normals is None
+    assert [m.name for m in mesh.materials] == ["red"] and mesh.face_materials.tolist() == [0, 0, 0]
     np.testing.assert_array_equal(mesh.vertices, [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 2, 0]])
     np.testing.assert_array_equal(mesh.face_counts, [4, 3, 5])
     np.testing.assert_array_equal(mesh.face_indices, [0, 1, 2, 3, 3, 4, 2, 0, 1, 2, 4, 3])
+
+
+def test_uvs_normals_and_relative_corner_indices(tmp_path):
+    path = write(tmp_path / "uv.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvt 0.5 0.5\n"
+                                     "vn 0 0 1\nvn 0 0 -1\nf 1/1/1 2/2/1 3/3/1\nf -4/-1/-1 -2/-3/-2 -1/-2/-1\n")
+    mesh = obj_folder.read_obj(path)
+    assert mesh.face_indices.tolist() == [0, 1, 2, 0, 2, 3]
+    assert mesh.uv_indices.tolist() == [0, 1, 2, 4, 2, 3]
+    assert mesh.normal_indices.tolist() == [0, 0, 0, 1, 0, 1]
+    np.testing.assert_array_equal(mesh.uvs[4], [0.5, 0.5])
+    assert mesh.materials is None and mesh.face_materials is None
+
+
+def test_real_ict_obj_carries_uvs_with_seams_and_materials(ict):
+    rig = bc.read_blendshapes(ICT_NEUTRAL)
+    text = ICT_NEUTRAL.read_text()
+    assert rig.uvs.shape == (text.count("\nvt "), 2) and rig.uv_indices.size == rig.face_indices.size
+    # a vertex on a seam has several UVs: more distinct (vertex, uv) pairs than vertices
+    pairs = np.unique(np.stack([rig.face_indices, rig.uv_indices], 1), axis=0)
+    assert len(pairs) > rig.vertex_count
+    # the first face line: f 874/1 12/2 871/3 873/4
+    assert rig.face_indices[:4].tolist() == [873, 11, 870, 872] and rig.uv_indices[:4].tolist() == [0, 1, 2, 3]
+    assert [m.name for m in rig.materials][:2] == ["M_Face", "M_BackHead"]
+    assert text.count("usemtl ") == len(rig.materials) == 12
+    assert np.all(rig.face_materials[:FACE_POLYGONS] == 0)  # the face region is the first material
+    assert rig.meters_per_unit is None  # OBJ does not say; writers assume centimetres
 
 
 def test_relative_indices_count_vertices_defined_so_far(tmp_path):

@@ -1,11 +1,18 @@
 """OBJ files and OBJ-folder rigs (one OBJ per blendshape plus the neutral, one topology).
 
-Reading keeps the ``v`` order exactly (nothing is merged or split at UV seams: ``vt``/``vn``
-indices are ignored, only the vertex index of every ``f`` corner is kept) and parses with
-numpy and regular expressions over the whole file, not line by line in Python. Writing with a
-template copies the template file byte for byte except its ``v`` lines, so UVs, normals,
-groups, materials, smoothing groups and polygons stay exactly as in the original and the
-files open in Maya and Blender like the originals.
+Reading keeps the ``v`` order exactly (nothing is merged or split at UV seams) and parses with
+numpy and regular expressions over the whole file, not line by line in Python. The ``vt`` and
+``vn`` of every ``f`` corner become the rig's per-corner ``uvs``/``normals`` (a vertex on a UV
+seam keeps one position and several UVs), ``usemtl`` the polygons' materials, and ``mtllib``
+files beside the OBJ give the materials' ``Kd`` colour and ``map_Kd`` texture.
+
+Writing with a template copies the template file byte for byte except its ``v`` lines, so UVs,
+normals, groups, materials, smoothing groups and polygons stay exactly as in the original and
+the files open in Maya and Blender like the originals. The template's ``.mtl`` files and the
+textures they name are copied beside the written files (an ``mtllib`` whose file is missing
+is dropped with a :class:`~blendcore.rig.RigFormatWarning`, and so is a texture line whose
+image is missing). Without a template the rig's own UVs, normals and materials are written
+(``vt``/``vn``/``usemtl`` and a ``materials.mtl``).
 """
 
 from __future__ import annotations
@@ -13,12 +20,14 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional, Sequence, Union
+import shutil
+import warnings
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from .._atomic import atomic_folder, write_bytes_atomic
-from ..rig import BlendshapeSet, RigFileError
+from ..rig import BlendshapeSet, Material, RigFileError, RigFormatWarning
 
 PathLike = Union[str, Path]
 
@@ -27,6 +36,15 @@ _F_ROW = re.compile(rb"^[ \t]*f[ \t]+([^\r\n]*)", re.M)
 _V_LINE = re.compile(rb"^[ \t]*v[ \t][^\r\n]*", re.M)
 _SLASH_PART = re.compile(rb"/[^\s]*")
 _COMMENT = re.compile(rb"#[^\r\n]*")
+_VT_ROW = re.compile(rb"^[ \t]*vt[ \t]+([^\r\n]*)", re.M)
+_VN_ROW = re.compile(rb"^[ \t]*vn[ \t]+([^\r\n]*)", re.M)
+_USEMTL_ROW = re.compile(rb"^[ \t]*usemtl[ \t]+([^\r\n#]*)", re.M)
+_MTLLIB_ROW = re.compile(rb"^[ \t]*mtllib[ \t]+([^\r\n#]*)", re.M)
+_MTLLIB_LINE = re.compile(rb"^[ \t]*mtllib[ \t][^\r\n]*(\r?\n)?", re.M)
+_CORNER = re.compile(rb"(-?\d+)(?:/(-?\d*))?(?:/(-?\d*))?")
+#: .mtl statements that name a texture file (the file name is the statement's last word).
+_MTL_MAPS = (b"map_Ka", b"map_Kd", b"map_Ks", b"map_Ns", b"map_d", b"map_bump", b"bump", b"disp", b"decal",
+             b"refl", b"norm", b"map_Pr", b"map_Pm", b"map_Ke")
 
 NEUTRAL_NAME = "neutral"
 
@@ -34,16 +52,38 @@ NEUTRAL_NAME = "neutral"
 @dataclass
 class ObjMesh:
     """What :func:`read_obj` returns: ``vertices`` float64 (n, 3) in file order, and the
-    polygons as ``face_counts`` int32 (m,) and 0-based ``face_indices`` int32."""
+    polygons as ``face_counts`` int32 (m,) and 0-based ``face_indices`` int32; the ``vt`` rows
+    ``uvs`` (u, 2) and each corner's row ``uv_indices`` (or None when the corners have no
+    ``vt``), likewise ``normals``/``normal_indices`` for ``vn``; ``materials`` (in order of
+    first ``usemtl``, with ``Kd``/``map_Kd`` from the ``.mtl`` when it is there) and
+    ``face_materials`` (-1 before any ``usemtl``), None without ``usemtl``."""
 
     vertices: np.ndarray
     face_counts: np.ndarray
     face_indices: np.ndarray
+    uvs: Optional[np.ndarray] = None
+    uv_indices: Optional[np.ndarray] = None
+    normals: Optional[np.ndarray] = None
+    normal_indices: Optional[np.ndarray] = None
+    materials: Optional[List[Material]] = None
+    face_materials: Optional[np.ndarray] = None
 
 
-def _parse_vertices(path: Path, rows: List[bytes]) -> np.ndarray:
+def _parse_vertices(path: Path, rows: List[bytes], width: int = 3, what: str = "v") -> np.ndarray:
     if not rows:
-        raise RigFileError(path, "no vertices ('v' lines)")
+        raise RigFileError(path, f"no vertices ('{what}' lines)")
+    if width != 3:
+        parts = [row.split() for row in rows]
+        short = next((i for i, p in enumerate(parts) if len(p) < width), None)
+        if short is not None:
+            raise RigFileError(path, f"'{what}' line {short + 1} has fewer than {width} numbers: {rows[short][:60]!r}")
+        try:
+            values = np.array([p[:width] for p in parts]).astype(np.float64)
+        except ValueError as err:
+            raise RigFileError(path, f"a '{what}' line has a value that is not a number ({err})") from None
+        if not np.isfinite(values).all():
+            raise RigFileError(path, f"'{what}' values must be finite (found nan or inf)")
+        return values
     tokens = b" ".join(rows).split()
     try:
         if len(tokens) == 3 * len(rows):
@@ -63,12 +103,52 @@ def _parse_vertices(path: Path, rows: List[bytes]) -> np.ndarray:
     return values
 
 
-def _parse_faces(path: Path, data: bytes, rows: List[bytes], vertex_count: int):
+def _resolve_indices(path: Path, data: bytes, row: "re.Pattern[bytes]", indices: np.ndarray, counts: np.ndarray,
+                     available: int, what: str) -> np.ndarray:
+    """0-based indices from OBJ's 1-based ones; negative ones count back from the ``what``
+    lines defined before each face (found by the positions of the lines in ``data``)."""
+    if (indices < 0).any():
+        starts = np.array([m.start() for m in row.finditer(data)])
+        f_starts = np.array([m.start() for m in _F_ROW.finditer(data)])
+        before = np.repeat(np.searchsorted(starts, f_starts), counts)
+        indices = np.where(indices < 0, before + indices, indices - 1)
+    else:
+        indices = indices - 1
+    if indices.size and (indices.min() < 0 or indices.max() >= available):
+        bad = int(indices.max()) + 1 if indices.max() >= available else int(indices.min()) + 1
+        raise RigFileError(path, f"a face uses {what} {bad}, the file has {available}")
+    return indices
+
+
+def _parse_corner_attributes(path: Path, data: bytes, joined: bytes, counts: np.ndarray):
+    """The ``vt`` and ``vn`` index of every corner (0-based arrays, or None when no corner
+    has one). When only some corners have one, that attribute is left out with a
+    RigFormatWarning (a mesh cannot have UVs on some corners only)."""
+    found = _CORNER.findall(joined)
+    out = []
+    for column, (row, what) in ((1, (_VT_ROW, "vt")), (2, (_VN_ROW, "vn"))):
+        tokens = [c[column] for c in found]
+        given = sum(1 for t in tokens if t)
+        if given == 0:
+            out.append(None)
+            continue
+        if given != len(tokens):
+            warnings.warn(f"{path}: {len(tokens) - given} of {len(tokens)} face corners have no {what} index; "
+                          f"the file's {what} data are left out", RigFormatWarning, stacklevel=4)
+            out.append(None)
+            continue
+        out.append(_resolve_indices(path, data, row, np.array(list(map(int, tokens)), np.int64), counts,
+                                    len(row.findall(data)), what))
+    return out
+
+
+def _parse_faces(path: Path, data: bytes, rows: List[bytes], vertex_count: int, corner_attributes: bool = True):
     if not rows:
         raise RigFileError(path, "no faces ('f' lines)")
     joined = b"\n".join(rows)
     if b"#" in joined:
         joined = _COMMENT.sub(b"", joined)
+    corner_text = joined
     # Keep the vertex index of each corner (drop /uv/normal), and mark the end of each face with
     # a 0, which no valid OBJ index can be: one int() pass over all tokens, then numpy.
     joined = _SLASH_PART.sub(b"", joined).replace(b"\n", b" 0 ")
@@ -86,24 +166,79 @@ def _parse_faces(path: Path, data: bytes, rows: List[bytes], vertex_count: int):
     if counts.min() < 3:
         bad = int(np.argmin(counts))
         raise RigFileError(path, f"face {bad + 1} has {int(counts[bad])} corners (at least 3 needed)")
-    if (indices < 0).any():
-        # Relative indices count back from the vertices defined so far: find, for each face
-        # line, how many 'v' lines come before it.
-        v_starts = np.array([m.start() for m in _V_ROW.finditer(data)])
-        f_starts = np.array([m.start() for m in _F_ROW.finditer(data)])
-        before = np.searchsorted(v_starts, f_starts)
-        corner_before = np.repeat(before, counts)
-        indices = np.where(indices < 0, corner_before + indices, indices - 1)
-    else:
-        indices = indices - 1
-    if indices.min() < 0 or indices.max() >= vertex_count:
-        raise RigFileError(path, f"a face uses vertex {int(indices.max()) + 1 if indices.max() >= vertex_count else int(indices.min()) + 1}, "
-                                 f"the file has {vertex_count} vertices")
-    return counts.astype(np.int32), indices.astype(np.int32)
+    # Relative (negative) indices count back from the vertices defined so far.
+    indices = _resolve_indices(path, data, _V_ROW, indices, counts, vertex_count, "vertex")
+    uv_indices = normal_indices = None
+    if corner_attributes and b"/" in corner_text:
+        uv_indices, normal_indices = _parse_corner_attributes(path, data, corner_text, counts)
+    return counts.astype(np.int32), indices.astype(np.int32), uv_indices, normal_indices
 
 
-def read_obj(path: PathLike) -> ObjMesh:
-    """Read one OBJ file: vertices in file order and polygons (not triangulated).
+def _face_materials(path: Path, data: bytes, face_count: int):
+    """(material names in order of first use, material index per face) from ``usemtl``."""
+    uses = list(_USEMTL_ROW.finditer(data))
+    if not uses:
+        return None, None
+    names = [m.group(1).strip().decode("utf-8", "replace") for m in uses]
+    order: Dict[str, int] = {}
+    for name in names:
+        order.setdefault(name, len(order))
+    use_index = np.array([order[name] for name in names], np.int32)
+    f_starts = np.array([m.start() for m in _F_ROW.finditer(data)])
+    last = np.searchsorted(np.array([m.start() for m in uses]), f_starts) - 1  # the usemtl before each face
+    face_materials = np.where(last >= 0, use_index[np.maximum(last, 0)], -1).astype(np.int32)
+    assert face_materials.size == face_count
+    return list(order), face_materials
+
+
+def mtl_libraries(path: Path, data: bytes) -> List[Path]:
+    """The ``.mtl`` files an OBJ names (``mtllib``), relative to the OBJ's folder."""
+    out = []
+    for m in _MTLLIB_ROW.finditer(data):
+        name = m.group(1).strip().decode("utf-8", "replace")
+        if name:
+            out.append(path.parent / name)
+    return out
+
+
+def read_mtl(path: Path) -> Dict[str, Material]:
+    """The materials of an ``.mtl`` file: ``Kd`` as base colour (with ``d`` as alpha) and
+    ``map_Kd`` (its last word, relative to the file) as texture."""
+    materials: Dict[str, Dict[str, object]] = {}
+    current: Optional[Dict[str, object]] = None
+    for raw in path.read_text(encoding="utf-8", errors="replace").splitlines():
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        key, _, rest = line.partition(" ")
+        rest = rest.strip()
+        if key == "newmtl":
+            current = materials.setdefault(rest, {})
+        elif current is None:
+            continue
+        elif key == "Kd":
+            try:
+                current["Kd"] = tuple(float(x) for x in rest.split()[:3])
+            except ValueError:
+                pass
+        elif key == "d":
+            try:
+                current["d"] = float(rest.split()[0])
+            except (ValueError, IndexError):
+                pass
+        elif key == "map_Kd" and rest:
+            current["map_Kd"] = path.parent / rest.split()[-1]
+    out = {}
+    for name, fields in materials.items():
+        kd = fields.get("Kd")
+        color = None if kd is None or len(kd) != 3 else tuple(kd) + (float(fields.get("d", 1.0)),)  # type: ignore[arg-type]
+        out[name] = Material(name, base_color=color, texture_path=fields.get("map_Kd"))  # type: ignore[arg-type]
+    return out
+
+
+def read_obj(path: PathLike, attributes: bool = True) -> ObjMesh:
+    """Read one OBJ file: vertices in file order and polygons (not triangulated), and with
+    ``attributes`` the corners' UVs and normals and the polygons' materials.
 
     Raises FileNotFoundError naming the path when it does not exist, and RigFileError (a
     ValueError) naming the path and the problem when it is not a readable OBJ mesh (no
@@ -115,8 +250,31 @@ def read_obj(path: PathLike) -> ObjMesh:
     if b"\0" in data[:4096]:
         raise RigFileError(path, "not a text OBJ file (binary data)")
     vertices = _parse_vertices(path, _V_ROW.findall(data))
-    counts, indices = _parse_faces(path, data, _F_ROW.findall(data), len(vertices))
-    return ObjMesh(vertices, counts, indices)
+    counts, indices, uv_indices, normal_indices = _parse_faces(path, data, _F_ROW.findall(data), len(vertices),
+                                                               attributes)
+    mesh = ObjMesh(vertices, counts, indices)
+    if not attributes:
+        return mesh
+    if uv_indices is not None:
+        mesh.uvs, mesh.uv_indices = _parse_vertices(path, _VT_ROW.findall(data), 2, "vt"), uv_indices
+    if normal_indices is not None:
+        mesh.normals, mesh.normal_indices = _parse_vertices(path, _VN_ROW.findall(data), 3, "vn"), normal_indices
+    names, face_materials = _face_materials(path, data, counts.size)
+    if names is not None:
+        library: Dict[str, Material] = {}
+        for mtl in mtl_libraries(path, data):
+            if mtl.is_file():
+                library.update(read_mtl(mtl))
+        mesh.materials = [library.get(name, Material(name)) for name in names]
+        mesh.face_materials = face_materials
+    return mesh
+
+
+def rig_from_obj(mesh: ObjMesh, **fields) -> BlendshapeSet:
+    """A BlendshapeSet of one read OBJ (UVs, normals and materials included)."""
+    return BlendshapeSet(mesh.vertices, mesh.face_counts, mesh.face_indices, uvs=mesh.uvs, uv_indices=mesh.uv_indices,
+                         normals=mesh.normals, normal_indices=mesh.normal_indices, materials=mesh.materials or [],
+                         face_materials=mesh.face_materials, **fields)
 
 
 def _format_vertices(vertices: np.ndarray) -> List[bytes]:
@@ -203,7 +361,7 @@ def read_obj_folder(folder: PathLike, neutral: Optional[str] = None,
         paths = [folder / f"{name}.obj" for name in shapes]
     targets = np.empty((len(paths), len(base.vertices), 3))
     for i, path in enumerate(paths):
-        mesh = read_obj(path)
+        mesh = read_obj(path, attributes=False)
         if len(mesh.vertices) != len(base.vertices):
             raise RigFileError(path, f"has {len(mesh.vertices)} vertices, the neutral {neutral_path.name} has "
                                      f"{len(base.vertices)}")
@@ -211,8 +369,7 @@ def read_obj_folder(folder: PathLike, neutral: Optional[str] = None,
                 and np.array_equal(mesh.face_indices, base.face_indices)):
             raise RigFileError(path, f"its faces differ from the neutral {neutral_path.name}'s")
         targets[i] = mesh.vertices
-    return BlendshapeSet(base.vertices, base.face_counts, base.face_indices, [p.stem for p in paths], targets,
-                         template=neutral_path)
+    return rig_from_obj(base, names=[p.stem for p in paths], targets=targets, template=neutral_path)
 
 
 _BAD_NAME = re.compile(r"[\\/:*?\"<>|\x00-\x1f]")

@@ -63,9 +63,8 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
         from .usd import read_usd
         rig = read_usd(path)
     elif path.suffix.lower() == ".obj":
-        from .obj_folder import read_obj
-        mesh = read_obj(path)
-        rig = BlendshapeSet(mesh.vertices, mesh.face_counts, mesh.face_indices, template=path)
+        from .obj_folder import read_obj, rig_from_obj
+        rig = rig_from_obj(read_obj(path), template=path)
     else:
         from .. import _core
         V, F = _core.read_mesh(path)
