@@ -36,7 +36,7 @@ def rig_format(path: PathLike, for_writing: bool = False) -> str:
 
 
 def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
-                     shapes: Optional[Sequence[str]] = None) -> BlendshapeSet:
+                     shapes: Optional[Sequence[str]] = None, allow_outside_files: bool = False) -> BlendshapeSet:
     """Read a rig (or a single mesh, as a rig without targets) from ``path``.
 
     Args:
@@ -44,6 +44,8 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
             or a single mesh (``.obj``, ``.ply``, ``.off``, ``.stl``).
         neutral: OBJ folders only: the neutral's file name (default ``neutral.obj``).
         shapes: only these targets, in this order (KeyError naming a missing one).
+        allow_outside_files: glTF only: let buffer and image URIs name files outside the
+            file's folder (absolute, ``../``); refused by default.
 
     Raises FileNotFoundError for a missing path, RigFileError (a ValueError) naming the file
     and the problem for unreadable or inconsistent data, ImportError naming the
@@ -58,7 +60,7 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
         return read_obj_folder(path, neutral=neutral, shapes=shapes)
     if kind == "gltf":
         from .gltf import read_gltf
-        rig = read_gltf(path)
+        rig = read_gltf(path, allow_outside_files=allow_outside_files)
     elif kind == "usd":
         from .usd import read_usd
         rig = read_usd(path)
