@@ -13,7 +13,7 @@ import pytest
 
 import blendcore as bc
 from blendcore.formats.gltf import gltf_bytes
-from blendcore.rig import BlendshapeSet, RigFileError
+from blendcore.rig import BlendshapeSet, Material, RigFileError, RigFormatWarning, fan_triangles, polygons_from_fan
 from conftest import ICT, SAMPLE
 
 COMPONENT = {5120: "<i1", 5121: "<u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
@@ -97,28 +97,56 @@ def decode(doc, buffers, index):
 
 
 def check_document(raw: bytes, rig: BlendshapeSet):
+    """Check a written glTF against the rig it holds: metres, one primitive per material over
+    one shared vertex set, every split vertex a copy of the rig vertex its recorded id names
+    (same place, same deltas), the primitives' triangles those of the rig's polygons."""
     doc, buffers = parse_container(raw)
     assert doc["asset"]["version"] == "2.0"
     for view in doc["bufferViews"]:
         assert view.get("byteOffset", 0) % 4 == 0
         assert view.get("byteOffset", 0) + view["byteLength"] <= doc["buffers"][view["buffer"]]["byteLength"]
     (mesh,) = doc["meshes"]
-    (prim,) = mesh["primitives"]
-    assert mesh["extras"]["targetNames"] == rig.names
+    scale = rig.unit_or_default
+    assert mesh["extras"]["blendcoreMetersPerUnit"] == scale
+    assert mesh["extras"].get("targetNames", []) == rig.names
     assert mesh["weights"] == [0.0] * len(rig)
-    positions = decode(doc, buffers, prim["attributes"]["POSITION"])
-    assert doc["accessors"][prim["attributes"]["POSITION"]]["componentType"] == 5126
-    np.testing.assert_array_equal(positions, rig.neutral.astype(np.float32))
-    normals = decode(doc, buffers, prim["attributes"]["NORMAL"])
+    ids = decode(doc, buffers, mesh["extras"]["blendcoreVertexIds"])[:, 0].astype(np.int64)
+    assert np.array_equal(np.unique(ids), np.arange(rig.vertex_count))  # every rig vertex, sorted copies
+    assert np.all(np.diff(ids) >= 0)
+    prims = mesh["primitives"]
+    first = prims[0]
+    assert all(p["attributes"] == first["attributes"] and p["targets"] == first["targets"] for p in prims)
+    positions = decode(doc, buffers, first["attributes"]["POSITION"])
+    assert doc["accessors"][first["attributes"]["POSITION"]]["componentType"] == 5126
+    np.testing.assert_array_equal(positions, (rig.neutral * scale).astype(np.float32)[ids])
+    normals = decode(doc, buffers, first["attributes"]["NORMAL"])
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=5e-4)  # the spec's unit-length rule
-    indices = decode(doc, buffers, prim["indices"]).reshape(-1, 3)
-    np.testing.assert_array_equal(indices, rig.triangles)
-    assert len(prim["targets"]) == len(rig)
-    for target, full in zip(prim["targets"], rig.targets):
+    if rig.uvs is None:
+        assert "TEXCOORD_0" not in first["attributes"] and len(ids) == rig.vertex_count
+    else:
+        uv = decode(doc, buffers, first["attributes"]["TEXCOORD_0"]).astype(np.float64)
+        # every corner's UV is its split vertex's UV (v flipped: glTF's origin is top-left)
+        corner_uv = rig.corner_uvs()
+    groups = [None] if rig.face_materials is None or not rig.materials else sorted(set(rig.face_materials.tolist()))
+    assert len(prims) == len(groups)
+    for prim, material in zip(prims, groups):
+        assert prim.get("material") == (None if material is None or material < 0 else material)
+        polygons = np.arange(rig.polygon_count) if material is None else np.flatnonzero(rig.face_materials == material)
+        tri = decode(doc, buffers, prim["indices"]).reshape(-1, 3).astype(np.int64)
+        expected = fan_triangles(rig.face_counts[polygons], rig.face_indices[np.repeat(
+            np.isin(np.arange(rig.polygon_count), polygons), rig.face_counts)])
+        np.testing.assert_array_equal(ids[tri], expected)
+        if rig.uvs is not None:
+            split_corners = polygons_from_fan(tri, rig.face_counts[polygons])
+            mask = np.repeat(np.isin(np.arange(rig.polygon_count), polygons), rig.face_counts)
+            np.testing.assert_allclose(uv[split_corners, 0], corner_uv[mask, 0], atol=1e-7)
+            np.testing.assert_allclose(1 - uv[split_corners, 1], corner_uv[mask, 1], atol=1e-7)
+    assert len(first["targets"]) == len(rig)
+    for target, full in zip(first["targets"], rig.targets):
         acc = doc["accessors"][target["POSITION"]]
         assert acc["componentType"] == 5126 and acc["type"] == "VEC3" and "min" in acc and "max" in acc
         delta = decode(doc, buffers, target["POSITION"])
-        np.testing.assert_allclose(positions.astype(np.float64) + delta, full, rtol=0, atol=2e-6)
+        np.testing.assert_allclose(positions.astype(np.float64) + delta, (full * scale)[ids], rtol=0, atol=2e-6 * scale)
     return doc
 
 
@@ -130,6 +158,7 @@ def test_written_sample_passes_both_checks(tmp_path, sample, suffix, sparse):
     bc.write_blendshapes(path, sample, sparse=sparse)
     doc = check_document(path.read_bytes(), sample)
     sparse_count = sum("sparse" in doc["accessors"][t["POSITION"]] for t in doc["meshes"][0]["primitives"][0]["targets"])
+    assert doc["meshes"][0]["extras"]["blendcoreMetersPerUnit"] == 0.01  # OBJ: centimetres assumed
     if sparse is False:
         assert sparse_count == 0
     if sparse is True:
@@ -138,11 +167,13 @@ def test_written_sample_passes_both_checks(tmp_path, sample, suffix, sparse):
     g = pygltflib.GLTF2().load(str(path))
     assert g.meshes[0].extras["targetNames"] == sample.names
     assert len(g.meshes[0].primitives[0].targets) == len(sample)
-    for acc in g.accessors[1:]:
-        assert acc.min is not None and acc.max is not None
+    ids_accessor = g.meshes[0].extras["blendcoreVertexIds"]
+    for i, acc in enumerate(g.accessors):
+        assert i == ids_accessor or (acc.min is not None and acc.max is not None)
     back = bc.read_blendshapes(path)
     assert back.names == sample.names and back.same_topology(sample)  # polygons (quads) come back
-    np.testing.assert_allclose(back.targets, sample.targets, rtol=0, atol=2e-6)
+    assert back.meters_per_unit == 0.01  # the recorded unit: the rig comes back in centimetres
+    np.testing.assert_allclose(back.targets, sample.targets, rtol=0, atol=4e-6)
 
 
 def test_auto_sparse_is_used_for_local_shapes(sample):
@@ -159,9 +190,13 @@ def test_real_ict_rig_round_trip(tmp_path, ict_rig):
     bc.write_blendshapes(path, ict_rig)
     check_document(path.read_bytes(), ict_rig)
     back = bc.read_blendshapes(path)
-    assert back.same_topology(ict_rig)  # 25,836 quads and 548 triangles restored
-    np.testing.assert_allclose(back.targets, ict_rig.targets, rtol=0, atol=2e-6)
-    np.testing.assert_array_equal(back.neutral, ict_rig.neutral.astype(np.float32))
+    assert back.same_topology(ict_rig)  # 25,836 quads and 548 triangles restored, in the rig's vertex order
+    np.testing.assert_allclose(back.targets, ict_rig.targets, rtol=0, atol=4e-6)
+    np.testing.assert_allclose(back.neutral, ict_rig.neutral, rtol=0, atol=4e-6)
+    # UVs with their seams, and the 12 materials of the ICT head, per polygon
+    np.testing.assert_allclose(back.corner_uvs(), ict_rig.corner_uvs(), atol=3e-7)
+    assert [m.name for m in back.materials] == [m.name for m in ict_rig.materials]
+    np.testing.assert_array_equal(back.face_materials, ict_rig.face_materials)
 
 
 def test_unchanged_target_and_empty_rig(tmp_path, sample):
@@ -300,3 +335,149 @@ def test_normals_point_out_of_the_face(sample):
     assert normals[nose, 2] > 0.9
     flat = vertex_normals(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]]), np.array([[0, 1, 2]]))
     np.testing.assert_allclose(flat, [[0, 0, 1], [0, 0, 1], [0, 0, 1], [0, 1, 0]])
+
+
+# --- URIs, node transforms, welding, materials --------------------------------------------
+@pytest.mark.parametrize("uri", ["../outside.bin", "sub/../../outside.bin", "/etc/passwd", "file:///etc/passwd",
+                                 "%2E%2E/outside.bin"])
+def test_uris_leaving_the_folder_are_refused(tmp_path, uri):
+    inner = tmp_path / "inner"
+    inner.mkdir()
+    path, doc = hand_made(inner, external=True)
+    (tmp_path / "outside.bin").write_bytes((inner / "hand.bin").read_bytes())
+    doc["buffers"][0]["uri"] = uri
+    path.write_text(json.dumps(doc))
+    with pytest.raises(RigFileError, match=r"hand.gltf: buffer 0 has the (absolute )?URI .*allow_outside_files=True"):
+        bc.read_blendshapes(path)
+    if uri.startswith(("..", "%2E")):  # allowed when asked for: the same rig as beside the file
+        rig = bc.read_blendshapes(path, allow_outside_files=True)
+        assert rig.vertex_count == 7
+
+
+def test_image_uri_leaving_the_folder_is_refused(tmp_path):
+    path, doc = hand_made(tmp_path, external=False)
+    doc["materials"] = [{"name": "skin", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]
+    doc["textures"] = [{"source": 0}]
+    doc["images"] = [{"uri": "../../etc/passwd"}]
+    doc["meshes"][0]["primitives"][0]["material"] = 0
+    path.write_text(json.dumps(doc))
+    with pytest.raises(RigFileError, match="texture of material 'skin' has the URI '../../etc/passwd', which leads out"):
+        bc.read_blendshapes(path)
+
+
+def rotation_x(degrees):
+    half = np.radians(degrees) / 2
+    return [float(np.sin(half)), 0.0, 0.0, float(np.cos(half))]
+
+
+def test_node_transform_is_applied_to_positions_deltas_and_normals(tmp_path):
+    path, doc = hand_made(tmp_path, external=False)
+    doc["meshes"][0]["primitives"].pop()  # keep the primitive with normals
+    path.write_text(json.dumps(doc))
+    plain = bc.read_blendshapes(path)
+    doc["nodes"] = [{"children": [1], "translation": [1.0, 2.0, 3.0]},
+                    {"mesh": 0, "rotation": rotation_x(90), "scale": [2.0, 2.0, 2.0]}]
+    path.write_text(json.dumps(doc))
+    moved = bc.read_blendshapes(path)
+    rot = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], float)  # +90 degrees about x
+    np.testing.assert_allclose(moved.neutral, 2 * plain.neutral @ rot.T + [1, 2, 3], atol=1e-12)
+    np.testing.assert_allclose(moved.deltas, 2 * plain.deltas @ rot.T, atol=1e-12)
+    np.testing.assert_allclose(moved.normals[moved.normal_indices[:3]], [[0, -1, 0]] * 3, atol=1e-12)
+    assert moved.same_topology(plain)
+    # a column-major matrix that mirrors x: the polygons turn to keep facing out
+    doc["nodes"] = [{"mesh": 0, "matrix": [-1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]}]
+    path.write_text(json.dumps(doc))
+    mirrored = bc.read_blendshapes(path)
+    np.testing.assert_allclose(mirrored.neutral, plain.neutral * [-1, 1, 1])
+    np.testing.assert_array_equal(mirrored.polygons[0], plain.polygons[0][[0, 2, 1]])
+
+
+def test_several_meshes_skins_and_lines(tmp_path):
+    path, doc = hand_made(tmp_path, external=False)
+    doc["meshes"].append(json.loads(json.dumps(doc["meshes"][0])) | {"name": "second"})
+    doc["meshes"][0]["name"] = "first"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(RigFileError, match=r"hand.gltf: the file has 2 meshes with morph targets \('first', 'second'\)"):
+        bc.read_blendshapes(path)
+    from blendcore.formats.gltf import read_gltf
+    assert read_gltf(path, mesh="second").vertex_count == 7
+    doc["meshes"].pop()
+    doc["meshes"][0]["primitives"].append({"attributes": {"POSITION": 5}, "mode": 1})
+    doc["nodes"] = [{"mesh": 0, "skin": 0, "scale": [5, 5, 5]}]
+    doc["skins"] = [{"joints": [0]}]
+    path.write_text(json.dumps(doc))
+    with pytest.warns(RigFormatWarning) as caught:
+        rig = bc.read_blendshapes(path)
+    messages = " | ".join(str(w.message) for w in caught)
+    assert "1 point or line primitive(s) of the mesh are left out" in messages
+    assert "skinned; it is read in its bind pose" in messages
+    assert rig.vertex_count == 7 and rig.neutral.max() == 6  # the node's scale is ignored for a skin
+
+
+@pytest.fixture(scope="module")
+def ict_textured(tmp_path_factory, ict_rig):
+    """The ICT rig (UVs with seams, 12 materials) with a PNG texture on its face material."""
+    png = tiny_png()
+    folder = tmp_path_factory.mktemp("tex")
+    (folder / "skin.png").write_bytes(png)
+    materials = list(ict_rig.materials)
+    materials[0] = Material("M_Face", base_color=(0.8, 0.6, 0.5, 1.0), texture_path=folder / "skin.png")
+    return ict_rig._replace(materials=materials), png
+
+
+def tiny_png():
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    raw = b"".join(b"\0" + bytes([200, 150, 120]) * 2 for _ in range(2))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 2, 2, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def test_materials_and_texture_are_carried_over(tmp_path, ict_textured):
+    rig, png = ict_textured
+    path = tmp_path / "textured.glb"
+    bc.write_blendshapes(path, rig)
+    doc = check_document(path.read_bytes(), rig)
+    assert len(doc["meshes"][0]["primitives"]) == 12 and len(doc["images"]) == 1
+    assert doc["images"][0]["mimeType"] == "image/png"
+    back = bc.read_blendshapes(path)
+    assert back.materials[0].texture_data == png and back.materials[0].base_color == (0.8, 0.6, 0.5, 1.0)
+    assert [m.has_texture for m in back.materials] == [True] + [False] * 11
+    # a texture that is gone is left out with a warning, the rest is written
+    missing = rig._replace(materials=[Material("M_Face", texture_path=tmp_path / "gone.png")] + rig.materials[1:])
+    with pytest.warns(RigFormatWarning, match=r"texture of material 'M_Face' \(.*gone.png\) is missing; it is left out"):
+        bc.write_blendshapes(tmp_path / "missing.glb", missing)
+    assert not bc.read_blendshapes(tmp_path / "missing.glb").materials[0].has_texture
+
+
+def strip_ids(path, out):
+    g = pygltflib.GLTF2().load(str(path))
+    del g.meshes[0].extras["blendcoreVertexIds"]
+    g.save(str(out))
+
+
+def test_split_vertices_weld_back_by_position(tmp_path, ict_rig):
+    path = tmp_path / "ict.glb"
+    bc.write_blendshapes(path, ict_rig)
+    doc, _ = parse_container(path.read_bytes())
+    split = doc["accessors"][doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]["count"]
+    assert split > ict_rig.vertex_count  # UV seams: vertices were split
+    strip_ids(path, tmp_path / "no_ids.glb")
+    back = bc.read_blendshapes(tmp_path / "no_ids.glb")
+    assert back.same_topology(ict_rig)  # welded to the rig's own vertices, in its order
+    np.testing.assert_allclose(back.targets, ict_rig.targets, atol=4e-6)
+    from blendcore.mesh_info import mesh_info
+    assert mesh_info(back).components == mesh_info(ict_rig).components == 56
+
+
+def test_a_record_that_no_longer_fits_is_ignored(tmp_path, sample):
+    path = tmp_path / "rig.gltf"
+    bc.write_blendshapes(path, sample)
+    doc = json.loads(path.read_text())
+    doc["meshes"][0]["extras"]["blendcoreVertexIds"] = doc["meshes"][0]["primitives"][0]["indices"]  # another accessor
+    path.write_text(json.dumps(doc))
+    with pytest.warns(RigFormatWarning, match="blendcoreVertexIds does not fit the mesh"):
+        back = bc.read_blendshapes(path)
+    assert back.same_topology(sample)

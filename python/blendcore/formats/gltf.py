@@ -564,9 +564,10 @@ def _components(n: int, pairs: np.ndarray) -> np.ndarray:
     return rank[labels]
 
 
-#: Split copies of one vertex have the same normal (to float32 precision) in a smooth-shaded
-#: export; distinct vertices that touch (different surfaces) do not.
-NORMAL_WELD_TOLERANCE = 1e-3
+#: Split copies of one vertex carry the same normal (bit for bit, as exporters copy it) in a
+#: smooth-shaded export; distinct vertices that touch do not (the ICT head's stacked eye
+#: layers differ by 5e-5), so the tolerance only absorbs rounding of a node rotation.
+NORMAL_WELD_TOLERANCE = 1e-6
 
 
 def weld_by_position(positions: np.ndarray, deltas: np.ndarray, normals: Optional[np.ndarray],
@@ -787,7 +788,7 @@ def _read_document(path: Path, doc, mesh: Union[None, int, str], allow_outside_f
         if all(have):
             attributes[key] = np.concatenate([b[key] for b in blocks])
         else:
-            if any(have):
+            if any(have) and key == "uvs":  # normals are recomputed by every writer: no loss
                 warnings.warn(f"{path}: only some primitives have {what}; the mesh's {what} is left out",
                               RigFormatWarning, stacklevel=4)
             attributes[key] = None
