@@ -203,9 +203,13 @@ def test_reads_real_ict_folder_with_named_neutral(ict):
 
 def test_folder_write_keeps_the_real_template(tmp_path):
     rig = bc.read_blendshapes(ICT_OBJ, neutral="generic_neutral_mesh", shapes=["jawOpen", "eyeBlink_L"])
-    bc.write_blendshapes(tmp_path / "out", rig)
+    # ICT-FaceKit ships no ICTFaceModelMaterial.mtl: the line goes, with a warning, so that
+    # Blender and Maya do not report a missing file
+    with pytest.warns(RigFormatWarning, match="mtllib ICTFaceModelMaterial.mtl does not exist; the line is left out"):
+        bc.write_blendshapes(tmp_path / "out", rig)
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["eyeBlink_L.obj", "jawOpen.obj", "neutral.obj"]
-    original = [l for l in (ICT_OBJ / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")]
+    original = [l for l in (ICT_OBJ / "jawOpen.obj").read_text().splitlines()
+                if not l.startswith(("v ", "mtllib "))]
     written = [l for l in (tmp_path / "out" / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")]
     assert original == written
     back = bc.read_blendshapes(tmp_path / "out", shapes=rig.names)
@@ -308,3 +312,50 @@ def test_blendshape_set_validates():
         rig.select(["b"])
     with pytest.raises(ValueError, match="single mesh file cannot hold 1 blendshapes"):
         bc.write_blendshapes("x.obj", rig)
+
+
+def tiny_obj_with_material(folder, mtl=True, texture=True):
+    (folder / "tex").mkdir(parents=True, exist_ok=True)
+    if texture:
+        (folder / "tex" / "skin.png").write_bytes(b"\x89PNG\r\n\x1a\nfake")
+    if mtl:
+        write(folder / "tex" / "look.mtl", "newmtl skin\nKd 0.8 0.5 0.4\nmap_Kd skin.png\nmap_Bump missing_bump.png\n")
+    return write(folder / "neutral.obj", "mtllib tex/look.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+                                         "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl skin\nf 1/1 2/2 3/3 4/4\n")
+
+
+def test_mtllib_and_textures_are_copied_beside_the_output(tmp_path):
+    neutral = tiny_obj_with_material(tmp_path / "src")
+    rig = bc.read_blendshapes(neutral)
+    assert rig.materials[0].base_color == (0.8, 0.5, 0.4, 1.0)
+    assert rig.materials[0].texture_path == tmp_path / "src" / "tex" / "skin.png"
+    rig = rig.with_targets(["up"], rig.neutral[None] + [0, 0, 1])
+    with pytest.warns(RigFormatWarning, match="texture missing_bump.png does not exist; its line map_Bump is left out"):
+        bc.write_blendshapes(tmp_path / "out", rig)
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["look.mtl", "neutral.obj", "skin.png", "up.obj"]
+    assert "mtllib look.mtl" in (out / "up.obj").read_text().splitlines()
+    assert (out / "look.mtl").read_text().splitlines() == ["newmtl skin", "Kd 0.8 0.5 0.4", "map_Kd skin.png"]
+    back = bc.read_blendshapes(out)  # the copied material resolves from the new folder
+    assert back.materials[0].texture_path == out / "skin.png" and back.materials[0].texture_path.is_file()
+
+
+def test_rig_without_template_writes_its_uvs_and_materials(tmp_path):
+    rig = bc.read_blendshapes(tiny_obj_with_material(tmp_path / "src"))
+    bare = BlendshapeSet(rig.neutral, rig.face_counts, rig.face_indices, ["up"], rig.neutral[None] + [0, 0, 1],
+                         uvs=rig.uvs, uv_indices=rig.uv_indices, materials=rig.materials, face_materials=rig.face_materials)
+    bc.write_blendshapes(tmp_path / "out", bare)
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["materials.mtl", "neutral.obj", "skin.png", "up.obj"]
+    back = bc.read_blendshapes(out)
+    np.testing.assert_array_equal(back.corner_uvs(), rig.corner_uvs())
+    assert back.materials[0].name == "skin" and back.materials[0].texture_path == out / "skin.png"
+    np.testing.assert_array_equal(back["up"], bare["up"])
+
+
+def test_missing_texture_file_is_left_out_with_a_warning(tmp_path):
+    rig = bc.read_blendshapes(tiny_obj_with_material(tmp_path / "src", texture=False))
+    with pytest.warns(RigFormatWarning) as caught:
+        bc.write_blendshapes(tmp_path / "out", rig.with_targets([], np.zeros((0, 4, 3))))
+    assert len(caught) == 2 and all("does not exist" in str(w.message) for w in caught)
+    assert (tmp_path / "out" / "look.mtl").read_text().splitlines() == ["newmtl skin", "Kd 0.8 0.5 0.4"]

@@ -45,6 +45,7 @@ _CORNER = re.compile(rb"(-?\d+)(?:/(-?\d*))?(?:/(-?\d*))?")
 #: .mtl statements that name a texture file (the file name is the statement's last word).
 _MTL_MAPS = (b"map_Ka", b"map_Kd", b"map_Ks", b"map_Ns", b"map_d", b"map_bump", b"bump", b"disp", b"decal",
              b"refl", b"norm", b"map_Pr", b"map_Pm", b"map_Ke")
+_MTL_MAP_KEYS = frozenset(m.lower() for m in _MTL_MAPS)
 
 NEUTRAL_NAME = "neutral"
 
@@ -306,22 +307,124 @@ def _fill_template(parts: List[bytes], vertices: np.ndarray) -> bytes:
 
 
 def obj_bytes(vertices: np.ndarray, face_counts: np.ndarray, face_indices: np.ndarray,
-              template: Optional[PathLike] = None, comment: Optional[str] = None) -> bytes:
+              template: Optional[PathLike] = None, comment: Optional[str] = None,
+              rig: Optional[BlendshapeSet] = None, mtllib: Optional[str] = None) -> bytes:
     """The text of an OBJ file with these vertices. With ``template`` (an OBJ file of the same
     topology) the template's bytes are kept except its ``v`` lines, which are replaced in order;
-    without one, plain ``v`` and ``f`` lines are written. Raises RigFileError naming the
-    template when its vertex count or polygons differ."""
+    without one, ``v`` and ``f`` lines are written, with the ``rig``'s UVs (``vt``), normals
+    (``vn``) and materials (``usemtl``, and ``mtllib`` naming ``mtllib``) when given. Raises
+    RigFileError naming the template when its vertex count or polygons differ."""
     if template is not None:
         return _fill_template(_template_parts(template, len(vertices), face_counts, face_indices), vertices)
     lines: List[bytes] = []
     if comment:
         lines += [b"# " + line.encode() for line in comment.splitlines()]
+    if mtllib:
+        lines.append(f"mtllib {mtllib}".encode())
     lines += _format_vertices(vertices)
+    columns = [np.asarray(face_indices, np.int64) + 1]
+    if rig is not None and rig.uvs is not None:
+        lines += [f"vt {u!r} {v!r}".encode() for u, v in rig.uvs.tolist()]
+        columns.append(rig.uv_indices.astype(np.int64) + 1)
+    if rig is not None and rig.normals is not None:
+        lines += [f"vn {x!r} {y!r} {z!r}".encode() for x, y, z in rig.normals.tolist()]
+        if len(columns) == 1:
+            columns.append(None)  # type: ignore[arg-type]
+        columns.append(rig.normal_indices.astype(np.int64) + 1)
+    if len(columns) == 1:
+        corner = columns[0].astype(str)
+    else:
+        text = [c.astype(str) if c is not None else np.full(columns[0].size, "", dtype=object) for c in columns]
+        corner = np.array(["/".join(parts) for parts in zip(*text)])
     starts = np.cumsum(face_counts) - face_counts
-    one_based = (np.asarray(face_indices, np.int64) + 1).astype(str)
-    for start, count in zip(starts.tolist(), np.asarray(face_counts).tolist()):
-        lines.append(("f " + " ".join(one_based[start:start + count])).encode())
+    materials = rig.face_materials if rig is not None and rig.materials and mtllib else None
+    current = -2
+    for face, (start, count) in enumerate(zip(starts.tolist(), np.asarray(face_counts).tolist())):
+        if materials is not None and materials[face] != current:
+            current = int(materials[face])
+            if current >= 0:
+                lines.append(f"usemtl {rig.materials[current].name}".encode())  # type: ignore[union-attr]
+        lines.append(("f " + " ".join(corner[start:start + count])).encode())
     return b"\n".join(lines) + b"\n"
+
+
+def _unique_name(name: str, taken: set) -> str:
+    stem, suffix = Path(name).stem, Path(name).suffix
+    candidate, i = name, 1
+    while candidate.lower() in taken:
+        candidate, i = f"{stem}_{i}{suffix}", i + 1
+    taken.add(candidate.lower())
+    return candidate
+
+
+def _copy_materials(template: Path, parts: List[bytes], out: Path) -> List[bytes]:
+    """Make the template's ``mtllib`` lines work beside the written files: each ``.mtl`` is
+    copied into ``out`` with the textures it names (all under their own file names, the lines
+    rewritten to match). A missing ``.mtl`` loses its ``mtllib`` line, a missing texture its
+    line in the copied ``.mtl``, each with a RigFormatWarning. Returns the changed parts."""
+    taken: set = set()
+    changed = []
+    for part in parts:
+        if b"mtllib" not in part:
+            changed.append(part)
+            continue
+
+        def replace(match: "re.Match[bytes]") -> bytes:
+            line_end = match.group(1) or b""
+            name = _MTLLIB_ROW.match(match.group(0)).group(1).strip().decode("utf-8", "replace")  # type: ignore[union-attr]
+            source = template.parent / name
+            if not source.is_file():
+                warnings.warn(f"{template}: mtllib {name} does not exist; the line is left out of the written files",
+                              RigFormatWarning, stacklevel=6)
+                return b""
+            copied = _unique_name(source.name, taken)
+            (out / copied).write_text(_copy_mtl(source, out, taken), encoding="utf-8")
+            return f"mtllib {copied}".encode() + line_end
+
+        changed.append(_MTLLIB_LINE.sub(replace, part))
+    return changed
+
+
+def _copy_mtl(source: Path, out: Path, taken: set) -> str:
+    lines = []
+    for line in source.read_text(encoding="utf-8", errors="replace").splitlines():
+        words = line.split("#", 1)[0].split()
+        if words and words[0].lower().encode() in _MTL_MAP_KEYS and len(words) > 1:
+            texture = source.parent / words[-1]
+            if not texture.is_file():
+                warnings.warn(f"{source}: texture {words[-1]} does not exist; its line {words[0]} is left out",
+                              RigFormatWarning, stacklevel=7)
+                continue
+            copied = _unique_name(texture.name, taken)
+            shutil.copyfile(texture, out / copied)
+            line = " ".join(words[:-1] + [copied])
+        lines.append(line)
+    return "\n".join(lines) + "\n"
+
+
+def _write_rig_materials(rig: BlendshapeSet, out: Path, name: str) -> str:
+    """Write the rig's materials as ``out/name`` (an .mtl: ``Kd``, ``d``, ``map_Kd``) with
+    their textures beside it; a texture that is missing is left out with a warning."""
+    taken = {name.lower()}
+    lines = ["# written by blendcore"]
+    for material in rig.materials:
+        lines.append(f"newmtl {material.name}")
+        color = material.base_color or (0.8, 0.8, 0.8, 1.0)
+        lines.append("Kd {:.6g} {:.6g} {:.6g}".format(*color[:3]))
+        if color[3] != 1.0:
+            lines.append(f"d {color[3]:.6g}")
+        if material.has_texture:
+            image = material.texture_bytes()
+            if image is None:
+                warnings.warn(f"{out}: the texture of material {material.name!r} ({material.texture_path}) is missing; "
+                              "it is left out", RigFormatWarning, stacklevel=4)
+            else:
+                suffix = {"image/png": ".png", "image/jpeg": ".jpg"}.get(image[1], "")
+                base = material.texture_path.name if material.texture_path is not None else f"{material.name}{suffix}"
+                file_name = _unique_name(base, taken)
+                (out / file_name).write_bytes(image[0])
+                lines.append(f"map_Kd {file_name}")
+    return "\n".join(lines) + "\n"
 
 
 def write_obj(path: PathLike, vertices: np.ndarray, face_counts: np.ndarray, face_indices: np.ndarray,
@@ -379,8 +482,11 @@ def write_obj_folder(folder: PathLike, rig: BlendshapeSet, template: Optional[Pa
                      neutral: Optional[str] = None) -> None:
     """Write a rig as a folder: ``neutral.obj`` (or ``<neutral>.obj``) and one ``<name>.obj``
     per target. ``template`` (default: ``rig.template`` when it still exists) is an OBJ of the
-    rig's topology whose non-``v`` lines are copied into every file. The files are written into
-    a temporary folder first and moved in only when all are complete."""
+    rig's topology whose non-``v`` lines are copied into every file; its ``.mtl`` files and
+    their textures are copied into the folder (missing ones: the line is dropped with a
+    RigFormatWarning). Without a template the rig's UVs, normals and materials are written
+    (``materials.mtl`` and the textures beside it). The files are written into a temporary
+    folder first and moved in only when all are complete."""
     folder = Path(folder)
     neutral_name = Path(neutral or NEUTRAL_NAME).stem
     for name in rig.names:
@@ -394,11 +500,17 @@ def write_obj_folder(folder: PathLike, rig: BlendshapeSet, template: Optional[Pa
     parts = None if template is None else _template_parts(template, rig.vertex_count, rig.face_counts,
                                                           rig.face_indices)
     with atomic_folder(folder) as tmp:
+        mtllib = None
+        if parts is not None:
+            parts = _copy_materials(Path(template), parts, tmp)  # type: ignore[arg-type]
+        elif rig.materials and rig.face_materials is not None:
+            mtllib = "materials.mtl"
+            (tmp / mtllib).write_text(_write_rig_materials(rig, tmp, mtllib), encoding="utf-8")
         items = [(neutral_name, rig.neutral)] + list(zip(rig.names, rig.targets))
         for name, vertices in items:
             if parts is not None:
                 data = _fill_template(parts, vertices)
             else:
                 data = obj_bytes(vertices, rig.face_counts, rig.face_indices,
-                                 comment=f"{name} (written by blendcore)")
+                                 comment=f"{name} (written by blendcore)", rig=rig, mtllib=mtllib)
             (tmp / f"{name}.obj").write_bytes(data)
