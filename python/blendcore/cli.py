@@ -52,6 +52,10 @@ def _read_indices(path: Path) -> np.ndarray:
 
 
 # --- transfer ----------------------------------------------------------------------------
+#: ``--units``: metres per unit of the inputs whose format does not say.
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from . import methods as registry
     from .formats.rig_io import read_blendshapes, rig_format, write_blendshapes
@@ -77,6 +81,15 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     source_rig = read_blendshapes(args.source_mesh)
     source = source_rig.with_targets([], np.zeros((0, source_rig.vertex_count, 3)))
     read_time = time.perf_counter() - start
+    # Units: a file that says (glTF: metres, USD: metersPerUnit) keeps its unit, the others
+    # (OBJ, PLY …) are in --units. The reference is brought to the source's unit, so the two
+    # meshes the methods compare are in one unit, and the new rig is in the source's.
+    assumed = UNITS[args.units]
+    source_unit = source.meters_per_unit
+    if source.meters_per_unit is None:
+        source = source._replace(meters_per_unit=assumed)
+    reference_unit = reference.meters_per_unit
+    reference = reference._replace(meters_per_unit=reference_unit or assumed).in_units(source.meters_per_unit)
 
     options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute,
                                        ordering=args.ordering)
@@ -88,6 +101,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         options.reference_landmarks = _read_indices(args.reference_landmarks)
     if args.source_keys is not None:
         keys = read_blendshapes(args.source_keys)
+        keys = keys._replace(meters_per_unit=keys.meters_per_unit or assumed).in_units(source.meters_per_unit)
         common = [n for n in keys.names if n in reference.names]
         if not common:
             raise CliError(f"{args.source_keys}: no key shape is named like a reference target")
@@ -140,6 +154,12 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     print(f"wrote {k} shape{'s' if k != 1 else ''} to {args.output} ({args.method}{mode})")
     print(f"  source {source.vertex_count} vertices, {len(source.triangles)} triangles; "
           f"reference {reference.vertex_count} vertices")
+    def unit(mpu: Optional[float]) -> str:
+        name = next((k for k, v in UNITS.items() if np.isclose(v, mpu or assumed)), f"{mpu or assumed:g} m")
+        return name if mpu is not None else f"{name} (--units)"
+    print(f"  units: source {unit(source_unit)}, reference {unit(reference_unit)}"
+          + (f", brought to {unit(source.meters_per_unit)}" if (reference_unit or assumed) != source.meters_per_unit
+             else ""))
     print(f"  set-up {setup_time:.3f} s; transfer {transfer_time / k * 1e3:.2f} ms per shape "
           f"({transfer_time:.3f} s in all); reading {read_time:.3f} s, writing {write_time:.3f} s")
     return EXIT_OK
@@ -250,6 +270,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--source-keys", type=Path, metavar="RIG", help="example-based: key shapes sculpted for the source")
     p.add_argument("--sparse", choices=["auto", "on", "off"], default="auto",
                    help="glTF output: sparse morph-target accessors (default auto: when smaller)")
+    p.add_argument("--units", choices=list(UNITS), default="cm",
+                   help="the unit of inputs whose format does not say (OBJ, PLY, OFF, STL; default cm, as "
+                        "ICT-FaceKit). glTF inputs are metres, USD ones say it (metersPerUnit). The reference is "
+                        "scaled to the source's unit, the new rig is in the source's unit (glTF output: in metres)")
     p.add_argument("--batch", type=int, default=8, metavar="K", help="blendshapes solved together (default 8)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is "
                                                               "not a terminal)")
@@ -310,8 +334,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from .rig import RigFileError
     from .formats.usd import MissingExtraError
 
+    import warnings
+
+    def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+        # What a format left out (a missing texture …) as one line, not Python's warning format.
+        print(f"blendcore {args.command}: warning: {message}", file=sys.stderr)
+
     try:
-        return args.run(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = show_warning
+            return args.run(args)
     except BrokenPipeError:  # `blendcore info … | head`: the reader left, not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK

@@ -1,0 +1,68 @@
+"""Units: glTF is metres, USD says its unit, OBJ does not (centimetres assumed, `--units` to
+change). `blendcore transfer` brings the reference to the source's unit and writes the new rig
+in the source's unit, which glTF stores as metres."""
+
+import numpy as np
+import pygltflib
+import pytest
+
+import blendcore as bc
+from blendcore.cli import main
+from conftest import SAMPLE
+
+
+def glb_positions(path):
+    g = pygltflib.GLTF2().load(str(path))
+    accessor = g.accessors[g.meshes[0].primitives[0].attributes.POSITION]
+    view = g.bufferViews[accessor.bufferView]
+    blob = g.binary_blob()
+    return np.frombuffer(blob, np.float32, accessor.count * 3, (view.byteOffset or 0)).reshape(-1, 3), g
+
+
+def transfer(tmp_path, capsys, reference, output, *options):
+    code = main(["transfer", str(reference), str(SAMPLE / "source_face.obj"), "-o", str(output), "--method", "delta",
+                 *options])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    return captured.out
+
+
+def test_obj_input_is_centimetres_and_glb_output_metres(tmp_path, capsys):
+    source = bc.read_blendshapes(SAMPLE / "source_face.obj")
+    out = transfer(tmp_path, capsys, SAMPLE / "reference", tmp_path / "cm.glb")
+    assert "units: source cm (--units), reference cm (--units)" in out
+    positions, g = glb_positions(tmp_path / "cm.glb")
+    np.testing.assert_array_equal(positions, (source.neutral * 0.01).astype(np.float32))  # a 25 cm wide face
+    assert 0.1 < np.ptp(positions[:, 0]) < 0.3
+    assert g.meshes[0].extras["blendcoreMetersPerUnit"] == 0.01
+    transfer(tmp_path, capsys, SAMPLE / "reference", tmp_path / "m.glb", "--units", "m")
+    positions_m, _ = glb_positions(tmp_path / "m.glb")
+    np.testing.assert_array_equal(positions_m, source.neutral.astype(np.float32))
+    # USD keeps the unit and says it
+    transfer(tmp_path, capsys, SAMPLE / "reference", tmp_path / "mm.usda", "--units", "mm")
+    assert bc.read_blendshapes(tmp_path / "mm.usda").meters_per_unit == 0.001
+
+
+def test_reference_in_metres_is_brought_to_the_source_unit(tmp_path, capsys):
+    reference = bc.read_blendshapes(SAMPLE / "reference")
+    bc.write_blendshapes(tmp_path / "ref_m.glb", reference.in_units(1.0))  # a rig in metres
+    assert bc.read_blendshapes(tmp_path / "ref_m.glb").meters_per_unit == 1.0
+    out = transfer(tmp_path, capsys, tmp_path / "ref_m.glb", tmp_path / "from_m")
+    assert "units: source cm (--units), reference m, brought to cm" in out
+    transfer(tmp_path, capsys, SAMPLE / "reference", tmp_path / "from_cm")
+    from_m, from_cm = bc.read_blendshapes(tmp_path / "from_m"), bc.read_blendshapes(tmp_path / "from_cm")
+    assert from_m.names == from_cm.names
+    np.testing.assert_allclose(from_m.targets, from_cm.targets, rtol=0, atol=1e-5)  # float32 metres on the way
+    assert np.abs(from_cm.deltas).max() > 0.5  # centimetre-sized displacements, not metre-sized ones
+
+
+def test_in_units_validates_and_scales_everything():
+    rig = bc.read_blendshapes(SAMPLE / "reference").select(["jawOpen"])
+    metres = rig.in_units(1.0)
+    assert metres.meters_per_unit == 1.0 and rig.meters_per_unit is None
+    np.testing.assert_allclose(metres.targets, rig.targets / 100)
+    np.testing.assert_allclose(metres.in_units(0.01).neutral, rig.neutral)
+    with pytest.raises(ValueError, match="meters_per_unit must be a positive number"):
+        rig.in_units(0)
+    with pytest.raises(ValueError, match="meters_per_unit must be a positive number"):
+        rig._replace(meters_per_unit=float("nan"))
