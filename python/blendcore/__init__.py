@@ -54,10 +54,11 @@ __all__ = [
 
 # Rigs in files — OBJ folders, glTF 2.0 morph targets, USD blend shapes (pure-Python I/O glue;
 # rig.py and the formats/ subpackage: rig_io.py, obj_folder.py, gltf.py, usd.py). The command line is blendcore.cli.
-from .rig import BlendshapeSet, RigFileError
+from .rig import BlendshapeSet, Inbetween, Material, RigFileError, RigFormatWarning
 from .formats.rig_io import read_blendshapes, write_blendshapes
 
-__all__ += ["BlendshapeSet", "RigFileError", "read_blendshapes", "write_blendshapes"]
+__all__ += ["BlendshapeSet", "Inbetween", "Material", "RigFileError", "RigFormatWarning", "read_blendshapes",
+            "write_blendshapes"]
 
 # Baselines of the paper's comparison (section 4): Noh & Neumann 2001 expression cloning and
 # Pyun et al. 2003 example-based cloning, with their building blocks (RBF warp, closest points).
