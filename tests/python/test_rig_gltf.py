@@ -481,3 +481,42 @@ def test_a_record_that_no_longer_fits_is_ignored(tmp_path, sample):
     with pytest.warns(RigFormatWarning, match="blendcoreVertexIds does not fit the mesh"):
         back = bc.read_blendshapes(path)
     assert back.same_topology(sample)
+
+
+def test_strips_fans_and_uvs_on_some_primitives_only(tmp_path):
+    path, doc = hand_made(tmp_path, external=False)
+    doc["meshes"][0]["primitives"][1]["mode"] = 5  # a strip of its 3 vertices: one triangle
+    base = bc.read_blendshapes(path)
+    path.write_text(json.dumps(doc))
+    strip = bc.read_blendshapes(path)
+    np.testing.assert_array_equal(strip.triangles, base.triangles)
+    # a fan over the quad's 4 vertices (no indices): (0, 1, 2), (0, 2, 3), as the indexed list
+    fan = json.loads(json.dumps(doc))
+    fan["meshes"][0]["primitives"] = [{"attributes": {"POSITION": 0}, "mode": 6, "targets": [{"POSITION": 3}, {"POSITION": 4}]}]
+    path.write_text(json.dumps(fan))
+    np.testing.assert_array_equal(bc.read_blendshapes(path).triangles, [[0, 1, 2], [0, 2, 3]])
+    # TEXCOORD_0 on the first primitive only: the UVs are left out with a warning
+    blob = base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1]) + np.zeros((4, 2), np.float32).tobytes()
+    doc["buffers"][0] = {"byteLength": len(blob), "uri": "data:application/octet-stream;base64,"
+                         + base64.b64encode(blob).decode()}
+    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob) - 32, "byteLength": 32})
+    doc["accessors"].append({"bufferView": len(doc["bufferViews"]) - 1, "componentType": 5126, "count": 4,
+                             "type": "VEC2"})
+    doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = len(doc["accessors"]) - 1
+    path.write_text(json.dumps(doc))
+    with pytest.warns(RigFormatWarning, match="only some primitives have TEXCOORD_0"):
+        assert bc.read_blendshapes(path).uvs is None
+    doc["meshes"][0]["primitives"].pop()
+    path.write_text(json.dumps(doc))
+    rig = bc.read_blendshapes(path)
+    np.testing.assert_array_equal(rig.corner_uvs(), [[0, 1]] * 6)  # glTF v=0 is OBJ/USD v=1
+
+
+def test_non_finite_positions_are_refused(tmp_path):
+    path, doc = hand_made(tmp_path, external=False)
+    blob = bytearray(base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1]))
+    blob[0:4] = np.float32(np.nan).tobytes()
+    doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(bytes(blob)).decode()
+    path.write_text(json.dumps(doc))
+    with pytest.raises(RigFileError, match="hand.gltf: POSITION or a morph target holds NaN or inf"):
+        bc.read_blendshapes(path)

@@ -260,3 +260,11 @@ def test_world_transform_is_applied(tmp_path):
     np.testing.assert_allclose(moved.neutral, plain.neutral + [10, 0, 0])
     np.testing.assert_allclose(moved.deltas, plain.deltas)
     assert plain.meters_per_unit == 0.01  # not authored: USD's fallback, centimetres
+
+
+def test_several_meshes_with_blend_shapes_are_an_error(tmp_path):
+    second = HAND.split('def Mesh "Quad" (', 1)[1].rsplit("}", 1)[0].replace("/Root/Quad/", "/Root/Other/")
+    path = tmp_path / "two.usda"
+    path.write_text(HAND.rsplit("}", 1)[0] + '    def Mesh "Other" (' + second + "}\n")
+    with pytest.raises(RigFileError, match=r"two.usda: the file has 2 meshes with blend shapes \(/Root/Quad, /Root/Other\)"):
+        bc.read_blendshapes(path)

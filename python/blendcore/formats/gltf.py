@@ -782,6 +782,8 @@ def _read_document(path: Path, doc, mesh: Union[None, int, str], allow_outside_f
         offset += len(block["positions"])
     positions = np.concatenate([b["positions"] for b in blocks])
     deltas = np.concatenate([b["deltas"] for b in blocks], axis=1)
+    if not (np.isfinite(positions).all() and np.isfinite(deltas).all()):
+        raise RigFileError(path, "POSITION or a morph target holds NaN or inf")
     attributes: Dict[str, Optional[np.ndarray]] = {}
     for key, what in (("uvs", "TEXCOORD_0"), ("normals", "NORMAL")):
         have = [key in b for b in blocks]
