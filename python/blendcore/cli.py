@@ -123,20 +123,32 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         columns, lines = size.columns or 80, size.lines or 24
     except (OSError, ValueError):
         columns, lines = 80, 24
-    outputs = np.empty((len(reference), source.vertex_count, 3))
+    # USD inbetweens are shapes too: transferred after the targets, then put back on their target.
+    inbetween_of = [(name, b) for name in reference.names for b in reference.inbetweens.get(name, [])]
+    shapes = reference.targets
+    if inbetween_of:
+        shapes = np.concatenate([shapes, np.stack([b.positions for _, b in inbetween_of])])
+    outputs = np.empty((len(shapes), source.vertex_count, 3))
     start = time.perf_counter()
-    with tqdm(total=len(reference), disable=not show, file=sys.stderr, unit="shape", desc="transfer",
+    with tqdm(total=len(shapes), disable=not show, file=sys.stderr, unit="shape", desc="transfer",
               ncols=columns, nrows=lines) as bar:
-        for first in range(0, len(reference), args.batch):
-            block = slice(first, min(first + args.batch, len(reference)))
-            outputs[block] = transfer(reference.targets[block])
+        for first in range(0, len(shapes), args.batch):
+            block = slice(first, min(first + args.batch, len(shapes)))
+            outputs[block] = transfer(shapes[block])
             bar.update(block.stop - block.start)
     transfer_time = time.perf_counter() - start
     if not np.isfinite(outputs).all():
         raise CliError(f"{args.source_mesh}: the transfer produced non-finite vertices")
 
     start = time.perf_counter()
-    result = source.with_targets(reference.names, outputs)
+    from .rig import Inbetween
+    inbetweens: Dict[str, List[Inbetween]] = {}
+    for (name, b), positions in zip(inbetween_of, outputs[len(reference):]):
+        inbetweens.setdefault(name, []).append(Inbetween(b.name, b.weight, positions))
+    result = source.with_targets(reference.names, outputs[:len(reference)], inbetweens)
+    if inbetweens and out_kind != "usd":
+        print(f"blendcore transfer: warning: {args.output}: {len(inbetween_of)} inbetween shape(s) were transferred, "
+              "but only USD can hold them; they are left out", file=sys.stderr)
     sparse_modes: Dict[str, Union[bool, str]] = {"auto": "auto", "on": True, "off": False}
     write_blendshapes(args.output, result, sparse=sparse_modes[args.sparse])
     write_time = time.perf_counter() - start

@@ -20,7 +20,7 @@ import json
 import re
 import subprocess
 import sys
-from pathlib import Path
+import warnings
 
 import numpy as np
 import pytest
@@ -127,7 +127,8 @@ def blender(tmp_path_factory, ict_rig):
     folder = tmp_path_factory.mktemp("blender")
     written = {"obj-folder": folder / "rig", "gltf": folder / "rig.glb", "usda": folder / "rig.usda",
                "usdc": folder / "rig.usdc"}
-    with pytest.warns(bc.RigFormatWarning, match="ICTFaceModelMaterial.mtl does not exist"):
+    with warnings.catch_warnings():  # ICT-FaceKit names a .mtl it does not ship (test_rig_obj checks the warning)
+        warnings.simplefilter("ignore", bc.RigFormatWarning)
         bc.write_blendshapes(written["obj-folder"], ict_rig)
     for kind in ("gltf", "usda", "usdc"):
         bc.write_blendshapes(written[kind], ict_rig)

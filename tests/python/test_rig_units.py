@@ -66,3 +66,22 @@ def test_in_units_validates_and_scales_everything():
         rig.in_units(0)
     with pytest.raises(ValueError, match="meters_per_unit must be a positive number"):
         rig._replace(meters_per_unit=float("nan"))
+
+
+def test_inbetweens_are_transferred_into_usd(tmp_path, capsys):
+    from blendcore.rig import Inbetween
+
+    reference = bc.read_blendshapes(SAMPLE / "reference").select(["jawOpen", "eyeBlink_L"])
+    half = reference.neutral + 0.4 * reference.deltas[0]
+    reference = reference._replace(inbetweens={"jawOpen": [Inbetween("half", 0.5, half)]})
+    bc.write_blendshapes(tmp_path / "ref.usda", reference)
+    transfer(tmp_path, capsys, tmp_path / "ref.usda", tmp_path / "out.usda")
+    out = bc.read_blendshapes(tmp_path / "out.usda")
+    source = bc.read_blendshapes(SAMPLE / "source_face.obj")
+    (b,) = out.inbetweens["jawOpen"]
+    assert (b.name, b.weight) == ("half", 0.5)
+    # delta transfer copies displacements: the inbetween's displacement lands on the source
+    np.testing.assert_allclose(b.positions - source.neutral, 0.4 * reference.deltas[0], atol=1e-5)
+    code = main(["transfer", str(tmp_path / "ref.usda"), str(SAMPLE / "source_face.obj"), "-o",
+                 str(tmp_path / "out.glb"), "--method", "delta"])
+    assert code == 0 and "only USD can hold them; they are left out" in capsys.readouterr().err
