@@ -57,15 +57,16 @@ def test_template_write_changes_only_v_lines(tmp_path):
     mesh = obj_folder.read_obj(ICT_NEUTRAL)
     moved = mesh.vertices + np.array([0.5, -0.25, 1e-7])
     out = tmp_path / "moved.obj"
-    obj_folder.write_obj(out, moved, mesh.face_counts, mesh.face_indices, template=ICT_NEUTRAL)
-    original = ICT_NEUTRAL.read_text().splitlines()
+    with pytest.warns(RigFormatWarning, match="mtllib ICTFaceModelMaterial.mtl does not exist"):
+        obj_folder.write_obj(out, moved, mesh.face_counts, mesh.face_indices, template=ICT_NEUTRAL)
+    original = [line for line in ICT_NEUTRAL.read_text().splitlines() if not line.startswith("mtllib ")]
     written = out.read_text().splitlines()
     assert len(original) == len(written)
     for a, b in zip(original, written):
         if a.startswith("v "):
             assert b.startswith("v ")
         else:
-            assert a == b  # vt, f with /uv indices, usemtl, mtllib, comments: byte for byte
+            assert a == b  # vt, f with /uv indices, usemtl, comments: byte for byte (the missing .mtl's line goes)
     np.testing.assert_array_equal(obj_folder.read_obj(out).vertices, moved)  # repr() round trip is exact
 
 
@@ -359,3 +360,17 @@ def test_missing_texture_file_is_left_out_with_a_warning(tmp_path):
         bc.write_blendshapes(tmp_path / "out", rig.with_targets([], np.zeros((0, 4, 3))))
     assert len(caught) == 2 and all("does not exist" in str(w.message) for w in caught)
     assert (tmp_path / "out" / "look.mtl").read_text().splitlines() == ["newmtl skin", "Kd 0.8 0.5 0.4"]
+
+
+def test_single_obj_keeps_its_mtllib_working(tmp_path):
+    neutral = tiny_obj_with_material(tmp_path / "src")
+    rig = bc.read_blendshapes(neutral)
+    (tmp_path / "elsewhere").mkdir()
+    bc.write_blendshapes(tmp_path / "elsewhere" / "copy.obj", rig)
+    assert "mtllib ../src/tex/look.mtl" in (tmp_path / "elsewhere" / "copy.obj").read_text().splitlines()
+    back = bc.read_blendshapes(tmp_path / "elsewhere" / "copy.obj")
+    assert back.materials[0].texture_path.resolve() == (tmp_path / "src" / "tex" / "skin.png").resolve()
+    (tmp_path / "src" / "tex" / "look.mtl").unlink()
+    with pytest.warns(RigFormatWarning, match="mtllib tex/look.mtl does not exist; the line is left out"):
+        bc.write_blendshapes(tmp_path / "elsewhere" / "copy.obj", rig)
+    assert "mtllib" not in (tmp_path / "elsewhere" / "copy.obj").read_text()

@@ -17,11 +17,12 @@ image is missing). Without a template the rig's own UVs, normals and materials a
 
 from __future__ import annotations
 
+import os
 import re
-from dataclasses import dataclass
-from pathlib import Path
 import shutil
 import warnings
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -427,10 +428,37 @@ def _write_rig_materials(rig: BlendshapeSet, out: Path, name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _relink_materials(template: Path, parts: List[bytes], folder: Path) -> List[bytes]:
+    """The template's ``mtllib`` lines pointing at the template's ``.mtl`` files from
+    ``folder`` (a relative path), for a single OBJ written elsewhere; a missing ``.mtl`` loses
+    its line with a RigFormatWarning."""
+    def replace(match: "re.Match[bytes]") -> bytes:
+        name = _MTLLIB_ROW.match(match.group(0)).group(1).strip().decode("utf-8", "replace")  # type: ignore[union-attr]
+        source = template.parent / name
+        if not source.is_file():
+            warnings.warn(f"{template}: mtllib {name} does not exist; the line is left out of the written file",
+                          RigFormatWarning, stacklevel=6)
+            return b""
+        try:
+            link = os.path.relpath(source.resolve(), folder.resolve())
+        except ValueError:  # another drive
+            link = str(source.resolve())
+        return f"mtllib {Path(link).as_posix()}".encode() + (match.group(1) or b"")
+    return [_MTLLIB_LINE.sub(replace, part) if b"mtllib" in part else part for part in parts]
+
+
 def write_obj(path: PathLike, vertices: np.ndarray, face_counts: np.ndarray, face_indices: np.ndarray,
               template: Optional[PathLike] = None, comment: Optional[str] = None) -> None:
-    """Write one OBJ file atomically (see :func:`obj_bytes` for ``template``)."""
-    write_bytes_atomic(path, obj_bytes(vertices, face_counts, face_indices, template, comment))
+    """Write one OBJ file atomically (see :func:`obj_bytes` for ``template``). A template's
+    ``mtllib`` lines are rewritten to reach its ``.mtl`` from the new file's folder (dropped
+    with a RigFormatWarning when the ``.mtl`` is missing)."""
+    path = Path(path)
+    if template is None:
+        write_bytes_atomic(path, obj_bytes(vertices, face_counts, face_indices, comment=comment))
+        return
+    parts = _template_parts(template, len(vertices), face_counts, face_indices)
+    parts = _relink_materials(Path(template), parts, path.parent if str(path.parent) else Path("."))
+    write_bytes_atomic(path, _fill_template(parts, vertices))
 
 
 def _neutral_file(folder: Path, neutral: Optional[str]) -> Path:
