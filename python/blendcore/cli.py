@@ -184,8 +184,14 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
     rig = read_blendshapes(args.file, neutral=args.neutral)
     info = mesh_info(rig)
+    carried = {"meters_per_unit": rig.meters_per_unit,
+               "uvs": None if rig.uvs is None else len(rig.uvs),
+               "normals": None if rig.normals is None else len(rig.normals),
+               "materials": [m.name for m in rig.materials],
+               "inbetweens": {name: [b.weight for b in shapes] for name, shapes in rig.inbetweens.items()}}
     if args.json:
-        print(json.dumps({"file": str(args.file), "format": rig_format(args.file), **info.as_dict()}, indent=2))
+        print(json.dumps({"file": str(args.file), "format": rig_format(args.file), **info.as_dict(), **carried},
+                         indent=2))
         return EXIT_OK
     sizes = ", ".join(f"{c} {({3: 'triangles', 4: 'quads'}).get(s, f'{s}-gons')}" for s, c in info.polygon_sizes.items())
     print(f"{args.file} ({rig_format(args.file)})")
@@ -195,9 +201,16 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(f"  boundary loops  {info.boundary_loops} ({info.boundary_edges} boundary edges)")
     lo, hi = info.bounding_box_min, info.bounding_box_max
     print(f"  bounding box    [{lo[0]:.4g}, {lo[1]:.4g}, {lo[2]:.4g}] .. [{hi[0]:.4g}, {hi[1]:.4g}, {hi[2]:.4g}]")
+    unit = "not given (centimetres assumed)" if rig.meters_per_unit is None else f"{rig.meters_per_unit:g} m per unit"
+    print(f"  units           {unit}")
+    print(f"  UVs             " + ("none" if rig.uvs is None else f"{len(rig.uvs)} values, indexed per polygon corner"))
+    if rig.materials:
+        shown = ", ".join(m.name for m in rig.materials[:6]) + (" …" if len(rig.materials) > 6 else "")
+        print(f"  materials       {len(rig.materials)}: {shown}")
     print(f"  shapes          {len(info.shapes)}" + (": " + ", ".join(info.shapes) if info.shapes else ""))
     for name in info.shapes:
-        print(f"    {name:<24} max displacement {info.max_displacement[name]:.4g}")
+        between = "".join(f", inbetween at {b.weight:g}" for b in rig.inbetweens.get(name, []))
+        print(f"    {name:<24} max displacement {info.max_displacement[name]:.4g}{between}")
     return EXIT_OK
 
 

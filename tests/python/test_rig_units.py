@@ -85,3 +85,20 @@ def test_inbetweens_are_transferred_into_usd(tmp_path, capsys):
     code = main(["transfer", str(tmp_path / "ref.usda"), str(SAMPLE / "source_face.obj"), "-o",
                  str(tmp_path / "out.glb"), "--method", "delta"])
     assert code == 0 and "only USD can hold them; they are left out" in capsys.readouterr().err
+
+
+def test_info_shows_units_uvs_and_materials(tmp_path, capsys):
+    import json
+
+    from conftest import ICT
+
+    head = ICT / "obj" / "generic_neutral_mesh.obj"
+    assert main(["info", str(head), "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    text = head.read_text()
+    assert shown["meters_per_unit"] is None and shown["uvs"] == text.count("\nvt ")
+    assert len(shown["materials"]) == text.count("\nusemtl ") == 12
+    bc.write_blendshapes(tmp_path / "sample.glb", bc.read_blendshapes(SAMPLE / "reference"))
+    assert main(["info", str(tmp_path / "sample.glb")]) == 0
+    out = capsys.readouterr().out
+    assert "units           0.01 m per unit" in out and "UVs             none" in out
