@@ -13,7 +13,8 @@ the tests then compare it with the rig that was written:
 - the ICT head imported, smooth-shaded, with UVs, 12 materials and a shape key, exported by
   Blender's own glTF exporter (12 primitives, vertices split at UV seams and material borders)
   and read by blendcore: the head's own vertex count, connected components and boundary loops,
-  so gradient-based methods do not tear along the seams.
+  so gradient-based methods do not tear along the seams; and the same head exported by Blender's
+  USD exporter (a Skeleton, z up, the object transform on the prim) reads back vertex for vertex.
 """
 
 import json
@@ -111,6 +112,7 @@ obj.shape_key_add(name="Basis")
 coords = [float(x) for line in open(jobs["ict_jaw"]) if line.startswith("v ") for x in line.split()[1:4]]
 obj.shape_key_add(name="jawOpen", from_mix=False).data.foreach_set("co", coords)
 bpy.ops.export_scene.gltf(filepath=jobs["export"], export_format="GLB")
+bpy.ops.wm.usd_export(filepath=jobs["export_usd"], export_shapekeys=True)
 record("blender_source", jobs["out"])
 '''
 
@@ -139,6 +141,7 @@ def blender(tmp_path_factory, ict_rig):
                     for name, path in written.items()],
         "guide_script": guide_script(), "out": str(out), "ict_neutral": str(ICT_NEUTRAL),
         "ict_jaw": str(ICT_OBJ / "jawOpen.obj"), "export": str(folder / "from_blender.glb"),
+        "export_usd": str(folder / "from_blender.usdc"),
     }
     result = subprocess.run([sys.executable, "-c", BLENDER_SESSION, json.dumps(jobs)], capture_output=True,
                             text=True, timeout=900)
@@ -260,3 +263,18 @@ def test_glb_exported_by_blender_reads_as_the_head_without_tears(blender, ict_ri
     assert rig.uvs is not None and len(rig.materials) == 12
     assert np.bincount(rig.face_materials).tolist() == np.bincount(
         np.repeat(ict_rig.face_materials, ict_rig.face_counts - 2)).tolist()  # triangles per material
+
+
+def test_usd_exported_by_blender_reads_as_the_head(blender, ict_rig):
+    out, _, exported, _ = blender
+    rig = bc.read_blendshapes(exported.with_suffix(".usdc"))
+    assert rig.vertex_count == ict_rig.vertex_count and rig.names == ["jawOpen"]
+    assert rig.meters_per_unit == 1.0 and rig.uvs is not None
+    info = mesh_info(rig)
+    assert info.components == 56 and info.boundary_loops == 23
+    # Blender writes its own z-up world (the object's turn and scale in the prim's transform,
+    # which blendcore applies): the ICT head in metres, z up, vertex for vertex
+    expected = ict_rig.neutral * 0.01 @ Y_UP_TO_Z_UP.T
+    np.testing.assert_allclose(rig.neutral, expected, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(rig.deltas[0], (ict_rig["jawOpen"] - ict_rig.neutral) * 0.01 @ Y_UP_TO_Z_UP.T,
+                               rtol=0, atol=1e-6)
