@@ -75,6 +75,15 @@ def _parse_vertices(path: Path, rows: List[bytes], width: int = 3, what: str = "
     if not rows:
         raise RigFileError(path, f"no vertices ('{what}' lines)")
     if width != 3:
+        tokens = b" ".join(rows).split()
+        if len(tokens) == width * len(rows):
+            try:
+                values = np.array(tokens).astype(np.float64).reshape(-1, width)
+            except ValueError as err:
+                raise RigFileError(path, f"a '{what}' line has a value that is not a number ({err})") from None
+            if not np.isfinite(values).all():
+                raise RigFileError(path, f"'{what}' values must be finite (found nan or inf)")
+            return values
         parts = [row.split() for row in rows]
         short = next((i for i, p in enumerate(parts) if len(p) < width), None)
         if short is not None:
@@ -126,6 +135,25 @@ def _parse_corner_attributes(path: Path, data: bytes, joined: bytes, counts: np.
     """The ``vt`` and ``vn`` index of every corner (0-based arrays, or None when no corner
     has one). When only some corners have one, that attribute is left out with a
     RigFormatWarning (a mesh cannot have UVs on some corners only)."""
+    corners = joined.split()
+    slashes = joined.count(b"/")
+    uniform = slashes in (len(corners), 2 * len(corners)) and b"//" not in joined
+    if uniform:
+        width = slashes // len(corners) + 1
+        uniform = bool(np.all(np.char.count(np.array(corners), b"/") == width - 1))
+    if uniform:
+        # Fast path: every corner is v/vt or v/vt/vn (all three filled): one numpy parse.
+        try:
+            table = np.array(joined.replace(b"/", b" ").split()).astype(np.int64).reshape(-1, width)
+        except ValueError:
+            raise RigFileError(path, "an 'f' line has an index that is not an integer") from None
+        out = []
+        for column, (row, what) in ((1, (_VT_ROW, "vt")), (2, (_VN_ROW, "vn"))):
+            if column >= width:
+                out.append(None)
+                continue
+            out.append(_resolve_indices(path, data, row, table[:, column], counts, len(row.findall(data)), what))
+        return out
     found = _CORNER.findall(joined)
     out = []
     for column, (row, what) in ((1, (_VT_ROW, "vt")), (2, (_VN_ROW, "vn"))):
@@ -178,7 +206,7 @@ def _parse_faces(path: Path, data: bytes, rows: List[bytes], vertex_count: int, 
 
 def _face_materials(path: Path, data: bytes, face_count: int):
     """(material names in order of first use, material index per face) from ``usemtl``."""
-    uses = list(_USEMTL_ROW.finditer(data))
+    uses = _line_matches(_USEMTL_ROW, data, b"usemtl")
     if not uses:
         return None, None
     names = [m.group(1).strip().decode("utf-8", "replace") for m in uses]
@@ -193,10 +221,23 @@ def _face_materials(path: Path, data: bytes, face_count: int):
     return list(order), face_materials
 
 
+def _line_matches(pattern: "re.Pattern[bytes]", data: bytes, word: bytes) -> List["re.Match[bytes]"]:
+    """The matches of a line ``pattern`` that starts with ``word``, found from the (few)
+    places ``word`` occurs instead of scanning every line with the regular expression."""
+    out, start = [], data.find(word)
+    while start >= 0:
+        line = data.rfind(b"\n", 0, start) + 1
+        match = pattern.match(data, line)
+        if match is not None and (not out or out[-1].start() != match.start()):
+            out.append(match)
+        start = data.find(word, start + len(word))
+    return out
+
+
 def mtl_libraries(path: Path, data: bytes) -> List[Path]:
     """The ``.mtl`` files an OBJ names (``mtllib``), relative to the OBJ's folder."""
     out = []
-    for m in _MTLLIB_ROW.finditer(data):
+    for m in _line_matches(_MTLLIB_ROW, data, b"mtllib"):
         name = m.group(1).strip().decode("utf-8", "replace")
         if name:
             out.append(path.parent / name)
