@@ -520,3 +520,26 @@ def test_non_finite_positions_are_refused(tmp_path):
     path.write_text(json.dumps(doc))
     with pytest.raises(RigFileError, match="hand.gltf: POSITION or a morph target holds NaN or inf"):
         bc.read_blendshapes(path)
+
+
+def test_hard_edges_stay_split_unless_welding_by_position(tmp_path, sample):
+    """A flat-shaded rig (one normal per face: every edge hard), written without the id record."""
+    from blendcore.formats.gltf import read_gltf
+
+    triangles = sample.triangles
+    p = sample.neutral
+    face_normals = np.cross(p[triangles[:, 1]] - p[triangles[:, 0]], p[triangles[:, 2]] - p[triangles[:, 0]])
+    face_normals /= np.linalg.norm(face_normals, axis=1, keepdims=True)
+    flat = BlendshapeSet.from_triangles(p, triangles, sample.names, sample.targets)
+    flat = flat._replace(normals=face_normals, normal_indices=np.repeat(np.arange(len(triangles)), 3))
+    bc.write_blendshapes(tmp_path / "flat.glb", flat)
+    strip_ids(tmp_path / "flat.glb", tmp_path / "flat_no_ids.glb")
+    assert read_gltf(tmp_path / "flat.glb").same_topology(flat)  # the record welds everything
+    auto = read_gltf(tmp_path / "flat_no_ids.glb")
+    assert auto.vertex_count == 3 * len(triangles)  # normals differ across every edge: nothing welds
+    by_position = read_gltf(tmp_path / "flat_no_ids.glb", weld="position")
+    assert by_position.same_topology(flat)  # the sample has no distinct vertices at one place
+    np.testing.assert_allclose(by_position.targets, flat.targets, atol=4e-6)
+    assert read_gltf(tmp_path / "flat.glb", weld="none").vertex_count == 3 * len(triangles)
+    with pytest.raises(ValueError, match="weld must be one of auto, position, none"):
+        read_gltf(tmp_path / "flat.glb", weld="normals")

@@ -571,7 +571,7 @@ NORMAL_WELD_TOLERANCE = 1e-6
 
 
 def weld_by_position(positions: np.ndarray, deltas: np.ndarray, normals: Optional[np.ndarray],
-                     triangles: np.ndarray, tolerance: float) -> np.ndarray:
+                     triangles: np.ndarray, tolerance: float, use_open_edges: bool = True) -> np.ndarray:
     """The welded vertex of each split vertex, for files that do not record it.
 
     Candidates are vertices within ``tolerance`` × the bounding-box diagonal of each other
@@ -581,8 +581,9 @@ def weld_by_position(positions: np.ndarray, deltas: np.ndarray, normals: Optiona
     exporter makes at a UV seam or a material border of a smooth surface share the vertex's
     normal, touching surfaces do not. Copies split at a hard edge (different normals) stay
     apart. Without normals, a candidate pair is merged only where the split left a cut: both
-    copies lie on open edges whose other ends are candidates of each other. Welded vertices
-    are numbered in order of their first split vertex."""
+    copies lie on open edges whose other ends are candidates of each other (with
+    ``use_open_edges``; without it every candidate pair is merged). Welded vertices are
+    numbered in order of their first split vertex."""
     from scipy.spatial import cKDTree
 
     n = len(positions)
@@ -597,7 +598,9 @@ def weld_by_position(positions: np.ndarray, deltas: np.ndarray, normals: Optiona
         return _components(n, pairs[turn <= NORMAL_WELD_TOLERANCE])
     if not len(pairs):
         return np.arange(n)
-    place = _components(n, pairs)  # vertices at one place (with one delta)
+    place = _components(n, pairs)
+    if not use_open_edges:
+        return place  # vertices at one place (with one delta)
     # Open edges: used by one triangle only.
     tri = np.asarray(triangles, np.int64)
     edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
@@ -699,24 +702,33 @@ def _texture(path: Path, reader: "_Reader", texture_index: Any, material: str, a
     return {}
 
 
+WELD_MODES = ("auto", "position", "none")
+
+
 def read_gltf(path: PathLike, mesh: Union[None, int, str] = None, allow_outside_files: bool = False,
-              weld_tolerance: float = 1e-6) -> BlendshapeSet:
+              weld_tolerance: float = 1e-6, weld: str = "auto") -> BlendshapeSet:
     """Read a rig from a ``.gltf``/``.glb`` file (see the module docstring): the mesh with
     morph targets, or ``mesh`` (an index or name), as one welded surface in world space.
 
     Target positions are neutral + delta in float64. Names come from ``mesh.extras.targetNames``
     (else ``target_<i>``). ``allow_outside_files`` lets buffer and image URIs name files outside
     the glTF file's folder. ``weld_tolerance`` (relative to the bounding-box diagonal) welds
-    split vertices of files that do not record their original vertices. RigFileError names the
-    file and the problem for anything that cannot be read."""
+    split vertices of files that do not record their original vertices. ``weld``: ``"auto"``
+    (the recorded ids, else position + deltas + normals: UV seams and material borders of smooth
+    surfaces close, hard edges stay split), ``"position"`` (position + deltas only: hard edges
+    close too, and so do distinct vertices that touch, such as an eyelash row on its eyelid),
+    ``"none"`` (glTF's vertices as they are). RigFileError names the file and the problem for
+    anything that cannot be read."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
     if not (np.isfinite(weld_tolerance) and weld_tolerance >= 0):
         raise ValueError(f"weld_tolerance must be a non-negative number, got {weld_tolerance!r}")
+    if weld not in WELD_MODES:
+        raise ValueError(f"weld must be one of {', '.join(WELD_MODES)}, got {weld!r}")
     doc = _load_document(path)
     try:
-        return _read_document(path, doc, mesh, allow_outside_files, weld_tolerance)
+        return _read_document(path, doc, mesh, allow_outside_files, weld_tolerance, weld)
     except (TypeError, AttributeError, KeyError, IndexError, OverflowError) as err:
         # The JSON parsed but its structure is not glTF's (pygltflib checks no types): the
         # targeted checks name the common cases; this names the rest.
@@ -724,7 +736,7 @@ def read_gltf(path: PathLike, mesh: Union[None, int, str] = None, allow_outside_
 
 
 def _read_document(path: Path, doc, mesh: Union[None, int, str], allow_outside_files: bool,
-                   weld_tolerance: float) -> BlendshapeSet:
+                   weld_tolerance: float, weld: str = "auto") -> BlendshapeSet:
     required = [e for e in (doc.extensionsRequired or []) if e not in SUPPORTED_EXTENSIONS]
     if required:
         raise RigFileError(path, f"needs glTF extension(s) {', '.join(required)}, which blendcore cannot read "
@@ -864,9 +876,14 @@ def _read_document(path: Path, doc, mesh: Union[None, int, str], allow_outside_f
             split_corners = _reverse_polygons(face_counts, split_corners)
 
     split_triangles = fan_triangles(face_counts, split_corners)
-    ids = _recorded_ids(path, reader, m, len(positions), positions, deltas)
-    if ids is None:
-        ids = weld_by_position(positions, deltas, attributes["normals"], split_triangles, weld_tolerance)
+    if weld == "none":
+        ids = np.arange(len(positions))
+    else:
+        ids = _recorded_ids(path, reader, m, len(positions), positions, deltas) if weld == "auto" else None
+        if ids is None:
+            normals_for_weld = attributes["normals"] if weld == "auto" else None
+            ids = weld_by_position(positions, deltas, normals_for_weld, split_triangles, weld_tolerance,
+                                   use_open_edges=weld == "auto")
     n = int(ids.max()) + 1
     first = np.full(n, -1, np.int64)
     first[ids[::-1]] = np.arange(len(ids))[::-1]
