@@ -23,8 +23,9 @@ mirrored transforms reverse the winding; a skinned node's transform is ignored, 
 says, and the skin with a warning), joins its triangle primitives (strips and fans converted,
 points and lines left out with a warning) into one surface and welds what glTF splits: by the
 recorded original vertex ids when they are there and consistent, otherwise vertices at the same
-position (within ``weld_tolerance`` of the bounding-box diagonal) with the same morph deltas are
-merged. UVs and normals come back per corner, materials per polygon. The rig comes back in
+position (within ``weld_tolerance`` of the bounding-box diagonal) with the same morph deltas and
+the same normal are merged (``weld="position"`` drops the normal test, ``weld="none"`` keeps
+glTF's vertices; see :func:`weld_by_position`). UVs and normals come back per corner, materials per polygon. The rig comes back in
 metres (``meters_per_unit=1``), or in the unit blendcore recorded. Buffer and image URIs must
 stay inside the file's folder (no absolute paths, no ``..`` out of it, no other schemes than
 ``data:``) unless ``allow_outside_files=True``.
