@@ -3,6 +3,7 @@ ICT-FaceKit files (UV seams: more `vt` than `v`), the template writer changes on
 folder reads check every file's topology, and writes are atomic."""
 
 import os
+import re
 import shutil
 
 import numpy as np
@@ -368,9 +369,30 @@ def test_single_obj_keeps_its_mtllib_working(tmp_path):
     (tmp_path / "elsewhere").mkdir()
     bc.write_blendshapes(tmp_path / "elsewhere" / "copy.obj", rig)
     assert "mtllib ../src/tex/look.mtl" in (tmp_path / "elsewhere" / "copy.obj").read_text().splitlines()
-    back = bc.read_blendshapes(tmp_path / "elsewhere" / "copy.obj")
+    # the link leads out of the new file's folder: blendcore reads it when allowed (Blender always does)
+    back = bc.read_blendshapes(tmp_path / "elsewhere" / "copy.obj", allow_outside_files=True)
     assert back.materials[0].texture_path.resolve() == (tmp_path / "src" / "tex" / "skin.png").resolve()
     (tmp_path / "src" / "tex" / "look.mtl").unlink()
     with pytest.warns(RigFormatWarning, match="mtllib tex/look.mtl does not exist; the line is left out"):
         bc.write_blendshapes(tmp_path / "elsewhere" / "copy.obj", rig)
     assert "mtllib" not in (tmp_path / "elsewhere" / "copy.obj").read_text()
+
+
+@pytest.mark.parametrize("where", ["../secret.mtl", "ABSOLUTE"])
+def test_mtl_and_textures_outside_the_folder_are_not_read(tmp_path, where):
+    (tmp_path / "secret.mtl").write_text("newmtl skin\nKd 1 0 0\nmap_Kd ../../etc/passwd\n")
+    name = str(tmp_path / "secret.mtl") if where == "ABSOLUTE" else where
+    src = tmp_path / "src"
+    src.mkdir()
+    obj = write(src / "neutral.obj", f"mtllib {name}\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl skin\nf 1 2 3\n")
+    with pytest.warns(RigFormatWarning, match=f"mtllib {re.escape(name)} leads out of the OBJ's folder"):
+        rig = bc.read_blendshapes(obj)
+    assert rig.materials[0].name == "skin" and rig.materials[0].base_color is None  # the name only
+    with pytest.warns(RigFormatWarning, match="leads out of the OBJ's folder") as caught:
+        bc.write_blendshapes(tmp_path / "out", rig)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["neutral.obj"]  # nothing copied
+    assert "mtllib" not in (tmp_path / "out" / "neutral.obj").read_text() and len(caught) == 1
+    # allowed when asked for: the .mtl is read, texture path and all
+    rig = bc.read_blendshapes(obj, allow_outside_files=True)
+    assert rig.materials[0].base_color == (1.0, 0.0, 0.0, 1.0)
+    assert rig.materials[0].texture_path.resolve() == (tmp_path / "../../etc/passwd").resolve()

@@ -23,7 +23,7 @@ import shutil
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Union
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -234,19 +234,37 @@ def _line_matches(pattern: "re.Pattern[bytes]", data: bytes, word: bytes) -> Lis
     return out
 
 
-def mtl_libraries(path: Path, data: bytes) -> List[Path]:
-    """The ``.mtl`` files an OBJ names (``mtllib``), relative to the OBJ's folder."""
+def mtl_libraries(path: Path, data: bytes) -> List[Tuple[str, Path]]:
+    """The ``.mtl`` files an OBJ names (``mtllib``): (the name as written, the file relative
+    to the OBJ's folder)."""
     out = []
     for m in _line_matches(_MTLLIB_ROW, data, b"mtllib"):
         name = m.group(1).strip().decode("utf-8", "replace")
         if name:
-            out.append(path.parent / name)
+            out.append((name, path.parent / name))
     return out
 
 
-def read_mtl(path: Path) -> Dict[str, Material]:
+def leads_outside(folder: Path, name: str, target: Path) -> bool:
+    """True when ``name`` (as written in a file) is absolute or ``target`` (what it names)
+    lies outside ``folder`` once links are resolved."""
+    if Path(name).is_absolute() or re.match(r"^[A-Za-z]:[\\/]", name) or name.startswith("\\"):
+        return True
+    base, resolved = folder.resolve(), target.resolve()
+    return base != resolved and base not in resolved.parents
+
+
+def _outside_warning(source: Path, what: str, name: str, stacklevel: int) -> None:
+    warnings.warn(f"{source}: {what} {name} leads out of the OBJ's folder; it is left out "
+                  "(allow_outside_files=True to use it)", RigFormatWarning, stacklevel=stacklevel)
+
+
+def read_mtl(path: Path, folder: Optional[Path] = None, allow_outside_files: bool = False) -> Dict[str, Material]:
     """The materials of an ``.mtl`` file: ``Kd`` as base colour (with ``d`` as alpha) and
-    ``map_Kd`` (its last word, relative to the file) as texture."""
+    ``map_Kd`` (its last word, relative to the file) as texture. A texture outside ``folder``
+    (the OBJ's folder; default the file's) is left out with a RigFormatWarning unless
+    ``allow_outside_files``."""
+    folder = path.parent if folder is None else folder
     materials: Dict[str, Dict[str, object]] = {}
     current: Optional[Dict[str, object]] = None
     for raw in path.read_text(encoding="utf-8", errors="replace").splitlines():
@@ -270,7 +288,12 @@ def read_mtl(path: Path) -> Dict[str, Material]:
             except (ValueError, IndexError):
                 pass
         elif key == "map_Kd" and rest:
-            current["map_Kd"] = path.parent / rest.split()[-1]
+            name = rest.split()[-1]
+            texture = path.parent / name
+            if not allow_outside_files and leads_outside(folder, name, texture):
+                _outside_warning(path, "texture", name, 5)
+                continue
+            current["map_Kd"] = texture
     out = {}
     for name, fields in materials.items():
         kd = fields.get("Kd")
@@ -279,9 +302,11 @@ def read_mtl(path: Path) -> Dict[str, Material]:
     return out
 
 
-def read_obj(path: PathLike, attributes: bool = True) -> ObjMesh:
+def read_obj(path: PathLike, attributes: bool = True, allow_outside_files: bool = False) -> ObjMesh:
     """Read one OBJ file: vertices in file order and polygons (not triangulated), and with
-    ``attributes`` the corners' UVs and normals and the polygons' materials.
+    ``attributes`` the corners' UVs and normals and the polygons' materials. A ``.mtl`` or
+    texture named by an absolute path or a path out of the OBJ's folder is not read (left out
+    with a RigFormatWarning) unless ``allow_outside_files``.
 
     Raises FileNotFoundError naming the path when it does not exist, and RigFileError (a
     ValueError) naming the path and the problem when it is not a readable OBJ mesh (no
@@ -305,9 +330,11 @@ def read_obj(path: PathLike, attributes: bool = True) -> ObjMesh:
     names, face_materials = _face_materials(path, data, counts.size)
     if names is not None:
         library: Dict[str, Material] = {}
-        for mtl in mtl_libraries(path, data):
-            if mtl.is_file():
-                library.update(read_mtl(mtl))
+        for name, mtl in mtl_libraries(path, data):
+            if not allow_outside_files and leads_outside(path.parent, name, mtl):
+                _outside_warning(path, "mtllib", name, 3)
+            elif mtl.is_file():
+                library.update(read_mtl(mtl, path.parent, allow_outside_files))
         mesh.materials = [library.get(name, Material(name)) for name in names]
         mesh.face_materials = face_materials
     return mesh
@@ -335,7 +362,7 @@ def _template_parts(template: PathLike, vertex_count: int, face_counts: np.ndarr
     parts = _V_LINE.split(data)
     if len(parts) - 1 != vertex_count:
         raise RigFileError(template, f"template has {len(parts) - 1} vertices, the rig has {vertex_count}")
-    mesh = read_obj(template)
+    mesh = read_obj(template, attributes=False)  # the topology is what must match
     if not (np.array_equal(mesh.face_counts, face_counts) and np.array_equal(mesh.face_indices, face_indices)):
         raise RigFileError(template, "template's faces differ from the rig's polygons")
     return parts
@@ -399,7 +426,7 @@ def _unique_name(name: str, taken: set) -> str:
     return candidate
 
 
-def _copy_materials(template: Path, parts: List[bytes], out: Path) -> List[bytes]:
+def _copy_materials(template: Path, parts: List[bytes], out: Path, allow_outside_files: bool = False) -> List[bytes]:
     """Make the template's ``mtllib`` lines work beside the written files: each ``.mtl`` is
     copied into ``out`` with the textures it names (all under their own file names, the lines
     rewritten to match). A missing ``.mtl`` loses its ``mtllib`` line, a missing texture its
@@ -415,24 +442,31 @@ def _copy_materials(template: Path, parts: List[bytes], out: Path) -> List[bytes
             line_end = match.group(1) or b""
             name = _MTLLIB_ROW.match(match.group(0)).group(1).strip().decode("utf-8", "replace")  # type: ignore[union-attr]
             source = template.parent / name
+            if not allow_outside_files and leads_outside(template.parent, name, source):
+                _outside_warning(template, "mtllib", name, 6)
+                return b""
             if not source.is_file():
                 warnings.warn(f"{template}: mtllib {name} does not exist; the line is left out of the written files",
                               RigFormatWarning, stacklevel=6)
                 return b""
             copied = _unique_name(source.name, taken)
-            (out / copied).write_text(_copy_mtl(source, out, taken), encoding="utf-8")
+            (out / copied).write_text(_copy_mtl(source, out, taken, template.parent, allow_outside_files),
+                                      encoding="utf-8")
             return f"mtllib {copied}".encode() + line_end
 
         changed.append(_MTLLIB_LINE.sub(replace, part))
     return changed
 
 
-def _copy_mtl(source: Path, out: Path, taken: set) -> str:
+def _copy_mtl(source: Path, out: Path, taken: set, folder: Path, allow_outside_files: bool) -> str:
     lines = []
     for line in source.read_text(encoding="utf-8", errors="replace").splitlines():
         words = line.split("#", 1)[0].split()
         if words and words[0].lower().encode() in _MTL_MAP_KEYS and len(words) > 1:
             texture = source.parent / words[-1]
+            if not allow_outside_files and leads_outside(folder, words[-1], texture):
+                _outside_warning(source, "texture", words[-1], 7)
+                continue
             if not texture.is_file():
                 warnings.warn(f"{source}: texture {words[-1]} does not exist; its line {words[0]} is left out",
                               RigFormatWarning, stacklevel=7)
@@ -515,7 +549,7 @@ def _neutral_file(folder: Path, neutral: Optional[str]) -> Path:
 
 
 def read_obj_folder(folder: PathLike, neutral: Optional[str] = None,
-                    shapes: Optional[Sequence[str]] = None) -> BlendshapeSet:
+                    shapes: Optional[Sequence[str]] = None, allow_outside_files: bool = False) -> BlendshapeSet:
     """Read a folder of OBJ files with one topology as a rig.
 
     ``neutral`` names the neutral's file (``"neutral.obj"`` by default, with or without the
@@ -526,7 +560,7 @@ def read_obj_folder(folder: PathLike, neutral: Optional[str] = None,
     if not folder.is_dir():
         raise FileNotFoundError(f"{folder}: no such folder")
     neutral_path = _neutral_file(folder, neutral)
-    base = read_obj(neutral_path)
+    base = read_obj(neutral_path, allow_outside_files=allow_outside_files)
     if shapes is None:
         paths = sorted((p for p in folder.glob("*.obj") if p.name != neutral_path.name), key=lambda p: p.stem)
     else:
@@ -548,7 +582,7 @@ _BAD_NAME = re.compile(r"[\\/:*?\"<>|\x00-\x1f]")
 
 
 def write_obj_folder(folder: PathLike, rig: BlendshapeSet, template: Optional[PathLike] = None,
-                     neutral: Optional[str] = None) -> None:
+                     neutral: Optional[str] = None, allow_outside_files: bool = False) -> None:
     """Write a rig as a folder: ``neutral.obj`` (or ``<neutral>.obj``) and one ``<name>.obj``
     per target. ``template`` (default: ``rig.template`` when it still exists) is an OBJ of the
     rig's topology whose non-``v`` lines are copied into every file; its ``.mtl`` files and
@@ -571,7 +605,7 @@ def write_obj_folder(folder: PathLike, rig: BlendshapeSet, template: Optional[Pa
     with atomic_folder(folder) as tmp:
         mtllib = None
         if parts is not None:
-            parts = _copy_materials(Path(template), parts, tmp)  # type: ignore[arg-type]
+            parts = _copy_materials(Path(template), parts, tmp, allow_outside_files)  # type: ignore[arg-type]
         elif rig.materials and rig.face_materials is not None:
             mtllib = "materials.mtl"
             (tmp / mtllib).write_text(_write_rig_materials(rig, tmp, mtllib), encoding="utf-8")

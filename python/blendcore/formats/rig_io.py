@@ -44,8 +44,10 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
             or a single mesh (``.obj``, ``.ply``, ``.off``, ``.stl``).
         neutral: OBJ folders only: the neutral's file name (default ``neutral.obj``).
         shapes: only these targets, in this order (KeyError naming a missing one).
-        allow_outside_files: glTF only: let buffer and image URIs name files outside the
-            file's folder (absolute, ``../``); refused by default.
+        allow_outside_files: let glTF buffer and image URIs and OBJ ``mtllib``/texture paths
+            name files outside the file's folder (absolute, ``../``): refused by default (a
+            RigFileError for glTF buffers and images, left out with a RigFormatWarning for
+            OBJ materials).
 
     Raises FileNotFoundError for a missing path, RigFileError (a ValueError) naming the file
     and the problem for unreadable or inconsistent data, ImportError naming the
@@ -57,7 +59,7 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
     kind = rig_format(path)
     if kind == "obj-folder":
         from .obj_folder import read_obj_folder
-        return read_obj_folder(path, neutral=neutral, shapes=shapes)
+        return read_obj_folder(path, neutral=neutral, shapes=shapes, allow_outside_files=allow_outside_files)
     if kind == "gltf":
         from .gltf import read_gltf
         rig = read_gltf(path, allow_outside_files=allow_outside_files)
@@ -66,7 +68,7 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
         rig = read_usd(path)
     elif path.suffix.lower() == ".obj":
         from .obj_folder import read_obj, rig_from_obj
-        rig = rig_from_obj(read_obj(path), template=path)
+        rig = rig_from_obj(read_obj(path, allow_outside_files=allow_outside_files), template=path)
     else:
         from .. import _core
         V, F = _core.read_mesh(path)
@@ -75,7 +77,7 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
 
 
 def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[PathLike] = None,
-                      sparse: Union[bool, str] = "auto") -> None:
+                      sparse: Union[bool, str] = "auto", allow_outside_files: bool = False) -> None:
     """Write ``rig`` to ``path`` in the format its extension names (a path without extension is
     an OBJ folder), atomically.
 
@@ -85,6 +87,8 @@ def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[Pat
             ``rig.template``.
         sparse: glTF only: ``"auto"`` (sparse accessors for targets that move few vertices),
             ``True`` or ``False``.
+        allow_outside_files: OBJ folders: copy a template's ``.mtl`` and textures even when
+            they lie outside the template's folder (left out with a warning by default).
 
     A single mesh file (``.obj``, ``.ply`` …) can only hold a rig without targets.
     """
@@ -92,7 +96,7 @@ def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[Pat
     kind = rig_format(path, for_writing=True)
     if kind == "obj-folder":
         from .obj_folder import write_obj_folder
-        write_obj_folder(path, rig, template=template)
+        write_obj_folder(path, rig, template=template, allow_outside_files=allow_outside_files)
     elif kind == "gltf":
         from .gltf import write_gltf
         write_gltf(path, rig, sparse=sparse)
