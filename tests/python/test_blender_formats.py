@@ -14,7 +14,8 @@ the tests then compare it with the rig that was written:
   Blender's own glTF exporter (12 primitives, vertices split at UV seams and material borders)
   and read by blendcore: the head's own vertex count, connected components and boundary loops,
   so gradient-based methods do not tear along the seams; and the same head exported by Blender's
-  USD exporter (a Skeleton, z up, the object transform on the prim) reads back vertex for vertex.
+  USD exporter (a Skeleton, z up, the object transform on the prim) reads back vertex for vertex,
+  y up.
 """
 
 import json
@@ -272,9 +273,8 @@ def test_usd_exported_by_blender_reads_as_the_head(blender, ict_rig):
     assert rig.meters_per_unit == 1.0 and rig.uvs is not None
     info = mesh_info(rig)
     assert info.components == 56 and info.boundary_loops == 23
-    # Blender writes its own z-up world (the object's turn and scale in the prim's transform,
-    # which blendcore applies): the ICT head in metres, z up, vertex for vertex
-    expected = ict_rig.neutral * 0.01 @ Y_UP_TO_Z_UP.T
-    np.testing.assert_allclose(rig.neutral, expected, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(rig.deltas[0], (ict_rig["jawOpen"] - ict_rig.neutral) * 0.01 @ Y_UP_TO_Z_UP.T,
-                               rtol=0, atol=1e-6)
+    # Blender writes its own z-up world (upAxis Z, the object's turn and scale in the prim's
+    # transform); blendcore applies the transform and turns z up to y up: the ICT head in
+    # metres, as in its files, vertex for vertex
+    np.testing.assert_allclose(rig.neutral, ict_rig.neutral * 0.01, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(rig.deltas[0], (ict_rig["jawOpen"] - ict_rig.neutral) * 0.01, rtol=0, atol=1e-6)

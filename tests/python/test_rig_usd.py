@@ -268,3 +268,14 @@ def test_several_meshes_with_blend_shapes_are_an_error(tmp_path):
     path.write_text(HAND.rsplit("}", 1)[0] + '    def Mesh "Other" (' + second + "}\n")
     with pytest.raises(RigFileError, match=r"two.usda: the file has 2 meshes with blend shapes \(/Root/Quad, /Root/Other\)"):
         bc.read_blendshapes(path)
+
+
+def test_z_up_stage_is_turned_to_y_up(tmp_path):
+    path = tmp_path / "z.usda"
+    path.write_text(HAND.replace('defaultPrim = "Root"', 'defaultPrim = "Root"\n    upAxis = "Z"'))
+    plain_path = tmp_path / "plain.usda"
+    plain_path.write_text(HAND)
+    plain, z_up = bc.read_blendshapes(plain_path), bc.read_blendshapes(path)
+    turn = np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]])  # (x, y, z) z up is (x, z, -y) y up
+    np.testing.assert_allclose(z_up.neutral, plain.neutral @ turn.T)
+    np.testing.assert_allclose(z_up.deltas, plain.deltas @ turn.T)

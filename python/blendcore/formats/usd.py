@@ -22,7 +22,7 @@ mesh with one shape key per target, under an empty for the SkelRoot.
 
 Reading takes the first Mesh with ``skel:blendShapes`` (else the first Mesh), its points at
 the default time (else the first time sample) in world space (the prim's local-to-world
-transform is applied; the stage's upAxis is not changed), each BlendShape's offsets (at
+transform is applied, and a z-up stage is turned to y up, blendcore's axes), each BlendShape's offsets (at
 pointIndices when authored) and inbetweens, the UVs (``primvars:st`` or another texCoord2f
 primvar; vertex or faceVarying, indexed or not), normals, materialBind subsets and the stage's
 ``metersPerUnit`` (USD's fallback, centimetres, when not authored).
@@ -346,7 +346,11 @@ def read_usd(path: PathLike) -> BlendshapeSet:
     world = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()), dtype=np.float64)
     linear = world[:3, :3].T  # USD matrices are row-vector: p' = p @ M
     shift = world[3, :3]
-    moved = not np.allclose(world, np.eye(4))
+    if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z:
+        # blendcore's rigs are y up (as OBJ, glTF and ICT-FaceKit): (x, y, z) z up is (x, z, -y) y up.
+        turn = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+        linear, shift = turn @ linear, turn @ shift
+    moved = not (np.allclose(linear, np.eye(3)) and np.allclose(shift, 0))
     if moved:
         if abs(np.linalg.det(linear)) < 1e-300:
             raise RigFileError(path, f"{prim.GetPath()} has a singular transform")
