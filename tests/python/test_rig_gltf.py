@@ -453,9 +453,12 @@ def test_materials_and_texture_are_carried_over(tmp_path, ict_textured):
 
 
 def strip_ids(path, out):
+    """Save ``path`` again with pygltflib (which signs it as its generator: blendcore's records
+    no longer count) and without the vertex-id record."""
     g = pygltflib.GLTF2().load(str(path))
     del g.meshes[0].extras["blendcoreVertexIds"]
     g.save(str(out))
+    assert not pygltflib.GLTF2().load(str(out)).asset.generator.startswith("blendcore")
 
 
 def test_split_vertices_weld_back_by_position(tmp_path, ict_rig):
@@ -467,7 +470,8 @@ def test_split_vertices_weld_back_by_position(tmp_path, ict_rig):
     strip_ids(path, tmp_path / "no_ids.glb")
     back = bc.read_blendshapes(tmp_path / "no_ids.glb")
     assert back.same_topology(ict_rig)  # welded to the rig's own vertices, in its order
-    np.testing.assert_allclose(back.targets, ict_rig.targets, atol=4e-6)
+    assert back.meters_per_unit == 1.0  # another tool's file: metres, as glTF says
+    np.testing.assert_allclose(back.targets, ict_rig.targets * 0.01, atol=4e-8)
     from blendcore.mesh_info import mesh_info
     assert mesh_info(back).components == mesh_info(ict_rig).components == 56
 
@@ -539,7 +543,20 @@ def test_hard_edges_stay_split_unless_welding_by_position(tmp_path, sample):
     assert auto.vertex_count == 3 * len(triangles)  # normals differ across every edge: nothing welds
     by_position = read_gltf(tmp_path / "flat_no_ids.glb", weld="position")
     assert by_position.same_topology(flat)  # the sample has no distinct vertices at one place
-    np.testing.assert_allclose(by_position.targets, flat.targets, atol=4e-6)
+    np.testing.assert_allclose(by_position.targets, flat.targets * 0.01, atol=4e-8)
     assert read_gltf(tmp_path / "flat.glb", weld="none").vertex_count == 3 * len(triangles)
     with pytest.raises(ValueError, match="weld must be one of auto, position, none"):
         read_gltf(tmp_path / "flat.glb", weld="normals")
+
+
+def test_records_of_other_generators_are_not_trusted(tmp_path, sample):
+    """Blender keeps a mesh's extras when it exports: a stale record must not be used."""
+    path = tmp_path / "rig.gltf"
+    bc.write_blendshapes(path, sample)
+    doc = json.loads(path.read_text())
+    doc["asset"]["generator"] = "Khronos glTF Blender I/O v4.5.48"
+    doc["meshes"][0]["extras"]["blendcoreVertexIds"] = 0  # an unrelated accessor now
+    path.write_text(json.dumps(doc))
+    back = bc.read_blendshapes(path)  # no warning: the record is simply not blendcore's
+    assert back.same_topology(sample) and back.meters_per_unit == 1.0
+    np.testing.assert_allclose(back.neutral, sample.neutral * 0.01, atol=1e-8)

@@ -22,7 +22,7 @@ world transform of the first scene node that instances it (positions, deltas and
 mirrored transforms reverse the winding; a skinned node's transform is ignored, as the spec
 says, and the skin with a warning), joins its triangle primitives (strips and fans converted,
 points and lines left out with a warning) into one surface and welds what glTF splits: by the
-recorded original vertex ids when they are there and consistent, otherwise vertices at the same
+recorded original vertex ids when blendcore wrote the file (``asset.generator``) and they fit, otherwise vertices at the same
 position (within ``weld_tolerance`` of the bounding-box diagonal) with the same morph deltas and
 the same normal are merged (``weld="position"`` drops the normal test, ``weld="none"`` keeps
 glTF's vertices; see :func:`weld_by_position`). UVs and normals come back per corner, materials per polygon. The rig comes back in
@@ -622,13 +622,20 @@ def weld_by_position(positions: np.ndarray, deltas: np.ndarray, normals: Optiona
     return _components(n, joins)
 
 
+def _written_by_blendcore(doc) -> bool:
+    generator = doc.asset.generator if doc.asset is not None else None
+    return isinstance(generator, str) and generator.startswith("blendcore")
+
+
 def _recorded_ids(path: Path, reader: "_Reader", m, count: int, positions: np.ndarray,
                   deltas: np.ndarray) -> Optional[np.ndarray]:
     """The original vertex ids blendcore recorded, when they are there and fit this data (the
     same count, every id used, copies of one vertex at one place with one delta); else None,
     with a warning when the record is there but does not fit (edited by another tool)."""
     index = (m.extras or {}).get(VERTEX_IDS_KEY) if isinstance(m.extras, dict) else None
-    if index is None:
+    if index is None or not _written_by_blendcore(reader.doc):
+        # Another tool (Blender keeps a mesh's extras on export) wrote these vertices: its
+        # accessor numbers are not blendcore's any more.
         return None
     problem = None
     try:
@@ -896,7 +903,7 @@ def _read_document(path: Path, doc, mesh: Union[None, int, str], allow_outside_f
     if len(names) != target_count:
         names = [f"target_{i}" for i in range(target_count)]
     meters_per_unit = 1.0
-    recorded = extras.get(UNITS_KEY)
+    recorded = extras.get(UNITS_KEY) if _written_by_blendcore(doc) else None
     if isinstance(recorded, (int, float)) and not isinstance(recorded, bool) and np.isfinite(recorded) and recorded > 0:
         meters_per_unit = float(recorded)
         neutral, targets = neutral / meters_per_unit, targets / meters_per_unit
