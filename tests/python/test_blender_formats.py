@@ -104,6 +104,11 @@ for job in jobs["imports"]:
         bpy.ops.wm.usd_import(filepath=job["path"])
     record(job["name"], jobs["out"])
 
+# blendcore's glb through Blender and back out (import, export with Blender's exporter).
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.import_scene.gltf(filepath=jobs["roundtrip_in"])
+bpy.ops.export_scene.gltf(filepath=jobs["roundtrip_out"], export_format="GLB")
+
 # A rig made in Blender: the ICT head, smooth, with its UVs and 12 materials, and a shape key.
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.wm.obj_import(filepath=jobs["ict_neutral"], global_scale=0.01)
@@ -143,6 +148,7 @@ def blender(tmp_path_factory, ict_rig):
         "guide_script": guide_script(), "out": str(out), "ict_neutral": str(ICT_NEUTRAL),
         "ict_jaw": str(ICT_OBJ / "jawOpen.obj"), "export": str(folder / "from_blender.glb"),
         "export_usd": str(folder / "from_blender.usdc"),
+        "roundtrip_in": str(written["gltf"]), "roundtrip_out": str(folder / "through_blender.glb"),
     }
     result = subprocess.run([sys.executable, "-c", BLENDER_SESSION, json.dumps(jobs)], capture_output=True,
                             text=True, timeout=900)
@@ -278,3 +284,17 @@ def test_usd_exported_by_blender_reads_as_the_head(blender, ict_rig):
     # metres, as in its files, vertex for vertex
     np.testing.assert_allclose(rig.neutral, ict_rig.neutral * 0.01, rtol=0, atol=1e-6)
     np.testing.assert_allclose(rig.deltas[0], (ict_rig["jawOpen"] - ict_rig.neutral) * 0.01, rtol=0, atol=1e-6)
+
+
+def test_blendcore_glb_through_blender_comes_back_whole(blender, ict_rig):
+    """Imported into Blender and exported again (Blender keeps blendcore's mesh extras, so the
+    stale id record must be ignored and the vertices welded by position and normal)."""
+    out, _, exported, _ = blender
+    rig = bc.read_blendshapes(exported.parent / "through_blender.glb")
+    assert rig.vertex_count == ict_rig.vertex_count
+    assert mesh_info(rig).components == 56 and mesh_info(rig).boundary_loops == 23
+    assert sorted(rig.names) == sorted(ict_rig.names) and rig.meters_per_unit == 1.0
+    ours = np.hstack([rig.neutral] + [rig[name] - rig.neutral for name in SHAPES])
+    theirs = np.hstack([ict_rig.neutral] + [ict_rig[name] - ict_rig.neutral for name in SHAPES]) * 0.01
+    ours, theirs = ours[np.lexsort(ours.T[::-1])], theirs[np.lexsort(theirs.T[::-1])]
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)

@@ -526,7 +526,7 @@ def test_non_finite_positions_are_refused(tmp_path):
         bc.read_blendshapes(path)
 
 
-def test_hard_edges_stay_split_unless_welding_by_position(tmp_path, sample):
+def test_hard_edges_are_welded_as_cuts(tmp_path, sample):
     """A flat-shaded rig (one normal per face: every edge hard), written without the id record."""
     from blendcore.formats.gltf import read_gltf
 
@@ -539,11 +539,12 @@ def test_hard_edges_stay_split_unless_welding_by_position(tmp_path, sample):
     bc.write_blendshapes(tmp_path / "flat.glb", flat)
     strip_ids(tmp_path / "flat.glb", tmp_path / "flat_no_ids.glb")
     assert read_gltf(tmp_path / "flat.glb").same_topology(flat)  # the record welds everything
+    # normals differ across every edge, but every edge is a cut between two oriented sides
     auto = read_gltf(tmp_path / "flat_no_ids.glb")
-    assert auto.vertex_count == 3 * len(triangles)  # normals differ across every edge: nothing welds
+    assert auto.same_topology(flat)
+    np.testing.assert_allclose(auto.targets, flat.targets * 0.01, atol=4e-8)
     by_position = read_gltf(tmp_path / "flat_no_ids.glb", weld="position")
     assert by_position.same_topology(flat)  # the sample has no distinct vertices at one place
-    np.testing.assert_allclose(by_position.targets, flat.targets * 0.01, atol=4e-8)
     assert read_gltf(tmp_path / "flat.glb", weld="none").vertex_count == 3 * len(triangles)
     with pytest.raises(ValueError, match="weld must be one of auto, position, none"):
         read_gltf(tmp_path / "flat.glb", weld="normals")

@@ -24,8 +24,8 @@ says, and the skin with a warning), joins its triangle primitives (strips and fa
 points and lines left out with a warning) into one surface and welds what glTF splits: by the
 recorded original vertex ids when blendcore wrote the file (``asset.generator``) and they fit, otherwise vertices at the same
 position (within ``weld_tolerance`` of the bounding-box diagonal) with the same morph deltas and
-the same normal are merged (``weld="position"`` drops the normal test, ``weld="none"`` keeps
-glTF's vertices; see :func:`weld_by_position`). UVs and normals come back per corner, materials per polygon. The rig comes back in
+either the same normal or a cut between them are merged (``weld="position"`` merges every
+vertex at one place, ``weld="none"`` keeps glTF's vertices; see :func:`weld_by_position`). UVs and normals come back per corner, materials per polygon. The rig comes back in
 metres (``meters_per_unit=1``), or in the unit blendcore recorded. Buffer and image URIs must
 stay inside the file's folder (no absolute paths, no ``..`` out of it, no other schemes than
 ``data:``) unless ``allow_outside_files=True``.
@@ -565,10 +565,39 @@ def _components(n: int, pairs: np.ndarray) -> np.ndarray:
     return rank[labels]
 
 
-#: Split copies of one vertex carry the same normal (bit for bit, as exporters copy it) in a
-#: smooth-shaded export; distinct vertices that touch do not (the ICT head's stacked eye
-#: layers differ by 5e-5), so the tolerance only absorbs rounding of a node rotation.
+#: Split copies of one vertex carry the same normal (bit for bit, as exporters copy it) at a
+#: UV seam or material border of a smooth surface; this tolerance only absorbs the rounding of
+#: a node rotation.
 NORMAL_WELD_TOLERANCE = 1e-6
+
+
+def _cut_joins(place: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Pairs of vertices that face each other across a cut: two open edges (each used by one
+    triangle) at the same places, running in opposite directions, as the two sides of a UV
+    seam or a material border do (one surface, one orientation). Stacked copies of a surface
+    (same direction) and places where three or more open edges meet are not joined."""
+    tri = np.asarray(triangles, np.int64)
+    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    undirected = np.sort(directed, axis=1)
+    _, inverse, counts = np.unique(undirected, axis=0, return_inverse=True, return_counts=True)
+    open_edges = directed[counts[inverse.reshape(-1)] == 1]
+    ends = place[open_edges]
+    forward = ends[:, 0] < ends[:, 1]
+    usable = ends[:, 0] != ends[:, 1]
+    open_edges, ends, forward = open_edges[usable], ends[usable], forward[usable]
+    key = np.sort(ends, axis=1)
+    order = np.lexsort((forward, key[:, 1], key[:, 0]))
+    key, open_edges, forward = key[order], open_edges[order], forward[order]
+    # Groups of exactly two edges with one key: a backward then a forward one.
+    new_group = np.concatenate([[True], np.any(key[1:] != key[:-1], axis=1)])
+    starts = np.flatnonzero(new_group)
+    sizes = np.diff(np.concatenate([starts, [len(key)]]))
+    pair_start = starts[sizes == 2]
+    pair_start = pair_start[~forward[pair_start] & forward[pair_start + 1]]
+    backward, forward_edge = open_edges[pair_start], open_edges[pair_start + 1]
+    # forward x->y (places p<q), backward u->w (places q->p): x~w and y~u.
+    return np.concatenate([np.stack([forward_edge[:, 0], backward[:, 1]], 1),
+                           np.stack([forward_edge[:, 1], backward[:, 0]], 1)])
 
 
 def weld_by_position(positions: np.ndarray, deltas: np.ndarray, normals: Optional[np.ndarray],
@@ -577,14 +606,15 @@ def weld_by_position(positions: np.ndarray, deltas: np.ndarray, normals: Optiona
 
     Candidates are vertices within ``tolerance`` × the bounding-box diagonal of each other
     whose morph deltas also agree within that distance. A mesh can have distinct vertices at
-    one place (an eyelash row on the eyelid: the ICT head has 859 such pairs), so candidates
-    must also have the same normal (within :data:`NORMAL_WELD_TOLERANCE`): the copies that an
-    exporter makes at a UV seam or a material border of a smooth surface share the vertex's
-    normal, touching surfaces do not. Copies split at a hard edge (different normals) stay
-    apart. Without normals, a candidate pair is merged only where the split left a cut: both
-    copies lie on open edges whose other ends are candidates of each other (with
-    ``use_open_edges``; without it every candidate pair is merged). Welded vertices are
-    numbered in order of their first split vertex."""
+    one place (eyelashes and stacked eye layers: the ICT head has 859 such pairs), so a
+    candidate pair is merged only when its normals are the same (within
+    :data:`NORMAL_WELD_TOLERANCE`: the copies an exporter makes at a UV seam or a material
+    border of a smooth surface), or when the two vertices face each other across a cut
+    (:func:`_cut_joins`: open edges on top of each other, running in opposite directions),
+    which is how a UV seam, a material border or a hard edge looks once split, whatever the
+    normals (a DCC that re-encodes normals, as Blender does, changes them by up to 1e-2).
+    ``use_open_edges=False`` merges every candidate pair. Welded vertices are numbered in
+    order of their first split vertex."""
     from scipy.spatial import cKDTree
 
     n = len(positions)
@@ -594,32 +624,19 @@ def weld_by_position(positions: np.ndarray, deltas: np.ndarray, normals: Optiona
     if len(pairs) and len(deltas):
         gap = np.abs(deltas[:, pairs[:, 0]] - deltas[:, pairs[:, 1]]).max(axis=(0, 2))
         pairs = pairs[gap <= radius]
-    if len(pairs) and normals is not None:
-        turn = np.linalg.norm(normals[pairs[:, 0]] - normals[pairs[:, 1]], axis=1)
-        return _components(n, pairs[turn <= NORMAL_WELD_TOLERANCE])
     if not len(pairs):
         return np.arange(n)
-    place = _components(n, pairs)
     if not use_open_edges:
-        return place  # vertices at one place (with one delta)
-    # Open edges: used by one triangle only.
-    tri = np.asarray(triangles, np.int64)
-    edges = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-    undirected = np.sort(edges, axis=1)
-    unique, counts = np.unique(undirected, axis=0, return_counts=True)
-    open_edges = unique[counts == 1]
-    # Group the open edges by the places of their two ends: edges of one group lie on top of
-    # each other, and their ends at one place are copies of one vertex.
-    ends = place[open_edges]
-    flip = ends[:, 0] > ends[:, 1]
-    ordered = np.where(flip[:, None], open_edges[:, ::-1], open_edges)
-    key = np.sort(ends, axis=1)
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    key, ordered = key[order], ordered[order]
-    same = np.all(key[1:] == key[:-1], axis=1) & (key[1:, 0] != key[1:, 1])
-    joins = np.concatenate([np.stack([ordered[:-1, 0][same], ordered[1:, 0][same]], 1),
-                            np.stack([ordered[:-1, 1][same], ordered[1:, 1][same]], 1)])
-    return _components(n, joins)
+        return _components(n, pairs)  # vertices at one place (with one delta)
+    if normals is not None:
+        turn = np.linalg.norm(normals[pairs[:, 0]] - normals[pairs[:, 1]], axis=1)
+        same, rest = pairs[turn <= NORMAL_WELD_TOLERANCE], pairs[turn > NORMAL_WELD_TOLERANCE]
+    else:
+        same, rest = pairs[:0], pairs
+    if len(rest):
+        joined = _components(n, _cut_joins(_components(n, pairs), triangles))
+        rest = rest[joined[rest[:, 0]] == joined[rest[:, 1]]]
+    return _components(n, np.concatenate([same, rest]))
 
 
 def _written_by_blendcore(doc) -> bool:
