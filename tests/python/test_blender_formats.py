@@ -15,7 +15,7 @@ the tests then compare it with the rig that was written:
   and read by blendcore: the head's own vertex count, connected components and boundary loops,
   so gradient-based methods do not tear along the seams; and the same head exported by Blender's
   USD exporter (a Skeleton, z up, the object transform on the prim) reads back vertex for vertex,
-  y up.
+  y up; and blendcore's own glb imported into Blender and exported again reads back whole.
 """
 
 import json

@@ -1,7 +1,10 @@
 """glTF 2.0 rigs: what the writer produces is read back by pygltflib and checked a second time by
 an independent parser of the GLB/JSON container written here (accessor bounds, buffer sizes,
-alignment, sparse indices); the reader handles hand-made files (byte strides, sparse accessors
-on a base, external .bin, several primitives) and reports broken ones naming the file."""
+alignment, sparse indices, metres, split vertices and their recorded ids, one primitive per
+material, UVs); the reader handles hand-made files (byte strides, sparse accessors on a base,
+external .bin, several primitives, node transforms, strips and fans), welds split vertices back
+without the record, refuses URIs that leave the file's folder and reports broken files naming
+them. Files exported by Blender itself: test_blender_formats.py."""
 
 import base64
 import json
