@@ -52,6 +52,10 @@ def _read_indices(path: Path) -> np.ndarray:
 
 
 # --- transfer ----------------------------------------------------------------------------
+#: ``--units``: metres per unit of the inputs whose format does not say.
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from . import methods as registry
     from .formats.rig_io import read_blendshapes, rig_format, write_blendshapes
@@ -77,6 +81,15 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     source_rig = read_blendshapes(args.source_mesh)
     source = source_rig.with_targets([], np.zeros((0, source_rig.vertex_count, 3)))
     read_time = time.perf_counter() - start
+    # Units: a file that says (glTF: metres, USD: metersPerUnit) keeps its unit, the others
+    # (OBJ, PLY …) are in --units. The reference is brought to the source's unit, so the two
+    # meshes the methods compare are in one unit, and the new rig is in the source's.
+    assumed = UNITS[args.units]
+    source_unit = source.meters_per_unit
+    if source.meters_per_unit is None:
+        source = source._replace(meters_per_unit=assumed)
+    reference_unit = reference.meters_per_unit
+    reference = reference._replace(meters_per_unit=reference_unit or assumed).in_units(source.meters_per_unit)
 
     options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute,
                                        ordering=args.ordering)
@@ -88,6 +101,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         options.reference_landmarks = _read_indices(args.reference_landmarks)
     if args.source_keys is not None:
         keys = read_blendshapes(args.source_keys)
+        keys = keys._replace(meters_per_unit=keys.meters_per_unit or assumed).in_units(source.meters_per_unit)
         common = [n for n in keys.names if n in reference.names]
         if not common:
             raise CliError(f"{args.source_keys}: no key shape is named like a reference target")
@@ -109,20 +123,32 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         columns, lines = size.columns or 80, size.lines or 24
     except (OSError, ValueError):
         columns, lines = 80, 24
-    outputs = np.empty((len(reference), source.vertex_count, 3))
+    # USD inbetweens are shapes too: transferred after the targets, then put back on their target.
+    inbetween_of = [(name, b) for name in reference.names for b in reference.inbetweens.get(name, [])]
+    shapes = reference.targets
+    if inbetween_of:
+        shapes = np.concatenate([shapes, np.stack([b.positions for _, b in inbetween_of])])
+    outputs = np.empty((len(shapes), source.vertex_count, 3))
     start = time.perf_counter()
-    with tqdm(total=len(reference), disable=not show, file=sys.stderr, unit="shape", desc="transfer",
+    with tqdm(total=len(shapes), disable=not show, file=sys.stderr, unit="shape", desc="transfer",
               ncols=columns, nrows=lines) as bar:
-        for first in range(0, len(reference), args.batch):
-            block = slice(first, min(first + args.batch, len(reference)))
-            outputs[block] = transfer(reference.targets[block])
+        for first in range(0, len(shapes), args.batch):
+            block = slice(first, min(first + args.batch, len(shapes)))
+            outputs[block] = transfer(shapes[block])
             bar.update(block.stop - block.start)
     transfer_time = time.perf_counter() - start
     if not np.isfinite(outputs).all():
         raise CliError(f"{args.source_mesh}: the transfer produced non-finite vertices")
 
     start = time.perf_counter()
-    result = source.with_targets(reference.names, outputs)
+    from .rig import Inbetween
+    inbetweens: Dict[str, List[Inbetween]] = {}
+    for (name, b), positions in zip(inbetween_of, outputs[len(reference):]):
+        inbetweens.setdefault(name, []).append(Inbetween(b.name, b.weight, positions))
+    result = source.with_targets(reference.names, outputs[:len(reference)], inbetweens)
+    if inbetweens and out_kind != "usd":
+        print(f"blendcore transfer: warning: {args.output}: {len(inbetween_of)} inbetween shape(s) were transferred, "
+              "but only USD can hold them; they are left out", file=sys.stderr)
     sparse_modes: Dict[str, Union[bool, str]] = {"auto": "auto", "on": True, "off": False}
     write_blendshapes(args.output, result, sparse=sparse_modes[args.sparse])
     write_time = time.perf_counter() - start
@@ -140,6 +166,12 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     print(f"wrote {k} shape{'s' if k != 1 else ''} to {args.output} ({args.method}{mode})")
     print(f"  source {source.vertex_count} vertices, {len(source.triangles)} triangles; "
           f"reference {reference.vertex_count} vertices")
+    def unit(mpu: Optional[float]) -> str:
+        name = next((k for k, v in UNITS.items() if np.isclose(v, mpu or assumed)), f"{mpu or assumed:g} m")
+        return name if mpu is not None else f"{name} (--units)"
+    print(f"  units: source {unit(source_unit)}, reference {unit(reference_unit)}"
+          + (f", brought to {unit(source.meters_per_unit)}" if (reference_unit or assumed) != source.meters_per_unit
+             else ""))
     print(f"  set-up {setup_time:.3f} s; transfer {transfer_time / k * 1e3:.2f} ms per shape "
           f"({transfer_time:.3f} s in all); reading {read_time:.3f} s, writing {write_time:.3f} s")
     return EXIT_OK
@@ -152,8 +184,14 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
     rig = read_blendshapes(args.file, neutral=args.neutral)
     info = mesh_info(rig)
+    carried = {"meters_per_unit": rig.meters_per_unit,
+               "uvs": None if rig.uvs is None else len(rig.uvs),
+               "normals": None if rig.normals is None else len(rig.normals),
+               "materials": [m.name for m in rig.materials],
+               "inbetweens": {name: [b.weight for b in shapes] for name, shapes in rig.inbetweens.items()}}
     if args.json:
-        print(json.dumps({"file": str(args.file), "format": rig_format(args.file), **info.as_dict()}, indent=2))
+        print(json.dumps({"file": str(args.file), "format": rig_format(args.file), **info.as_dict(), **carried},
+                         indent=2))
         return EXIT_OK
     sizes = ", ".join(f"{c} {({3: 'triangles', 4: 'quads'}).get(s, f'{s}-gons')}" for s, c in info.polygon_sizes.items())
     print(f"{args.file} ({rig_format(args.file)})")
@@ -163,9 +201,16 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(f"  boundary loops  {info.boundary_loops} ({info.boundary_edges} boundary edges)")
     lo, hi = info.bounding_box_min, info.bounding_box_max
     print(f"  bounding box    [{lo[0]:.4g}, {lo[1]:.4g}, {lo[2]:.4g}] .. [{hi[0]:.4g}, {hi[1]:.4g}, {hi[2]:.4g}]")
+    unit = "not given (centimetres assumed)" if rig.meters_per_unit is None else f"{rig.meters_per_unit:g} m per unit"
+    print(f"  units           {unit}")
+    print(f"  UVs             " + ("none" if rig.uvs is None else f"{len(rig.uvs)} values, indexed per polygon corner"))
+    if rig.materials:
+        shown = ", ".join(m.name for m in rig.materials[:6]) + (" …" if len(rig.materials) > 6 else "")
+        print(f"  materials       {len(rig.materials)}: {shown}")
     print(f"  shapes          {len(info.shapes)}" + (": " + ", ".join(info.shapes) if info.shapes else ""))
     for name in info.shapes:
-        print(f"    {name:<24} max displacement {info.max_displacement[name]:.4g}")
+        between = "".join(f", inbetween at {b.weight:g}" for b in rig.inbetweens.get(name, []))
+        print(f"    {name:<24} max displacement {info.max_displacement[name]:.4g}{between}")
     return EXIT_OK
 
 
@@ -250,6 +295,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--source-keys", type=Path, metavar="RIG", help="example-based: key shapes sculpted for the source")
     p.add_argument("--sparse", choices=["auto", "on", "off"], default="auto",
                    help="glTF output: sparse morph-target accessors (default auto: when smaller)")
+    p.add_argument("--units", choices=list(UNITS), default="cm",
+                   help="the unit of inputs whose format does not say (OBJ, PLY, OFF, STL; default cm, as "
+                        "ICT-FaceKit). glTF inputs are metres, USD ones say it (metersPerUnit). The reference is "
+                        "scaled to the source's unit, the new rig is in the source's unit (glTF output: in metres)")
     p.add_argument("--batch", type=int, default=8, metavar="K", help="blendshapes solved together (default 8)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is "
                                                               "not a terminal)")
@@ -310,8 +359,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from .rig import RigFileError
     from .formats.usd import MissingExtraError
 
+    import warnings
+
+    def show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+        # What a format left out (a missing texture …) as one line, not Python's warning format.
+        print(f"blendcore {args.command}: warning: {message}", file=sys.stderr)
+
     try:
-        return args.run(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = show_warning
+            return args.run(args)
     except BrokenPipeError:  # `blendcore info … | head`: the reader left, not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_OK

@@ -3,6 +3,7 @@ ICT-FaceKit files (UV seams: more `vt` than `v`), the template writer changes on
 folder reads check every file's topology, and writes are atomic."""
 
 import os
+import re
 import shutil
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 import blendcore as bc
 from blendcore import _atomic
 from blendcore.formats import obj_folder
-from blendcore.rig import BlendshapeSet, RigFileError, fan_triangles, polygons_from_fan
+from blendcore.rig import BlendshapeSet, RigFileError, RigFormatWarning, fan_triangles, polygons_from_fan
 from conftest import FACE_POLYGONS, FACE_VERTICES, ICT, SAMPLE
 
 ICT_OBJ = ICT / "obj"
@@ -57,15 +58,16 @@ def test_template_write_changes_only_v_lines(tmp_path):
     mesh = obj_folder.read_obj(ICT_NEUTRAL)
     moved = mesh.vertices + np.array([0.5, -0.25, 1e-7])
     out = tmp_path / "moved.obj"
-    obj_folder.write_obj(out, moved, mesh.face_counts, mesh.face_indices, template=ICT_NEUTRAL)
-    original = ICT_NEUTRAL.read_text().splitlines()
+    with pytest.warns(RigFormatWarning, match="mtllib ICTFaceModelMaterial.mtl does not exist"):
+        obj_folder.write_obj(out, moved, mesh.face_counts, mesh.face_indices, template=ICT_NEUTRAL)
+    original = [line for line in ICT_NEUTRAL.read_text().splitlines() if not line.startswith("mtllib ")]
     written = out.read_text().splitlines()
     assert len(original) == len(written)
     for a, b in zip(original, written):
         if a.startswith("v "):
             assert b.startswith("v ")
         else:
-            assert a == b  # vt, f with /uv indices, usemtl, mtllib, comments: byte for byte
+            assert a == b  # vt, f with /uv indices, usemtl, comments: byte for byte (the missing .mtl's line goes)
     np.testing.assert_array_equal(obj_folder.read_obj(out).vertices, moved)  # repr() round trip is exact
 
 
@@ -103,10 +105,40 @@ f 1 2 3 5 4  # a comment
 
 def test_hand_made_obj_with_uvs_normals_relative_indices_and_comments(tmp_path):
     path = write(tmp_path / "hand.obj", HAND.replace("\n", "\r\n"))
-    mesh = obj_folder.read_obj(path)
+    with pytest.warns(RigFormatWarning, match="face corners have no v[tn] index") as caught:
+        mesh = obj_folder.read_obj(path)
+    assert sorted(str(w.message).split()[-5] for w in caught) == ["vn", "vt"]  # the last face has neither
+    assert mesh.uvs is None and mesh.normals is None
+    assert [m.name for m in mesh.materials] == ["red"] and mesh.face_materials.tolist() == [0, 0, 0]
     np.testing.assert_array_equal(mesh.vertices, [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 2, 0]])
     np.testing.assert_array_equal(mesh.face_counts, [4, 3, 5])
     np.testing.assert_array_equal(mesh.face_indices, [0, 1, 2, 3, 3, 4, 2, 0, 1, 2, 4, 3])
+
+
+def test_uvs_normals_and_relative_corner_indices(tmp_path):
+    path = write(tmp_path / "uv.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvt 0.5 0.5\n"
+                                     "vn 0 0 1\nvn 0 0 -1\nf 1/1/1 2/2/1 3/3/1\nf -4/-1/-1 -2/-3/-2 -1/-2/-1\n")
+    mesh = obj_folder.read_obj(path)
+    assert mesh.face_indices.tolist() == [0, 1, 2, 0, 2, 3]
+    assert mesh.uv_indices.tolist() == [0, 1, 2, 4, 2, 3]
+    assert mesh.normal_indices.tolist() == [0, 0, 0, 1, 0, 1]
+    np.testing.assert_array_equal(mesh.uvs[4], [0.5, 0.5])
+    assert mesh.materials is None and mesh.face_materials is None
+
+
+def test_real_ict_obj_carries_uvs_with_seams_and_materials(ict):
+    rig = bc.read_blendshapes(ICT_NEUTRAL)
+    text = ICT_NEUTRAL.read_text()
+    assert rig.uvs.shape == (text.count("\nvt "), 2) and rig.uv_indices.size == rig.face_indices.size
+    # a vertex on a seam has several UVs: more distinct (vertex, uv) pairs than vertices
+    pairs = np.unique(np.stack([rig.face_indices, rig.uv_indices], 1), axis=0)
+    assert len(pairs) > rig.vertex_count
+    # the first face line: f 874/1 12/2 871/3 873/4
+    assert rig.face_indices[:4].tolist() == [873, 11, 870, 872] and rig.uv_indices[:4].tolist() == [0, 1, 2, 3]
+    assert [m.name for m in rig.materials][:2] == ["M_Face", "M_BackHead"]
+    assert text.count("usemtl ") == len(rig.materials) == 12
+    assert np.all(rig.face_materials[:FACE_POLYGONS] == 0)  # the face region is the first material
+    assert rig.meters_per_unit is None  # OBJ does not say; writers assume centimetres
 
 
 def test_relative_indices_count_vertices_defined_so_far(tmp_path):
@@ -173,9 +205,13 @@ def test_reads_real_ict_folder_with_named_neutral(ict):
 
 def test_folder_write_keeps_the_real_template(tmp_path):
     rig = bc.read_blendshapes(ICT_OBJ, neutral="generic_neutral_mesh", shapes=["jawOpen", "eyeBlink_L"])
-    bc.write_blendshapes(tmp_path / "out", rig)
+    # ICT-FaceKit ships no ICTFaceModelMaterial.mtl: the line goes, with a warning, so that
+    # Blender and Maya do not report a missing file
+    with pytest.warns(RigFormatWarning, match="mtllib ICTFaceModelMaterial.mtl does not exist; the line is left out"):
+        bc.write_blendshapes(tmp_path / "out", rig)
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["eyeBlink_L.obj", "jawOpen.obj", "neutral.obj"]
-    original = [l for l in (ICT_OBJ / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")]
+    original = [l for l in (ICT_OBJ / "jawOpen.obj").read_text().splitlines()
+                if not l.startswith(("v ", "mtllib "))]
     written = [l for l in (tmp_path / "out" / "jawOpen.obj").read_text().splitlines() if not l.startswith("v ")]
     assert original == written
     back = bc.read_blendshapes(tmp_path / "out", shapes=rig.names)
@@ -278,3 +314,85 @@ def test_blendshape_set_validates():
         rig.select(["b"])
     with pytest.raises(ValueError, match="single mesh file cannot hold 1 blendshapes"):
         bc.write_blendshapes("x.obj", rig)
+
+
+def tiny_obj_with_material(folder, mtl=True, texture=True):
+    (folder / "tex").mkdir(parents=True, exist_ok=True)
+    if texture:
+        (folder / "tex" / "skin.png").write_bytes(b"\x89PNG\r\n\x1a\nfake")
+    if mtl:
+        write(folder / "tex" / "look.mtl", "newmtl skin\nKd 0.8 0.5 0.4\nmap_Kd skin.png\nmap_Bump missing_bump.png\n")
+    return write(folder / "neutral.obj", "mtllib tex/look.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+                                         "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl skin\nf 1/1 2/2 3/3 4/4\n")
+
+
+def test_mtllib_and_textures_are_copied_beside_the_output(tmp_path):
+    neutral = tiny_obj_with_material(tmp_path / "src")
+    rig = bc.read_blendshapes(neutral)
+    assert rig.materials[0].base_color == (0.8, 0.5, 0.4, 1.0)
+    assert rig.materials[0].texture_path == tmp_path / "src" / "tex" / "skin.png"
+    rig = rig.with_targets(["up"], rig.neutral[None] + [0, 0, 1])
+    with pytest.warns(RigFormatWarning, match="texture missing_bump.png does not exist; its line map_Bump is left out"):
+        bc.write_blendshapes(tmp_path / "out", rig)
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["look.mtl", "neutral.obj", "skin.png", "up.obj"]
+    assert "mtllib look.mtl" in (out / "up.obj").read_text().splitlines()
+    assert (out / "look.mtl").read_text().splitlines() == ["newmtl skin", "Kd 0.8 0.5 0.4", "map_Kd skin.png"]
+    back = bc.read_blendshapes(out)  # the copied material resolves from the new folder
+    assert back.materials[0].texture_path == out / "skin.png" and back.materials[0].texture_path.is_file()
+
+
+def test_rig_without_template_writes_its_uvs_and_materials(tmp_path):
+    rig = bc.read_blendshapes(tiny_obj_with_material(tmp_path / "src"))
+    bare = BlendshapeSet(rig.neutral, rig.face_counts, rig.face_indices, ["up"], rig.neutral[None] + [0, 0, 1],
+                         uvs=rig.uvs, uv_indices=rig.uv_indices, materials=rig.materials, face_materials=rig.face_materials)
+    bc.write_blendshapes(tmp_path / "out", bare)
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == ["materials.mtl", "neutral.obj", "skin.png", "up.obj"]
+    back = bc.read_blendshapes(out)
+    np.testing.assert_array_equal(back.corner_uvs(), rig.corner_uvs())
+    assert back.materials[0].name == "skin" and back.materials[0].texture_path == out / "skin.png"
+    np.testing.assert_array_equal(back["up"], bare["up"])
+
+
+def test_missing_texture_file_is_left_out_with_a_warning(tmp_path):
+    rig = bc.read_blendshapes(tiny_obj_with_material(tmp_path / "src", texture=False))
+    with pytest.warns(RigFormatWarning) as caught:
+        bc.write_blendshapes(tmp_path / "out", rig.with_targets([], np.zeros((0, 4, 3))))
+    assert len(caught) == 2 and all("does not exist" in str(w.message) for w in caught)
+    assert (tmp_path / "out" / "look.mtl").read_text().splitlines() == ["newmtl skin", "Kd 0.8 0.5 0.4"]
+
+
+def test_single_obj_keeps_its_mtllib_working(tmp_path):
+    neutral = tiny_obj_with_material(tmp_path / "src")
+    rig = bc.read_blendshapes(neutral)
+    (tmp_path / "elsewhere").mkdir()
+    bc.write_blendshapes(tmp_path / "elsewhere" / "copy.obj", rig)
+    assert "mtllib ../src/tex/look.mtl" in (tmp_path / "elsewhere" / "copy.obj").read_text().splitlines()
+    # the link leads out of the new file's folder: blendcore reads it when allowed (Blender always does)
+    back = bc.read_blendshapes(tmp_path / "elsewhere" / "copy.obj", allow_outside_files=True)
+    assert back.materials[0].texture_path.resolve() == (tmp_path / "src" / "tex" / "skin.png").resolve()
+    (tmp_path / "src" / "tex" / "look.mtl").unlink()
+    with pytest.warns(RigFormatWarning, match="mtllib tex/look.mtl does not exist; the line is left out"):
+        bc.write_blendshapes(tmp_path / "elsewhere" / "copy.obj", rig)
+    assert "mtllib" not in (tmp_path / "elsewhere" / "copy.obj").read_text()
+
+
+@pytest.mark.parametrize("where", ["../secret.mtl", "ABSOLUTE"])
+def test_mtl_and_textures_outside_the_folder_are_not_read(tmp_path, where):
+    (tmp_path / "secret.mtl").write_text("newmtl skin\nKd 1 0 0\nmap_Kd ../../etc/passwd\n")
+    name = str(tmp_path / "secret.mtl") if where == "ABSOLUTE" else where
+    src = tmp_path / "src"
+    src.mkdir()
+    obj = write(src / "neutral.obj", f"mtllib {name}\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl skin\nf 1 2 3\n")
+    with pytest.warns(RigFormatWarning, match=f"mtllib {re.escape(name)} leads out of the OBJ's folder"):
+        rig = bc.read_blendshapes(obj)
+    assert rig.materials[0].name == "skin" and rig.materials[0].base_color is None  # the name only
+    with pytest.warns(RigFormatWarning, match="leads out of the OBJ's folder") as caught:
+        bc.write_blendshapes(tmp_path / "out", rig)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["neutral.obj"]  # nothing copied
+    assert "mtllib" not in (tmp_path / "out" / "neutral.obj").read_text() and len(caught) == 1
+    # allowed when asked for: the .mtl is read, texture path and all
+    rig = bc.read_blendshapes(obj, allow_outside_files=True)
+    assert rig.materials[0].base_color == (1.0, 0.0, 0.0, 1.0)
+    assert rig.materials[0].texture_path.resolve() == (tmp_path / "../../etc/passwd").resolve()
