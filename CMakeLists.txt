@@ -73,6 +73,12 @@ add_library(blendcore
   cpp/src/methods/example_based_cloning.cpp
   # correspondence/: the automatic fit of a reference onto a source of any topology
   cpp/src/correspondence/correspondence.cpp
+  cpp/src/correspondence/surface_matching.cpp
+  cpp/src/correspondence/similarity_alignment.cpp
+  cpp/src/correspondence/deformation_graph.cpp
+  cpp/src/correspondence/vertex_fit.cpp
+  cpp/src/correspondence/coverage.cpp
+  cpp/src/correspondence/fit.cpp
 )
 add_library(blendcore::blendcore ALIAS blendcore)
 target_compile_features(blendcore PUBLIC cxx_std_17)

@@ -4,9 +4,11 @@
 #include <pybind11/stl.h>
 
 #include <blendcore/correspondence/correspondence.hpp>
+#include <blendcore/correspondence/fit.hpp>
 #include <blendcore/io/validation.hpp>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -93,6 +95,48 @@ Similarity as_similarity(double scale, const py::handle& rotation, const py::han
   return s;
 }
 
+std::vector<int> as_landmarks(const py::object& obj, const char* name) {
+  if (obj.is_none()) return {};
+  py::array a = py::array::ensure(obj);
+  if (!a || a.ndim() != 1 || (a.size() > 0 && std::string("iu").find(a.dtype().kind()) == std::string::npos)) {
+    throw std::invalid_argument(std::string(name) + " must be a 1-D list of integer vertex indices");
+  }
+  if (a.size() == 0) return {};
+  return as_int_vector(a, name);
+}
+
+py::dict report_to_python(const FitReport& r) {
+  py::dict d;
+  d["residual_median"] = r.residual_median;
+  d["residual_p95"] = r.residual_p95;
+  d["covered_fraction"] = r.covered_fraction;
+  d["flipped_triangles"] = r.flipped_triangles;
+  d["seconds"] = r.seconds;
+  d["iterations"] = r.iterations;
+  d["alignment_score"] = r.alignment_score;
+  d["matched_fraction"] = r.matched_fraction;
+  d["scale"] = r.scale;
+  d["reference_edge_length"] = r.reference_edge_length;
+  d["accepted"] = r.accepted;
+  d["quality"] = r.quality;
+  py::list components, fitted, left;
+  for (size_t k = 0; k < r.components.size(); ++k) {
+    const auto& c = r.components[k];
+    py::dict e;
+    e["index"] = k;
+    e["vertex_count"] = c.vertex_count;
+    e["face_count"] = c.face_count;
+    e["covered_fraction"] = c.covered_fraction;
+    e["fitted"] = c.fitted;
+    components.append(e);
+    (c.fitted ? fitted : left).append(k);
+  }
+  d["components"] = components;
+  d["fitted_components"] = fitted;
+  d["left_components"] = left;
+  return d;
+}
+
 }  // namespace
 
 void bind_correspondence(py::module_& m) {
@@ -169,6 +213,82 @@ void bind_correspondence(py::module_& m) {
           py::arg("X"),
           "sample(X) -> (n, 3) or (k, n, 3): reference-vertex data (n_r, 3) or (k, n_r, 3) at the "
           "source vertices' points.");
+
+  const FitOptions defaults;
+  m.def(
+      "fit_correspondence",
+      [](const py::handle& source_V, const py::handle& source_F, const py::handle& reference_V,
+         const py::handle& reference_F, const py::object& source_landmarks,
+         const py::object& reference_landmarks, int node_count, std::vector<double> graph_smoothness,
+         double rigidity_ratio, int graph_iterations, std::vector<double> vertex_stiffness,
+         int vertex_iterations, double point_to_point, double min_normal_cosine,
+         double landmark_weight, bool match_rims, double rim_weight, double reverse_share, int reverse_samples,
+         double coverage_factor, double min_coverage_distance, bool force,
+         double max_alignment_score, double min_matched_fraction, double max_residual_p95,
+         int threads) {
+        const VerticesView s = as_vertices(source_V, "source_V");
+        const RowMatrixXi sf = as_faces(source_F, "source_F");
+        const VerticesView r = as_vertices(reference_V, "reference_V");
+        const RowMatrixXi rf = as_faces(reference_F, "reference_F");
+        const std::vector<int> sl = as_landmarks(source_landmarks, "source_landmarks");
+        const std::vector<int> rl = as_landmarks(reference_landmarks, "reference_landmarks");
+        if (source_landmarks.is_none() != reference_landmarks.is_none()) {
+          throw std::invalid_argument(
+              "source_landmarks and reference_landmarks must be given together (one is None)");
+        }
+        if (threads < 0) throw std::invalid_argument("threads must be >= 0 (0: all cores)");
+        FitOptions o;
+        o.node_count = node_count;
+        o.graph_smoothness = std::move(graph_smoothness);
+        o.rigidity_ratio = rigidity_ratio;
+        o.graph_iterations = graph_iterations;
+        o.vertex_stiffness = std::move(vertex_stiffness);
+        o.vertex_iterations = vertex_iterations;
+        o.point_to_point = point_to_point;
+        o.min_normal_cosine = min_normal_cosine;
+        o.landmark_weight = landmark_weight;
+        o.match_rims = match_rims;
+        o.rim_weight = rim_weight;
+        o.reverse_share = reverse_share;
+        o.reverse_samples = reverse_samples;
+        o.coverage_factor = coverage_factor;
+        o.min_coverage_distance = min_coverage_distance;
+        o.force = force;
+        o.max_alignment_score = max_alignment_score;
+        o.min_matched_fraction = min_matched_fraction;
+        o.max_residual_p95 = max_residual_p95;
+        o.threads = threads;
+        FitReport report;
+        std::unique_ptr<Correspondence> c;
+        {
+          py::gil_scoped_release release;
+          c = std::make_unique<Correspondence>(
+              fit_correspondence(s.map, sf, r.map, rf, sl, rl, o, &report));
+        }
+        return py::make_tuple(py::cast(std::move(c)), report_to_python(report));
+      },
+      py::arg("source_V"), py::arg("source_F"), py::arg("reference_V"), py::arg("reference_F"),
+      py::arg("source_landmarks") = py::none(), py::arg("reference_landmarks") = py::none(),
+      py::arg("node_count") = defaults.node_count,
+      py::arg("graph_smoothness") = defaults.graph_smoothness,
+      py::arg("rigidity_ratio") = defaults.rigidity_ratio,
+      py::arg("graph_iterations") = defaults.graph_iterations,
+      py::arg("vertex_stiffness") = defaults.vertex_stiffness,
+      py::arg("vertex_iterations") = defaults.vertex_iterations,
+      py::arg("point_to_point") = defaults.point_to_point,
+      py::arg("min_normal_cosine") = defaults.min_normal_cosine,
+      py::arg("landmark_weight") = defaults.landmark_weight,
+      py::arg("match_rims") = defaults.match_rims,
+      py::arg("rim_weight") = defaults.rim_weight,
+      py::arg("reverse_share") = defaults.reverse_share,
+      py::arg("reverse_samples") = defaults.reverse_samples,
+      py::arg("coverage_factor") = defaults.coverage_factor,
+      py::arg("min_coverage_distance") = defaults.min_coverage_distance,
+      py::arg("force") = defaults.force,
+      py::arg("max_alignment_score") = defaults.max_alignment_score,
+      py::arg("min_matched_fraction") = defaults.min_matched_fraction,
+      py::arg("max_residual_p95") = defaults.max_residual_p95, py::arg("threads") = defaults.threads,
+      "fit_correspondence(...) -> (Correspondence, report dict): see blendcore.fit_correspondence.");
 }
 
 }  // namespace blendcore::python

@@ -92,6 +92,6 @@ __all__ += [
 
 # Dense correspondence between meshes of any topology (correspondence.py over the C++
 # correspondence/ subsystem): the result type, its .npz files and the automatic fit.
-from .correspondence import Correspondence, load_correspondence
+from .correspondence import Correspondence, fit_correspondence, load_correspondence
 
-__all__ += ["Correspondence", "load_correspondence"]
+__all__ += ["Correspondence", "fit_correspondence", "load_correspondence"]

@@ -139,3 +139,41 @@ def load_correspondence(path: PathLike) -> Correspondence:
                               fields["fitted_reference"], fields["reference_faces"], report=report)
     except ValueError as e:
         raise ValueError(f"{path}: {e}") from None
+
+
+def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference_F: Any,
+                       source_landmarks: Any = None, reference_landmarks: Any = None,
+                       **options: Any) -> Correspondence:
+    """Fit the reference neutral (reference_V (n_r, 3), reference_F (m_r, 3)) onto a source mesh
+    of any topology, pose and units (source_V (n, 3), source_F (m, 3)); no input beyond the two
+    meshes is needed.
+
+    Stages (C++, the GIL released; see cpp/include/blendcore/correspondence/fit.hpp): a
+    similarity (scale, rotation, translation) from principal axes with every sign choice, each
+    refined by a scaled trimmed ICP; an embedded deformation graph (Sumner et al. 2007), then a
+    per-vertex fit (Amberg et al. 2007), stiffness annealed, with robust matching (Welsch
+    weights, normal and boundary rejection); every source vertex projected onto the fitted
+    reference.
+
+    ``source_landmarks`` / ``reference_landmarks``: optional equal-length integer lists of
+    vertex indices, pair k = (source_landmarks[k], reference_landmarks[k]), used as soft
+    constraints (and, from 3 pairs, for the initial similarity). ``**options``: the fields of
+    the C++ FitOptions (node_count, graph_smoothness, rigidity_ratio, graph_iterations,
+    vertex_stiffness, vertex_iterations, point_to_point, min_normal_cosine, landmark_weight,
+    coverage_factor, min_coverage_distance, force, max_alignment_score,
+    min_matched_fraction, max_residual_p95, threads).
+
+    Returns a :class:`Correspondence` whose ``report`` holds residual_median and residual_p95
+    (source units), covered_fraction, flipped_triangles, seconds, iterations, alignment_score,
+    matched_fraction, scale, the source's ``components`` (vertex_count, covered_fraction,
+    fitted) with ``fitted_components`` / ``left_components`` (indices, largest component
+    first: eyeballs, teeth… are usually left), and ``quality`` (the figures in words).
+
+    Raises ValueError for bad arrays or landmarks (naming them) and for a source the reference
+    cannot be fitted onto (not face-like, a sphere, a plane, most of it missing), with the
+    fit-quality figures, unless ``force=True``. The result is bit-identical across runs and
+    thread counts.
+    """
+    core, report = _core.fit_correspondence(source_V, source_F, reference_V, reference_F,
+                                            source_landmarks, reference_landmarks, **options)
+    return Correspondence._from_core(core, report)

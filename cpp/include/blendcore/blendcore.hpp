@@ -41,3 +41,9 @@
 #include "blendcore/methods/expression_cloning.hpp"
 
 #include "blendcore/correspondence/correspondence.hpp"
+#include "blendcore/correspondence/coverage.hpp"
+#include "blendcore/correspondence/deformation_graph.hpp"
+#include "blendcore/correspondence/fit.hpp"
+#include "blendcore/correspondence/similarity_alignment.hpp"
+#include "blendcore/correspondence/surface_matching.hpp"
+#include "blendcore/correspondence/vertex_fit.hpp"

@@ -1,0 +1,119 @@
+// blendcore/correspondence/fit.hpp — the automatic dense correspondence: the reference
+// neutral (any topology) fitted onto a source mesh (any other topology, pose and units) with
+// no input beyond the two meshes.
+//
+//   1. similarity_alignment.hpp: scale, rotation and translation, from the principal axes with
+//      every proper sign/permutation choice, each refined by a scaled trimmed ICP (or from
+//      landmark pairs when given);
+//   2. deformation_graph.hpp: a coarse non-rigid fit, an embedded deformation graph of a few
+//      hundred nodes (Sumner et al. 2007), stiffness annealed from high to low;
+//   3. vertex_fit.hpp: a per-vertex fit with a displacement membrane, stiffness annealed
+//      (Amberg et al. 2007);
+//   both with robust matching (surface_matching.hpp: closest points onto the source, Welsch
+//   weights, normal and boundary rejection; Li et al. 2008's point-to-plane/point-to-point mix);
+//   4. coverage.hpp: every source vertex projected onto the fitted reference.
+// All work is done in the reference's frame (the source mapped by the inverse similarity),
+// so the fit is equivariant under rotating, scaling and moving the source, and every length
+// option is relative to the reference's mean edge length h.
+//
+// Bad input. Wrong shapes, non-finite values, indices out of range, a reference with
+// degenerate triangles, and landmark lists of different lengths, out of range or repeated
+// throw std::invalid_argument naming the argument. A source the reference cannot be fitted
+// onto (not face-like, a sphere, a plane, most of the face missing) throws
+// std::invalid_argument that says so and gives the fit-quality figures, unless
+// FitOptions::force. Degenerate triangles, non-manifold edges and extra components of the
+// source are allowed (extra components the reference does not reach are left uncovered and
+// listed in the report).
+//
+// Deterministic: the result is bit-identical across runs and thread counts (threads only
+// split the closest-point queries, each written to its own slot).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "blendcore/correspondence/correspondence.hpp"
+#include "blendcore/types.hpp"
+
+namespace blendcore {
+
+struct FitOptions {
+  /// Deformation graph nodes (farthest-point samples of the reference).
+  int node_count = 300;
+  /// Graph stage: smoothness weights per level (Sumner's E_reg, relative to the data term)
+  /// and ICP steps per level; the rigidity weight is rigidity_ratio · smoothness.
+  std::vector<double> graph_smoothness = {20.0, 5.0, 1.0, 0.25};
+  double rigidity_ratio = 0.1;
+  int graph_iterations = 4;
+  /// Vertex stage: membrane stiffness per level (relative to the data term) and steps per level.
+  std::vector<double> vertex_stiffness = {10.0, 3.0, 1.0};
+  int vertex_iterations = 3;
+  /// Share of point-to-point in the data term (the rest is point-to-plane).
+  double point_to_point = 0.2;
+  /// Matches whose normals differ by more than acos(min_normal_cosine) are rejected.
+  double min_normal_cosine = 0.5;
+  /// Let the reference's boundary vertices match the source's boundary (rim to rim: a source
+  /// that is a face region too); other matches on a boundary are always rejected.
+  bool match_rims = true;
+  /// Weight of a rim-to-rim match relative to an ordinary one.
+  double rim_weight = 32.0;
+  /// The reverse data term (source → reference matches, symmetric ICP): its share of the
+  /// forward term's weight, and how many source vertices (spread evenly) it samples.
+  double reverse_share = 0.5;
+  int reverse_samples = 8000;
+  /// Soft landmark weight (relative to the data term).
+  double landmark_weight = 1.0;
+  /// A source vertex is covered when within coverage_factor · residual p95 (and at least
+  /// min_coverage_distance · h) of the fitted reference.
+  double coverage_factor = 4.0;
+  double min_coverage_distance = 0.5;
+  /// Accept a poor fit instead of throwing.
+  bool force = false;
+  /// Quality gates (see FitReport): the fit is refused when alignment_score exceeds
+  /// max_alignment_score, matched_fraction is below min_matched_fraction, or residual_p95
+  /// exceeds max_residual_p95 · h.
+  double max_alignment_score = 0.02;
+  double min_matched_fraction = 0.5;
+  double max_residual_p95 = 1.0;
+  /// Threads for the closest-point queries (0: all cores). The result does not depend on it.
+  int threads = 0;
+};
+
+/// One connected component of the source and how much of it the reference covers.
+struct SourceComponent {
+  Index vertex_count = 0;
+  Index face_count = 0;
+  double covered_fraction = 0.0;
+  bool fitted = false;  ///< covered_fraction ≥ 0.5: the reference was fitted onto it
+};
+
+struct FitReport {
+  double residual_median = 0.0;   ///< source units: fitted reference vertices to the source surface
+  double residual_p95 = 0.0;      ///< source units
+  double covered_fraction = 0.0;  ///< of the source's vertices
+  Index flipped_triangles = 0;    ///< fitted reference triangles whose normal turned over
+  double seconds = 0.0;
+  int iterations = 0;             ///< ICP steps, all stages
+  double alignment_score = 0.0;   ///< the similarity's truncated residual / reference radius
+  double matched_fraction = 0.0;  ///< reference vertices with a valid match at the end
+  double scale = 1.0;             ///< the similarity's scale (source units per reference unit)
+  double reference_edge_length = 0.0;  ///< h, mean edge length of the reference (its units)
+  std::vector<SourceComponent> components;  ///< largest first
+  bool accepted = true;           ///< false only with force, when a quality gate failed
+  std::string quality;            ///< the figures in words
+};
+
+/// The fit. source_V (n by 3) / source_F (m by 3); reference_V (n_r by 3) / reference_F
+/// (m_r by 3); landmarks: equal-length lists of vertex indices, source_landmarks[k] ↔
+/// reference_landmarks[k] (may be empty). report may be null.
+Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& source_F,
+                                  const VerticesRef& reference_V, const FacesRef& reference_F,
+                                  const std::vector<int>& source_landmarks,
+                                  const std::vector<int>& reference_landmarks,
+                                  const FitOptions& options = FitOptions(), FitReport* report = nullptr);
+
+/// The connected components of a mesh (through shared vertices): a label per vertex (vertices
+/// in no face get their own component), components numbered largest first (ties: lowest vertex).
+std::vector<int> connected_components(const FacesRef& F, Index vertex_count, Index* component_count);
+
+}  // namespace blendcore

@@ -1,0 +1,393 @@
+// fit_correspondence: the stages of the automatic correspondence in order (see fit.hpp).
+#include "blendcore/correspondence/fit.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+#include "blendcore/correspondence/coverage.hpp"
+#include "blendcore/correspondence/deformation_graph.hpp"
+#include "blendcore/correspondence/similarity_alignment.hpp"
+#include "blendcore/correspondence/surface_matching.hpp"
+#include "blendcore/correspondence/vertex_fit.hpp"
+#include "blendcore/io/validation.hpp"
+
+namespace blendcore {
+namespace {
+
+double mean_edge_length(const VerticesRef& V, const FacesRef& F) {
+  double total = 0.0;
+  for (Index f = 0; f < F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) total += (V.row(F(f, k)) - V.row(F(f, (k + 1) % 3))).norm();
+  }
+  return total / static_cast<double>(3 * F.rows());
+}
+
+void validate_landmarks(const std::vector<int>& source, const std::vector<int>& reference,
+                        Index source_count, Index reference_count) {
+  if (source.size() != reference.size()) {
+    throw std::invalid_argument("source_landmarks and reference_landmarks must have the same length, got " +
+                                std::to_string(source.size()) + " and " + std::to_string(reference.size()));
+  }
+  auto check = [](const std::vector<int>& list, Index count, const char* name) {
+    std::vector<int> sorted = list;
+    for (size_t k = 0; k < list.size(); ++k) {
+      if (list[k] < 0 || list[k] >= count) {
+        throw std::invalid_argument(std::string(name) + "[" + std::to_string(k) + "] = " +
+                                    std::to_string(list[k]) + " is out of range [0, " +
+                                    std::to_string(count) + ")");
+      }
+    }
+    std::sort(sorted.begin(), sorted.end());
+    const auto repeat = std::adjacent_find(sorted.begin(), sorted.end());
+    if (repeat != sorted.end()) {
+      throw std::invalid_argument(std::string(name) + " repeats vertex " + std::to_string(*repeat));
+    }
+  };
+  check(source, source_count, "source_landmarks");
+  check(reference, reference_count, "reference_landmarks");
+}
+
+/// Data targets for the current positions X (normals N): a mix of the closest point and its
+/// tangent-plane projection, x − [β (x − q) + (1 − β) n nᵀ (x − q)].
+void make_targets(const Vertices& X, const std::vector<SurfaceMatch>& matches, double point_share,
+                  Vertices& targets) {
+  targets.resize(X.rows(), 3);
+  for (Index i = 0; i < X.rows(); ++i) {
+    const auto& m = matches[static_cast<size_t>(i)];
+    const Eigen::Vector3d x = X.row(i).transpose();
+    const Eigen::Vector3d d = x - m.point;
+    const Eigen::Vector3d step = point_share * d + (1.0 - point_share) * m.normal * m.normal.dot(d);
+    targets.row(i) = (x - step).transpose();
+  }
+}
+
+/// Rim to rim: a reference boundary vertex may match the source's boundary (a source that is a
+/// face region too has its rim where the reference has its own); every other boundary match
+/// stays rejected.
+void accept_rim_matches(std::vector<SurfaceMatch>& matches, const std::vector<std::uint8_t>& reference_rim) {
+  for (size_t i = 0; i < matches.size(); ++i) {
+    if (reference_rim[i] && matches[i].boundary && matches[i].normal_compatible) matches[i].valid = true;
+  }
+}
+
+/// Rim-to-rim matches count rim_weight times.
+void weight_rim_matches(const std::vector<SurfaceMatch>& matches, double rim_weight, std::vector<double>& w) {
+  for (size_t i = 0; i < matches.size(); ++i) {
+    if (matches[i].boundary) w[i] *= rim_weight;
+  }
+}
+
+/// The reverse data term, source → reference (symmetric matching): every sampled source
+/// point p is matched to its closest point q on the current reference X (triangle corners
+/// v_k, barycentric b_k), normal-compatible and not on X's boundary unless p itself is on the
+/// source's boundary (rim to rim). Each corner v_k is given the target x_k + (p − q) with
+/// weight ω b_k; the targets are merged into the per-vertex forward targets (a weighted mean,
+/// the same least-squares problem), so the systems' patterns do not change.
+void add_reverse_targets(const Vertices& X, const FacesRef& reference_F, const Vertices& S,
+                         const Vertices& source_normals, const std::vector<Index>& samples,
+                         const std::vector<std::uint8_t>& source_rim, double cosine, double share,
+                         double rim_weight,
+                         double min_sigma, int threads, Vertices& targets, std::vector<double>& weights) {
+  if (samples.empty() || !(share > 0.0)) return;
+  const MatchSurface reference(X, reference_F);
+  Vertices P(static_cast<Index>(samples.size()), 3), N(static_cast<Index>(samples.size()), 3);
+  for (size_t k = 0; k < samples.size(); ++k) {
+    P.row(static_cast<Index>(k)) = S.row(samples[k]);
+    N.row(static_cast<Index>(k)) = source_normals.row(samples[k]);
+  }
+  std::vector<SurfaceMatch> matches = reference.match_all(P, N, cosine, threads);
+  for (size_t k = 0; k < matches.size(); ++k) {
+    auto& m = matches[k];
+    m.valid = m.normal_compatible && (!m.boundary || source_rim[static_cast<size_t>(samples[k])]);
+  }
+  std::vector<double> w = robust_weights(matches, 2.0, min_sigma, 3.0);
+  for (size_t k = 0; k < matches.size(); ++k) {
+    if (matches[k].boundary) w[k] *= rim_weight;
+  }
+  double forward_total = 0.0, reverse_total = 0.0;
+  for (double x : weights) forward_total += x;
+  for (double x : w) reverse_total += x;
+  if (!(reverse_total > 0.0)) return;
+  // the reverse term carries `share` of the forward term's total weight
+  const double scale = share * (forward_total > 0.0 ? forward_total : 1.0) / reverse_total;
+  Vertices sum = targets;
+  for (Index i = 0; i < sum.rows(); ++i) sum.row(i) *= weights[static_cast<size_t>(i)];
+  std::vector<double> total = weights;
+  for (size_t k = 0; k < matches.size(); ++k) {
+    if (!(w[k] > 0.0)) continue;
+    const auto& m = matches[k];
+    const Eigen::RowVector3d offset = (P.row(static_cast<Index>(k)) - m.point.transpose());
+    for (int c = 0; c < 3; ++c) {
+      const int v = reference_F(m.face, c);
+      const double omega = scale * w[k] * m.barycentric(c);
+      if (!(omega > 0.0)) continue;
+      sum.row(v) += omega * (X.row(v) + offset);
+      total[static_cast<size_t>(v)] += omega;
+    }
+  }
+  for (Index i = 0; i < sum.rows(); ++i) {
+    if (total[static_cast<size_t>(i)] > 0.0) targets.row(i) = sum.row(i) / total[static_cast<size_t>(i)];
+  }
+  weights = std::move(total);
+}
+
+double quantile(std::vector<double> values, double q) {
+  if (values.empty()) return 0.0;
+  const size_t k = std::min(values.size() - 1, static_cast<size_t>(q * static_cast<double>(values.size())));
+  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
+  return values[k];
+}
+
+}  // namespace
+
+std::vector<int> connected_components(const FacesRef& F, Index vertex_count, Index* component_count) {
+  std::vector<int> parent(static_cast<size_t>(vertex_count));
+  std::iota(parent.begin(), parent.end(), 0);
+  auto find = [&](int v) {
+    while (parent[static_cast<size_t>(v)] != v) {
+      parent[static_cast<size_t>(v)] = parent[static_cast<size_t>(parent[static_cast<size_t>(v)])];
+      v = parent[static_cast<size_t>(v)];
+    }
+    return v;
+  };
+  for (Index f = 0; f < F.rows(); ++f) {
+    for (int k = 1; k < 3; ++k) {
+      const int a = find(F(f, 0)), b = find(F(f, k));
+      if (a != b) parent[static_cast<size_t>(std::max(a, b))] = std::min(a, b);
+    }
+  }
+  std::vector<int> root(static_cast<size_t>(vertex_count));
+  std::vector<Index> size(static_cast<size_t>(vertex_count), 0);
+  for (Index v = 0; v < vertex_count; ++v) {
+    root[static_cast<size_t>(v)] = find(static_cast<int>(v));
+    ++size[static_cast<size_t>(root[static_cast<size_t>(v)])];
+  }
+  std::vector<int> roots;
+  for (Index v = 0; v < vertex_count; ++v) {
+    if (root[static_cast<size_t>(v)] == v) roots.push_back(static_cast<int>(v));
+  }
+  std::stable_sort(roots.begin(), roots.end(), [&](int a, int b) {
+    return size[static_cast<size_t>(a)] > size[static_cast<size_t>(b)];
+  });
+  std::vector<int> number(static_cast<size_t>(vertex_count), -1);
+  for (size_t k = 0; k < roots.size(); ++k) number[static_cast<size_t>(roots[k])] = static_cast<int>(k);
+  std::vector<int> label(static_cast<size_t>(vertex_count));
+  for (Index v = 0; v < vertex_count; ++v) label[static_cast<size_t>(v)] = number[static_cast<size_t>(root[static_cast<size_t>(v)])];
+  if (component_count) *component_count = static_cast<Index>(roots.size());
+  return label;
+}
+
+Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& source_F,
+                                  const VerticesRef& reference_V, const FacesRef& reference_F,
+                                  const std::vector<int>& source_landmarks,
+                                  const std::vector<int>& reference_landmarks,
+                                  const FitOptions& options, FitReport* report) {
+  const auto start = std::chrono::steady_clock::now();
+  validate_vertices(source_V, "source_V");
+  validate_faces(source_F, source_V.rows(), "source_F");
+  validate_mesh(reference_V, reference_F, "reference_V", "reference_F");
+  validate_landmarks(source_landmarks, reference_landmarks, source_V.rows(), reference_V.rows());
+  if (options.node_count < 4) throw std::invalid_argument("node_count must be >= 4");
+  if (options.graph_smoothness.empty() || options.vertex_stiffness.empty()) {
+    throw std::invalid_argument("graph_smoothness and vertex_stiffness must not be empty");
+  }
+  for (double v : options.graph_smoothness) {
+    if (!(v > 0.0) || !std::isfinite(v)) throw std::invalid_argument("graph_smoothness must be finite and > 0");
+  }
+  for (double v : options.vertex_stiffness) {
+    if (!(v > 0.0) || !std::isfinite(v)) throw std::invalid_argument("vertex_stiffness must be finite and > 0");
+  }
+  if (options.graph_iterations < 0 || options.vertex_iterations < 0) {
+    throw std::invalid_argument("graph_iterations and vertex_iterations must be >= 0");
+  }
+  if (!(options.point_to_point >= 0.0 && options.point_to_point <= 1.0)) {
+    throw std::invalid_argument("point_to_point must be in [0, 1]");
+  }
+  if (!(options.min_normal_cosine >= -1.0 && options.min_normal_cosine <= 1.0)) {
+    throw std::invalid_argument("min_normal_cosine must be in [-1, 1]");
+  }
+  if (!(options.landmark_weight >= 0.0) || !std::isfinite(options.landmark_weight)) {
+    throw std::invalid_argument("landmark_weight must be finite and >= 0");
+  }
+  if (!(options.coverage_factor > 0.0) || !(options.min_coverage_distance >= 0.0)) {
+    throw std::invalid_argument("coverage_factor must be > 0 and min_coverage_distance >= 0");
+  }
+  const int threads = options.threads;
+  FitReport local;
+  FitReport& r = report ? *report : local;
+  r = FitReport();
+
+  const MatchSurface source(source_V, source_F);
+  MeshMoments source_moments;
+  try {
+    source_moments = mesh_moments(source_V, source_F);
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument("source_F: the source has zero area; nothing to fit onto");
+  }
+  const double h = mean_edge_length(reference_V, reference_F);
+  r.reference_edge_length = h;
+
+  // 1. Similarity.
+  AlignmentOptions align;
+  align.threads = threads;
+  Similarity initial;
+  const bool use_landmarks = source_landmarks.size() >= 3;
+  if (use_landmarks) {
+    RowMatrixXd from(static_cast<Index>(reference_landmarks.size()), 3), to(from.rows(), 3);
+    for (size_t k = 0; k < reference_landmarks.size(); ++k) {
+      from.row(static_cast<Index>(k)) = reference_V.row(reference_landmarks[k]);
+      to.row(static_cast<Index>(k)) = source_V.row(source_landmarks[k]);
+    }
+    try {
+      initial = similarity_from_points(from, to);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("source_landmarks / reference_landmarks: ") + e.what());
+    }
+  }
+  const AlignmentResult aligned =
+      align_similarity(reference_V, reference_F, source, source_moments, align, use_landmarks ? &initial : nullptr);
+  const Similarity& sim = aligned.similarity;
+  const bool debug = std::getenv("BLENDCORE_FIT_DEBUG") != nullptr;
+  auto lap = [&](const char* what) {
+    if (debug) std::fprintf(stderr, "[fit] %s %.3f s\n", what, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+  };
+  lap("similarity");
+  if (debug) std::fprintf(stderr, "[fit] scale %g score %g matched %g\n", sim.scale, aligned.score, aligned.matched_fraction);
+  r.iterations += aligned.iterations;
+  r.alignment_score = aligned.score;
+  r.scale = sim.scale;
+
+  // Everything below in the reference frame.
+  const Vertices S = sim.to_reference(source_V);
+  const MatchSurface target(S, source_F);
+  std::vector<int> lm_ref = reference_landmarks;
+  Vertices lm_pos(static_cast<Index>(source_landmarks.size()), 3);
+  for (size_t k = 0; k < source_landmarks.size(); ++k) lm_pos.row(static_cast<Index>(k)) = S.row(source_landmarks[k]);
+
+  const std::vector<std::uint8_t> rim = boundary_vertex_flags(reference_F, reference_V.rows());
+  const std::vector<std::uint8_t> source_rim = boundary_vertex_flags(source_F, source_V.rows());
+  std::vector<Index> source_samples;
+  {
+    const Index n = source_V.rows();
+    const Index k = std::min<Index>(n, std::max(options.reverse_samples, 0));
+    for (Index i = 0; i < k; ++i) source_samples.push_back((i * n) / k);
+  }
+  // 2. Deformation graph.
+  const double cosine = options.min_normal_cosine;
+  std::vector<SurfaceMatch> matches;
+  Vertices targets;
+  Vertices X = reference_V;
+  {
+    DeformationGraphSolver graph(build_deformation_graph(reference_V, reference_F, options.node_count), reference_V);
+    for (size_t level = 0; level < options.graph_smoothness.size(); ++level) {
+      const double smooth = options.graph_smoothness[level];
+      // Welsch scale: generous at first, tighter as the fit settles.
+      const double sigma_factor = level == 0 ? 3.0 : 2.0;
+      for (int it = 0; it < options.graph_iterations; ++it, ++r.iterations) {
+        const Vertices N = vertex_normals(X, reference_F);
+        matches = target.match_all(X, N, level == 0 && it == 0 ? std::min(cosine, 0.0) : cosine, threads);
+        if (options.match_rims) accept_rim_matches(matches, rim);
+        std::vector<double> w = robust_weights(matches, sigma_factor, 0.25 * h, 3.0);
+        weight_rim_matches(matches, options.rim_weight, w);
+        make_targets(X, matches, options.point_to_point, targets);
+        add_reverse_targets(X, reference_F, S, target.normals(), source_samples, source_rim, cosine,
+                            options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w);
+        graph.step(targets, w, smooth, options.rigidity_ratio * smooth, lm_ref, lm_pos, options.landmark_weight);
+        X = graph.deformed();
+      }
+    }
+  }
+  lap("graph");
+  if (std::getenv("BLENDCORE_FIT_STOP") && std::string(std::getenv("BLENDCORE_FIT_STOP")) == "rigid") X = reference_V;
+  // 3. Vertex level.
+  {
+    VertexFitSolver fine(X, reference_F);
+    for (double stiffness : options.vertex_stiffness) {
+      for (int it = 0; it < options.vertex_iterations; ++it, ++r.iterations) {
+        const Vertices N = vertex_normals(X, reference_F);
+        matches = target.match_all(X, N, cosine, threads);
+        if (options.match_rims) accept_rim_matches(matches, rim);
+        std::vector<double> w = robust_weights(matches, 2.0, 0.1 * h, 3.0);
+        weight_rim_matches(matches, options.rim_weight, w);
+        make_targets(X, matches, options.point_to_point, targets);
+        add_reverse_targets(X, reference_F, S, target.normals(), source_samples, source_rim, cosine,
+                            options.reverse_share, options.rim_weight, 1.0 * h, threads, targets, w);
+        X = fine.step(targets, w, stiffness, lm_ref, lm_pos, options.landmark_weight);
+      }
+    }
+  }
+  lap("vertex");
+  // Residuals of the final fit.
+  const Vertices XN = vertex_normals(X, reference_F);
+  matches = target.match_all(X, XN, cosine, threads);
+  std::vector<double> residual;
+  for (const auto& m : matches) {
+    if (m.valid) residual.push_back(m.distance);
+  }
+  r.matched_fraction = static_cast<double>(residual.size()) / static_cast<double>(X.rows());
+  const double median = quantile(residual, 0.5);
+  const double p95 = quantile(residual, 0.95);
+  r.residual_median = median * sim.scale;
+  r.residual_p95 = p95 * sim.scale;
+  const Vertices N0 = face_normals(reference_V, reference_F);
+  const Vertices N1 = face_normals(X, reference_F);
+  for (Index f = 0; f < N0.rows(); ++f) r.flipped_triangles += N0.row(f).dot(N1.row(f)) < 0.0 ? 1 : 0;
+
+  // 4. Projection and coverage.
+  CoverageOptions cover;
+  cover.max_distance = std::max(options.coverage_factor * p95, options.min_coverage_distance * h);
+  cover.boundary_distance = std::max(p95, 0.1 * h);
+  cover.min_normal_cosine = cosine;
+  cover.threads = threads;
+  SourceProjection projection = project_onto_fitted(X, reference_F, S, target.normals(), cover);
+  const Index n = source_V.rows();
+  Index covered = 0;
+  for (auto c : projection.covered) covered += c;
+  r.covered_fraction = static_cast<double>(covered) / static_cast<double>(n);
+
+  // Components of the source.
+  Index component_count = 0;
+  const std::vector<int> label = connected_components(source_F, n, &component_count);
+  r.components.assign(static_cast<size_t>(component_count), SourceComponent());
+  for (Index v = 0; v < n; ++v) {
+    auto& c = r.components[static_cast<size_t>(label[static_cast<size_t>(v)])];
+    ++c.vertex_count;
+    c.covered_fraction += projection.covered[static_cast<size_t>(v)];
+  }
+  for (Index f = 0; f < source_F.rows(); ++f) ++r.components[static_cast<size_t>(label[static_cast<size_t>(source_F(f, 0))])].face_count;
+  for (auto& c : r.components) {
+    c.covered_fraction /= static_cast<double>(std::max<Index>(c.vertex_count, 1));
+    c.fitted = c.covered_fraction >= 0.5;
+  }
+
+  // Quality gates.
+  std::ostringstream figures;
+  figures << "alignment score " << aligned.score << " (limit " << options.max_alignment_score
+          << "), reference matched " << 100.0 * r.matched_fraction << " % (at least "
+          << 100.0 * options.min_matched_fraction << " %), residual p95 " << p95 / h
+          << " reference edge lengths (limit " << options.max_residual_p95 << "), median "
+          << median / h << ", source covered " << 100.0 * r.covered_fraction << " %, flipped triangles "
+          << r.flipped_triangles;
+  r.quality = figures.str();
+  const bool poor = !(aligned.score <= options.max_alignment_score) ||
+                    !(r.matched_fraction >= options.min_matched_fraction) ||
+                    !(p95 <= options.max_residual_p95 * h) || covered == 0;
+  r.accepted = !poor;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  if (poor && !options.force) {
+    throw std::invalid_argument(
+        "source_V: the reference could not be fitted onto this source (it does not look like the "
+        "reference's surface, or too little of it is there): " + figures.str() +
+        ". Pass force=True to accept the fit anyway, or give landmarks.");
+  }
+  return Correspondence(std::move(projection.triangles), std::move(projection.barycentric),
+                        std::move(projection.covered), sim, sim.to_source(X), Faces(reference_F));
+}
+
+}  // namespace blendcore

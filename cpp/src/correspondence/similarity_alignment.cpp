@@ -1,0 +1,299 @@
+// The similarity alignment of a reference onto a source (see the header).
+#include "blendcore/correspondence/similarity_alignment.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+namespace blendcore {
+namespace {
+
+constexpr double kScoreCap = 0.1;  // truncation of the ranking residual (fraction of the radius)
+
+/// Reference vertex indices spread evenly over the vertex list (deterministic).
+std::vector<Index> spread_samples(Index n, int count) {
+  std::vector<Index> out;
+  const Index k = std::min<Index>(n, std::max(count, 1));
+  out.reserve(static_cast<size_t>(k));
+  for (Index i = 0; i < k; ++i) out.push_back((i * n) / k);
+  return out;
+}
+
+struct Sampled {
+  Vertices points;   // reference frame
+  Vertices normals;  // reference frame
+};
+
+Sampled sample_reference(const VerticesRef& V, const Vertices& normals, const std::vector<Index>& rows) {
+  Sampled s;
+  s.points.resize(static_cast<Index>(rows.size()), 3);
+  s.normals.resize(static_cast<Index>(rows.size()), 3);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    s.points.row(static_cast<Index>(i)) = V.row(rows[i]);
+    s.normals.row(static_cast<Index>(i)) = normals.row(rows[i]);
+  }
+  return s;
+}
+
+Eigen::Matrix3d skew(const Eigen::Vector3d& w) {
+  Eigen::Matrix3d m;
+  m << 0, -w.z(), w.y(), w.z(), 0, -w.x(), -w.y(), w.x(), 0;
+  return m;
+}
+
+struct Evaluation {
+  double score = 0.0;
+  double median = 0.0;
+  double matched = 0.0;
+};
+
+/// The ranking residual of a similarity on the samples.
+Evaluation evaluate(const Similarity& sim, const Sampled& ref, const MatchSurface& source,
+                    double radius, double min_cosine, int threads) {
+  const Vertices P = sim.to_source(ref.points);
+  const Vertices N = ref.normals * sim.rotation.transpose();
+  const auto matches = source.match_all(P, N, min_cosine, threads);
+  Evaluation e;
+  std::vector<double> valid;
+  double total = 0.0;
+  for (const auto& m : matches) {
+    double r = kScoreCap;
+    if (m.valid) {
+      const double d = m.distance / sim.scale;
+      valid.push_back(d);
+      r = std::min(d / radius, kScoreCap);
+    }
+    total += r;
+  }
+  e.score = total / static_cast<double>(matches.size());
+  e.matched = static_cast<double>(valid.size()) / static_cast<double>(matches.size());
+  if (!valid.empty()) {
+    auto mid = valid.begin() + static_cast<std::ptrdiff_t>(valid.size() / 2);
+    std::nth_element(valid.begin(), mid, valid.end());
+    e.median = *mid;
+  }
+  return e;
+}
+
+/// `iterations` steps of scaled trimmed ICP from `sim`; returns the steps taken.
+int refine(Similarity& sim, const Sampled& ref, const MatchSurface& source, int iterations,
+           double trim, double min_cosine, int threads) {
+  const Index n = ref.points.rows();
+  int steps = 0;
+  for (int it = 0; it < iterations; ++it, ++steps) {
+    const Vertices P = sim.to_source(ref.points);
+    const Vertices N = ref.normals * sim.rotation.transpose();
+    // Early steps accept any orientation that is not opposite; later ones the given cosine.
+    const double cosine = it < iterations / 3 ? std::min(min_cosine, 0.0) : min_cosine;
+    const auto matches = source.match_all(P, N, cosine, threads);
+    std::vector<double> d;
+    for (const auto& m : matches) {
+      if (m.valid) d.push_back(m.distance);
+    }
+    if (d.size() < 7) break;
+    const size_t keep = std::max<size_t>(7, static_cast<size_t>(trim * static_cast<double>(d.size())));
+    std::vector<double> sorted = d;
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(keep - 1), sorted.end());
+    const double threshold = sorted[keep - 1];
+    // Centre of the kept points (conditioning of the rotation/scale about it).
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    int count = 0;
+    for (Index i = 0; i < n; ++i) {
+      const auto& m = matches[static_cast<size_t>(i)];
+      if (m.valid && m.distance <= threshold) {
+        c += P.row(i).transpose();
+        ++count;
+      }
+    }
+    c /= count;
+    // Normal equations of Σ (nᵀ(x + δ − q))² + β |x + δ − q|², δ = σ(x − c) + ω×(x − c) + τ.
+    constexpr double kPointShare = 0.1;
+    Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
+    Eigen::Matrix<double, 7, 1> b = Eigen::Matrix<double, 7, 1>::Zero();
+    double rms = 0.0;
+    for (Index i = 0; i < n; ++i) {
+      const auto& m = matches[static_cast<size_t>(i)];
+      if (!m.valid || m.distance > threshold) continue;
+      const Eigen::Vector3d x = P.row(i).transpose();
+      const Eigen::Vector3d y = x - c;
+      const Eigen::Vector3d r = x - m.point;
+      rms += r.squaredNorm();
+      // δ = J θ with θ = (ω, τ, σ): J = [−[y]×, I, y]
+      Eigen::Matrix<double, 3, 7> J;
+      J.block<3, 3>(0, 0) = -skew(y);
+      J.block<3, 3>(0, 3) = Eigen::Matrix3d::Identity();
+      J.col(6) = y;
+      const Eigen::Vector3d nq = m.normal;
+      const Eigen::Matrix<double, 1, 7> jn = nq.transpose() * J;
+      A += jn.transpose() * jn + kPointShare * J.transpose() * J;
+      b -= jn.transpose() * nq.dot(r) + kPointShare * J.transpose() * r;
+    }
+    rms = std::sqrt(rms / count);
+    // Levenberg damping keeps a poorly constrained step (a flat patch) small.
+    A.diagonal().array() += 1e-9 * (A.trace() / 7.0 + 1e-300);
+    const Eigen::Matrix<double, 7, 1> theta = A.ldlt().solve(b);
+    if (!theta.allFinite()) break;
+    Eigen::Vector3d omega = theta.head<3>();
+    const double angle = omega.norm();
+    if (angle > 0.5) omega *= 0.5 / angle;
+    const double sigma = std::clamp(theta(6), -0.3, 0.3);
+    const Eigen::Matrix3d M =
+        omega.norm() > 0 ? Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix()
+                         : Eigen::Matrix3d::Identity();
+    const double s_step = std::exp(sigma);
+    const Eigen::Vector3d tau = theta.segment<3>(3);
+    // x ↦ s_step M (x − c) + c + τ applied after the current similarity.
+    sim.rotation = M * sim.rotation;
+    sim.scale *= s_step;
+    sim.translation = s_step * M * (sim.translation - c) + c + tau;
+    // Re-orthonormalise against drift.
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(sim.rotation, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    sim.rotation = svd.matrixU() * svd.matrixV().transpose();
+    const double change = std::max({angle, std::abs(sigma), tau.norm() / std::max(rms, 1e-300) * 1e-3});
+    if (angle < 1e-7 && std::abs(sigma) < 1e-7 && tau.norm() < 1e-7 * sim.scale) {
+      ++steps;
+      break;
+    }
+    (void)change;
+  }
+  return steps;
+}
+
+}  // namespace
+
+MeshMoments mesh_moments(const VerticesRef& V, const FacesRef& F) {
+  MeshMoments m;
+  Eigen::Vector3d weighted = Eigen::Vector3d::Zero();
+  double area = 0.0;
+  std::vector<double> areas(static_cast<size_t>(F.rows()));
+  for (Index f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = V.row(F(f, 0)).transpose(), b = V.row(F(f, 1)).transpose(),
+                          c = V.row(F(f, 2)).transpose();
+    const double A = 0.5 * (b - a).cross(c - a).norm();
+    areas[static_cast<size_t>(f)] = A;
+    weighted += A * (a + b + c) / 3.0;
+    area += A;
+  }
+  if (!(area > 0.0)) throw std::invalid_argument("the mesh has zero area");
+  m.area = area;
+  m.centroid = weighted / area;
+  // Second moment of each triangle (exact for a uniform density): A/12 (Σ d_k d_kᵀ + s sᵀ),
+  // d_k the corners minus the centroid, s their sum.
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  for (Index f = 0; f < F.rows(); ++f) {
+    Eigen::Vector3d s = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d d = V.row(F(f, k)).transpose() - m.centroid;
+      s += d;
+      outer += d * d.transpose();
+    }
+    C += areas[static_cast<size_t>(f)] / 12.0 * (outer + s * s.transpose());
+  }
+  C /= area;
+  m.rms_radius = std::sqrt(std::max(C.trace(), 0.0));
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(C);
+  Eigen::Matrix3d axes;
+  for (int k = 0; k < 3; ++k) axes.col(k) = eig.eigenvectors().col(2 - k);  // decreasing
+  if (axes.determinant() < 0) axes.col(2) *= -1.0;
+  m.axes = axes;
+  return m;
+}
+
+Similarity similarity_from_points(const VerticesRef& from, const VerticesRef& to) {
+  if (from.rows() != to.rows() || from.cols() != 3 || to.cols() != 3 || from.rows() < 3) {
+    throw std::invalid_argument("a similarity needs at least 3 point pairs of shape (k, 3)");
+  }
+  const Index k = from.rows();
+  const Eigen::RowVector3d mf = from.colwise().mean(), mt = to.colwise().mean();
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  double var = 0.0;
+  for (Index i = 0; i < k; ++i) {
+    const Eigen::Vector3d a = (from.row(i) - mf).transpose(), b = (to.row(i) - mt).transpose();
+    cov += b * a.transpose();
+    var += a.squaredNorm();
+  }
+  cov /= static_cast<double>(k);
+  var /= static_cast<double>(k);
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Vector3d sv = svd.singularValues();
+  if (!(var > 0.0) || !(sv(1) > 1e-9 * sv(0))) {
+    throw std::invalid_argument("the landmark points are collinear or coincide: no similarity");
+  }
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1.0;
+  Similarity s;
+  s.rotation = svd.matrixU() * D * svd.matrixV().transpose();
+  s.scale = (sv.asDiagonal() * D).trace() / var;
+  s.translation = mt.transpose() - s.scale * s.rotation * mf.transpose();
+  return s;
+}
+
+AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef& reference_F,
+                                 const MatchSurface& source, const MeshMoments& source_moments,
+                                 const AlignmentOptions& options, const Similarity* initial) {
+  const MeshMoments ref = mesh_moments(reference_V, reference_F);
+  const Vertices ref_normals = vertex_normals(reference_V, reference_F);
+  const double radius = ref.rms_radius;
+
+  std::vector<Similarity> candidates;
+  if (initial) {
+    candidates.push_back(*initial);
+  } else {
+    const double s0 = source_moments.rms_radius / ref.rms_radius;
+    // the 24 proper signed permutations
+    const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+    for (const auto& p : perms) {
+      for (int signs = 0; signs < 8; ++signs) {
+        Eigen::Matrix3d P = Eigen::Matrix3d::Zero();
+        for (int r = 0; r < 3; ++r) P(r, p[r]) = (signs >> r) & 1 ? -1.0 : 1.0;
+        if (P.determinant() < 0) continue;
+        Similarity s;
+        s.scale = s0;
+        s.rotation = source_moments.axes * P * ref.axes.transpose();
+        s.translation = source_moments.centroid - s0 * s.rotation * ref.centroid;
+        candidates.push_back(s);
+      }
+    }
+  }
+
+  AlignmentResult result;
+  result.candidates = static_cast<int>(candidates.size());
+  const Sampled coarse = sample_reference(reference_V, ref_normals,
+                                          spread_samples(reference_V.rows(), options.coarse_samples));
+  const Sampled fine = sample_reference(reference_V, ref_normals,
+                                        spread_samples(reference_V.rows(), options.fine_samples));
+  std::vector<std::pair<double, int>> ranked;
+  for (size_t c = 0; c < candidates.size(); ++c) {
+    result.iterations += refine(candidates[c], coarse, source, options.coarse_iterations, options.trim,
+                                options.min_normal_cosine, options.threads);
+    const Evaluation e = evaluate(candidates[c], coarse, source, radius, options.min_normal_cosine,
+                                  options.threads);
+    ranked.emplace_back(e.score, static_cast<int>(c));
+  }
+  std::sort(ranked.begin(), ranked.end());  // ties: the lower index (deterministic)
+  double best_score = std::numeric_limits<double>::infinity();
+  const int fine_count = std::min<int>(options.fine_candidates, static_cast<int>(ranked.size()));
+  for (int k = 0; k < fine_count; ++k) {
+    Similarity s = candidates[static_cast<size_t>(ranked[static_cast<size_t>(k)].second)];
+    result.iterations += refine(s, fine, source, options.fine_iterations, options.trim,
+                                options.min_normal_cosine, options.threads);
+    const Evaluation e = evaluate(s, fine, source, radius, options.min_normal_cosine, options.threads);
+    if (e.score < best_score) {
+      best_score = e.score;
+      result.similarity = s;
+      result.score = e.score;
+      result.median_residual = e.median;
+      result.matched_fraction = e.matched;
+    }
+  }
+  return result;
+}
+
+}  // namespace blendcore
