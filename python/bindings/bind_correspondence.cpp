@@ -115,6 +115,7 @@ py::dict report_to_python(const FitReport& r) {
   d["iterations"] = r.iterations;
   d["alignment_score"] = r.alignment_score;
   d["matched_fraction"] = r.matched_fraction;
+  d["deformation"] = r.deformation;
   d["scale"] = r.scale;
   d["reference_edge_length"] = r.reference_edge_length;
   d["accepted"] = r.accepted;
@@ -220,12 +221,13 @@ void bind_correspondence(py::module_& m) {
       [](const py::handle& source_V, const py::handle& source_F, const py::handle& reference_V,
          const py::handle& reference_F, const py::object& source_landmarks,
          const py::object& reference_landmarks, int node_count, std::vector<double> graph_smoothness,
-         double rigidity_ratio, int graph_iterations, std::vector<double> vertex_stiffness,
+         double rigidity_ratio, int graph_iterations, int graph_samples,
+         std::vector<double> vertex_stiffness,
          int vertex_iterations, double point_to_point, double min_normal_cosine,
          double landmark_weight, bool match_rims, double rim_weight, double reverse_share, int reverse_samples,
          double coverage_factor, double min_coverage_distance, bool force,
          double max_alignment_score, double min_matched_fraction, double max_residual_p95,
-         int threads) {
+         double max_flipped_fraction, double max_deformation, int threads) {
         const VerticesView s = as_vertices(source_V, "source_V");
         const RowMatrixXi sf = as_faces(source_F, "source_F");
         const VerticesView r = as_vertices(reference_V, "reference_V");
@@ -242,6 +244,7 @@ void bind_correspondence(py::module_& m) {
         o.graph_smoothness = std::move(graph_smoothness);
         o.rigidity_ratio = rigidity_ratio;
         o.graph_iterations = graph_iterations;
+        o.graph_samples = graph_samples;
         o.vertex_stiffness = std::move(vertex_stiffness);
         o.vertex_iterations = vertex_iterations;
         o.point_to_point = point_to_point;
@@ -257,6 +260,8 @@ void bind_correspondence(py::module_& m) {
         o.max_alignment_score = max_alignment_score;
         o.min_matched_fraction = min_matched_fraction;
         o.max_residual_p95 = max_residual_p95;
+        o.max_flipped_fraction = max_flipped_fraction;
+        o.max_deformation = max_deformation;
         o.threads = threads;
         FitReport report;
         std::unique_ptr<Correspondence> c;
@@ -273,6 +278,7 @@ void bind_correspondence(py::module_& m) {
       py::arg("graph_smoothness") = defaults.graph_smoothness,
       py::arg("rigidity_ratio") = defaults.rigidity_ratio,
       py::arg("graph_iterations") = defaults.graph_iterations,
+      py::arg("graph_samples") = defaults.graph_samples,
       py::arg("vertex_stiffness") = defaults.vertex_stiffness,
       py::arg("vertex_iterations") = defaults.vertex_iterations,
       py::arg("point_to_point") = defaults.point_to_point,
@@ -287,7 +293,10 @@ void bind_correspondence(py::module_& m) {
       py::arg("force") = defaults.force,
       py::arg("max_alignment_score") = defaults.max_alignment_score,
       py::arg("min_matched_fraction") = defaults.min_matched_fraction,
-      py::arg("max_residual_p95") = defaults.max_residual_p95, py::arg("threads") = defaults.threads,
+      py::arg("max_residual_p95") = defaults.max_residual_p95,
+      py::arg("max_flipped_fraction") = defaults.max_flipped_fraction,
+      py::arg("max_deformation") = defaults.max_deformation,
+      py::arg("threads") = defaults.threads,
       "fit_correspondence(...) -> (Correspondence, report dict): see blendcore.fit_correspondence.");
 }
 

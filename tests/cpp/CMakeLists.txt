@@ -15,6 +15,7 @@ set(BLENDCORE_CPP_TESTS
   linalg/test_cholesky_solver
   linalg/test_fill_ordering
   correspondence/test_correspondence
+  correspondence/test_fit
   test_robustness
   test_concurrency
 )

@@ -67,6 +67,27 @@ void make_targets(const Vertices& X, const std::vector<SurfaceMatch>& matches, d
   }
 }
 
+/// match_all for the rows `rows` of X only; the other rows get an invalid match.
+std::vector<SurfaceMatch> match_rows(const MatchSurface& surface, const Vertices& X, const Vertices& N,
+                                     const std::vector<Index>& rows, double cosine, int threads) {
+  Vertices P(static_cast<Index>(rows.size()), 3), Q(static_cast<Index>(rows.size()), 3);
+  for (size_t k = 0; k < rows.size(); ++k) {
+    P.row(static_cast<Index>(k)) = X.row(rows[k]);
+    Q.row(static_cast<Index>(k)) = N.row(rows[k]);
+  }
+  const std::vector<SurfaceMatch> some = surface.match_all(P, Q, cosine, threads);
+  std::vector<SurfaceMatch> out(static_cast<size_t>(X.rows()));
+  for (auto& m : out) {
+    m.point = Eigen::Vector3d::Zero();
+    m.valid = false;
+  }
+  for (size_t k = 0; k < rows.size(); ++k) out[static_cast<size_t>(rows[k])] = some[k];
+  for (size_t i = 0; i < out.size(); ++i) {
+    if (out[i].face < 0) out[i].point = X.row(static_cast<Index>(i)).transpose();  // no pull
+  }
+  return out;
+}
+
 /// Rim to rim: a reference boundary vertex may match the source's boundary (a source that is a
 /// face region too has its rim where the reference has its own); every other boundary match
 /// stays rejected.
@@ -93,18 +114,23 @@ void add_reverse_targets(const Vertices& X, const FacesRef& reference_F, const V
                          const Vertices& source_normals, const std::vector<Index>& samples,
                          const std::vector<std::uint8_t>& source_rim, double cosine, double share,
                          double rim_weight,
-                         double min_sigma, int threads, Vertices& targets, std::vector<double>& weights) {
+                         double min_sigma, int threads, Vertices& targets, std::vector<double>& weights,
+                         Index stride = 1) {
   if (samples.empty() || !(share > 0.0)) return;
   const MatchSurface reference(X, reference_F);
-  Vertices P(static_cast<Index>(samples.size()), 3), N(static_cast<Index>(samples.size()), 3);
+  std::vector<Index> used;
   for (size_t k = 0; k < samples.size(); ++k) {
-    P.row(static_cast<Index>(k)) = S.row(samples[k]);
-    N.row(static_cast<Index>(k)) = source_normals.row(samples[k]);
+    if (static_cast<Index>(k) % stride == 0 || source_rim[static_cast<size_t>(samples[k])]) used.push_back(samples[k]);
+  }
+  Vertices P(static_cast<Index>(used.size()), 3), N(static_cast<Index>(used.size()), 3);
+  for (size_t k = 0; k < used.size(); ++k) {
+    P.row(static_cast<Index>(k)) = S.row(used[k]);
+    N.row(static_cast<Index>(k)) = source_normals.row(used[k]);
   }
   std::vector<SurfaceMatch> matches = reference.match_all(P, N, cosine, threads);
   for (size_t k = 0; k < matches.size(); ++k) {
     auto& m = matches[k];
-    m.valid = m.normal_compatible && (!m.boundary || source_rim[static_cast<size_t>(samples[k])]);
+    m.valid = m.normal_compatible && (!m.boundary || source_rim[static_cast<size_t>(used[k])]);
   }
   std::vector<double> w = robust_weights(matches, 2.0, min_sigma, 3.0);
   for (size_t k = 0; k < matches.size(); ++k) {
@@ -278,6 +304,15 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
     const Index k = std::min<Index>(n, std::max(options.reverse_samples, 0));
     for (Index i = 0; i < k; ++i) source_samples.push_back((i * n) / k);
   }
+  // The graph stage matches a spread subset of the reference (its few hundred nodes need no
+  // more) and every rim vertex.
+  std::vector<Index> graph_rows;
+  {
+    const Index stride = std::max<Index>(1, reference_V.rows() / std::max(options.graph_samples, 1));
+    for (Index i = 0; i < reference_V.rows(); ++i) {
+      if (i % stride == 0 || rim[static_cast<size_t>(i)]) graph_rows.push_back(i);
+    }
+  }
   // 2. Deformation graph.
   const double cosine = options.min_normal_cosine;
   std::vector<SurfaceMatch> matches;
@@ -291,13 +326,13 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
       const double sigma_factor = level == 0 ? 3.0 : 2.0;
       for (int it = 0; it < options.graph_iterations; ++it, ++r.iterations) {
         const Vertices N = vertex_normals(X, reference_F);
-        matches = target.match_all(X, N, level == 0 && it == 0 ? std::min(cosine, 0.0) : cosine, threads);
+        matches = match_rows(target, X, N, graph_rows, level == 0 && it == 0 ? std::min(cosine, 0.0) : cosine, threads);
         if (options.match_rims) accept_rim_matches(matches, rim);
         std::vector<double> w = robust_weights(matches, sigma_factor, 0.25 * h, 3.0);
         weight_rim_matches(matches, options.rim_weight, w);
         make_targets(X, matches, options.point_to_point, targets);
         add_reverse_targets(X, reference_F, S, target.normals(), source_samples, source_rim, cosine,
-                            options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w);
+                            options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w, 2);
         graph.step(targets, w, smooth, options.rigidity_ratio * smooth, lm_ref, lm_pos, options.landmark_weight);
         X = graph.deformed();
       }
@@ -335,6 +370,13 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
   const double p95 = quantile(residual, 0.95);
   r.residual_median = median * sim.scale;
   r.residual_p95 = p95 * sim.scale;
+  {
+    // How far the fit had to bend the reference: RMS displacement over the RMS radius.
+    const MeshMoments moments = mesh_moments(reference_V, reference_F);
+    double total = 0.0;
+    for (Index i = 0; i < X.rows(); ++i) total += (X.row(i) - reference_V.row(i)).squaredNorm();
+    r.deformation = std::sqrt(total / static_cast<double>(X.rows())) / moments.rms_radius;
+  }
   const Vertices N0 = face_normals(reference_V, reference_F);
   const Vertices N1 = face_normals(X, reference_F);
   for (Index f = 0; f < N0.rows(); ++f) r.flipped_triangles += N0.row(f).dot(N1.row(f)) < 0.0 ? 1 : 0;
@@ -373,11 +415,17 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
           << 100.0 * options.min_matched_fraction << " %), residual p95 " << p95 / h
           << " reference edge lengths (limit " << options.max_residual_p95 << "), median "
           << median / h << ", source covered " << 100.0 * r.covered_fraction << " %, flipped triangles "
-          << r.flipped_triangles;
+          << r.flipped_triangles << " (at most " << 100.0 * options.max_flipped_fraction
+          << " %), deformation " << r.deformation << " of the reference's radius (limit "
+          << options.max_deformation << ")";
   r.quality = figures.str();
+  const double flipped_fraction =
+      static_cast<double>(r.flipped_triangles) / static_cast<double>(reference_F.rows());
   const bool poor = !(aligned.score <= options.max_alignment_score) ||
                     !(r.matched_fraction >= options.min_matched_fraction) ||
-                    !(p95 <= options.max_residual_p95 * h) || covered == 0;
+                    !(p95 <= options.max_residual_p95 * h) ||
+                    !(flipped_fraction <= options.max_flipped_fraction) ||
+                    !(r.deformation <= options.max_deformation) || covered == 0;
   r.accepted = !poor;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   if (poor && !options.force) {

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cmath>
 #include <numeric>
 #include <stdexcept>
 
@@ -83,14 +84,14 @@ Evaluation evaluate(const Similarity& sim, const Sampled& ref, const MatchSurfac
 
 /// `iterations` steps of scaled trimmed ICP from `sim`; returns the steps taken.
 int refine(Similarity& sim, const Sampled& ref, const MatchSurface& source, int iterations,
-           double trim, double min_cosine, int threads) {
+           double trim, double min_cosine, int threads, double min_scale, double max_scale) {
   const Index n = ref.points.rows();
   int steps = 0;
   for (int it = 0; it < iterations; ++it, ++steps) {
     const Vertices P = sim.to_source(ref.points);
     const Vertices N = ref.normals * sim.rotation.transpose();
     // Early steps accept any orientation that is not opposite; later ones the given cosine.
-    const double cosine = it < iterations / 3 ? std::min(min_cosine, 0.0) : min_cosine;
+    const double cosine = it < iterations / 2 ? -1.0 : min_cosine;
     const auto matches = source.match_all(P, N, cosine, threads);
     std::vector<double> d;
     for (const auto& m : matches) {
@@ -146,12 +147,14 @@ int refine(Similarity& sim, const Sampled& ref, const MatchSurface& source, int 
     const Eigen::Matrix3d M =
         omega.norm() > 0 ? Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix()
                          : Eigen::Matrix3d::Identity();
-    const double s_step = std::exp(sigma);
+    const double s_step = std::exp(sigma);  // the scale change asked for (clamped below)
     const Eigen::Vector3d tau = theta.segment<3>(3);
     // x ↦ s_step M (x − c) + c + τ applied after the current similarity.
     sim.rotation = M * sim.rotation;
-    sim.scale *= s_step;
-    sim.translation = s_step * M * (sim.translation - c) + c + tau;
+    const double clamped = std::clamp(sim.scale * s_step, min_scale, max_scale);
+    const double applied = clamped / sim.scale;
+    sim.scale = clamped;
+    sim.translation = applied * M * (sim.translation - c) + c + tau;
     // Re-orthonormalise against drift.
     Eigen::JacobiSVD<Eigen::Matrix3d> svd(sim.rotation, Eigen::ComputeFullU | Eigen::ComputeFullV);
     sim.rotation = svd.matrixU() * svd.matrixV().transpose();
@@ -243,6 +246,10 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
   const double radius = ref.rms_radius;
 
   std::vector<Similarity> candidates;
+  // The scale may move within a factor scale_range of its start (the radius ratio): a
+  // reference shrunk onto a small part of the source (an eyeball) is not a fit.
+  const double s_start = initial ? initial->scale : source_moments.rms_radius / ref.rms_radius;
+  const double min_scale = s_start / options.scale_range, max_scale = s_start * options.scale_range;
   if (initial) {
     candidates.push_back(*initial);
   } else {
@@ -254,11 +261,17 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
         Eigen::Matrix3d P = Eigen::Matrix3d::Zero();
         for (int r = 0; r < 3; ++r) P(r, p[r]) = (signs >> r) & 1 ? -1.0 : 1.0;
         if (P.determinant() < 0) continue;
-        Similarity s;
-        s.scale = s0;
-        s.rotation = source_moments.axes * P * ref.axes.transpose();
-        s.translation = source_moments.centroid - s0 * s.rotation * ref.centroid;
-        candidates.push_back(s);
+        // and turned by ±45° about the source's least-variance axis: the principal axes of a
+        // nearly round or square surface (a cropped face) can turn freely in its plane
+        for (double turn : {0.0, 0.25 * M_PI, -0.25 * M_PI}) {
+          Similarity s;
+          s.scale = s0;
+          const Eigen::Matrix3d spin =
+              Eigen::AngleAxisd(turn, source_moments.axes.col(2)).toRotationMatrix();
+          s.rotation = spin * source_moments.axes * P * ref.axes.transpose();
+          s.translation = source_moments.centroid - s0 * s.rotation * ref.centroid;
+          candidates.push_back(s);
+        }
       }
     }
   }
@@ -272,7 +285,7 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
   std::vector<std::pair<double, int>> ranked;
   for (size_t c = 0; c < candidates.size(); ++c) {
     result.iterations += refine(candidates[c], coarse, source, options.coarse_iterations, options.trim,
-                                options.min_normal_cosine, options.threads);
+                                options.min_normal_cosine, options.threads, min_scale, max_scale);
     const Evaluation e = evaluate(candidates[c], coarse, source, radius, options.min_normal_cosine,
                                   options.threads);
     ranked.emplace_back(e.score, static_cast<int>(c));
@@ -283,7 +296,7 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
   for (int k = 0; k < fine_count; ++k) {
     Similarity s = candidates[static_cast<size_t>(ranked[static_cast<size_t>(k)].second)];
     result.iterations += refine(s, fine, source, options.fine_iterations, options.trim,
-                                options.min_normal_cosine, options.threads);
+                                options.min_normal_cosine, options.threads, min_scale, max_scale);
     const Evaluation e = evaluate(s, fine, source, radius, options.min_normal_cosine, options.threads);
     if (e.score < best_score) {
       best_score = e.score;

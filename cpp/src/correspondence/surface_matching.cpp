@@ -110,7 +110,7 @@ MatchSurface::MatchSurface(const VerticesRef& V, const FacesRef& F)
 
 SurfaceMatch MatchSurface::match(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p,
                                  double min_cosine) const {
-  const bool use_normal = n_p.squaredNorm() > 0.5;
+  const bool use_normal = n_p.squaredNorm() > 0.5 && min_cosine > -1.0;
   const SurfacePoint s = use_normal ? tree_.closest_point(p, n_p, min_cosine) : tree_.closest_point(p);
   SurfaceMatch m;
   m.point = s.point;

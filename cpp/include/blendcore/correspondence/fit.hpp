@@ -45,6 +45,8 @@ struct FitOptions {
   std::vector<double> graph_smoothness = {20.0, 5.0, 1.0, 0.25};
   double rigidity_ratio = 0.1;
   int graph_iterations = 4;
+  /// Reference vertices matched per graph step (spread evenly; rim vertices always).
+  int graph_samples = 3000;
   /// Vertex stage: membrane stiffness per level (relative to the data term) and steps per level.
   std::vector<double> vertex_stiffness = {10.0, 3.0, 1.0};
   int vertex_iterations = 3;
@@ -70,11 +72,16 @@ struct FitOptions {
   /// Accept a poor fit instead of throwing.
   bool force = false;
   /// Quality gates (see FitReport): the fit is refused when alignment_score exceeds
-  /// max_alignment_score, matched_fraction is below min_matched_fraction, or residual_p95
-  /// exceeds max_residual_p95 · h.
-  double max_alignment_score = 0.02;
+  /// max_alignment_score, matched_fraction is below min_matched_fraction, residual_p95
+  /// exceeds max_residual_p95 · h, more than max_flipped_fraction of the reference's
+  /// triangles turned over, or no source vertex is covered. Measured on ICT faces: good fits
+  /// score 0.007–0.017 with residual p95 0.06–0.3 h and under 0.1 % flipped; a sphere, a
+  /// plane, a triangle soup, the nose alone or half a face score 0.03–0.09 with p95 2–7 h.
+  double max_alignment_score = 0.08;
   double min_matched_fraction = 0.5;
   double max_residual_p95 = 1.0;
+  double max_flipped_fraction = 0.02;
+  double max_deformation = 0.1;
   /// Threads for the closest-point queries (0: all cores). The result does not depend on it.
   int threads = 0;
 };
@@ -96,6 +103,9 @@ struct FitReport {
   int iterations = 0;             ///< ICP steps, all stages
   double alignment_score = 0.0;   ///< the similarity's truncated residual / reference radius
   double matched_fraction = 0.0;  ///< reference vertices with a valid match at the end
+  /// RMS displacement of the non-rigid fit (reference frame) over the reference's RMS radius:
+  /// how much the reference had to be bent to fit (a face onto another face: a few %).
+  double deformation = 0.0;
   double scale = 1.0;             ///< the similarity's scale (source units per reference unit)
   double reference_edge_length = 0.0;  ///< h, mean edge length of the reference (its units)
   std::vector<SourceComponent> components;  ///< largest first

@@ -5,8 +5,10 @@
 // 1. Both meshes are normalised by their area-weighted centroid and RMS radius, which gives
 //    the initial scale (source radius / reference radius: units cm, mm, m are a factor) and
 //    translation, and their principal axes (area-weighted covariance).
-// 2. Every proper signed permutation of the principal axes (24 rotations) is a candidate
-//    rotation; the principal axes of a face are not stable enough to pick one.
+// 2. Every proper signed permutation of the principal axes (24 rotations), each also turned
+//    by ±45° about the source's least-variance axis (72 in all), is a candidate rotation: the
+//    principal axes of a face are not stable enough to pick one, and those of a nearly round
+//    patch turn freely in its plane.
 // 3. Each candidate is refined by a scaled, trimmed ICP on a subsample of the reference:
 //    matches go FROM the reference TO the source surface (surface_matching.hpp), so the parts
 //    of the source the reference lacks (neck, back of the head, eyeballs) are never asked to
@@ -32,12 +34,15 @@
 namespace blendcore {
 
 struct AlignmentOptions {
-  int coarse_samples = 250;      ///< reference points per candidate in the coarse round
-  int coarse_iterations = 12;    ///< ICP steps per candidate in the coarse round
-  int fine_candidates = 2;       ///< how many of the best candidates are refined further
+  int coarse_samples = 150;      ///< reference points per candidate in the coarse round
+  int coarse_iterations = 10;    ///< ICP steps per candidate in the coarse round
+  int fine_candidates = 3;       ///< how many of the best candidates are refined further
   int fine_samples = 1500;       ///< reference points in the fine round
   int fine_iterations = 20;      ///< ICP steps in the fine round
   double trim = 0.75;            ///< fraction of the valid matches kept per step
+  /// The scale stays within this factor of its start (the ratio of the RMS radii, or the
+  /// landmarks' similarity), so that the reference cannot shrink onto a small part.
+  double scale_range = 3.0;
   double min_normal_cosine = 0.3;
   int threads = 0;               ///< 0: all cores (results do not depend on it)
 };

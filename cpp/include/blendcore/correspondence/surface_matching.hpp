@@ -68,7 +68,8 @@ class MatchSurface {
   MatchSurface(const VerticesRef& V, const FacesRef& F);
 
   /// The match of point p (unit normal n_p; a zero normal disables the normal test) among
-  /// triangles whose normal makes at most acos(min_cosine) with n_p.
+  /// triangles whose normal makes at most acos(min_cosine) with n_p (min_cosine ≤ −1: the
+  /// plain closest point, no normal test, the fastest query).
   SurfaceMatch match(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p, double min_cosine) const;
 
   /// match() for every row of P with the normals N (same shape), on up to `threads` threads

@@ -1,0 +1,247 @@
+// Tests of the correspondence fit and its stages (correspondence/*.hpp) on meshes built in code
+// whose true correspondence is known.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <blendcore/correspondence/deformation_graph.hpp>
+#include <blendcore/correspondence/fit.hpp>
+#include <blendcore/correspondence/similarity_alignment.hpp>
+#include <blendcore/correspondence/surface_matching.hpp>
+#include <blendcore/correspondence/vertex_fit.hpp>
+#include <cmath>
+
+#include "expect_invalid.hpp"
+#include "test_meshes.hpp"
+
+namespace blendcore {
+namespace {
+
+using test_support::expect_invalid;
+
+/// A face-like height field over [-1, 1]²: a "nose", two "brows", a "chin", and a bowl, so
+/// that no sliding leaves it unchanged.
+double height(double u, double v) {
+  return 0.35 * std::exp(-(u * u + v * v) / 0.05) + 0.15 * std::exp(-((u - 0.45) * (u - 0.45) + (v - 0.4) * (v - 0.4)) / 0.03) +
+         0.15 * std::exp(-((u + 0.45) * (u + 0.45) + (v - 0.4) * (v - 0.4)) / 0.03) +
+         0.2 * std::exp(-(u * u + (v + 0.7) * (v + 0.7)) / 0.04) - 0.3 * (u * u + 0.5 * v * v);
+}
+
+/// The surface on a rows × cols grid of (u, v) in [-1, 1]²; `bend` adds a smooth change of
+/// shape (the "other identity"). uv returns the parameters of every vertex.
+test_meshes::Mesh patch(int rows, int cols, double bend, Eigen::MatrixXd* uv = nullptr) {
+  test_meshes::Mesh m = test_meshes::grid(rows, cols, 2.0, 2.0);
+  if (uv) uv->resize(m.V.rows(), 2);
+  for (Index i = 0; i < m.V.rows(); ++i) {
+    const double u = m.V(i, 0) - 1.0, v = m.V(i, 1) - 1.0;
+    m.V.row(i) << u, v, height(u, v) + bend * (0.2 * u * u - 0.1 * v);
+    if (uv) uv->row(i) << u, v;
+  }
+  return m;
+}
+
+Similarity some_similarity() {
+  Similarity s;
+  s.scale = 7.5;
+  s.rotation = Eigen::AngleAxisd(2.2, Eigen::Vector3d(0.3, -1.0, 0.6).normalized()).toRotationMatrix();
+  s.translation = Eigen::Vector3d(30.0, -4.0, 11.0);
+  return s;
+}
+
+/// Mean distance, over the covered source vertices, between the reference point the fit
+/// gives and the true one, (u, v, height(u, v)) of the reference patch.
+double mean_error(const Correspondence& c, const test_meshes::Mesh& reference, const Eigen::MatrixXd& uv) {
+  const Vertices at = c.sample(reference.V);
+  double total = 0.0;
+  Index count = 0;
+  for (Index i = 0; i < at.rows(); ++i) {
+    if (!c.covered()[static_cast<size_t>(i)]) continue;
+    const Eigen::RowVector3d truth(uv(i, 0), uv(i, 1), height(uv(i, 0), uv(i, 1)));
+    total += (at.row(i) - truth).norm();
+    ++count;
+  }
+  return count ? total / static_cast<double>(count) : 1e9;
+}
+
+TEST(SurfaceMatching, RejectsBoundaryAndOppositeNormals) {
+  const test_meshes::Mesh g = test_meshes::grid(4, 4);  // z = 0, normals +z
+  const MatchSurface surface(g.V, g.F);
+  const Eigen::Vector3d up(0, 0, 1);
+  SurfaceMatch inside = surface.match(Eigen::Vector3d(0.4, 0.6, 0.2), up, 0.5);
+  EXPECT_TRUE(inside.valid);
+  EXPECT_NEAR(inside.distance, 0.2, 1e-12);
+  EXPECT_LT((inside.point - Eigen::Vector3d(0.4, 0.6, 0.0)).norm(), 1e-12);
+  SurfaceMatch beyond = surface.match(Eigen::Vector3d(1.5, 0.5, 0.0), up, 0.5);
+  EXPECT_TRUE(beyond.boundary);
+  EXPECT_FALSE(beyond.valid);
+  SurfaceMatch flipped = surface.match(Eigen::Vector3d(0.4, 0.6, 0.2), -up, 0.5);
+  EXPECT_FALSE(flipped.normal_compatible);
+  EXPECT_FALSE(flipped.valid);
+  const auto flags = boundary_vertex_flags(g.F, g.V.rows());
+  int count = 0;
+  for (auto f : flags) count += f;
+  EXPECT_EQ(count, 16);  // the 5x5 grid's rim
+}
+
+TEST(SimilarityAlignment, UmeyamaRecoversASimilarity) {
+  const test_meshes::Mesh p = patch(6, 6, 0.0);
+  const Similarity truth = some_similarity();
+  const Similarity s = similarity_from_points(p.V, truth.to_source(p.V));
+  EXPECT_NEAR(s.scale, truth.scale, 1e-9);
+  EXPECT_LT((s.rotation - truth.rotation).norm(), 1e-9);
+  EXPECT_LT((s.translation - truth.translation).norm(), 1e-8);
+}
+
+TEST(SimilarityAlignment, FindsAnyRotationAndScaleWithoutInput) {
+  const test_meshes::Mesh reference = patch(30, 30, 0.0);
+  const Similarity truth = some_similarity();
+  const test_meshes::Mesh other = patch(41, 37, 0.0);  // same surface, other triangles
+  const Vertices source_V = truth.to_source(other.V);
+  const MatchSurface source(source_V, other.F);
+  const AlignmentResult a =
+      align_similarity(reference.V, reference.F, source, mesh_moments(source_V, other.F), AlignmentOptions());
+  EXPECT_NEAR(a.similarity.scale / truth.scale, 1.0, 0.01);
+  EXPECT_LT(Eigen::AngleAxisd(a.similarity.rotation.transpose() * truth.rotation).angle(), 0.02);
+  EXPECT_LT((a.similarity.translation - truth.translation).norm(), 0.02 * truth.scale);
+}
+
+TEST(DeformationGraph, WeightsAndARigidMotionReproduced) {
+  const test_meshes::Mesh reference = patch(20, 20, 0.0);
+  DeformationGraph g = build_deformation_graph(reference.V, reference.F, 40);
+  EXPECT_EQ(g.nodes.rows(), 40);
+  for (Index i = 0; i < reference.V.rows(); ++i) {
+    EXPECT_NEAR(g.vertex_weights.row(i).sum(), 1.0, 1e-12);
+    EXPECT_GE(g.vertex_nodes(i, 0), 0);
+  }
+  for (size_t j = 0; j < g.neighbours.size(); ++j) EXPECT_GE(g.neighbours[j].size(), 1u);
+  // A rigid motion has zero smoothness and rigidity energy: the graph reaches it exactly.
+  Similarity motion = some_similarity();
+  motion.scale = 1.0;
+  const Vertices targets = motion.to_source(reference.V);
+  DeformationGraphSolver solver(std::move(g), reference.V);
+  const std::vector<double> weights(static_cast<size_t>(reference.V.rows()), 1.0);
+  for (int it = 0; it < 30; ++it) solver.step(targets, weights, 1.0, 0.1, {}, Vertices(0, 3), 0.0);
+  EXPECT_LT((solver.deformed() - targets).cwiseAbs().maxCoeff(), 1e-4);
+}
+
+TEST(VertexFit, ATranslationCostsNoStiffness) {
+  const test_meshes::Mesh reference = patch(10, 10, 0.0);
+  VertexFitSolver fit(reference.V, reference.F);
+  Vertices targets = reference.V;
+  targets.col(2).array() += 0.3;
+  const std::vector<double> weights(static_cast<size_t>(reference.V.rows()), 1.0);
+  const Vertices& X = fit.step(targets, weights, 10.0, {}, Vertices(0, 3), 0.0);
+  EXPECT_LT((X - targets).cwiseAbs().maxCoeff(), 1e-6);
+}
+
+class Fit : public ::testing::Test {
+ protected:
+  test_meshes::Mesh reference = patch(36, 36, 0.0);
+  Eigen::MatrixXd uv;
+  test_meshes::Mesh source = patch(47, 43, 0.3, &uv);  // other topology, other shape
+};
+
+TEST_F(Fit, RecoversTheKnownCorrespondenceAnyPoseAndUnits) {
+  const Similarity motion = some_similarity();
+  const Vertices moved = motion.to_source(source.V);
+  FitReport report;
+  const Correspondence c = fit_correspondence(moved, source.F, reference.V, reference.F, {}, {},
+                                              FitOptions(), &report);
+  // 0.02 of a patch 2 units wide, about one tenth of the reference's edge length (0.056)
+  EXPECT_LT(mean_error(c, reference, uv), 0.02);
+  EXPECT_GT(report.covered_fraction, 0.9);
+  EXPECT_NEAR(c.similarity().scale / motion.scale, 1.0, 0.05);
+  EXPECT_LT(report.residual_p95, 0.01 * motion.scale);
+  EXPECT_EQ(report.components.size(), 1u);
+  EXPECT_TRUE(report.components[0].fitted);
+  // The fitted reference lies on the source: its vertices' distances to the source surface.
+  const MatchSurface surface(moved, source.F);
+  const Vertices& fitted = c.fitted_reference();
+  double worst = 0.0;
+  for (Index i = 0; i < fitted.rows(); ++i) {
+    const SurfaceMatch m = surface.match(fitted.row(i).transpose(), Eigen::Vector3d::Zero(), -2.0);
+    if (!m.boundary) worst = std::max(worst, m.distance);
+  }
+  EXPECT_LT(worst, 0.05 * motion.scale);
+}
+
+TEST_F(Fit, IsBitIdenticalAcrossRunsAndThreadCounts) {
+  FitOptions one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const Correspondence a = fit_correspondence(source.V, source.F, reference.V, reference.F, {}, {}, one);
+  const Correspondence b = fit_correspondence(source.V, source.F, reference.V, reference.F, {}, {}, two);
+  const Correspondence c = fit_correspondence(source.V, source.F, reference.V, reference.F, {}, {}, two);
+  EXPECT_EQ(a.reference_triangles(), b.reference_triangles());
+  EXPECT_EQ(a.barycentric(), b.barycentric());
+  EXPECT_EQ(a.fitted_reference(), b.fitted_reference());
+  EXPECT_EQ(b.fitted_reference(), c.fitted_reference());
+  EXPECT_EQ(a.covered(), c.covered());
+}
+
+TEST_F(Fit, LeavesAnExtraComponentUncovered) {
+  // A small closed "eyeball" (a tetrahedron) floating behind the patch.
+  const test_meshes::Mesh ball = test_meshes::tetrahedron();
+  Vertices V(source.V.rows() + ball.V.rows(), 3);
+  V << source.V, (ball.V * 0.1).rowwise() + Eigen::RowVector3d(0.3, 0.2, -1.2);
+  Faces F(source.F.rows() + ball.F.rows(), 3);
+  F << source.F, ball.F.array() + static_cast<int>(source.V.rows());
+  FitReport report;
+  const Correspondence c = fit_correspondence(V, F, reference.V, reference.F, {}, {}, FitOptions(), &report);
+  ASSERT_EQ(report.components.size(), 2u);
+  EXPECT_TRUE(report.components[0].fitted);
+  EXPECT_FALSE(report.components[1].fitted);
+  for (Index i = source.V.rows(); i < V.rows(); ++i) EXPECT_EQ(c.covered()[static_cast<size_t>(i)], 0);
+}
+
+TEST_F(Fit, LandmarksAreCheckedAndUsed) {
+  const std::vector<int> s{0, 100, 500}, r{0, 90, 400};
+  expect_invalid([&] { fit_correspondence(source.V, source.F, reference.V, reference.F, s, {0, 1}); },
+                 "source_landmarks and reference_landmarks must have the same length, got 3 and 2");
+  expect_invalid([&] { fit_correspondence(source.V, source.F, reference.V, reference.F, {0, 1, 99999}, r); },
+                 "source_landmarks[2] = 99999 is out of range");
+  expect_invalid([&] { fit_correspondence(source.V, source.F, reference.V, reference.F, s, {0, 90, 90}); },
+                 "reference_landmarks repeats vertex 90");
+  // Corner landmarks (true pairs): the fit still recovers the map.
+  const Index sc = source.V.rows() - 1, rc = reference.V.rows() - 1;
+  const int scols = 43, rcols = 36;
+  const std::vector<int> sl{0, static_cast<int>(sc), scols, static_cast<int>(sc) - scols};
+  const std::vector<int> rl{0, static_cast<int>(rc), rcols, static_cast<int>(rc) - rcols};
+  const Correspondence c = fit_correspondence(source.V, source.F, reference.V, reference.F, sl, rl);
+  EXPECT_LT(mean_error(c, reference, uv), 0.02);
+}
+
+TEST(FitBadInput, RefusesASphereAndAPlaneWithTheFigures) {
+  const test_meshes::Mesh reference = patch(30, 30, 0.0);
+  // A flat plane: nothing of the patch's relief to fit onto.
+  test_meshes::Mesh plane = test_meshes::grid(30, 30, 3.0, 3.0);
+  expect_invalid([&] { fit_correspondence(plane.V, plane.F, reference.V, reference.F, {}, {}); },
+                 "the reference could not be fitted onto this source");
+  FitOptions force;
+  force.force = true;
+  FitReport report;
+  fit_correspondence(plane.V, plane.F, reference.V, reference.F, {}, {}, force, &report);
+  EXPECT_FALSE(report.accepted);
+  EXPECT_NE(report.quality.find("alignment score"), std::string::npos);
+  Vertices bad = plane.V;
+  bad(3, 1) = std::nan("");
+  expect_invalid([&] { fit_correspondence(bad, plane.F, reference.V, reference.F, {}, {}); }, "source_V");
+  Faces badF = plane.F;
+  badF(0, 0) = 100000;
+  expect_invalid([&] { fit_correspondence(plane.V, badF, reference.V, reference.F, {}, {}); }, "source_F");
+}
+
+TEST(Components, LabelsLargestFirst) {
+  Faces F(3, 3);
+  F << 5, 6, 7, 0, 1, 2, 1, 2, 3;
+  Index count = 0;
+  const std::vector<int> label = connected_components(F, 9, &count);
+  EXPECT_EQ(count, 4);  // {0,1,2,3}, {5,6,7}, then the lone vertices 4 and 8
+  EXPECT_EQ(label[0], 0);
+  EXPECT_EQ(label[3], 0);
+  EXPECT_EQ(label[6], 1);
+  EXPECT_EQ(label[4], 2);
+  EXPECT_EQ(label[8], 3);
+}
+
+}  // namespace
+}  // namespace blendcore
