@@ -225,7 +225,8 @@ void bind_correspondence(py::module_& m) {
          std::vector<double> vertex_stiffness,
          int vertex_iterations, double point_to_point, double min_normal_cosine,
          double landmark_weight, bool match_rims, double rim_weight, double reverse_share, int reverse_samples,
-         double coverage_factor, double min_coverage_distance, bool force,
+         double coverage_factor, double min_coverage_distance, double min_component_coverage,
+         bool force,
          double max_alignment_score, double min_matched_fraction, double max_residual_p95,
          double max_flipped_fraction, double max_deformation, int threads) {
         const VerticesView s = as_vertices(source_V, "source_V");
@@ -256,6 +257,7 @@ void bind_correspondence(py::module_& m) {
         o.reverse_samples = reverse_samples;
         o.coverage_factor = coverage_factor;
         o.min_coverage_distance = min_coverage_distance;
+        o.min_component_coverage = min_component_coverage;
         o.force = force;
         o.max_alignment_score = max_alignment_score;
         o.min_matched_fraction = min_matched_fraction;
@@ -290,6 +292,7 @@ void bind_correspondence(py::module_& m) {
       py::arg("reverse_samples") = defaults.reverse_samples,
       py::arg("coverage_factor") = defaults.coverage_factor,
       py::arg("min_coverage_distance") = defaults.min_coverage_distance,
+      py::arg("min_component_coverage") = defaults.min_component_coverage,
       py::arg("force") = defaults.force,
       py::arg("max_alignment_score") = defaults.max_alignment_score,
       py::arg("min_matched_fraction") = defaults.min_matched_fraction,

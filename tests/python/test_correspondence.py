@@ -140,3 +140,224 @@ def test_load_rejects_missing_and_foreign_files(tmp_path):
     junk.write_bytes(b"this is not a zip file")
     with pytest.raises(ValueError, match="junk.npz: not a correspondence"):
         bc.load_correspondence(junk)
+
+
+# ---------------------------------------------------------------------------------------------
+# The fit, on ICT-FaceKit identities remeshed to other topologies (known true correspondence,
+# see benchmarks/correspondence_sources.py). ICT is in cm; errors in mm on the reference neutral.
+
+import sys  # noqa: E402
+
+from conftest import FACE_VERTICES, REPO  # noqa: E402
+
+sys.path.insert(0, str(REPO / "benchmarks"))
+import correspondence_sources as cs  # noqa: E402
+
+#: Measured error (mm, covered vertices) of the default fit on these sources, mean and p95,
+#: with about 25 % margin (benchmarks/bench_correspondence.py prints the numbers).
+ERROR_BOUNDS = {
+    "remeshed 0.8x": (1.25, 4.3),
+    "rotated 30°, mm": (1.25, 4.3),
+    "cropped (no chin, neck)": (0.85, 2.7),
+    "shuffled vertices": (1.25, 4.3),
+    "full head (56 parts)": (1.7, 5.0),
+}
+
+
+@pytest.fixture(scope="module")
+def reference(face):
+    V, F = face
+    return np.ascontiguousarray(V), np.ascontiguousarray(F)
+
+
+@pytest.fixture(scope="module")
+def sources(ict, reference):
+    RV, RF = reference
+    head = ict.identity(cs.IDENTITY_MID)
+    built = cs.standard_sources(RV, RF, head[:FACE_VERTICES], head, ict.F, len(RF))
+    return {s.name: s for s in built}
+
+
+@pytest.fixture(scope="module")
+def fits(sources, reference):
+    RV, RF = reference
+    return {name: bc.fit_correspondence(s.V, s.F, RV, RF) for name, s in sources.items()}
+
+
+@pytest.mark.parametrize("name", list(ERROR_BOUNDS))
+def test_fit_recovers_the_ict_correspondence(name, sources, fits, reference):
+    RV, RF = reference
+    s, corr = sources[name], fits[name]
+    assert corr.source_vertex_count == len(s.V) and corr.reference_vertex_count == len(RV)
+    e = cs.correspondence_error(corr, s, RV, RF)
+    mean_bound, p95_bound = ERROR_BOUNDS[name]
+    assert e["mean_mm"] <= mean_bound and e["p95_mm"] <= p95_bound, e
+    # nearly everything of the face the reference is, covered
+    assert e["covered_fraction"] >= 0.97
+    report = corr.report
+    for key in ["residual_median", "residual_p95", "covered_fraction", "flipped_triangles", "seconds",
+                "iterations", "components", "fitted_components", "left_components", "quality"]:
+        assert key in report
+    assert report["accepted"] and report["residual_p95"] > report["residual_median"] > 0
+    assert report["flipped_triangles"] <= 10
+    # the fitted reference lies on the source surface: its covered vertices within 1 mm
+    _, _, _, d = bc.closest_points(s.V, s.F, corr.fitted_reference)
+    units_to_mm = 10.0 / s.scale
+    assert np.median(d) * units_to_mm < 0.1 and np.percentile(d, 90) * units_to_mm < 1.0
+
+
+def test_fit_finds_the_similarity_and_is_equivariant(sources, fits, reference):
+    RV, RF = reference
+    base, moved = fits["remeshed 0.8x"], fits["rotated 30°, mm"]
+    truth = sources["rotated 30°, mm"]
+    # source ≈ s R reference + t: the moved fit's similarity is the base one's moved
+    assert moved.scale == pytest.approx(10.0 * base.scale, rel=1e-3)
+    assert np.linalg.norm(moved.rotation - truth.rotation @ base.rotation) < 1e-3
+    expected_fitted = 10.0 * base.fitted_reference @ truth.rotation.T + truth.translation
+    drift = np.linalg.norm(moved.fitted_reference - expected_fitted, axis=1)
+    assert np.median(drift) < 0.01 and drift.max() < 1.0  # mm (the moved source is in mm)
+    # the same points on the reference
+    difference = np.linalg.norm(moved.sample(RV) - base.sample(RV), axis=1) * 10
+    assert np.median(difference) < 0.01 and np.percentile(difference, 99) < 0.2
+    assert (moved.covered == base.covered).mean() > 0.999
+
+
+def test_full_head_fits_the_face_and_leaves_the_other_parts(sources, fits):
+    s, corr = sources["full head (56 parts)"], fits["full head (56 parts)"]
+    report = corr.report
+    assert 0 in report["fitted_components"]            # the skin, the largest part
+    assert len(report["fitted_components"]) <= 4       # (and small parts on the face surface)
+    assert len(report["left_components"]) >= 30        # eyeballs, teeth, gums, lashes…
+    assert len(report["components"]) == len(report["fitted_components"]) + len(report["left_components"])
+    # the back of the head and the neck (no truth on the face) are mostly not covered
+    assert corr.covered[~s.known].mean() < 0.2
+    assert corr.covered[s.known].mean() > 0.97
+
+
+def test_fit_is_bit_identical_across_runs_and_threads(sources, reference):
+    RV, RF = reference
+    s = sources["cropped (no chin, neck)"]
+    a = bc.fit_correspondence(s.V, s.F, RV, RF, threads=1)
+    b = bc.fit_correspondence(s.V, s.F, RV, RF, threads=2)
+    c = bc.fit_correspondence(s.V, s.F, RV, RF)
+    for name in ["reference_triangles", "barycentric", "covered", "rotation", "translation", "fitted_reference"]:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        np.testing.assert_array_equal(getattr(b, name), getattr(c, name), err_msg=name)
+    assert a.scale == b.scale == c.scale
+
+
+def test_fitted_correspondence_round_trips(tmp_path, fits, reference):
+    RV, _ = reference
+    corr = fits["remeshed 0.8x"]
+    corr.save(tmp_path / "fit.npz")
+    back = bc.load_correspondence(tmp_path / "fit.npz")
+    assert back.report == corr.report
+    np.testing.assert_array_equal(back.sample(RV), corr.sample(RV))
+    np.testing.assert_array_equal(back.fitted_reference, corr.fitted_reference)
+
+
+def test_landmarks_are_soft_constraints(sources, reference, ict):
+    from scipy.spatial import cKDTree
+
+    RV, RF = reference
+    s = sources["remeshed 0.8x"]
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    from paper_tables import LANDMARKS
+
+    identity = ict.identity(cs.IDENTITY_MID)[:FACE_VERTICES]
+    _, nearest = cKDTree(s.V).query(identity[LANDMARKS])
+    corr = bc.fit_correspondence(s.V, s.F, RV, RF, source_landmarks=nearest, reference_landmarks=LANDMARKS)
+    e = cs.correspondence_error(corr, s, RV, RF)
+    mean_bound, p95_bound = ERROR_BOUNDS["remeshed 0.8x"]
+    assert e["mean_mm"] <= mean_bound and e["p95_mm"] <= p95_bound, e
+    # the landmarks land where they were asked to (within 1.5 mm on the fitted reference)
+    miss = np.linalg.norm(corr.fitted_reference[LANDMARKS] - s.V[nearest], axis=1) * 10
+    assert np.median(miss) < 1.0 and miss.max() < 3.0
+
+
+@pytest.mark.parametrize(
+    "source_landmarks, reference_landmarks, message",
+    [
+        ([0, 1, 2], [0, 1], "must have the same length, got 3 and 2"),
+        ([0, 1, 10**7], [0, 1, 2], "source_landmarks\\[2\\] = 10000000 is out of range"),
+        ([0, 1, 2], [0, 5, 5], "reference_landmarks repeats vertex 5"),
+        ([0, 1, -3], [0, 1, 2], "source_landmarks\\[2\\] = -3 is out of range"),
+        ([0, 1, 2], None, "must be given together"),
+        ([[0, 1]], [[0, 1]], "source_landmarks must be a 1-D list"),
+        ([0.5, 1.0, 2.0], [0, 1, 2], "source_landmarks must be a 1-D list of integer"),
+    ],
+)
+def test_bad_landmarks_are_named(source_landmarks, reference_landmarks, message, sources, reference):
+    RV, RF = reference
+    s = sources["remeshed 0.8x"]
+    with pytest.raises(ValueError, match=message):
+        bc.fit_correspondence(s.V, s.F, RV, RF, source_landmarks=source_landmarks,
+                              reference_landmarks=reference_landmarks)
+
+
+def _sphere():
+    import trimesh
+
+    m = trimesh.creation.icosphere(4, radius=9.0)
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def _plane():
+    y, x = np.mgrid[0:50, 0:50]
+    V = np.column_stack([x.ravel() * 0.5, y.ravel() * 0.5, np.zeros(2500)])
+    F = [[i * 50 + j, i * 50 + j + 1, i * 50 + j + 51] for i in range(49) for j in range(49)]
+    F += [[i * 50 + j, i * 50 + j + 51, i * 50 + j + 50] for i in range(49) for j in range(49)]
+    return V, np.array(F)
+
+
+def _soup():
+    rng = np.random.default_rng(3)
+    return rng.normal(size=(3000, 3)) * 5.0, rng.integers(0, 3000, (1000, 3))
+
+
+@pytest.mark.parametrize("kind", ["sphere", "plane", "triangle soup", "90 % missing", "half face"])
+def test_a_source_that_is_not_a_face_is_refused(kind, sources, reference):
+    RV, RF = reference
+    base = sources["remeshed 0.8x"]
+    if kind == "sphere":
+        V, F = _sphere()
+    elif kind == "plane":
+        V, F = _plane()
+    elif kind == "triangle soup":
+        V, F = _soup()
+    elif kind == "90 % missing":
+        tip = base.V[np.argmax(base.V[:, 2])]
+        part = cs.cropped(base, lambda P: np.linalg.norm(P - tip, axis=1) < 3.0)
+        V, F = part.V, part.F
+        assert len(V) < 0.1 * len(base.V)
+    else:
+        part = cs.cropped(base, lambda P: P[:, 0] > 0.0)
+        V, F = part.V, part.F
+    with pytest.raises(ValueError, match="could not be fitted onto this source") as info:
+        bc.fit_correspondence(V, F, RV, RF)
+    assert "residual p95" in str(info.value) and "force=True" in str(info.value)
+    forced = bc.fit_correspondence(V, F, RV, RF, force=True)
+    assert forced.report["accepted"] is False and forced.source_vertex_count == len(V)
+
+
+def test_bad_meshes_and_options_are_named(reference):
+    RV, RF = reference
+    V, F = grid(8, 8)
+    with pytest.raises(ValueError, match="source_V"):
+        bc.fit_correspondence(V[:, :2], F, RV, RF)
+    bad = V.copy()
+    bad[3, 1] = np.inf
+    with pytest.raises(ValueError, match="source_V"):
+        bc.fit_correspondence(bad, F, RV, RF)
+    with pytest.raises(ValueError, match="source_F"):
+        bc.fit_correspondence(V, F + 1000, RV, RF)
+    with pytest.raises(ValueError, match="reference_F"):
+        bc.fit_correspondence(V, F, RV, RF[:, :2])
+    with pytest.raises(ValueError, match="node_count"):
+        bc.fit_correspondence(V, F, RV, RF, node_count=1)
+    with pytest.raises(ValueError, match="point_to_point"):
+        bc.fit_correspondence(V, F, RV, RF, point_to_point=2.0)
+    with pytest.raises(ValueError, match="threads"):
+        bc.fit_correspondence(V, F, RV, RF, threads=-1)
+    with pytest.raises(TypeError):
+        bc.fit_correspondence(V, F, RV, RF, no_such_option=1)

@@ -403,10 +403,30 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
     c.covered_fraction += projection.covered[static_cast<size_t>(v)];
   }
   for (Index f = 0; f < source_F.rows(); ++f) ++r.components[static_cast<size_t>(label[static_cast<size_t>(source_F(f, 0))])].face_count;
-  for (auto& c : r.components) {
-    c.covered_fraction /= static_cast<double>(std::max<Index>(c.vertex_count, 1));
-    c.fitted = c.covered_fraction >= 0.5;
+  // A part other than the one the reference mostly lies on that is covered only in places
+  // (an eyeball behind the lid opening, teeth behind the lips) is left whole: its covered
+  // vertices are where it passes close to the reference, not where it is the reference.
+  size_t main_part = 0;
+  for (size_t k = 0; k < r.components.size(); ++k) {
+    if (r.components[k].covered_fraction > r.components[main_part].covered_fraction) main_part = k;
   }
+  std::vector<std::uint8_t> leave(r.components.size(), 0);
+  for (size_t k = 0; k < r.components.size(); ++k) {
+    auto& c = r.components[k];
+    c.covered_fraction /= static_cast<double>(std::max<Index>(c.vertex_count, 1));
+    if (k != main_part && c.covered_fraction < options.min_component_coverage) {
+      leave[k] = 1;
+      c.covered_fraction = 0.0;
+    }
+    c.fitted = c.covered_fraction > 0.0;
+  }
+  for (Index v = 0; v < n; ++v) {
+    if (leave[static_cast<size_t>(label[static_cast<size_t>(v)])] && projection.covered[static_cast<size_t>(v)]) {
+      projection.covered[static_cast<size_t>(v)] = 0;
+      --covered;
+    }
+  }
+  r.covered_fraction = static_cast<double>(covered) / static_cast<double>(n);
 
   // Quality gates.
   std::ostringstream figures;

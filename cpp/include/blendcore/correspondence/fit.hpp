@@ -69,6 +69,9 @@ struct FitOptions {
   /// min_coverage_distance · h) of the fitted reference.
   double coverage_factor = 4.0;
   double min_coverage_distance = 0.5;
+  /// A source component other than the main one (the one with the most covered vertices)
+  /// that is covered on less than this fraction is left whole (eyeballs, teeth, lashes).
+  double min_component_coverage = 0.5;
   /// Accept a poor fit instead of throwing.
   bool force = false;
   /// Quality gates (see FitReport): the fit is refused when alignment_score exceeds
@@ -91,7 +94,7 @@ struct SourceComponent {
   Index vertex_count = 0;
   Index face_count = 0;
   double covered_fraction = 0.0;
-  bool fitted = false;  ///< covered_fraction ≥ 0.5: the reference was fitted onto it
+  bool fitted = false;  ///< some of it is covered: the reference was fitted onto (part of) it
 };
 
 struct FitReport {
