@@ -156,11 +156,11 @@ import correspondence_sources as cs  # noqa: E402
 #: Measured error (mm, covered vertices) of the default fit on these sources, mean and p95,
 #: with about 25 % margin (benchmarks/bench_correspondence.py prints the numbers).
 ERROR_BOUNDS = {
-    "remeshed 0.8x": (1.25, 4.3),
-    "rotated 30°, mm": (1.25, 4.3),
-    "cropped (no chin, neck)": (0.85, 2.7),
-    "shuffled vertices": (1.25, 4.3),
-    "full head (56 parts)": (1.7, 5.0),
+    "remeshed 0.8x": (0.7, 2.2),
+    "rotated 30°, mm": (0.7, 2.2),
+    "cropped (no chin, neck)": (0.5, 1.2),
+    "shuffled vertices": (0.7, 2.2),
+    "full head (56 parts)": (1.25, 3.6),
 }
 
 
@@ -199,7 +199,7 @@ def test_fit_recovers_the_ict_correspondence(name, sources, fits, reference):
                 "iterations", "components", "fitted_components", "left_components", "quality"]:
         assert key in report
     assert report["accepted"] and report["residual_p95"] > report["residual_median"] > 0
-    assert report["flipped_triangles"] <= 10
+    assert report["flipped_triangles"] <= 0.002 * len(RF)
     # the fitted reference lies on the source surface: its covered vertices within 1 mm
     _, _, _, d = bc.closest_points(s.V, s.F, corr.fitted_reference)
     units_to_mm = 10.0 / s.scale

@@ -110,14 +110,16 @@ void weight_rim_matches(const std::vector<SurfaceMatch>& matches, double rim_wei
 /// source's boundary (rim to rim). Each corner v_k is given the target x_k + (p − q) with
 /// weight ω b_k; the targets are merged into the per-vertex forward targets (a weighted mean,
 /// the same least-squares problem), so the systems' patterns do not change.
-void add_reverse_targets(const Vertices& X, const FacesRef& reference_F, const Vertices& S,
+void add_reverse_targets(const Vertices& X, const FacesRef& reference_F,
+                         const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor>& reference_edges,
+                         const Vertices& S,
                          const Vertices& source_normals, const std::vector<Index>& samples,
                          const std::vector<std::uint8_t>& source_rim, double cosine, double share,
                          double rim_weight,
                          double min_sigma, int threads, Vertices& targets, std::vector<double>& weights,
                          Index stride = 1) {
   if (samples.empty() || !(share > 0.0)) return;
-  const MatchSurface reference(X, reference_F);
+  const MatchSurface reference(X, reference_F, reference_edges);
   std::vector<Index> used;
   for (size_t k = 0; k < samples.size(); ++k) {
     if (static_cast<Index>(k) % stride == 0 || source_rim[static_cast<size_t>(samples[k])]) used.push_back(samples[k]);
@@ -297,6 +299,7 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
   for (size_t k = 0; k < source_landmarks.size(); ++k) lm_pos.row(static_cast<Index>(k)) = S.row(source_landmarks[k]);
 
   const std::vector<std::uint8_t> rim = boundary_vertex_flags(reference_F, reference_V.rows());
+  const auto reference_edges = boundary_edge_flags(reference_F, reference_V.rows());
   const std::vector<std::uint8_t> source_rim = boundary_vertex_flags(source_F, source_V.rows());
   std::vector<Index> source_samples;
   {
@@ -331,7 +334,7 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
         std::vector<double> w = robust_weights(matches, sigma_factor, 0.25 * h, 3.0);
         weight_rim_matches(matches, options.rim_weight, w);
         make_targets(X, matches, options.point_to_point, targets);
-        add_reverse_targets(X, reference_F, S, target.normals(), source_samples, source_rim, cosine,
+        add_reverse_targets(X, reference_F, reference_edges, S, target.normals(), source_samples, source_rim, cosine,
                             options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w, 2);
         graph.step(targets, w, smooth, options.rigidity_ratio * smooth, lm_ref, lm_pos, options.landmark_weight);
         X = graph.deformed();
@@ -351,7 +354,7 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
         std::vector<double> w = robust_weights(matches, 2.0, 0.1 * h, 3.0);
         weight_rim_matches(matches, options.rim_weight, w);
         make_targets(X, matches, options.point_to_point, targets);
-        add_reverse_targets(X, reference_F, S, target.normals(), source_samples, source_rim, cosine,
+        add_reverse_targets(X, reference_F, reference_edges, S, target.normals(), source_samples, source_rim, cosine,
                             options.reverse_share, options.rim_weight, 1.0 * h, threads, targets, w);
         X = fine.step(targets, w, stiffness, lm_ref, lm_pos, options.landmark_weight);
       }

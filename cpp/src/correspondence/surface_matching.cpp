@@ -6,7 +6,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <stdexcept>
 #include <tuple>
+#include <utility>
 
 #include "blendcore/io/validation.hpp"
 #include "utilities/parallel.hpp"
@@ -106,6 +108,15 @@ MatchSurface::MatchSurface(const VerticesRef& V, const FacesRef& F)
     : V_(V), F_(F), tree_(V, F) {
   normals_ = vertex_normals(V_, F_);
   boundary_edges_ = boundary_edge_flags(F_, V_.rows());
+}
+
+MatchSurface::MatchSurface(const VerticesRef& V, const FacesRef& F,
+                           Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor> boundary_edges)
+    : V_(V), F_(F), boundary_edges_(std::move(boundary_edges)), tree_(V, F) {
+  if (boundary_edges_.rows() != F_.rows()) {
+    throw std::invalid_argument("boundary_edges must have one row per face");
+  }
+  normals_ = vertex_normals(V_, F_);
 }
 
 SurfaceMatch MatchSurface::match(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p,

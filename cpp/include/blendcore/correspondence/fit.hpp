@@ -42,11 +42,11 @@ struct FitOptions {
   int node_count = 300;
   /// Graph stage: smoothness weights per level (Sumner's E_reg, relative to the data term)
   /// and ICP steps per level; the rigidity weight is rigidity_ratio · smoothness.
-  std::vector<double> graph_smoothness = {20.0, 5.0, 1.0, 0.25};
-  double rigidity_ratio = 0.1;
-  int graph_iterations = 4;
+  std::vector<double> graph_smoothness = {1000.0, 300.0, 100.0, 30.0, 10.0, 3.0, 1.0};
+  double rigidity_ratio = 0.001;
+  int graph_iterations = 8;
   /// Reference vertices matched per graph step (spread evenly; rim vertices always).
-  int graph_samples = 3000;
+  int graph_samples = 1500;
   /// Vertex stage: membrane stiffness per level (relative to the data term) and steps per level.
   std::vector<double> vertex_stiffness = {10.0, 3.0, 1.0};
   int vertex_iterations = 3;
@@ -62,7 +62,7 @@ struct FitOptions {
   /// The reverse data term (source → reference matches, symmetric ICP): its share of the
   /// forward term's weight, and how many source vertices (spread evenly) it samples.
   double reverse_share = 0.5;
-  int reverse_samples = 8000;
+  int reverse_samples = 4000;
   /// Soft landmark weight (relative to the data term).
   double landmark_weight = 1.0;
   /// A source vertex is covered when within coverage_factor · residual p95 (and at least

@@ -66,6 +66,10 @@ class MatchSurface {
  public:
   /// V  n by 3, F  m by 3 (validated: finite, indices in range; degenerate triangles allowed).
   MatchSurface(const VerticesRef& V, const FacesRef& F);
+  /// The same, with the boundary edges of F already known (boundary_edge_flags(F)): for a
+  /// mesh matched again and again as it deforms.
+  MatchSurface(const VerticesRef& V, const FacesRef& F,
+               Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor> boundary_edges);
 
   /// The match of point p (unit normal n_p; a zero normal disables the normal test) among
   /// triangles whose normal makes at most acos(min_cosine) with n_p (min_cosine ≤ −1: the
