@@ -337,7 +337,14 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
         add_reverse_targets(X, reference_F, reference_edges, S, target.normals(), source_samples, source_rim, cosine,
                             options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w, 2);
         graph.step(targets, w, smooth, options.rigidity_ratio * smooth, lm_ref, lm_pos, options.landmark_weight);
-        X = graph.deformed();
+        Vertices next = graph.deformed();
+        const double moved = (next - X).rowwise().norm().maxCoeff();
+        X = std::move(next);
+        // the level has settled: on to a softer one
+        if (it >= 1 && moved < options.settled_motion * h) {
+          ++r.iterations;
+          break;
+        }
       }
     }
   }

@@ -203,7 +203,10 @@ MeshMoments mesh_moments(const VerticesRef& V, const FacesRef& F) {
   m.rms_radius = std::sqrt(std::max(C.trace(), 0.0));
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(C);
   Eigen::Matrix3d axes;
-  for (int k = 0; k < 3; ++k) axes.col(k) = eig.eigenvectors().col(2 - k);  // decreasing
+  for (int k = 0; k < 3; ++k) {
+    axes.col(k) = eig.eigenvectors().col(2 - k);  // decreasing
+    m.variances(k) = std::max(eig.eigenvalues()(2 - k), 0.0);
+  }
   if (axes.determinant() < 0) axes.col(2) *= -1.0;
   m.axes = axes;
   return m;
@@ -263,7 +266,10 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
         if (P.determinant() < 0) continue;
         // and turned by ±45° about the source's least-variance axis: the principal axes of a
         // nearly round or square surface (a cropped face) can turn freely in its plane
+        const bool round = source_moments.variances(0) < options.round_ratio * source_moments.variances(1) ||
+                           ref.variances(0) < options.round_ratio * ref.variances(1);
         for (double turn : {0.0, 0.25 * M_PI, -0.25 * M_PI}) {
+          if (turn != 0.0 && !round) continue;
           Similarity s;
           s.scale = s0;
           const Eigen::Matrix3d spin =

@@ -45,6 +45,8 @@ struct FitOptions {
   std::vector<double> graph_smoothness = {1000.0, 300.0, 100.0, 30.0, 10.0, 3.0, 1.0};
   double rigidity_ratio = 0.001;
   int graph_iterations = 8;
+  /// A graph level ends early once no vertex moved more than settled_motion · h in a step.
+  double settled_motion = 0.02;
   /// Reference vertices matched per graph step (spread evenly; rim vertices always).
   int graph_samples = 1500;
   /// Vertex stage: membrane stiffness per level (relative to the data term) and steps per level.

@@ -5,10 +5,11 @@
 // 1. Both meshes are normalised by their area-weighted centroid and RMS radius, which gives
 //    the initial scale (source radius / reference radius: units cm, mm, m are a factor) and
 //    translation, and their principal axes (area-weighted covariance).
-// 2. Every proper signed permutation of the principal axes (24 rotations), each also turned
-//    by ±45° about the source's least-variance axis (72 in all), is a candidate rotation: the
-//    principal axes of a face are not stable enough to pick one, and those of a nearly round
-//    patch turn freely in its plane.
+// 2. Every proper signed permutation of the principal axes (24 rotations) is a candidate
+//    rotation (the principal axes of a face are not stable enough to pick one); when either
+//    mesh's two largest variances are within `round_ratio` of each other (a nearly round or
+//    square patch, whose axes turn freely in its plane), each is also turned by ±45° about
+//    the source's least-variance axis (72 in all).
 // 3. Each candidate is refined by a scaled, trimmed ICP on a subsample of the reference:
 //    matches go FROM the reference TO the source surface (surface_matching.hpp), so the parts
 //    of the source the reference lacks (neck, back of the head, eyeballs) are never asked to
@@ -43,6 +44,8 @@ struct AlignmentOptions {
   /// The scale stays within this factor of its start (the ratio of the RMS radii, or the
   /// landmarks' similarity), so that the reference cannot shrink onto a small part.
   double scale_range = 3.0;
+  /// Largest/second variance below which the ±45° candidates are added.
+  double round_ratio = 1.3;
   double min_normal_cosine = 0.3;
   int threads = 0;               ///< 0: all cores (results do not depend on it)
 };
@@ -66,6 +69,7 @@ struct MeshMoments {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   double rms_radius = 0.0;
   Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d variances = Eigen::Vector3d::Zero();  ///< along the axes, decreasing
   double area = 0.0;
 };
 MeshMoments mesh_moments(const VerticesRef& V, const FacesRef& F);
