@@ -119,6 +119,7 @@ py::dict report_to_python(const FitReport& r) {
   d["scale"] = r.scale;
   d["reference_edge_length"] = r.reference_edge_length;
   d["accepted"] = r.accepted;
+  d["source_reoriented"] = r.source_reoriented;
   d["quality"] = r.quality;
   py::list components, fitted, left;
   for (size_t k = 0; k < r.components.size(); ++k) {

@@ -110,8 +110,7 @@ void weight_rim_matches(const std::vector<SurfaceMatch>& matches, double rim_wei
 /// source's boundary (rim to rim). Each corner v_k is given the target x_k + (p − q) with
 /// weight ω b_k; the targets are merged into the per-vertex forward targets (a weighted mean,
 /// the same least-squares problem), so the systems' patterns do not change.
-void add_reverse_targets(const Vertices& X, const FacesRef& reference_F,
-                         const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor>& reference_edges,
+void add_reverse_targets(const Vertices& X, const FacesRef& reference_F, MatchSurface& reference,
                          const Vertices& S,
                          const Vertices& source_normals, const std::vector<Index>& samples,
                          const std::vector<std::uint8_t>& source_rim, double cosine, double share,
@@ -119,7 +118,7 @@ void add_reverse_targets(const Vertices& X, const FacesRef& reference_F,
                          double min_sigma, int threads, Vertices& targets, std::vector<double>& weights,
                          Index stride = 1) {
   if (samples.empty() || !(share > 0.0)) return;
-  const MatchSurface reference(X, reference_F, reference_edges);
+  reference.refit(X);
   std::vector<Index> used;
   for (size_t k = 0; k < samples.size(); ++k) {
     if (static_cast<Index>(k) % stride == 0 || source_rim[static_cast<size_t>(samples[k])]) used.push_back(samples[k]);
@@ -211,11 +210,14 @@ std::vector<int> connected_components(const FacesRef& F, Index vertex_count, Ind
   return label;
 }
 
-Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& source_F,
-                                  const VerticesRef& reference_V, const FacesRef& reference_F,
-                                  const std::vector<int>& source_landmarks,
-                                  const std::vector<int>& reference_landmarks,
-                                  const FitOptions& options, FitReport* report) {
+namespace {
+
+/// One fit with the source as oriented; fills the report, never refuses (the caller does).
+Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
+                        const VerticesRef& reference_V, const FacesRef& reference_F,
+                        const std::vector<int>& source_landmarks,
+                        const std::vector<int>& reference_landmarks, const FitOptions& options,
+                        FitReport* report) {
   const auto start = std::chrono::steady_clock::now();
   validate_vertices(source_V, "source_V");
   validate_faces(source_F, source_V.rows(), "source_F");
@@ -299,7 +301,8 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
   for (size_t k = 0; k < source_landmarks.size(); ++k) lm_pos.row(static_cast<Index>(k)) = S.row(source_landmarks[k]);
 
   const std::vector<std::uint8_t> rim = boundary_vertex_flags(reference_F, reference_V.rows());
-  const auto reference_edges = boundary_edge_flags(reference_F, reference_V.rows());
+  // The reference as it deforms, for the source → reference matches (its tree refitted).
+  MatchSurface moving(reference_V, reference_F);
   const std::vector<std::uint8_t> source_rim = boundary_vertex_flags(source_F, source_V.rows());
   std::vector<Index> source_samples;
   {
@@ -334,7 +337,7 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
         std::vector<double> w = robust_weights(matches, sigma_factor, 0.25 * h, 3.0);
         weight_rim_matches(matches, options.rim_weight, w);
         make_targets(X, matches, options.point_to_point, targets);
-        add_reverse_targets(X, reference_F, reference_edges, S, target.normals(), source_samples, source_rim, cosine,
+        add_reverse_targets(X, reference_F, moving, S, target.normals(), source_samples, source_rim, cosine,
                             options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w, 2);
         graph.step(targets, w, smooth, options.rigidity_ratio * smooth, lm_ref, lm_pos, options.landmark_weight);
         Vertices next = graph.deformed();
@@ -361,7 +364,7 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
         std::vector<double> w = robust_weights(matches, 2.0, 0.1 * h, 3.0);
         weight_rim_matches(matches, options.rim_weight, w);
         make_targets(X, matches, options.point_to_point, targets);
-        add_reverse_targets(X, reference_F, reference_edges, S, target.normals(), source_samples, source_rim, cosine,
+        add_reverse_targets(X, reference_F, moving, S, target.normals(), source_samples, source_rim, cosine,
                             options.reverse_share, options.rim_weight, 1.0 * h, threads, targets, w);
         X = fine.step(targets, w, stiffness, lm_ref, lm_pos, options.landmark_weight);
       }
@@ -457,15 +460,52 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
                     !(flipped_fraction <= options.max_flipped_fraction) ||
                     !(r.deformation <= options.max_deformation) || covered == 0;
   r.accepted = !poor;
+  (void)options.force;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (poor && !options.force) {
-    throw std::invalid_argument(
-        "source_V: the reference could not be fitted onto this source (it does not look like the "
-        "reference's surface, or too little of it is there): " + figures.str() +
-        ". Pass force=True to accept the fit anyway, or give landmarks.");
-  }
   return Correspondence(std::move(projection.triangles), std::move(projection.barycentric),
                         std::move(projection.covered), sim, sim.to_source(X), Faces(reference_F));
+}
+
+}  // namespace
+
+Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& source_F,
+                                  const VerticesRef& reference_V, const FacesRef& reference_F,
+                                  const std::vector<int>& source_landmarks,
+                                  const std::vector<int>& reference_landmarks,
+                                  const FitOptions& options, FitReport* report) {
+  FitReport first;
+  Correspondence result =
+      fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks, options, &first);
+  if (!first.accepted) {
+    // A source whose triangles all wind the other way (normals inward) fails every normal
+    // test: try it turned out. The correspondence does not depend on the source's winding
+    // except through its normals, so the result stands for the source as given.
+    Faces flipped(source_F.rows(), 3);
+    flipped.col(0) = source_F.col(0);
+    flipped.col(1) = source_F.col(2);
+    flipped.col(2) = source_F.col(1);
+    FitReport second;
+    Correspondence turned =
+        fit_once(source_V, flipped, reference_V, reference_F, source_landmarks, reference_landmarks, options, &second);
+    second.seconds += first.seconds;
+    second.iterations += first.iterations;
+    if (second.accepted) {
+      second.source_reoriented = true;
+      result = std::move(turned);
+      first = std::move(second);
+    } else {
+      first.seconds = second.seconds;
+      first.iterations = second.iterations;
+    }
+  }
+  if (report) *report = first;
+  if (!first.accepted && !options.force) {
+    throw std::invalid_argument(
+        "source_V: the reference could not be fitted onto this source (it does not look like the "
+        "reference's surface, or too little of it is there): " + first.quality +
+        ". Pass force=True to accept the fit anyway, or give landmarks.");
+  }
+  return result;
 }
 
 }  // namespace blendcore

@@ -119,6 +119,12 @@ MatchSurface::MatchSurface(const VerticesRef& V, const FacesRef& F,
   normals_ = vertex_normals(V_, F_);
 }
 
+void MatchSurface::refit(const VerticesRef& V) {
+  tree_.refit(V);
+  V_ = V;
+  normals_ = vertex_normals(V_, F_);
+}
+
 SurfaceMatch MatchSurface::match(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p,
                                  double min_cosine) const {
   const bool use_normal = n_p.squaredNorm() > 0.5 && min_cosine > -1.0;

@@ -131,6 +131,44 @@ TriangleTree::TriangleTree(const VerticesRef& V, const FacesRef& F) {
   centroids_.shrink_to_fit();
 }
 
+void TriangleTree::refit(const VerticesRef& V) {
+  if (V.rows() != V_.rows() || V.cols() != 3) {
+    throw std::invalid_argument("V must have shape " + shape_string(V_.rows(), 3) + " to refit the tree, got " +
+                                shape_string(V.rows(), V.cols()));
+  }
+  if (!V.allFinite()) throw std::invalid_argument("V must be finite to refit the tree");
+  V_ = V;
+  for (Index f = 0; f < F_.rows(); ++f) {
+    const Eigen::Vector3d a = V_.row(F_(f, 0)).transpose();
+    const Eigen::Vector3d normal =
+        (V_.row(F_(f, 1)).transpose() - a).cross(V_.row(F_(f, 2)).transpose() - a);
+    const double length = normal.norm();
+    normals_[static_cast<size_t>(f)] = length > 0.0 ? Eigen::Vector3d(normal / length)
+                                                    : Eigen::Vector3d::Zero();
+  }
+  // Children come after their parent in nodes_ (build numbers a node before its subtrees).
+  for (size_t k = nodes_.size(); k-- > 0;) {
+    Node& node = nodes_[k];
+    if (node.left < 0) {
+      node.lo.setConstant(std::numeric_limits<double>::infinity());
+      node.hi.setConstant(-std::numeric_limits<double>::infinity());
+      for (int i = node.begin; i < node.end; ++i) {
+        const int f = order_[static_cast<size_t>(i)];
+        for (int corner = 0; corner < 3; ++corner) {
+          const Eigen::Vector3d x = V_.row(F_(f, corner)).transpose();
+          node.lo = node.lo.cwiseMin(x);
+          node.hi = node.hi.cwiseMax(x);
+        }
+      }
+    } else {
+      const Node& l = nodes_[static_cast<size_t>(node.left)];
+      const Node& r = nodes_[static_cast<size_t>(node.right)];
+      node.lo = l.lo.cwiseMin(r.lo);
+      node.hi = l.hi.cwiseMax(r.hi);
+    }
+  }
+}
+
 int TriangleTree::build(int begin, int end) {
   Node node;
   node.lo.setConstant(std::numeric_limits<double>::infinity());

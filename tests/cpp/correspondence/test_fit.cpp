@@ -82,6 +82,22 @@ TEST(SurfaceMatching, RejectsBoundaryAndOppositeNormals) {
   EXPECT_EQ(count, 16);  // the 5x5 grid's rim
 }
 
+TEST(SurfaceMatching, ARefittedTreeAnswersAsANewOne) {
+  const test_meshes::Mesh a = patch(12, 12, 0.0);
+  const test_meshes::Mesh b = patch(12, 12, 1.0);  // same triangles, moved
+  MatchSurface refitted(a.V, a.F);
+  refitted.refit(b.V);
+  const MatchSurface fresh(b.V, b.F);
+  const Eigen::Vector3d up(0, 0, 1);
+  for (int k = 0; k < 200; ++k) {
+    const Eigen::Vector3d p(std::sin(k * 1.3) * 1.2, std::cos(k * 0.7) * 1.2, std::sin(k * 0.3));
+    const SurfaceMatch x = refitted.match(p, up, 0.2), y = fresh.match(p, up, 0.2);
+    EXPECT_NEAR(x.distance, y.distance, 1e-12);
+    EXPECT_EQ(x.valid, y.valid);
+  }
+  expect_invalid([&] { refitted.refit(b.V.topRows(5)); }, "V must have shape");
+}
+
 TEST(SimilarityAlignment, UmeyamaRecoversASimilarity) {
   const test_meshes::Mesh p = patch(6, 6, 0.0);
   const Similarity truth = some_similarity();

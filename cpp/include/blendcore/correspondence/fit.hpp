@@ -115,6 +115,9 @@ struct FitReport {
   double reference_edge_length = 0.0;  ///< h, mean edge length of the reference (its units)
   std::vector<SourceComponent> components;  ///< largest first
   bool accepted = true;           ///< false only with force, when a quality gate failed
+  /// The source's triangles all wind inward (clockwise seen from outside): the fit ran on it
+  /// turned outward, after the source as given failed the quality gates.
+  bool source_reoriented = false;
   std::string quality;            ///< the figures in words
 };
 

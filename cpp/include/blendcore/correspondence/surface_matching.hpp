@@ -61,7 +61,7 @@ struct SurfaceMatch {
 };
 
 /// A target surface prepared for matching: its AABB tree, vertex normals and boundary edges.
-/// Immutable; match() is const and safe from several threads.
+/// match() is const and safe from several threads (refit() is not, against them).
 class MatchSurface {
  public:
   /// V  n by 3, F  m by 3 (validated: finite, indices in range; degenerate triangles allowed).
@@ -70,6 +70,9 @@ class MatchSurface {
   /// mesh matched again and again as it deforms.
   MatchSurface(const VerticesRef& V, const FacesRef& F,
                Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor> boundary_edges);
+
+  /// The same triangles at new positions V (a deforming mesh): normals and the tree refitted.
+  void refit(const VerticesRef& V);
 
   /// The match of point p (unit normal n_p; a zero normal disables the normal test) among
   /// triangles whose normal makes at most acos(min_cosine) with n_p (min_cosine ≤ −1: the

@@ -56,6 +56,12 @@ class TriangleTree {
   /// closest_point() for every row of P (q by 3).
   std::vector<SurfacePoint> closest_points(const VerticesRef& P) const;
 
+  /// The same triangles at new positions V (as many rows as before, finite): the boxes are
+  /// refitted bottom-up and the face normals recomputed, the hierarchy kept. Queries stay
+  /// exact (the boxes still bound their triangles); after a large deformation pruning gets
+  /// slower and a new tree is the better choice. O(m); not thread-safe against queries.
+  void refit(const VerticesRef& V);
+
   Index vertex_count() const { return V_.rows(); }
   Index face_count() const { return F_.rows(); }
 
