@@ -220,6 +220,11 @@ def test_fit_finds_the_similarity_and_is_equivariant(sources, fits, reference):
     difference = np.linalg.norm(moved.sample(RV) - base.sample(RV), axis=1) * 10
     assert np.median(difference) < 0.01 and np.percentile(difference, 99) < 0.2
     assert (moved.covered == base.covered).mean() > 0.999
+    # and in metres
+    metres = bc.fit_correspondence(sources["remeshed 0.8x"].V * 0.01, sources["remeshed 0.8x"].F, RV, RF)
+    assert metres.scale == pytest.approx(0.01 * base.scale, rel=1e-6)
+    difference = np.linalg.norm(metres.sample(RV) - base.sample(RV), axis=1) * 10
+    assert np.median(difference) < 0.01 and np.percentile(difference, 99) < 0.2
 
 
 def test_full_head_fits_the_face_and_leaves_the_other_parts(sources, fits):

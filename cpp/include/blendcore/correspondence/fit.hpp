@@ -39,7 +39,7 @@ namespace blendcore {
 
 struct FitOptions {
   /// Deformation graph nodes (farthest-point samples of the reference).
-  int node_count = 300;
+  int node_count = 200;
   /// Graph stage: smoothness weights per level (Sumner's E_reg, relative to the data term)
   /// and ICP steps per level; the rigidity weight is rigidity_ratio · smoothness.
   std::vector<double> graph_smoothness = {1000.0, 300.0, 100.0, 30.0, 10.0, 3.0, 1.0};
