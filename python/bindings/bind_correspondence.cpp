@@ -142,7 +142,7 @@ py::dict report_to_python(const FitReport& r) {
 }  // namespace
 
 void bind_correspondence(py::module_& m) {
-  py::class_<Correspondence> cls(m, "Correspondence",
+  py::class_<Correspondence> cls(m, "_CorrespondenceBase",
                                  "A dense correspondence: for every source vertex a point on the "
                                  "reference surface (see blendcore.Correspondence).");
   cls.def(py::init([](const py::handle& reference_triangles, const py::handle& barycentric,
@@ -218,7 +218,7 @@ void bind_correspondence(py::module_& m) {
 
   const FitOptions defaults;
   m.def(
-      "fit_correspondence",
+      "_fit_correspondence",
       [](const py::handle& source_V, const py::handle& source_F, const py::handle& reference_V,
          const py::handle& reference_F, const py::object& source_landmarks,
          const py::object& reference_landmarks, int node_count, std::vector<double> graph_smoothness,

@@ -283,7 +283,7 @@ def find_contacts(neutral: _Array, F: _Array, blendshape: _Array, contact_distan
                   min_separation: float = 0.0) -> _Contacts: ...
 def contact_gaps(V: _Array, F: _Array, vertex: _Array, face: _Array, barycentric: _Array) -> npt.NDArray[np.float64]: ...
 
-class Correspondence:
+class _CorrespondenceBase:
     """A dense correspondence: for every source vertex a point on the reference surface."""
     def __init__(self, reference_triangles: _Array, barycentric: _Array, covered: _Array, scale: float,
                  rotation: _Array, translation: _Array, fitted_reference: _Array,
@@ -310,3 +310,8 @@ class Correspondence:
     def reference_faces(self) -> npt.NDArray[np.int32]: ...
     def sample(self, X: _Array) -> npt.NDArray[np.float64]:
         """(n_r, 3) -> (n, 3) or (k, n_r, 3) -> (k, n, 3): reference data at the source points."""
+
+def _fit_correspondence(source_V: _Array, source_F: _Array, reference_V: _Array, reference_F: _Array,
+                       source_landmarks: Optional[_Array] = None, reference_landmarks: Optional[_Array] = None,
+                       **options: Any) -> Tuple[_CorrespondenceBase, dict]:
+    """The fit (see blendcore.fit_correspondence, which wraps the result with its report)."""

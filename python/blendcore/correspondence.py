@@ -1,6 +1,6 @@
 """Dense correspondence between a source mesh of any topology and a reference mesh.
 
-:class:`Correspondence` (a thin layer over the C++ ``_core.Correspondence``) holds, for every
+:class:`Correspondence` (a thin layer over the C++ ``_core._CorrespondenceBase``) holds, for every
 source vertex, a point on the reference surface — ``reference_triangles`` (n,) and
 ``barycentric`` (n, 3) — whether the reference ``covered`` it, the similarity with
 ``source ≈ scale · rotation · reference + translation``, and ``fitted_reference``, the
@@ -38,7 +38,7 @@ _FIELDS = {
 _FORMAT = "blendcore.correspondence/1"
 
 
-class Correspondence(_core.Correspondence):
+class Correspondence(_core._CorrespondenceBase):
     """For every source vertex, a point on the reference surface.
 
     ``Correspondence(reference_triangles, barycentric, covered, scale, rotation, translation,
@@ -61,10 +61,10 @@ class Correspondence(_core.Correspondence):
         self._report: Dict[str, Any] = dict(report or {})
 
     @classmethod
-    def _from_core(cls, core: _core.Correspondence, report: Optional[Dict[str, Any]] = None) -> "Correspondence":
+    def _from_core(cls, core: _core._CorrespondenceBase, report: Optional[Dict[str, Any]] = None) -> "Correspondence":
         """Wrap a correspondence computed in C++ (a copy) with its report."""
         out = cls.__new__(cls)
-        _core.Correspondence.__init__(out, core)
+        _core._CorrespondenceBase.__init__(out, core)
         out._report = dict(report or {})
         return out
 
@@ -158,14 +158,16 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
     ``source_landmarks`` / ``reference_landmarks``: optional equal-length integer lists of
     vertex indices, pair k = (source_landmarks[k], reference_landmarks[k]), used as soft
     constraints (and, from 3 pairs, for the initial similarity). ``**options``: the fields of
-    the C++ FitOptions (node_count, graph_smoothness, rigidity_ratio, graph_iterations,
+    the C++ FitOptions (cpp/include/blendcore/correspondence/fit.hpp): node_count,
+    graph_smoothness, rigidity_ratio, graph_iterations, settled_motion, graph_samples,
     vertex_stiffness, vertex_iterations, point_to_point, min_normal_cosine, landmark_weight,
-    coverage_factor, min_coverage_distance, force, max_alignment_score,
-    min_matched_fraction, max_residual_p95, threads).
+    match_rims, rim_weight, reverse_share, reverse_samples, coverage_factor,
+    min_coverage_distance, min_component_coverage, force, max_alignment_score,
+    min_matched_fraction, max_residual_p95, max_flipped_fraction, max_deformation, threads.
 
     Returns a :class:`Correspondence` whose ``report`` holds residual_median and residual_p95
     (source units), covered_fraction, flipped_triangles, seconds, iterations, alignment_score,
-    matched_fraction, scale, the source's ``components`` (vertex_count, covered_fraction,
+    matched_fraction, deformation, scale, accepted, source_reoriented, the source's ``components`` (vertex_count, covered_fraction,
     fitted) with ``fitted_components`` / ``left_components`` (indices, largest component
     first: eyeballs, teeth… are usually left), and ``quality`` (the figures in words).
 
@@ -174,6 +176,6 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
     fit-quality figures, unless ``force=True``. The result is bit-identical across runs and
     thread counts.
     """
-    core, report = _core.fit_correspondence(source_V, source_F, reference_V, reference_F,
+    core, report = _core._fit_correspondence(source_V, source_F, reference_V, reference_F,
                                             source_landmarks, reference_landmarks, **options)
     return Correspondence._from_core(core, report)
