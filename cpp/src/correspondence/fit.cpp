@@ -394,6 +394,7 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   const Vertices N1 = face_normals(X, reference_F);
   for (Index f = 0; f < N0.rows(); ++f) r.flipped_triangles += N0.row(f).dot(N1.row(f)) < 0.0 ? 1 : 0;
 
+  lap("residuals");
   // 4. Projection and coverage.
   CoverageOptions cover;
   cover.max_distance = std::max(options.coverage_factor * p95, options.min_coverage_distance * h);
@@ -406,6 +407,7 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   for (auto c : projection.covered) covered += c;
   r.covered_fraction = static_cast<double>(covered) / static_cast<double>(n);
 
+  lap("projection");
   // Components of the source.
   Index component_count = 0;
   const std::vector<int> label = connected_components(source_F, n, &component_count);

@@ -50,8 +50,8 @@ struct FitOptions {
   /// Reference vertices matched per graph step (spread evenly; rim vertices always).
   int graph_samples = 1500;
   /// Vertex stage: membrane stiffness per level (relative to the data term) and steps per level.
-  std::vector<double> vertex_stiffness = {10.0, 3.0, 1.0};
-  int vertex_iterations = 3;
+  std::vector<double> vertex_stiffness = {3.0, 1.0};
+  int vertex_iterations = 2;
   /// Share of point-to-point in the data term (the rest is point-to-plane).
   double point_to_point = 0.2;
   /// Matches whose normals differ by more than acos(min_normal_cosine) are rejected.

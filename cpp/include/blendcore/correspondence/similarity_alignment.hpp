@@ -37,9 +37,9 @@ namespace blendcore {
 struct AlignmentOptions {
   int coarse_samples = 150;      ///< reference points per candidate in the coarse round
   int coarse_iterations = 6;     ///< ICP steps per candidate in the coarse round
-  int fine_candidates = 3;       ///< how many of the best candidates are refined further
-  int fine_samples = 1000;       ///< reference points in the fine round
-  int fine_iterations = 15;      ///< ICP steps in the fine round
+  int fine_candidates = 2;       ///< how many of the best candidates are refined further
+  int fine_samples = 800;        ///< reference points in the fine round
+  int fine_iterations = 10;      ///< ICP steps in the fine round
   double trim = 0.75;            ///< fraction of the valid matches kept per step
   /// The scale stays within this factor of its start (the ratio of the RMS radii, or the
   /// landmarks' similarity), so that the reference cannot shrink onto a small part.
