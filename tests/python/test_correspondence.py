@@ -366,3 +366,19 @@ def test_bad_meshes_and_options_are_named(reference):
         bc.fit_correspondence(V, F, RV, RF, threads=-1)
     with pytest.raises(TypeError):
         bc.fit_correspondence(V, F, RV, RF, no_such_option=1)
+
+
+def test_the_benchmark_runs_and_prints_its_table(tmp_path):
+    import subprocess
+
+    script = REPO / "benchmarks" / "bench_correspondence.py"
+    out = tmp_path / "rows.json"
+    proc = subprocess.run([sys.executable, str(script), "--quick", "--no-trimesh", "--cache", str(tmp_path / "cache"),
+                           "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "| remeshed 0.8x |" in proc.stdout and "blendcore" in proc.stdout
+    import json
+
+    rows = json.loads(out.read_text())
+    assert len(rows) == 1 and rows[0]["contender"] == "blendcore"
+    assert rows[0]["mean_mm"] < 1.0 and rows[0]["covered_fraction"] > 0.97 and rows[0]["seconds"] > 0
