@@ -382,3 +382,43 @@ def test_the_benchmark_runs_and_prints_its_table(tmp_path):
     rows = json.loads(out.read_text())
     assert len(rows) == 1 and rows[0]["contender"] == "blendcore"
     assert rows[0]["mean_mm"] < 1.0 and rows[0]["covered_fraction"] > 0.97 and rows[0]["seconds"] > 0
+
+
+def test_awkward_sources_are_fitted_or_named(sources, reference):
+    RV, RF = reference
+    s = sources["remeshed 0.8x"]
+    V, F = s.V, s.F
+    bounds = ERROR_BOUNDS["remeshed 0.8x"]
+
+    def error_of(corr):
+        n = len(s.V)
+        head = bc.Correspondence(corr.reference_triangles[:n], corr.barycentric[:n], corr.covered[:n], corr.scale,
+                                 corr.rotation, corr.translation, corr.fitted_reference, corr.reference_faces)
+        return cs.correspondence_error(head, s, RV, RF)
+
+    # degenerate triangles (repeated corners) and a non-manifold fin: fitted
+    corr = bc.fit_correspondence(V, np.vstack([F, [[0, 0, 1], [5, 6, 5]]]), RV, RF)
+    e = error_of(corr)
+    assert e["mean_mm"] <= bounds[0] and e["p95_mm"] <= bounds[1]
+    a, b = F[100, :2]
+    fin_V = np.vstack([V, V[[a, b]].mean(axis=0) + [0.0, 0.0, 1.0]])
+    corr = bc.fit_correspondence(fin_V, np.vstack([F, [[a, b, len(V)]]]), RV, RF)
+    e = error_of(corr)
+    assert e["mean_mm"] <= bounds[0] and e["p95_mm"] <= bounds[1]
+    # vertices in no triangle: fitted, and far ones not covered
+    corr = bc.fit_correspondence(np.vstack([V, [[100.0, 100.0, 100.0]]]), F, RV, RF)
+    assert not corr.covered[-1]
+    # every triangle wound inward: fitted turned outward, the same correspondence
+    inward = bc.fit_correspondence(V, F[:, [0, 2, 1]], RV, RF)
+    assert inward.report["source_reoriented"] is True
+    e = error_of(inward)
+    assert e["mean_mm"] <= bounds[0] and e["p95_mm"] <= bounds[1]
+    # half of them wound inward: refused, saying so
+    mixed = F.copy()
+    flip = V[F].mean(axis=1)[:, 0] > 0
+    mixed[flip] = mixed[flip][:, [0, 2, 1]]
+    with pytest.raises(ValueError, match="not consistently oriented"):
+        bc.fit_correspondence(V, mixed, RV, RF)
+    # no area at all
+    with pytest.raises(ValueError, match="zero area"):
+        bc.fit_correspondence(np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]), np.array([[0, 1, 2]]), RV, RF)

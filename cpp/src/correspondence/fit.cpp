@@ -468,6 +468,28 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
                         std::move(projection.covered), sim, sim.to_source(X), Faces(reference_F));
 }
 
+/// Interior edges whose two triangles run through them the same way (inconsistent winding).
+Index inconsistent_edges(const FacesRef& F) {
+  std::vector<std::pair<std::int64_t, int>> directed;  // key a·2³² + b (a < b), +1 for a→b, −1 for b→a
+  directed.reserve(static_cast<size_t>(3 * F.rows()));
+  for (Index f = 0; f < F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const std::int64_t a = F(f, k), b = F(f, (k + 1) % 3);
+      if (a == b) continue;
+      directed.emplace_back(std::min(a, b) * (std::int64_t(1) << 32) + std::max(a, b), a < b ? 1 : -1);
+    }
+  }
+  std::sort(directed.begin(), directed.end());
+  Index bad = 0;
+  for (size_t i = 0; i + 1 < directed.size();) {
+    size_t j = i + 1;
+    while (j < directed.size() && directed[j].first == directed[i].first) ++j;
+    if (j - i == 2 && directed[i].second == directed[i + 1].second) ++bad;
+    i = j;
+  }
+  return bad;
+}
+
 }  // namespace
 
 Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& source_F,
@@ -502,10 +524,16 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
   }
   if (report) *report = first;
   if (!first.accepted && !options.force) {
+    const Index inconsistent = inconsistent_edges(source_F);
+    const std::string orientation =
+        inconsistent > 0 ? " The source's triangles are not consistently oriented (" + std::to_string(inconsistent) +
+                               " edges are run through the same way by both their triangles): orient them "
+                               "consistently and try again."
+                         : std::string();
     throw std::invalid_argument(
         "source_V: the reference could not be fitted onto this source (it does not look like the "
         "reference's surface, or too little of it is there): " + first.quality +
-        ". Pass force=True to accept the fit anyway, or give landmarks.");
+        ". Pass force=True to accept the fit anyway, or give landmarks." + orientation);
   }
   return result;
 }
