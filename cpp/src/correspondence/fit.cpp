@@ -3,8 +3,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
-#include <cstdlib>
 #include <cmath>
 #include <numeric>
 #include <sstream>
@@ -283,12 +281,7 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   const AlignmentResult aligned =
       align_similarity(reference_V, reference_F, source, source_moments, align, use_landmarks ? &initial : nullptr);
   const Similarity& sim = aligned.similarity;
-  const bool debug = std::getenv("BLENDCORE_FIT_DEBUG") != nullptr;
-  auto lap = [&](const char* what) {
-    if (debug) std::fprintf(stderr, "[fit] %s %.3f s\n", what, std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
-  };
-  lap("similarity");
-  if (debug) std::fprintf(stderr, "[fit] scale %g score %g matched %g\n", sim.scale, aligned.score, aligned.matched_fraction);
+
   r.iterations += aligned.iterations;
   r.alignment_score = aligned.score;
   r.scale = sim.scale;
@@ -351,8 +344,6 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
       }
     }
   }
-  lap("graph");
-  if (std::getenv("BLENDCORE_FIT_STOP") && std::string(std::getenv("BLENDCORE_FIT_STOP")) == "rigid") X = reference_V;
   // 3. Vertex level.
   {
     VertexFitSolver fine(X, reference_F);
@@ -370,7 +361,6 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
       }
     }
   }
-  lap("vertex");
   // Residuals of the final fit.
   const Vertices XN = vertex_normals(X, reference_F);
   matches = target.match_all(X, XN, cosine, threads);
@@ -394,7 +384,6 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   const Vertices N1 = face_normals(X, reference_F);
   for (Index f = 0; f < N0.rows(); ++f) r.flipped_triangles += N0.row(f).dot(N1.row(f)) < 0.0 ? 1 : 0;
 
-  lap("residuals");
   // 4. Projection and coverage.
   CoverageOptions cover;
   cover.max_distance = std::max(options.coverage_factor * p95, options.min_coverage_distance * h);
@@ -407,7 +396,6 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   for (auto c : projection.covered) covered += c;
   r.covered_fraction = static_cast<double>(covered) / static_cast<double>(n);
 
-  lap("projection");
   // Components of the source.
   Index component_count = 0;
   const std::vector<int> label = connected_components(source_F, n, &component_count);
@@ -462,7 +450,6 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
                     !(flipped_fraction <= options.max_flipped_fraction) ||
                     !(r.deformation <= options.max_deformation) || covered == 0;
   r.accepted = !poor;
-  (void)options.force;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return Correspondence(std::move(projection.triangles), std::move(projection.barycentric),
                         std::move(projection.covered), sim, sim.to_source(X), Faces(reference_F));

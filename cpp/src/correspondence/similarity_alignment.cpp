@@ -117,14 +117,12 @@ int refine(Similarity& sim, const Sampled& ref, const MatchSurface& source, int 
     constexpr double kPointShare = 0.1;
     Eigen::Matrix<double, 7, 7> A = Eigen::Matrix<double, 7, 7>::Zero();
     Eigen::Matrix<double, 7, 1> b = Eigen::Matrix<double, 7, 1>::Zero();
-    double rms = 0.0;
     for (Index i = 0; i < n; ++i) {
       const auto& m = matches[static_cast<size_t>(i)];
       if (!m.valid || m.distance > threshold) continue;
       const Eigen::Vector3d x = P.row(i).transpose();
       const Eigen::Vector3d y = x - c;
       const Eigen::Vector3d r = x - m.point;
-      rms += r.squaredNorm();
       // δ = J θ with θ = (ω, τ, σ): J = [−[y]×, I, y]
       Eigen::Matrix<double, 3, 7> J;
       J.block<3, 3>(0, 0) = -skew(y);
@@ -135,7 +133,6 @@ int refine(Similarity& sim, const Sampled& ref, const MatchSurface& source, int 
       A += jn.transpose() * jn + kPointShare * J.transpose() * J;
       b -= jn.transpose() * nq.dot(r) + kPointShare * J.transpose() * r;
     }
-    rms = std::sqrt(rms / count);
     // Levenberg damping keeps a poorly constrained step (a flat patch) small.
     A.diagonal().array() += 1e-9 * (A.trace() / 7.0 + 1e-300);
     const Eigen::Matrix<double, 7, 1> theta = A.ldlt().solve(b);
@@ -158,12 +155,11 @@ int refine(Similarity& sim, const Sampled& ref, const MatchSurface& source, int 
     // Re-orthonormalise against drift.
     Eigen::JacobiSVD<Eigen::Matrix3d> svd(sim.rotation, Eigen::ComputeFullU | Eigen::ComputeFullV);
     sim.rotation = svd.matrixU() * svd.matrixV().transpose();
-    const double change = std::max({angle, std::abs(sigma), tau.norm() / std::max(rms, 1e-300) * 1e-3});
+    // converged: the step no longer moves anything
     if (angle < 1e-7 && std::abs(sigma) < 1e-7 && tau.norm() < 1e-7 * sim.scale) {
       ++steps;
       break;
     }
-    (void)change;
   }
   return steps;
 }
