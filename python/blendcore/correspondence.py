@@ -38,6 +38,15 @@ _FIELDS = {
 _FORMAT = "blendcore.correspondence/1"
 
 
+def _json_value(value: Any) -> Any:
+    """numpy scalars and arrays in a report, as plain JSON values."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise ValueError(f"report: a correspondence report holds only JSON values, got {type(value).__name__}")
+
+
 class Correspondence(_core._CorrespondenceBase):
     """For every source vertex, a point on the reference surface.
 
@@ -84,7 +93,7 @@ class Correspondence(_core._CorrespondenceBase):
         arrays = {name: getattr(self, name) for name in _FIELDS}
         arrays["scale"] = np.float64(self.scale)
         arrays["format"] = np.array(_FORMAT)
-        arrays["report"] = np.array(json.dumps(self._report, sort_keys=True))
+        arrays["report"] = np.array(json.dumps(self._report, sort_keys=True, default=_json_value))
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as f:
                 np.savez(f, **arrays)

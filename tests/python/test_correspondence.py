@@ -422,3 +422,15 @@ def test_awkward_sources_are_fitted_or_named(sources, reference):
     # no area at all
     with pytest.raises(ValueError, match="zero area"):
         bc.fit_correspondence(np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]), np.array([[0, 1, 2]]), RV, RF)
+
+
+def test_save_writes_numpy_values_of_a_report_as_json(tmp_path):
+    V, F, t, w, covered, s, R, tr, fitted = _hand_built()
+    c = bc.Correspondence(t, w, covered, s, R, tr, fitted, F,
+                          report={"seconds": np.float64(1.5), "counts": np.arange(3)})
+    c.save(tmp_path / "c.npz")
+    assert bc.load_correspondence(tmp_path / "c.npz").report == {"seconds": 1.5, "counts": [0, 1, 2]}
+    bad = bc.Correspondence(t, w, covered, s, R, tr, fitted, F, report={"thing": object()})
+    with pytest.raises(ValueError, match="only JSON values"):
+        bad.save(tmp_path / "bad.npz")
+    assert not (tmp_path / "bad.npz").exists()
