@@ -215,16 +215,18 @@ def test_fit_finds_the_similarity_and_is_equivariant(sources, fits, reference):
     assert np.linalg.norm(moved.rotation - truth.rotation @ base.rotation) < 1e-3
     expected_fitted = 10.0 * base.fitted_reference @ truth.rotation.T + truth.translation
     drift = np.linalg.norm(moved.fitted_reference - expected_fitted, axis=1)
-    assert np.median(drift) < 0.01 and drift.max() < 1.0  # mm (the moved source is in mm)
+    assert np.median(drift) < 1e-4 and np.percentile(drift, 99) < 0.05  # mm (the moved source is in mm)
     # the same points on the reference
+    # (measured: 3e-8 mm at most; the bounds leave room for a rounding-level tie broken the
+    # other way on another machine)
     difference = np.linalg.norm(moved.sample(RV) - base.sample(RV), axis=1) * 10
-    assert np.median(difference) < 0.01 and np.percentile(difference, 99) < 0.2
+    assert np.median(difference) < 1e-4 and np.percentile(difference, 99) < 0.05
     assert (moved.covered == base.covered).mean() > 0.999
     # and in metres
     metres = bc.fit_correspondence(sources["remeshed 0.8x"].V * 0.01, sources["remeshed 0.8x"].F, RV, RF)
     assert metres.scale == pytest.approx(0.01 * base.scale, rel=1e-6)
     difference = np.linalg.norm(metres.sample(RV) - base.sample(RV), axis=1) * 10
-    assert np.median(difference) < 0.01 and np.percentile(difference, 99) < 0.2
+    assert np.median(difference) < 1e-4 and np.percentile(difference, 99) < 0.05
 
 
 def test_full_head_fits_the_face_and_leaves_the_other_parts(sources, fits):
