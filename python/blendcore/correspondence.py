@@ -1,6 +1,6 @@
 """Dense correspondence between a source mesh of any topology and a reference mesh.
 
-:class:`Correspondence` (a thin layer over the C++ ``_core.Correspondence``) holds, for every
+:class:`Correspondence` (a thin layer over the C++ ``_core._CorrespondenceBase``) holds, for every
 source vertex, a point on the reference surface — ``reference_triangles`` (n,) and
 ``barycentric`` (n, 3) — whether the reference ``covered`` it, the similarity with
 ``source ≈ scale · rotation · reference + translation``, and ``fitted_reference``, the
@@ -38,7 +38,16 @@ _FIELDS = {
 _FORMAT = "blendcore.correspondence/1"
 
 
-class Correspondence(_core.Correspondence):
+def _json_value(value: Any) -> Any:
+    """numpy scalars and arrays in a report, as plain JSON values."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise ValueError(f"report: a correspondence report holds only JSON values, got {type(value).__name__}")
+
+
+class Correspondence(_core._CorrespondenceBase):
     """For every source vertex, a point on the reference surface.
 
     ``Correspondence(reference_triangles, barycentric, covered, scale, rotation, translation,
@@ -61,10 +70,10 @@ class Correspondence(_core.Correspondence):
         self._report: Dict[str, Any] = dict(report or {})
 
     @classmethod
-    def _from_core(cls, core: _core.Correspondence, report: Optional[Dict[str, Any]] = None) -> "Correspondence":
+    def _from_core(cls, core: _core._CorrespondenceBase, report: Optional[Dict[str, Any]] = None) -> "Correspondence":
         """Wrap a correspondence computed in C++ (a copy) with its report."""
         out = cls.__new__(cls)
-        _core.Correspondence.__init__(out, core)
+        _core._CorrespondenceBase.__init__(out, core)
         out._report = dict(report or {})
         return out
 
@@ -84,7 +93,7 @@ class Correspondence(_core.Correspondence):
         arrays = {name: getattr(self, name) for name in _FIELDS}
         arrays["scale"] = np.float64(self.scale)
         arrays["format"] = np.array(_FORMAT)
-        arrays["report"] = np.array(json.dumps(self._report, sort_keys=True))
+        arrays["report"] = np.array(json.dumps(self._report, sort_keys=True, default=_json_value))
         with atomic_path(path) as tmp:
             with open(tmp, "wb") as f:
                 np.savez(f, **arrays)
@@ -139,3 +148,43 @@ def load_correspondence(path: PathLike) -> Correspondence:
                               fields["fitted_reference"], fields["reference_faces"], report=report)
     except ValueError as e:
         raise ValueError(f"{path}: {e}") from None
+
+
+def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference_F: Any,
+                       source_landmarks: Any = None, reference_landmarks: Any = None,
+                       **options: Any) -> Correspondence:
+    """Fit the reference neutral (reference_V (n_r, 3), reference_F (m_r, 3)) onto a source mesh
+    of any topology, pose and units (source_V (n, 3), source_F (m, 3)); no input beyond the two
+    meshes is needed.
+
+    Stages (C++, the GIL released; see cpp/include/blendcore/correspondence/fit.hpp): a
+    similarity (scale, rotation, translation) from principal axes with every sign choice, each
+    refined by a scaled trimmed ICP; an embedded deformation graph (Sumner et al. 2007), then a
+    per-vertex fit (Amberg et al. 2007), stiffness annealed, with robust matching (Welsch
+    weights, normal and boundary rejection); every source vertex projected onto the fitted
+    reference.
+
+    ``source_landmarks`` / ``reference_landmarks``: optional equal-length integer lists of
+    vertex indices, pair k = (source_landmarks[k], reference_landmarks[k]), used as soft
+    constraints (and, from 3 pairs, for the initial similarity). ``**options``: the fields of
+    the C++ FitOptions (cpp/include/blendcore/correspondence/fit.hpp): node_count,
+    graph_smoothness, rigidity_ratio, graph_iterations, settled_motion, graph_samples,
+    vertex_stiffness, vertex_iterations, point_to_point, min_normal_cosine, landmark_weight,
+    match_rims, rim_weight, reverse_share, reverse_samples, coverage_factor,
+    min_coverage_distance, min_component_coverage, force, max_alignment_score,
+    min_matched_fraction, max_residual_p95, max_flipped_fraction, max_deformation, threads.
+
+    Returns a :class:`Correspondence` whose ``report`` holds residual_median and residual_p95
+    (source units), covered_fraction, flipped_triangles, seconds, iterations, alignment_score,
+    matched_fraction, deformation, scale, accepted, source_reoriented, the source's ``components`` (vertex_count, covered_fraction,
+    fitted) with ``fitted_components`` / ``left_components`` (indices, largest component
+    first: eyeballs, teeth… are usually left), and ``quality`` (the figures in words).
+
+    Raises ValueError for bad arrays or landmarks (naming them) and for a source the reference
+    cannot be fitted onto (not face-like, a sphere, a plane, most of it missing), with the
+    fit-quality figures, unless ``force=True``. The result is bit-identical across runs and
+    thread counts.
+    """
+    core, report = _core._fit_correspondence(source_V, source_F, reference_V, reference_F,
+                                            source_landmarks, reference_landmarks, **options)
+    return Correspondence._from_core(core, report)
