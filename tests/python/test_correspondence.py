@@ -156,10 +156,10 @@ import correspondence_sources as cs  # noqa: E402
 #: Measured error (mm, covered vertices) of the default fit on these sources, mean and p95,
 #: with about 25 % margin (benchmarks/bench_correspondence.py prints the numbers).
 ERROR_BOUNDS = {
-    "remeshed 0.8x": (0.7, 2.2),
-    "rotated 30°, mm": (0.7, 2.2),
-    "cropped (no chin, neck)": (0.5, 1.2),
-    "shuffled vertices": (0.7, 2.2),
+    "remeshed 0.8x": (0.6, 1.7),
+    "rotated 30°, mm": (0.6, 1.7),
+    "cropped (no chin, neck)": (0.45, 1.0),
+    "shuffled vertices": (0.6, 1.7),
     "full head (56 parts)": (1.25, 3.6),
 }
 

@@ -53,7 +53,7 @@ struct FitOptions {
   std::vector<double> vertex_stiffness = {3.0, 1.0};
   int vertex_iterations = 2;
   /// Share of point-to-point in the data term (the rest is point-to-plane).
-  double point_to_point = 0.2;
+  double point_to_point = 0.8;
   /// Matches whose normals differ by more than acos(min_normal_cosine) are rejected.
   double min_normal_cosine = 0.5;
   /// Let the reference's boundary vertices match the source's boundary (rim to rim: a source
