@@ -1,4 +1,4 @@
-"""The ``blendcore`` command line: ``transfer``, ``info``, ``preview`` and ``evaluate``.
+"""The ``blendcore`` command line: ``transfer``, ``correspond``, ``info``, ``preview`` and ``evaluate``.
 
 Exit codes: 0 success; 2 bad usage (argparse); 1 bad input, with one line on stderr naming
 the file and the problem (a Python traceback only with ``--debug``).
@@ -51,6 +51,74 @@ def _read_indices(path: Path) -> np.ndarray:
         raise CliError(f"{path}: landmark files hold whitespace- or comma-separated vertex indices") from None
 
 
+def _landmarks(args: argparse.Namespace):
+    """(source indices or None, reference indices or None) from --landmarks FILE (one list for
+    both meshes) or --landmarks SRC_FILE:REF_FILE, and --source-landmarks / --reference-landmarks."""
+    source = reference = None
+    if args.landmarks is not None:
+        text = str(args.landmarks)
+        if ":" in text and not Path(text).is_file():
+            first, second = text.split(":", 1)
+            source, reference = _read_indices(Path(first)), _read_indices(Path(second))
+        else:
+            source = reference = _read_indices(Path(text))
+    if getattr(args, "source_landmarks", None) is not None:
+        source = _read_indices(args.source_landmarks)
+    if getattr(args, "reference_landmarks", None) is not None:
+        reference = _read_indices(args.reference_landmarks)
+    if reference is not None and source is None:
+        raise CliError("--reference-landmarks needs --source-landmarks (or --landmarks SRC_FILE:REF_FILE)")
+    return source, reference
+
+
+def _read_source(path: Path):
+    from .formats.rig_io import read_blendshapes
+
+    rig = read_blendshapes(path)
+    return rig.with_targets([], np.zeros((0, rig.vertex_count, 3)))
+
+
+def _contact_shapes(args: argparse.Namespace, reference) -> List[str]:
+    """The reference targets that close lids or lips: --contact-shapes, or found in the rig."""
+    from .contact_shapes import find_contact_shapes
+
+    if args.contact_shapes is not None:
+        if args.contact_shapes == ["none"]:
+            return []
+        missing = [n for n in args.contact_shapes if n not in reference.names]
+        if missing:
+            raise CliError(f"{args.reference_rig}: --contact-shapes names {', '.join(missing)}, which the rig "
+                           f"does not have (it has {', '.join(reference.names)})")
+        return list(args.contact_shapes)
+    if len(reference) == 0:
+        return []
+    found = find_contact_shapes(reference.neutral, reference.triangles, reference.targets, reference.names,
+                                unit_mm=args.units_mm)
+    return found.names
+
+
+# --- correspond --------------------------------------------------------------------------
+def _cmd_correspond(args: argparse.Namespace) -> int:
+    from . import correspondence_steps as steps
+    from .formats.rig_io import read_blendshapes
+
+    if args.output.suffix.lower() != ".npz":
+        raise CliError(f"{args.output}: a correspondence is saved as .npz")
+    reference = read_blendshapes(args.reference_rig, neutral=args.neutral)
+    source = _read_source(args.source_mesh)
+    source_landmarks, reference_landmarks = _landmarks(args)
+    try:
+        corr = steps.fit(reference, source, source_landmarks, reference_landmarks, force=args.force,
+                         label=str(args.source_mesh))
+    except steps.CorrespondenceError as err:
+        raise CliError(f"{args.source_mesh}: {err}") from err
+    print(steps.describe_fit(corr, source.neutral))
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    corr.save(args.output)
+    print(f"wrote {args.output} (reuse it: blendcore transfer REFERENCE_RIG SOURCE --correspondence {args.output})")
+    return EXIT_OK
+
+
 # --- transfer ----------------------------------------------------------------------------
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from . import methods as registry
@@ -67,25 +135,52 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         from .formats.usd import _pxr
         _pxr()  # MissingExtraError naming blendcore[usd] before the work, not after
 
+    from . import correspondence_steps as steps
+
     start = time.perf_counter()
+    whole_rig = read_blendshapes(args.reference_rig, neutral=args.neutral)
     try:
-        reference = read_blendshapes(args.reference_rig, neutral=args.neutral, shapes=args.shapes)
+        reference = whole_rig.select(args.shapes) if args.shapes is not None else whole_rig
     except KeyError as err:  # --shapes names a target the rig does not have
         raise CliError(f"{args.reference_rig}: {_message(err)}") from err
     if len(reference) == 0:
         raise CliError(f"{args.reference_rig}: the reference rig has no blendshapes")
-    source_rig = read_blendshapes(args.source_mesh)
-    source = source_rig.with_targets([], np.zeros((0, source_rig.vertex_count, 3)))
+    source = _read_source(args.source_mesh)
     read_time = time.perf_counter() - start
 
+    method = available[args.method]
     options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute,
                                        ordering=args.ordering)
-    if args.landmarks is not None:
-        options.source_landmarks = _read_indices(args.landmarks)
-    if args.source_landmarks is not None:
-        options.source_landmarks = _read_indices(args.source_landmarks)
-    if args.reference_landmarks is not None:
-        options.reference_landmarks = _read_indices(args.reference_landmarks)
+    options.source_landmarks, options.reference_landmarks = _landmarks(args)
+    fit_time = 0.0
+    how = ""
+    if args.correspondence is not None and not method.uses_correspondence:
+        raise CliError(f"--method {args.method} takes no correspondence (the ones that do: "
+                       f"{', '.join(m.name for m in available.values() if m.uses_correspondence)})")
+    if method.uses_correspondence:
+        try:
+            if args.correspondence is not None:
+                options.correspondence = steps.load(args.correspondence, source, reference)
+                how = f", correspondence {args.correspondence}"
+            elif not registry.same_topology(source, reference):
+                start = time.perf_counter()
+                options.correspondence = steps.fit(reference, source, options.source_landmarks,
+                                                   options.reference_landmarks, force=args.force,
+                                                   label=str(args.source_mesh))
+                fit_time = time.perf_counter() - start
+                print(steps.describe_fit(options.correspondence, source.neutral), file=sys.stderr)
+                how = ", correspondence fitted"
+                if args.save_correspondence is not None:
+                    options.correspondence.save(args.save_correspondence)
+                    print(f"  saved the correspondence to {args.save_correspondence} (reuse it with "
+                          f"--correspondence)", file=sys.stderr)
+        except steps.CorrespondenceError as err:
+            raise CliError(f"{args.source_mesh}: {err}") from err
+    contact_names: List[str] = []
+    if args.method == "contact-aware":
+        contact_names = _contact_shapes(args, whole_rig)
+        if contact_names:
+            options.contact_shapes = whole_rig.select(contact_names).targets
     if args.source_keys is not None:
         keys = read_blendshapes(args.source_keys)
         common = [n for n in keys.names if n in reference.names]
@@ -133,13 +228,18 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         if stale:
             print(f"note: {args.output} also holds {', '.join(stale[:5])}{' …' if len(stale) > 5 else ''}, "
                   "which this rig does not (left as they were)", file=sys.stderr)
-    mode = ""
+    mode = how
     if args.method == "structure-aware":
         mode = f", {'absolute' if args.absolute else 'relative'}, lam={args.lam:g}, {args.weighting} weighting"
     k = len(reference)
     print(f"wrote {k} shape{'s' if k != 1 else ''} to {args.output} ({args.method}{mode})")
     print(f"  source {source.vertex_count} vertices, {len(source.triangles)} triangles; "
           f"reference {reference.vertex_count} vertices")
+    if args.method == "contact-aware":
+        origin = "given" if args.contact_shapes is not None else "found in the rig"
+        print(f"  contact shapes ({origin}): {', '.join(contact_names) if contact_names else 'none'}")
+    if fit_time:
+        print(f"  correspondence fit {fit_time:.2f} s")
     print(f"  set-up {setup_time:.3f} s; transfer {transfer_time / k * 1e3:.2f} ms per shape "
           f"({transfer_time:.3f} s in all); reading {read_time:.3f} s, writing {write_time:.3f} s")
     return EXIT_OK
@@ -175,6 +275,8 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     from .formats.rig_io import read_blendshapes
 
     rig = read_blendshapes(args.rig, neutral=args.neutral)
+    if args.correspondence is not None:
+        return _preview_fit(args, rig)
     other = read_blendshapes(args.compare) if args.compare is not None else None
     if other is not None and other.vertex_count != rig.vertex_count:
         raise CliError(f"{args.compare}: has {other.vertex_count} vertices, {args.rig} has {rig.vertex_count} "
@@ -182,6 +284,22 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     shown = render_preview(args.output, rig, other, shapes=args.shapes, max_shapes=args.max_shapes, view=args.view,
                            displacement=args.displacement, labels=(Path(args.rig).name, Path(args.compare).name if args.compare else ""))
     print(f"wrote {args.output} ({', '.join(shown)})")
+    return EXIT_OK
+
+
+def _preview_fit(args: argparse.Namespace, source) -> int:
+    import blendcore as bc
+
+    from .preview import render_fit_preview
+
+    if args.compare is not None:
+        raise CliError("--correspondence and --compare show different things; give one")
+    if not args.correspondence.is_file():
+        raise FileNotFoundError(f"{args.correspondence}: no such file")
+    corr = bc.load_correspondence(args.correspondence)
+    stats = render_fit_preview(args.output, source, corr, view=args.view, label=Path(args.rig).name)
+    print(f"wrote {args.output} (fitted reference over {args.rig}: distance to its surface median "
+          f"{stats['median']:.3g}, 95th percentile {stats['p95']:.3g}, max {stats['max']:.3g} source units)")
     return EXIT_OK
 
 
@@ -210,7 +328,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``blendcore`` command (all sub-commands)."""
     from . import __version__
-    from .methods import available_methods
+    from .methods import DEFAULT_METHOD, available_methods
 
     formats = "OBJ folder, .gltf/.glb, .usd/.usda/.usdc (with blendcore[usd])"
     parser = argparse.ArgumentParser(
@@ -231,8 +349,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("source_mesh", type=Path, metavar="SOURCE_MESH",
                    help="the new character's neutral (.obj/.ply/.off/.stl, or a rig whose neutral is used)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTPUT", help="where to write the new rig")
-    p.add_argument("--method", choices=methods, default="structure-aware",
-                   help="transfer method (default structure-aware); " +
+    default = DEFAULT_METHOD if DEFAULT_METHOD in methods else "structure-aware"
+    p.add_argument("--method", choices=methods, default=default,
+                   help=f"transfer method (default {default}, the most accurate in docs/evaluation.md); " +
                         "; ".join(f"{m.name}: {m.description}" for m in available_methods().values()))
     p.add_argument("--lam", type=_positive, default=1.0, help="lambda, weight of gradient maintenance (default 1)")
     p.add_argument("--weighting", choices=["uniform", "area"], default="uniform",
@@ -244,9 +363,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--absolute", action="store_true",
                    help="structure-aware: the paper's plain mode (ignore the reference neutral)")
     p.add_argument("--neutral", metavar="NAME", help="OBJ-folder reference: the neutral's file (default neutral.obj)")
-    p.add_argument("--landmarks", type=Path, metavar="FILE", help="vertex indices used as landmarks on both meshes")
-    p.add_argument("--source-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the source")
-    p.add_argument("--reference-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the reference")
+    _correspondence_options(p)
+    p.add_argument("--correspondence", type=Path, metavar="CORR.npz",
+                   help="reuse a correspondence saved by `blendcore correspond` (or --save-correspondence) "
+                        "instead of fitting one")
+    p.add_argument("--save-correspondence", type=Path, metavar="CORR.npz",
+                   help="save the correspondence this run fits, to reuse for the character's other rigs")
+    p.add_argument("--contact-shapes", type=_shape_list, metavar="a,b",
+                   help="contact-aware: the reference targets that close lids or lips ('none': no contact "
+                        "rows; default: found in the rig, the targets that bring vertex pairs within 0.8 mm "
+                        "that the neutral holds 6 mm apart)")
+    p.add_argument("--units-mm", type=_positive, metavar="MM",
+                   help="millimetres per unit of the reference rig for finding contact shapes (default: "
+                        "guessed from its size; 10 for centimetres, 1000 for metres)")
     p.add_argument("--source-keys", type=Path, metavar="RIG", help="example-based: key shapes sculpted for the source")
     p.add_argument("--sparse", choices=["auto", "on", "off"], default="auto",
                    help="glTF output: sparse morph-target accessors (default auto: when smaller)")
@@ -254,6 +383,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is "
                                                               "not a terminal)")
     p.set_defaults(run=_cmd_transfer)
+
+    p = sub.add_parser("correspond", help="fit a correspondence of a reference onto a source of another topology",
+                       description="Fit the reference rig's neutral onto SOURCE_MESH (any rotation, scale and "
+                                   "translation; a face of any topology) and save the correspondence as .npz, "
+                                   "to reuse with `blendcore transfer --correspondence` for every rig of the "
+                                   "character. Prints the fit's quality; a poor fit exits 1 unless --force.")
+    p.add_argument("reference_rig", type=Path, metavar="REFERENCE_RIG", help="the reference rig or mesh")
+    p.add_argument("source_mesh", type=Path, metavar="SOURCE_MESH", help="the new character's neutral")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="CORR.npz", help="where to save it")
+    p.add_argument("--neutral", metavar="NAME", help="OBJ-folder reference: the neutral's file (default neutral.obj)")
+    _correspondence_options(p)
+    p.set_defaults(run=_cmd_correspond)
 
     p = sub.add_parser("info", help="what a mesh or rig holds",
                        description="Print what a mesh or rig holds: vertices, polygons, connected components, "
@@ -263,12 +404,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(run=_cmd_info)
 
-    p = sub.add_parser("preview", help="a PNG grid of a rig's shapes (and error heat maps with --compare)",
+    p = sub.add_parser("preview", help="a PNG grid of a rig's shapes (and error heat maps with --compare, "
+                                       "or a correspondence fit with --correspondence)",
                        description="Render the neutral and the targets of a rig or mesh headlessly into one image; "
                                    "with --compare OTHER also OTHER's shapes and a per-vertex error heat map with a "
                                    "colour bar.")
     p.add_argument("rig", type=Path, metavar="RIG_OR_MESH", help="the rig or mesh to show")
     p.add_argument("--compare", type=Path, metavar="OTHER", help="a rig or mesh with the same vertices to compare")
+    p.add_argument("--correspondence", type=Path, metavar="CORR.npz",
+                   help="show this correspondence's fitted reference over RIG_OR_MESH (the source it was "
+                        "fitted to), coloured by its distance to the source surface")
     p.add_argument("-o", "--output", type=Path, required=True, help="image to write (.png, .jpg, .pdf, .svg)")
     p.add_argument("--displacement", action="store_true",
                    help="with --compare: map the difference of the displacements from each rig's own neutral "
@@ -288,6 +433,15 @@ def build_parser() -> argparse.ArgumentParser:
                                                          "options meant for it, e.g. evaluate -- --quick)")
     p.set_defaults(run=_cmd_evaluate)
     return parser
+
+
+def _correspondence_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--landmarks", metavar="FILE|SRC_FILE:REF_FILE",
+                   help="landmark vertex indices (whitespace- or comma-separated): one file for both meshes, "
+                        "or SRC_FILE:REF_FILE; optional for the correspondence fit, needed by expression-cloning")
+    p.add_argument("--source-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the source")
+    p.add_argument("--reference-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the reference")
+    p.add_argument("--force", action="store_true", help="accept a correspondence fit that measures poor")
 
 
 def _message(err: BaseException) -> str:

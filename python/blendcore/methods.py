@@ -6,6 +6,12 @@ the reference rig and the options. A method is listed by :func:`available_method
 its class exists in ``blendcore`` at import time, so methods added to the library appear in
 ``blendcore transfer --method`` without touching the command line. To add one, append a
 ``Method`` to ``METHODS``.
+
+Methods that work vertex by vertex on the reference's topology (delta, deformation and
+contact-aware transfer) take a :class:`blendcore.Correspondence` (``options.correspondence``)
+when the source has another topology: the command line fits one (``bc.fit_correspondence``) or
+loads one (``--correspondence``). :data:`DEFAULT_METHOD` is the one that measures best in
+docs/evaluation.md.
 """
 
 from __future__ import annotations
@@ -31,7 +37,12 @@ class TransferOptions:
         ordering: the factorization's fill-reducing ordering, ``"auto"``, ``"amd"`` or
             ``"metis"`` (structure-aware; same result to rounding, see docs/performance.md).
         absolute: structure-aware only: the paper's plain mode (no reference neutral).
-        source_landmarks / reference_landmarks: vertex indices for landmark-based methods.
+        source_landmarks / reference_landmarks: vertex indices for landmark-based methods
+            (and for the correspondence fit).
+        correspondence: a ``blendcore.Correspondence`` from the source onto the reference, for
+            the methods with ``uses_correspondence`` when the topologies differ.
+        contact_shapes: contact-aware: reference targets ``(c, n_r, 3)`` in which lids and lips
+            touch (None: none).
         extra: further method-specific keyword arguments passed to the class.
     """
 
@@ -41,19 +52,23 @@ class TransferOptions:
     absolute: bool = False
     source_landmarks: Optional[np.ndarray] = None
     reference_landmarks: Optional[np.ndarray] = None
+    correspondence: Optional[Any] = None
+    contact_shapes: Optional[np.ndarray] = None
     extra: Dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
 class Method:
     """One registry entry. ``build(source, reference, options)`` returns a TransferFunction;
-    ``class_name`` is the attribute of ``blendcore`` the method needs."""
+    ``class_name`` is the attribute of ``blendcore`` the method needs. ``uses_correspondence``:
+    the method maps reference vertices onto source vertices, so it needs the reference topology
+    or a correspondence."""
 
     name: str
     class_name: str
     description: str
     build: Callable[[BlendshapeSet, BlendshapeSet, TransferOptions], TransferFunction]
-    needs_same_topology: bool = False
+    uses_correspondence: bool = False
 
 
 def _bc():
@@ -74,18 +89,33 @@ def _with_transfer_many(solver: Any) -> TransferFunction:
     return lambda refs: np.stack([solver.transfer(r) for r in refs])
 
 
+def same_topology(source: BlendshapeSet, reference: BlendshapeSet) -> bool:
+    """The same vertices and the same polygons, or the same triangles (a triangulated copy)."""
+    if source.vertex_count != reference.vertex_count:
+        return False
+    return source.same_topology(reference) or np.array_equal(source.triangles, reference.triangles)
+
+
+def _correspondence(o: TransferOptions) -> Dict[str, Any]:
+    return {} if o.correspondence is None else {"correspondence": o.correspondence}
+
+
 def _delta(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
-    return _with_transfer_many(_bc().DeltaTransfer(source.neutral, source.triangles, reference.neutral, **o.extra))
+    return _with_transfer_many(_bc().DeltaTransfer(source.neutral, source.triangles, reference.neutral,
+                                                   **_correspondence(o), **o.extra))
 
 
 def _deformation(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
     return _with_transfer_many(_bc().DeformationTransfer(source.neutral, source.triangles, reference.neutral,
-                                                         reference.triangles, **o.extra))
+                                                         reference.triangles, **_correspondence(o), **o.extra))
 
 
 def _contact_aware(source: BlendshapeSet, reference: BlendshapeSet, o: TransferOptions) -> TransferFunction:
+    extra = dict(_correspondence(o), **o.extra)
+    if o.contact_shapes is not None and len(o.contact_shapes):
+        extra["contact_shapes"] = np.ascontiguousarray(o.contact_shapes, dtype=np.float64)
     return _with_transfer_many(_bc().ContactAwareTransfer(source.neutral, source.triangles, reference.neutral,
-                                                          reference.triangles, **o.extra))
+                                                          reference.triangles, **extra))
 
 
 def _landmarks(o: TransferOptions, source: BlendshapeSet, reference: BlendshapeSet):
@@ -124,18 +154,23 @@ METHODS: Sequence[Method] = (
     Method("structure-aware", "StructureAwareTransfer",
            "the paper's method: distribution transfer + gradient maintenance (relative to the reference "
            "neutral unless --absolute)", _structure_aware),
-    Method("delta", "DeltaTransfer", "copy displacements s + (r - n) (same topology)", _delta,
-           needs_same_topology=True),
-    Method("deformation", "DeformationTransfer", "Sumner & Popovic 2004 deformation transfer (same topology)",
-           _deformation, needs_same_topology=True),
+    Method("delta", "DeltaTransfer", "copy displacements s + (r - n) (through the correspondence)", _delta,
+           uses_correspondence=True),
+    Method("deformation", "DeformationTransfer", "Sumner & Popovic 2004 deformation transfer (through the "
+           "correspondence)", _deformation, uses_correspondence=True),
     Method("contact-aware", "ContactAwareTransfer",
-           "Saito 2013: deformation transfer that keeps lids and lips closing (same topology)", _contact_aware,
-           needs_same_topology=True),
+           "Saito 2013: deformation transfer that keeps lids and lips closing (through the correspondence; "
+           "the default)", _contact_aware, uses_correspondence=True),
     Method("expression-cloning", "ExpressionCloning", "Noh & Neumann 2001 expression cloning (needs landmarks)",
            _expression_cloning),
     Method("example-based", "ExampleBasedCloning", "Pyun et al. 2003 example-based cloning (needs --source-keys)",
            _example_based),
 )
+
+
+#: the method ``blendcore transfer`` uses unless told otherwise: the one that measures best in
+#: docs/evaluation.md (closest to the exact answer, lids and lips closed), on any topology
+DEFAULT_METHOD = "contact-aware"
 
 
 def available_methods() -> Dict[str, Method]:
@@ -152,7 +187,9 @@ def build_transfer(name: str, source: BlendshapeSet, reference: BlendshapeSet,
     if name not in methods:
         raise KeyError(f"unknown method {name!r} (available: {', '.join(methods)})")
     method = methods[name]
-    if method.needs_same_topology and not source.same_topology(reference):
-        raise ValueError(f"method {name} needs the source mesh and the reference rig to share one topology "
-                         f"(source {source.vertex_count} vertices, reference {reference.vertex_count})")
-    return method.build(source, reference, options or TransferOptions())
+    options = options or TransferOptions()
+    if method.uses_correspondence and options.correspondence is None and not same_topology(source, reference):
+        raise ValueError(f"method {name} needs the reference's topology or a correspondence (source "
+                         f"{source.vertex_count} vertices, reference {reference.vertex_count}); fit one with "
+                         "blendcore.fit_correspondence or `blendcore correspond`")
+    return method.build(source, reference, options)

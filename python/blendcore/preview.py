@@ -150,3 +150,69 @@ def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[Blendsh
     finally:
         plt.close(fig)
     return [name for name, _, _ in columns]
+
+
+def fit_residuals(source_V: np.ndarray, source_F: np.ndarray, fitted_reference: np.ndarray) -> np.ndarray:
+    """(n_r,) distance from every vertex of the fitted reference to the source surface (source
+    units): how well the correspondence fit lies on the source."""
+    from . import closest_points
+
+    return np.asarray(closest_points(source_V, source_F, fitted_reference)[3], dtype=np.float64)
+
+
+def render_fit_preview(path: PathLike, source: BlendshapeSet, correspondence, view: str = "front",
+                       dpi: int = 110, label: str = "source", unit: str = "source units") -> dict:
+    """Write an image of a correspondence fit to ``path`` (atomically): the source (vertices the
+    reference does not cover in blue), the fitted reference drawn over the source and coloured
+    by its distance to the source surface, and the same from the side. Returns
+    ``{"median": …, "p95": …, "max": …}`` of those distances (source units)."""
+    try:
+        import matplotlib
+    except ImportError as err:
+        from .formats.usd import MissingExtraError
+        raise MissingExtraError("previews need matplotlib: pip install 'blendcore[preview]'") from err
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+    from matplotlib import colors
+
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    fitted = np.asarray(correspondence.fitted_reference, dtype=np.float64)
+    faces = np.asarray(correspondence.reference_faces, dtype=np.int64)
+    covered = np.asarray(correspondence.covered, dtype=bool)
+    if covered.shape != (source.vertex_count,):
+        raise ValueError(f"the correspondence covers {covered.shape[0]} source vertices, the source has "
+                         f"{source.vertex_count} (was it fitted for this mesh?)")
+    tri = np.asarray(source.triangles)
+    residual = fit_residuals(source.neutral, tri, fitted)
+    stats = {"median": float(np.median(residual)), "p95": float(np.percentile(residual, 95)),
+             "max": float(residual.max())}
+    vmax = max(stats["p95"] * 2.0, 1e-12)
+    cmap = plt.get_cmap("inferno")
+    norm = colors.Normalize(vmin=0.0, vmax=vmax)
+    side = "side" if view != "side" else "front"
+    fig = plt.figure(figsize=(3 * 2.6 + 0.8, 3.1), dpi=dpi)
+    grid = fig.add_gridspec(1, 4, width_ratios=[1, 1, 1, 0.06])
+    uncovered = (~covered).astype(np.float64)
+    blue = colors.ListedColormap([(0.86, 0.80, 0.74), (0.25, 0.45, 0.85)])
+    _draw(fig.add_subplot(grid[0, 0]), source.neutral, tri, view, values=uncovered, cmap=blue,
+          norm=colors.Normalize(0.0, 1.0),
+          title=f"{label}\n{covered.mean():.1%} covered (blue: not)")
+    _draw(fig.add_subplot(grid[0, 1]), fitted, faces, view, values=residual, cmap=cmap, norm=norm,
+          title=f"fitted reference ({view})\nmedian {stats['median']:.3g}, 95% {stats['p95']:.3g}")
+    _draw(fig.add_subplot(grid[0, 2]), fitted, faces, side, values=residual, cmap=cmap, norm=norm,
+          title=f"fitted reference ({side})\nmax {stats['max']:.3g}")
+    bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_subplot(grid[0, 3]))
+    bar.set_label(f"distance to the {label} surface ({unit})", fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    if path.suffix.lower() not in (".png", ".jpg", ".jpeg", ".pdf", ".svg"):
+        plt.close(fig)
+        raise RigFileError(path, f"unknown image extension {path.suffix or '(none)'} (use .png, .jpg, .pdf or .svg)")
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=path.suffix.lower().lstrip(".").replace("jpg", "jpeg"))
+    finally:
+        plt.close(fig)
+    return stats
