@@ -149,6 +149,17 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     read_time = time.perf_counter() - start
 
     method = available[args.method]
+    paper_only = [flag for flag, given in (("--lam", args.lam is not None), ("--weighting", args.weighting is not None),
+                                           ("--ordering", args.ordering is not None), ("--absolute", args.absolute))
+                  if given]
+    if paper_only and args.method != "structure-aware":
+        raise CliError(f"{', '.join(paper_only)}: options of --method structure-aware (the paper's method), "
+                       f"not of {args.method}")
+    if args.contact_shapes is not None and args.method != "contact-aware":
+        raise CliError(f"--contact-shapes: an option of --method contact-aware, not of {args.method}")
+    args.lam = 1.0 if args.lam is None else args.lam
+    args.weighting = args.weighting or "uniform"
+    args.ordering = args.ordering or "auto"
     options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute,
                                        ordering=args.ordering)
     options.source_landmarks, options.reference_landmarks = _landmarks(args)
@@ -353,10 +364,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=methods, default=default,
                    help=f"transfer method (default {default}, the most accurate in docs/evaluation.md); " +
                         "; ".join(f"{m.name}: {m.description}" for m in available_methods().values()))
-    p.add_argument("--lam", type=_positive, default=1.0, help="lambda, weight of gradient maintenance (default 1)")
-    p.add_argument("--weighting", choices=["uniform", "area"], default="uniform",
-                   help="gradient weighting (default uniform, the paper's)")
-    p.add_argument("--ordering", choices=["auto", "amd", "metis"], default="auto",
+    p.add_argument("--lam", type=_positive, default=None,
+                   help="structure-aware: lambda, weight of gradient maintenance (default 1)")
+    p.add_argument("--weighting", choices=["uniform", "area"], default=None,
+                   help="structure-aware: gradient weighting (default uniform, the paper's)")
+    p.add_argument("--ordering", choices=["auto", "amd", "metis"], default=None,
                    help="structure-aware: fill-reducing ordering of the factorization (default auto: "
                         "AMD below 150,000 vertices, METIS above; the result is the same to rounding)")
     p.add_argument("--shapes", type=_shape_list, metavar="a,b,c", help="only these blendshapes, in this order")

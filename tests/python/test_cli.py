@@ -55,7 +55,7 @@ def test_help_everywhere(command):
 def test_transfer_to_obj_folder(tmp_path, expected):
     source, reference, solver = expected
     out = tmp_path / "rig"
-    result = run("transfer", REFERENCE, SOURCE, "-o", out)
+    result = run("transfer", REFERENCE, SOURCE, "-o", out, "--method", "structure-aware")
     assert result.returncode == 0, result.stderr
     assert result.stderr == ""  # no progress bar when stderr is not a terminal
     assert f"wrote 5 shapes to {out}" in result.stdout
@@ -74,12 +74,13 @@ def test_transfer_to_obj_folder(tmp_path, expected):
 @pytest.mark.parametrize("ordering", ["amd", "metis"])
 def test_transfer_with_an_explicit_ordering(tmp_path, expected, ordering):
     if ordering == "metis" and not bc.metis_available():
-        result = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "rig", "--ordering", ordering)
+        result = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "rig", "--ordering", ordering,
+                     "--method", "structure-aware")
         assert_input_error(result, "METIS")
         return
     source, reference, solver = expected
     out = tmp_path / "rig"
-    result = run("transfer", REFERENCE, SOURCE, "-o", out, "--ordering", ordering)
+    result = run("transfer", REFERENCE, SOURCE, "-o", out, "--ordering", ordering, "--method", "structure-aware")
     assert result.returncode == 0, result.stderr
     want = solver.transfer_many(reference.targets, reference_neutral=reference.neutral)
     # another ordering only changes the rounding
@@ -105,7 +106,7 @@ def test_transfer_to_glb_with_shapes_and_absolute(tmp_path, expected):
     source, reference, solver = expected
     out = tmp_path / "rig.glb"
     result = run("transfer", REFERENCE, SOURCE, "-o", out, "--shapes", "jawOpen,eyeBlink_L", "--absolute",
-                 "--lam", "2", "--weighting", "area")
+                 "--lam", "2", "--weighting", "area", "--method", "structure-aware")
     assert result.returncode == 0, result.stderr
     assert "absolute, lam=2, area weighting" in result.stdout
     rig = bc.read_blendshapes(out)
@@ -118,7 +119,8 @@ def test_transfer_to_glb_with_shapes_and_absolute(tmp_path, expected):
 def test_transfer_to_usd_and_from_gltf(tmp_path, expected):
     source, reference, solver = expected
     bc.write_blendshapes(tmp_path / "reference.gltf", reference)
-    result = run("transfer", tmp_path / "reference.gltf", SOURCE, "-o", tmp_path / "out.usda", "--batch", "2")
+    result = run("transfer", tmp_path / "reference.gltf", SOURCE, "-o", tmp_path / "out.usda", "--batch", "2",
+                 "--method", "structure-aware")
     assert result.returncode == 0, result.stderr
     rig = bc.read_blendshapes(tmp_path / "out.usda")
     assert rig.names == SHAPES
@@ -335,8 +337,63 @@ def test_same_topology_methods(tmp_path, method, class_name):
     if method == "delta":
         np.testing.assert_allclose(rig["jawOpen"], source.neutral + reference["jawOpen"] - reference.neutral,
                                    atol=1e-9)
-    # a reference of another topology is refused with one line naming the source
+    # a triangulated copy of the source is the same topology: no correspondence is fitted
     other = tmp_path / "tri.obj"
     bc.write_blendshapes(other, bc.BlendshapeSet.from_triangles(source.neutral, source.triangles))
-    assert_input_error(run("transfer", REFERENCE, other, "-o", tmp_path / "x.glb", "--method", method),
-                       "tri.obj", "one topology")
+    result = run("transfer", REFERENCE, other, "-o", tmp_path / "tri_rig", "--method", method, "--shapes",
+                 "jawOpen,mouthClose")
+    assert result.returncode == 0, result.stderr
+    assert "correspondence" not in result.stdout + result.stderr
+    np.testing.assert_allclose(bc.read_blendshapes(tmp_path / "tri_rig").targets, rig.targets, atol=1e-5)
+
+
+def test_default_method_is_contact_aware_with_the_rigs_contact_shapes(tmp_path):
+    """No --method: Saito's contact-aware transfer, with the contact shapes found in the rig --
+    the same as building bc.ContactAwareTransfer with eyeBlink_L/R and mouthClose by hand."""
+    out = tmp_path / "rig"
+    result = run("transfer", REFERENCE, SOURCE, "-o", out)
+    assert result.returncode == 0, result.stderr
+    assert "(contact-aware)" in result.stdout
+    assert "contact shapes (found in the rig): eyeBlink_L, eyeBlink_R, mouthClose" in result.stdout
+    source = bc.read_blendshapes(SOURCE)
+    reference = bc.read_blendshapes(REFERENCE)
+    solver = bc.ContactAwareTransfer(source.neutral, source.triangles, reference.neutral, reference.triangles,
+                                     contact_shapes=reference.select(["eyeBlink_L", "eyeBlink_R", "mouthClose"]).targets)
+    np.testing.assert_allclose(bc.read_blendshapes(out).targets, solver.transfer_many(reference.targets), atol=1e-5)
+    # the paper's method does not close the eyelids; the default does (within 1 mm of the source's
+    # own lid pairs, which the reference brings within 0.8 mm)
+    from scipy.spatial import cKDTree
+
+    blink = reference["eyeBlink_L"]
+    pairs = cKDTree(blink).query_pairs(0.08, output_type="ndarray")
+    pairs = pairs[np.linalg.norm(reference.neutral[pairs[:, 0]] - reference.neutral[pairs[:, 1]], axis=1) >= 0.6]
+    assert len(pairs) >= 5
+    default_gap = np.linalg.norm(np.diff(bc.read_blendshapes(out)["eyeBlink_L"][pairs], axis=1), axis=2).mean()
+    paper = bc.StructureAwareTransfer(source.neutral, source.triangles).transfer(blink, reference.neutral)
+    paper_gap = np.linalg.norm(np.diff(paper[pairs], axis=1), axis=2).mean()
+    assert default_gap < 0.1 < paper_gap, (default_gap, paper_gap)
+
+
+def test_contact_shapes_option(tmp_path):
+    out = tmp_path / "rig.glb"
+    result = run("transfer", REFERENCE, SOURCE, "-o", out, "--contact-shapes", "mouthClose", "--shapes", "jawOpen")
+    assert result.returncode == 0, result.stderr
+    assert "contact shapes (given): mouthClose" in result.stdout
+    source = bc.read_blendshapes(SOURCE)
+    reference = bc.read_blendshapes(REFERENCE)
+    solver = bc.ContactAwareTransfer(source.neutral, source.triangles, reference.neutral, reference.triangles,
+                                     contact_shapes=reference.select(["mouthClose"]).targets)
+    np.testing.assert_allclose(bc.read_blendshapes(out)["jawOpen"], solver.transfer(reference["jawOpen"]), atol=1e-5)
+    result = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "none.glb", "--contact-shapes", "none")
+    assert result.returncode == 0 and "contact shapes (given): none" in result.stdout
+    assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x.glb", "--contact-shapes", "frown"),
+                       "--contact-shapes", "frown")
+    assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x.glb", "--method", "structure-aware",
+                           "--contact-shapes", "mouthClose"), "--contact-shapes")
+
+
+def test_paper_options_belong_to_the_papers_method(tmp_path):
+    for flag in (["--absolute"], ["--lam", "2"], ["--weighting", "area"], ["--ordering", "amd"]):
+        assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x.glb", *flag), flag[0],
+                           "structure-aware")
+    assert not (tmp_path / "x.glb").exists()
