@@ -1,0 +1,218 @@
+"""`blendcore transfer` / `correspond` / `preview --correspondence` on a source of another
+topology, end to end in a subprocess.
+
+The source is the shipped sample face remeshed in code: every triangle split into four at its
+edge midpoints (so the surface is the same and every new vertex has a known point on the
+reference: a vertex, or the middle of an edge), its vertices shuffled, then rotated 30° and
+moved to millimetres. Subdivision and the similarity are linear, so the exact answer of the
+linear model carries over too: truth = M (source + (r − n)), M the subdivision-and-move. The
+tests compare what the command writes against that truth, against the Python API through the
+same correspondence, and against the paper's method.
+"""
+
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+import blendcore as bc
+from conftest import SAMPLE
+
+REFERENCE = SAMPLE / "reference"
+SOURCE = SAMPLE / "source_face.obj"
+CM_TO_MM = 10.0
+
+
+def script() -> str:
+    found = shutil.which("blendcore", path=str(Path(sys.executable).parent))
+    assert found, "the blendcore console script is not installed beside this Python"
+    return found
+
+
+def run(*args):
+    return subprocess.run([script(), *map(str, args)], capture_output=True, text=True, timeout=900,
+                          stdin=subprocess.DEVNULL, check=False)
+
+
+def assert_input_error(result, *words):
+    assert result.returncode == 1, (result.stdout, result.stderr)
+    lines = [line for line in result.stderr.strip().splitlines() if line.startswith("blendcore")]
+    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+
+
+def midpoint_subdivision(n: int, F: np.ndarray):
+    """(S, F4): S sparse (n + e, n) with new vertices = S @ old (edge midpoints appended after the
+    old vertices), F4 the 4 m triangles (same orientation)."""
+    edges = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    unique, inverse = np.unique(edges, axis=0, return_inverse=True)
+    inverse = inverse.reshape(3, -1).T + n            # (m, 3): midpoint of edges 01, 12, 20
+    rows = np.concatenate([np.arange(n), np.repeat(n + np.arange(len(unique)), 2)])
+    cols = np.concatenate([np.arange(n), unique.ravel()])
+    S = sp.csr_matrix((np.concatenate([np.ones(n), np.full(2 * len(unique), 0.5)]), (rows, cols)),
+                      shape=(n + len(unique), n))
+    a, b, c = F.T
+    ab, bc_, ca = inverse.T
+    F4 = np.concatenate([np.column_stack(t) for t in ((a, ab, ca), (ab, b, bc_), (ca, bc_, c), (ab, bc_, ca))])
+    return S, F4
+
+
+def rotation(axis, degrees):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    a = math.radians(degrees)
+    return np.eye(3) + math.sin(a) * K + (1 - math.cos(a)) * K @ K
+
+
+@pytest.fixture(scope="module")
+def remeshed(tmp_path_factory):
+    """The remeshed, shuffled, rotated, millimetre copy of the sample source, written as OBJ, with
+    its exact answers: {"path", "V", "F", "move" (x -> new positions), "original" (new index of
+    each old vertex)}."""
+    source = bc.read_blendshapes(SOURCE)
+    S, F4 = midpoint_subdivision(source.vertex_count, source.triangles)
+    order = np.random.default_rng(3).permutation(S.shape[0])     # new vertex k is subdivided vertex order[k]
+    S = S[order]
+    new_index = np.empty_like(order)
+    new_index[order] = np.arange(len(order))
+    F4 = new_index[F4]
+    R, t = rotation([0.3, 1.0, 0.2], 30.0), np.array([20.0, -50.0, 30.0])
+
+    def move(X):
+        return CM_TO_MM * (S @ X) @ R.T + t
+
+    V = move(source.neutral)
+    path = tmp_path_factory.mktemp("remeshed") / "remeshed_head.obj"
+    bc.write_mesh(path, V, F4)
+    V_read, F_read = bc.read_mesh(path)   # what the command sees (OBJ stores float32)
+    return {"path": path, "V": V_read, "F": F_read, "move": move, "original": new_index[: source.vertex_count]}
+
+
+@pytest.fixture(scope="module")
+def fitted(remeshed, tmp_path_factory):
+    """`blendcore transfer` of the sample rig onto the remeshed source with the default method,
+    saving the correspondence it fits."""
+    out = tmp_path_factory.mktemp("fitted")
+    result = run("transfer", REFERENCE, remeshed["path"], "-o", out / "rig.glb", "--save-correspondence",
+                 out / "corr.npz")
+    return result, out
+
+
+def test_transfer_fits_a_correspondence_and_reports_it(fitted, remeshed):
+    result, out = fitted
+    assert result.returncode == 0, result.stderr
+    assert "fitting a correspondence" in result.stderr and "fit quality: residual median" in result.stderr
+    assert "covered by the reference" in result.stderr
+    assert "(contact-aware, correspondence fitted)" in result.stdout
+    assert "contact shapes (found in the rig): eyeBlink_L, eyeBlink_R, mouthClose" in result.stdout
+    rig = bc.read_blendshapes(out / "rig.glb")
+    assert rig.vertex_count == len(remeshed["V"]) and len(rig) == 5
+    assert (out / "corr.npz").is_file()
+
+
+def test_transfer_is_close_to_the_exact_answer_and_closes_the_eyes(fitted, remeshed):
+    result, out = fitted
+    assert result.returncode == 0, result.stderr
+    rig = bc.read_blendshapes(out / "rig.glb")
+    source = bc.read_blendshapes(SOURCE)
+    reference = bc.read_blendshapes(REFERENCE)
+    V = remeshed["V"]
+    errors, motions = [], []
+    for name in rig.names:
+        truth = remeshed["move"](source.neutral + reference[name] - reference.neutral)
+        errors.append(((rig[name] - truth) ** 2).sum())
+        motions.append(((truth - V) ** 2).sum())
+    relative = math.sqrt(sum(errors) / sum(motions))
+    # the paper's method on this source, for scale: it hardly moves it
+    paper = bc.StructureAwareTransfer(V, remeshed["F"]).transfer_many(reference.targets, reference.neutral)
+    paper_relative = math.sqrt(sum(((paper[j] - remeshed["move"](source.neutral + reference[n] - reference.neutral))
+                                    ** 2).sum() for j, n in enumerate(reference.names)) / sum(motions))
+    assert relative < 0.3 < paper_relative, (relative, paper_relative)
+    # lid pairs that the reference closes (within 0.8 mm, 6 mm apart in its neutral), on the
+    # source: their old vertices keep their place under subdivision
+    blink = reference["eyeBlink_L"]
+    pairs = cKDTree(blink).query_pairs(0.08, output_type="ndarray")
+    pairs = pairs[np.linalg.norm(reference.neutral[pairs[:, 0]] - reference.neutral[pairs[:, 1]], axis=1) >= 0.6]
+    on_source = remeshed["original"][pairs]
+    gap_mm = np.linalg.norm(np.diff(rig["eyeBlink_L"][on_source], axis=1), axis=2).mean()
+    paper_gap_mm = np.linalg.norm(np.diff(paper[reference.names.index("eyeBlink_L")][on_source], axis=1),
+                                  axis=2).mean()
+    assert gap_mm < 1.5 < paper_gap_mm, (gap_mm, paper_gap_mm)
+
+
+def test_a_saved_correspondence_gives_the_same_rig(fitted, remeshed, tmp_path):
+    result, out = fitted
+    assert result.returncode == 0, result.stderr
+    again = run("transfer", REFERENCE, remeshed["path"], "-o", tmp_path / "again.glb", "--correspondence",
+                out / "corr.npz")
+    assert again.returncode == 0, again.stderr
+    assert "fitting" not in again.stderr and f"correspondence {out / 'corr.npz'}" in again.stdout
+    np.testing.assert_array_equal(bc.read_blendshapes(tmp_path / "again.glb").targets,
+                                  bc.read_blendshapes(out / "rig.glb").targets)
+    # and the same as the Python API through that correspondence
+    corr = bc.load_correspondence(out / "corr.npz")
+    reference = bc.read_blendshapes(REFERENCE)
+    solver = bc.ContactAwareTransfer(remeshed["V"], remeshed["F"], reference.neutral, reference.triangles,
+                                     contact_shapes=reference.select(["eyeBlink_L", "eyeBlink_R", "mouthClose"]).targets,
+                                     correspondence=corr)
+    np.testing.assert_allclose(bc.read_blendshapes(out / "rig.glb").targets, solver.transfer_many(reference.targets),
+                               atol=1e-3)  # glTF stores float32 millimetres
+
+
+def test_correspond_then_preview(remeshed, tmp_path):
+    result = run("correspond", REFERENCE, remeshed["path"], "-o", tmp_path / "corr.npz")
+    assert result.returncode == 0, result.stderr
+    assert "fit quality" in result.stdout and (tmp_path / "corr.npz").is_file()
+    corr = bc.load_correspondence(tmp_path / "corr.npz")
+    assert np.asarray(corr.barycentric).shape == (len(remeshed["V"]), 3)
+    # the similarity: millimetres over centimetres
+    assert abs(float(corr.scale) - CM_TO_MM) < 0.2
+    shown = run("preview", remeshed["path"], "--correspondence", tmp_path / "corr.npz", "-o", tmp_path / "fit.png")
+    assert shown.returncode == 0, shown.stderr
+    assert (tmp_path / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "distance to its surface median" in shown.stdout
+    assert_input_error(run("correspond", REFERENCE, remeshed["path"], "-o", tmp_path / "corr.txt"), ".npz")
+
+
+def test_a_correspondence_for_other_meshes_is_refused(fitted, tmp_path):
+    result, out = fitted
+    assert result.returncode == 0, result.stderr
+    assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x.glb", "--correspondence",
+                           out / "corr.npz"), "corr.npz", "source vertices")
+    assert_input_error(run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "x.glb", "--correspondence",
+                           tmp_path / "missing.npz"), "missing.npz")
+    assert not (tmp_path / "x.glb").exists()
+
+
+def sphere(subdivisions: int = 3, radius: float = 9.0):
+    """An icosphere (V, F) of roughly the face's size."""
+    p = (1 + 5 ** 0.5) / 2
+    V = np.array([[-1, p, 0], [1, p, 0], [-1, -p, 0], [1, -p, 0], [0, -1, p], [0, 1, p], [0, -1, -p], [0, 1, -p],
+                  [p, 0, -1], [p, 0, 1], [-p, 0, -1], [-p, 0, 1]], float)
+    F = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
+                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    for _ in range(subdivisions):
+        S, F = midpoint_subdivision(len(V), F)
+        V = S @ V
+    return radius * V / np.linalg.norm(V, axis=1, keepdims=True), F
+
+
+def test_a_source_that_is_not_a_face_exits_1_with_the_reason(tmp_path):
+    V, F = sphere()
+    bc.write_mesh(tmp_path / "ball.obj", V, F)
+    result = run("transfer", REFERENCE, tmp_path / "ball.obj", "-o", tmp_path / "x.glb")
+    assert_input_error(result, "ball.obj", "correspondence fit failed", "--force")
+    assert not (tmp_path / "x.glb").exists()
+    debug = run("--debug", "transfer", REFERENCE, tmp_path / "ball.obj", "-o", tmp_path / "x.glb")
+    assert debug.returncode != 0 and "Traceback" in debug.stderr
+    forced = run("transfer", REFERENCE, tmp_path / "ball.obj", "-o", tmp_path / "x.glb", "--force")
+    assert forced.returncode == 0, forced.stderr
+    assert bc.read_blendshapes(tmp_path / "x.glb").vertex_count == len(V)
