@@ -1,9 +1,26 @@
 #!/usr/bin/env bash
-# Sets up blendcore (scripts/setup.sh) and transfers the sample reference blendshapes in
-# data/sample/reference onto data/sample/source_face.obj, writing OBJ files to out/demo.
+# The main job, the way a user runs it: set up blendcore (scripts/setup.sh), then transfer the
+# sample rig (data/sample/reference: the ICT-FaceKit face region, 5 blendshapes) onto a head of
+# its own topology (data/sample/new_head.obj: another face, remeshed) with `blendcore transfer`,
+# which fits the correspondence itself. Writes to out/demo/ (BLENDCORE_DEMO_OUT overrides):
+#   new_head_rig.glb      the new rig: the head's neutral and its 5 morph targets
+#   new_head_corr.npz     the correspondence, reusable with --correspondence
+#   new_head_preview.png  the new rig's shapes
+#   new_head_fit.png      the fitted reference over the head, coloured by residual
+# Extra arguments go to `blendcore transfer` (e.g. --method structure-aware).
+# BLENDCORE_DEMO_NO_SETUP=1 skips the set-up and uses the blendcore on PATH (the tests do).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
-# shellcheck disable=SC1091
-. .venv/bin/activate
-python examples/transfer_sample.py data/sample/reference data/sample/source_face.obj -o out/demo "$@"
+if [ "${BLENDCORE_DEMO_NO_SETUP:-0}" != 1 ]; then
+  scripts/setup.sh
+  # shellcheck disable=SC1091
+  . .venv/bin/activate
+fi
+out="${BLENDCORE_DEMO_OUT:-out/demo}"
+head=data/sample/new_head.obj
+mkdir -p "$out"
+blendcore transfer data/sample/reference "$head" -o "$out/new_head_rig.glb" \
+  --save-correspondence "$out/new_head_corr.npz" "$@"
+blendcore preview "$out/new_head_rig.glb" -o "$out/new_head_preview.png"
+blendcore preview "$head" --correspondence "$out/new_head_corr.npz" -o "$out/new_head_fit.png"
+echo "demo: open $out/new_head_rig.glb in Blender (File > Import > glTF) or any glTF viewer; shape keys are the morph targets"

@@ -37,4 +37,4 @@ if [ "$with_tests" = 1 ]; then
   python -m pip install -q -r requirements-test.txt
 fi
 echo "setup: building and installing blendcore into .venv"
-python -m pip install -q --no-build-isolation .
+python -m pip install -q --no-build-isolation ".[preview]"   # matplotlib for the previews

@@ -1,8 +1,12 @@
-"""The README's demo (examples/transfer_sample.py on the shipped sample) runs and writes
-one readable OBJ per blendshape with the source's topology."""
+"""The README's demo, scripts/demo.sh (`blendcore transfer` of the sample rig onto a head of its
+own topology, a glb and two preview PNGs), and the Python example examples/transfer_sample.py
+(the paper's method on the sample face of the rig's topology, one OBJ per blendshape)."""
 
+import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -10,7 +14,40 @@ import blendcore as bc
 from conftest import REPO, SAMPLE
 
 
-def test_demo_writes_every_blendshape(tmp_path):
+def test_demo_script_transfers_onto_a_head_of_another_topology_and_closes_its_eyes(tmp_path):
+    out = tmp_path / "demo"
+    blendcore = shutil.which("blendcore", path=str(Path(sys.executable).parent))
+    assert blendcore, "the blendcore console script is not installed beside this Python"
+    env = dict(os.environ, BLENDCORE_DEMO_NO_SETUP="1", BLENDCORE_DEMO_OUT=str(out),
+               PATH=f"{Path(blendcore).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    result = subprocess.run(["bash", str(REPO / "scripts" / "demo.sh")], capture_output=True, text=True,
+                            timeout=900, env=env, check=False)
+    assert result.returncode == 0, result.stdout + result.stderr
+    head = bc.read_blendshapes(SAMPLE / "new_head.obj")
+    reference = bc.read_blendshapes(SAMPLE / "reference")
+    assert head.vertex_count != reference.vertex_count  # its own topology
+    rig = bc.read_blendshapes(out / "new_head_rig.glb")
+    assert rig.names == reference.names and rig.vertex_count == head.vertex_count
+    np.testing.assert_allclose(rig.neutral, head.neutral, atol=1e-5)
+    assert "fit quality" in result.stderr and "(contact-aware, correspondence fitted)" in result.stdout
+    for png in ("new_head_preview.png", "new_head_fit.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the eyes close: where the reference's eyeBlink_L brings lid vertices together, the points
+    # of the head nearest to them (on the fitted correspondence) come together too
+    from scipy.spatial import cKDTree
+
+    corr = bc.load_correspondence(out / "new_head_corr.npz")
+    blink = reference["eyeBlink_L"]
+    pairs = cKDTree(blink).query_pairs(0.08, output_type="ndarray")
+    pairs = pairs[np.linalg.norm(reference.neutral[pairs[:, 0]] - reference.neutral[pairs[:, 1]], axis=1) >= 0.6]
+    _, nearest = cKDTree(head.neutral).query(np.asarray(corr.fitted_reference)[pairs.ravel()])
+    nearest = nearest.reshape(-1, 2)
+    gap = np.linalg.norm(np.diff(rig["eyeBlink_L"][nearest], axis=1), axis=2).mean()
+    open_gap = np.linalg.norm(np.diff(head.neutral[nearest], axis=1), axis=2).mean()
+    assert gap < 0.15 < 0.4 < open_gap, (gap, open_gap)  # cm: under 1.5 mm, from over 4 mm open
+
+
+def test_example_writes_every_blendshape(tmp_path):
     out = tmp_path / "demo"
     result = subprocess.run(
         [sys.executable, str(REPO / "examples" / "transfer_sample.py"), str(SAMPLE / "reference"),
