@@ -13,6 +13,12 @@ build of blendcore is reported as "not available", one that cannot work on a sou
 same-topology methods on the remeshed face) as "not applicable", and one that raises as
 "failed" with the error -- never skipped silently.
 
+Tables 8-11 add sources as users meet them (benchmarks/user_sources.py: remeshed at 0.5-2x
+the density with pymeshlab, rotated and in mm or m, cropped, shuffled, each with the true point
+of every vertex) and run the methods through three correspondences in the same run: the
+automatic one (bc.fit_correspondence), the exact one (the ceiling) and trimesh's nricp_amberg
+(the peer; full run only) -- benchmarks/user_evaluation.py. --no-user-sources skips them.
+
 Writes to --output (default benchmarks/results/): tables.md, table*.csv, per_shape.csv,
 machine.txt and two Figure-5-style images, figure5.png (error heat maps) and
 figure5_shapes.png (plain shading), or at --figure PATH; --docs docs/evaluation.md also
@@ -316,11 +322,31 @@ def _structure_aware(mode: str, weighting: str):
     return build
 
 
+#: automatic correspondences fitted so far, by id of the source's vertex array (a source is fitted once)
+_FITTED: Dict[int, Any] = {}
+
+
+def automatic_correspondence(bc, V: np.ndarray, F: np.ndarray, rig: Rig):
+    """bc.fit_correspondence of the reference neutral onto (V, F), fitted once per source array
+    and cached; NotAvailable when this build has no fit_correspondence."""
+    if not hasattr(bc, "fit_correspondence"):
+        raise NotAvailable("bc.fit_correspondence is not in this build of blendcore")
+    key = id(V)
+    if key not in _FITTED:
+        _FITTED[key] = (V, bc.fit_correspondence(V, F, rig.neutral, rig.F))
+    return _FITTED[key][1]
+
+
 def _same_topology_or_map(bc, cls_name: str, src: Source, rig: Rig):
-    """Extra keyword arguments for a same-topology method on this source, or NotApplicable."""
+    """Extra keyword arguments for a same-topology method on this source: none on the reference's
+    topology; else the automatic correspondence when the class takes one (``correspondence``),
+    else the source's triangle map (``triangle_correspondence``); NotApplicable otherwise."""
     if src.same_topology and len(src.V) == len(rig.neutral):
         return {}
-    key = _correspondence_keyword(getattr(bc, cls_name))
+    names = parameters(getattr(bc, cls_name))
+    if "correspondence" in names and hasattr(bc, "fit_correspondence"):
+        return {"correspondence": automatic_correspondence(bc, src.V, src.F, rig)}
+    key = next((p for p in names if ("correspond" in p or "triangle_map" in p) and p != "correspondence"), None)
     if key is None or src.triangle_map is None:
         raise NotApplicable(f"needs the reference topology and bc.{cls_name} takes no triangle correspondence")
     return {key: src.triangle_map}
@@ -328,7 +354,10 @@ def _same_topology_or_map(bc, cls_name: str, src: Source, rig: Rig):
 
 def _delta(bc, src: Source, rig: Rig) -> Bound:
     if not (src.same_topology and len(src.V) == len(rig.neutral)):
-        raise NotApplicable("copies per-vertex displacements: needs the reference topology")
+        if "correspondence" not in parameters(bc.DeltaTransfer) or not hasattr(bc, "fit_correspondence"):
+            raise NotApplicable("copies per-vertex displacements: needs the reference topology")
+        return _wrap(bc.DeltaTransfer(src.V, src.F, rig.neutral,
+                                      correspondence=automatic_correspondence(bc, src.V, src.F, rig)))
     return _wrap(bc.DeltaTransfer(src.V, src.F, rig.neutral))
 
 
@@ -340,9 +369,20 @@ def _deformation(bc, src: Source, rig: Rig) -> Bound:
 def _contact_aware(bc, src: Source, rig: Rig) -> Bound:
     extra = _same_topology_or_map(bc, "ContactAwareTransfer", src, rig)
     if "contact_shapes" in parameters(bc.ContactAwareTransfer):
-        # Saito detects the contacts in the reference's closing shapes
-        extra["contact_shapes"] = np.stack([rig.expressions[rig.index(c)] for c in CONTACT_SHAPES])
+        # Saito detects the contacts in the reference's closing shapes: found in the rig as
+        # `blendcore transfer` finds them (blendcore.contact_shapes)
+        extra["contact_shapes"] = np.stack([rig.expressions[rig.index(c)] for c in rig_contact_shapes(rig)])
     return _wrap(bc.ContactAwareTransfer(src.V, src.F, rig.neutral, rig.F, **extra))
+
+
+def rig_contact_shapes(rig: Rig) -> List[str]:
+    """The rig's contact shapes as the command line finds them (all 53 expressions searched)."""
+    from blendcore.contact_shapes import find_contact_shapes
+
+    key = ("contact_shapes", len(rig.neutral))
+    if key not in _FITTED:
+        _FITTED[key] = find_contact_shapes(rig.neutral, rig.F, rig.expressions, rig.names).names  # type: ignore
+    return _FITTED[key]  # type: ignore
 
 
 def _expression_cloning(bc, src: Source, rig: Rig) -> Bound:
@@ -603,6 +643,44 @@ def evaluate(bc, rig: Rig, sources: Sequence[Source], methods: Sequence[Method] 
         if key[0] not in keep:
             del kept[key]
     return results, kept, contacts
+
+
+def user_source_tables(bc, rig: Rig, sources: Sequence[Source], csvs: Dict[str, Any], quick: bool, peer: bool,
+                       timing: bool, log=print) -> str:
+    """Tables 8-11 (benchmarks/user_evaluation.py) on the user-like sources made from identity_A
+    and identity_B (benchmarks/user_sources.py); adds their CSV files to ``csvs`` and returns the
+    markdown."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import user_evaluation as ue
+    import user_sources as us
+
+    by = {s.name: s for s in sources}
+    a = by.get("identity_A") or model_source(rig, "identity_A", "", identity_weights(1))
+    b = by.get("identity_B") or model_source(rig, "identity_B", "", identity_weights(6))
+    start = time.perf_counter()
+    user = us.make_user_sources(rig, a, b, quick=quick)
+    if timing:
+        user += us.timing_sources(rig, a)
+    log(f"user-like sources built in {time.perf_counter() - start:.1f} s: "
+        + ", ".join(f"{u.name} ({len(u.V)} v)" for u in user))
+    identities = {u.name: (a if u.extra["identity"] == a.name else b) for u in user}
+    contact_shapes = rig_contact_shapes(rig)
+    pairs = {name: contact_pairs(rig.neutral, rig.expressions[rig.index(name)]) for name in CONTACT_SHAPES}
+    fits, results = ue.evaluate_user_sources(bc, rig, user, identities, contact_shapes, pairs, peer=peer, log=log)
+    times = []
+    if timing and hasattr(bc, "fit_correspondence"):
+        for u in user:
+            if u.timing_only:
+                row = {"source": u.name, "vertices": len(u.V), "status": "ok"}
+                try:
+                    row.update(ue.fit_in_subprocess(u.V, u.F, rig))
+                except Exception as exc:
+                    row["status"] = f"failed: {exc}"
+                times.append(row)
+                log(f"  fit time {u.name}: {row}")
+    text, more = ue.user_tables(fits, results, user, contact_shapes, {k: len(v) for k, v in pairs.items()}, times)
+    csvs.update(more)
+    return text
 
 
 def lambda_sweep(bc, rig: Rig, src: Source, lams: Sequence[float] = (0.01, 0.1, 1.0, 10.0, 100.0)):
@@ -969,6 +1047,9 @@ def main(argv=None) -> int:
     parser.add_argument("--docs", type=Path, default=None,
                         help=f"also replace the text between {DOCS_BEGIN!r} and {DOCS_END!r} in this file "
                              "(docs/evaluation.md) with the tables")
+    parser.add_argument("--no-user-sources", action="store_true",
+                        help="skip Tables 8-11 (sources remeshed, moved, cropped, shuffled, through correspondences)")
+    parser.add_argument("--no-peer", action="store_true", help="Tables 8-11 without trimesh's nricp_amberg")
     parser.add_argument("--repeats", type=int, default=None,
                         help="time each transfer call as the best of this many (default 3; 1 with --quick)")
     args = parser.parse_args(argv)
@@ -1001,6 +1082,9 @@ def main(argv=None) -> int:
     md += markdown_table(["weighting", "λ", "e (Eq. 8)", "truth relative RMS"],
                          [[w, f"{lam:g}", fmt(e, 3), fmt(t, 3)] for w, lam, e, t in sweep]) + "\n"
     csvs["table7_lambda.csv"] = (["weighting", "lambda", "e_mean", "truth_relative_rms"], [list(r) for r in sweep])
+    if not args.no_user_sources:
+        md += "\n" + user_source_tables(bc, rig, sources, csvs, quick=args.quick, peer=not args.quick and not args.no_peer,
+                                        timing=not args.quick)
     args.output.mkdir(parents=True, exist_ok=True)
     for name, (header, rows) in csvs.items():
         write_csv(args.output / name, header, rows)
