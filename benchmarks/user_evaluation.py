@@ -73,6 +73,12 @@ class FitResult:
     report: Dict[str, Any] = field(default_factory=dict)
 
 
+def short_reason(exc: BaseException, limit: int = 240) -> str:
+    """``Type: message`` on one line, at most ``limit`` characters."""
+    text = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
 def fit_in_subprocess(V: np.ndarray, F: np.ndarray, rig, timeout: float = 600.0) -> Dict[str, float]:
     """Time bc.fit_correspondence in a fresh process and report its peak memory: {"seconds",
     "peak_mb" (the process's peak resident set over its resident set just before the fit)}."""
@@ -153,7 +159,7 @@ def evaluate_user_sources(bc, rig, sources: Sequence[us.UserSource], identities:
             except NotImplementedError as exc:
                 fit.status, fit.reason = "not run", str(exc)
             except Exception as exc:  # a failed fit is a result too
-                fit.status, fit.reason = "failed", f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+                fit.status, fit.reason = "failed", short_reason(exc)
             fits.append(fit)
             note = fit.reason if fit.status != "ok" else (
                 f"mean {fit.error['mean']:.3f} mm, p95 {fit.error['p95']:.3f} mm, covered {fit.error['covered']:.1%}, "
@@ -179,7 +185,7 @@ def evaluate_user_sources(bc, rig, sources: Sequence[us.UserSource], identities:
                 except NotImplementedError as exc:
                     res.status, res.reason = "not available", str(exc)
                 except Exception as exc:
-                    res.status, res.reason = "failed", f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+                    res.status, res.reason = "failed", short_reason(exc)
                 if res.status == "ok":
                     per_shape, res.pooled_relative = us.relative_errors(outputs, src.truth, src.V)
                     res.median_relative = float(np.nanmedian(per_shape))
@@ -320,6 +326,11 @@ def user_tables(fits: Sequence[FitResult], results: Sequence[UserResult], source
             [[s.name, s.base, m, kind, R[(s.name, m, kind)].equivariance if (s.name, m, kind) in R else ""]
              for s in moved for m, kind in combos])
 
+    notes = sorted({f"- {r.method} via {r.correspondence}: {r.status}: {r.reason}" for r in results
+                    if r.status != "ok"} | {f"- {f.correspondence} correspondence: {f.status}: {f.reason}"
+                                            for f in fits if f.status != "ok"})
+    if notes:
+        md.append("\nNot run or failed (first reason of each):\n\n" + "\n".join(notes))
     md.append("\n" + targets_summary(fits, results, names))
     md.append(f"\nContact shapes (found in the rig, as `blendcore transfer` does): {', '.join(contact_shapes)}.")
     return "\n".join(md) + "\n", csvs

@@ -130,6 +130,21 @@ def largest_piece(F: np.ndarray, keep: np.ndarray):
     return vertices, F
 
 
+def distinct_nearest(V: np.ndarray, points: np.ndarray, k: int = 16) -> np.ndarray:
+    """For each point, the nearest vertex of V not already taken by an earlier point (landmarks
+    must be distinct vertices; on a coarse remesh two landmarks can share a nearest vertex)."""
+    from scipy.spatial import cKDTree
+
+    _, candidates = cKDTree(V).query(points, k=min(k, len(V)))
+    taken: set = set()
+    out = []
+    for row in np.atleast_2d(candidates):
+        pick = next(int(c) for c in row if int(c) not in taken)
+        taken.add(pick)
+        out.append(pick)
+    return np.asarray(out, np.int64)
+
+
 def make_user_source(rig, identity, name: str, description: str, density: float, R: np.ndarray, s: float,
                      t: np.ndarray, crop_radius_cm: Optional[float] = None, shuffle_seed: Optional[int] = None,
                      remeshed: Optional[Tuple] = None, base: Optional[str] = None) -> UserSource:
@@ -157,7 +172,7 @@ def make_user_source(rig, identity, name: str, description: str, density: float,
                      for k in EXAMPLE_KEYS])
     from scipy.spatial import cKDTree
 
-    _, landmarks = cKDTree(W).query(identity.V[rig.landmarks])
+    landmarks = distinct_nearest(W, identity.V[rig.landmarks])
     move = lambda X: s * np.asarray(X) @ R.T + t  # noqa: E731
     return UserSource(name, description, move(W), G.astype(np.int64), tri, bary, float(s), R, np.asarray(t, float),
                       move(truth), move(keys), np.asarray(landmarks, np.int64), base=base,

@@ -320,3 +320,122 @@ def test_lambda_sweep_rows(quick):
     res, _ = pt.run_one(bc, method, sources["identity_A"], rig, {}, keep=False, time_single=False)
     assert rows[2][3] == pytest.approx(res.truth_rel, rel=1e-12)
     assert rows[2][2] == pytest.approx(np.mean(res.e), rel=1e-12)
+
+
+# --- sources as users meet them (benchmarks/user_sources.py, user_evaluation.py) ----------------
+
+sys.path.insert(0, str(REPO / "benchmarks"))
+import user_evaluation as ue  # noqa: E402
+import user_sources as us  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def user(quick):
+    rig, sources = quick
+    a = sources["identity_A"]
+    b = pt.model_source(rig, "identity_B", "", pt.identity_weights(6))
+    return rig, a, b, {s.name: s for s in us.make_user_sources(rig, a, b, quick=True)}
+
+
+def test_sample_on_a_triangle():
+    V = np.array([[0.0, 0, 0], [2, 0, 0], [0, 4, 0], [9, 9, 9]])
+    F = np.array([[0, 1, 2], [1, 3, 2]])
+    got = us.sample(V, F, np.array([0, 0, 1]), np.array([[1.0, 0, 0], [0.25, 0.25, 0.5], [0, 0.5, 0.5]]))
+    np.testing.assert_allclose(got, [[0, 0, 0], [0.5, 2, 0], [4.5, 6.5, 4.5]])
+    stacked = us.sample(np.stack([V, 2 * V]), F, np.array([0]), np.array([[0.0, 1, 0]]))
+    np.testing.assert_allclose(stacked, [[[2, 0, 0]], [[4, 0, 0]]])
+
+
+def test_remeshed_vertices_lie_on_their_true_points(user):
+    rig, a, b, sources = user
+    one = sources["remesh_1x"]
+    # a new mesh: neither the reference's vertex count nor its triangles
+    assert abs(len(one.V) / len(rig.neutral) - 1.0) < 0.25 and len(one.V) != len(rig.neutral)
+    # each vertex is the identity's surface point named by its true triangle and barycentric
+    corners = a.V[rig.F[one.true_triangles]]
+    np.testing.assert_allclose(one.V, np.einsum("nk,nkj->nj", one.true_barycentric, corners), atol=1e-12)
+    assert (one.true_barycentric >= -1e-12).all()
+    np.testing.assert_allclose(one.true_barycentric.sum(axis=1), 1.0, atol=1e-12)
+    # the exact answer is the model's answer at those points: displacement r - n sampled there
+    j = rig.shape_names.index("jawOpen")
+    disp = rig.shapes[j] - rig.neutral
+    np.testing.assert_allclose(one.truth[j] - one.V, np.einsum("nk,nkj->nj", one.true_barycentric,
+                                                               disp[rig.F[one.true_triangles]]), atol=1e-12)
+    assert bc.face_areas(one.V, one.F).min() > 0
+
+
+def test_moved_cropped_shuffled_sources(user):
+    rig, a, b, sources = user
+    one, moved, crop = sources["remesh_1x"], sources["remesh_1x_rot30_mm"], sources["cropped_shuffled_mm"]
+    # the moved copy: same vertices, x -> s R x + t, and its truth moves with it
+    np.testing.assert_allclose(moved.V, 10.0 * one.V @ moved.rotation.T + moved.translation, atol=1e-9)
+    np.testing.assert_allclose(moved.truth, 10.0 * one.truth @ moved.rotation.T + moved.translation, atol=1e-9)
+    assert moved.mm_per_unit == 1.0 and np.array_equal(moved.F, one.F) and moved.base == "remesh_1x"
+    # the cropped one: every true point within 7 cm of the landmarks' centre, one piece, fewer vertices
+    on_reference = us.sample(rig.neutral, rig.F, crop.true_triangles, crop.true_barycentric)
+    centre = rig.neutral[rig.landmarks].mean(axis=0)
+    assert np.linalg.norm(on_reference - centre, axis=1).max() <= 7.0
+    assert len(crop.V) < 0.9 * len(one.V)
+    back = (crop.V - crop.translation) @ crop.rotation / crop.scale
+    np.testing.assert_allclose(back, us.sample(b.V, rig.F, crop.true_triangles, crop.true_barycentric), atol=1e-9)
+    # shuffled: the face list is not in the remesher's order (its first triangle's corners are far apart)
+    assert np.abs(np.diff(crop.F[:50, 0])).mean() > 100
+
+
+def test_correspondence_error_zero_at_the_truth_and_measured_off_it(user):
+    rig, a, b, sources = user
+    one = sources["remesh_1x"]
+    exact = us.correspondence_error_mm(one.true_triangles, one.true_barycentric, one, rig)
+    assert exact["mean"] == 0 and exact["max"] == 0 and exact["covered"] == 1.0
+    # every point moved to the first corner of its triangle: the error is the distance to it, in mm
+    first = np.zeros_like(one.true_barycentric)
+    first[:, 0] = 1
+    got = us.correspondence_error_mm(one.true_triangles, first, one, rig)
+    true = np.einsum("nk,nkj->nj", one.true_barycentric, rig.neutral[rig.F[one.true_triangles]])
+    want = np.linalg.norm(rig.neutral[rig.F[one.true_triangles, 0]] - true, axis=1) * 10
+    assert got["mean"] == pytest.approx(want.mean()) and got["p95"] == pytest.approx(np.percentile(want, 95))
+    half = np.arange(len(one.V)) % 2 == 0
+    assert us.correspondence_error_mm(one.true_triangles, first, one, rig, half)["mean"] == \
+        pytest.approx(want[half].mean())
+
+
+def test_reference_vertices_and_gaps(user):
+    rig, a, b, sources = user
+    one = sources["remesh_2x"] if "remesh_2x" in sources else sources["remesh_1x"]
+    index, distance_mm = us.reference_vertex_on_source(one, rig)
+    assert index.shape == (len(rig.neutral),) and np.median(distance_mm) < 2.0
+    V = np.array([[0.0, 0, 0], [0, 3, 0], [5, 0, 0], [5, 1, 0]])
+    truth = np.array([[0.0, 0, 0], [0, 0.5, 0], [5, 0, 0], [5, 0.5, 0]])
+    assert us.gaps_over_truth_mm(V, truth, np.array([[0, 1], [2, 3]]), 10.0) == pytest.approx((20.0, 5.0))
+
+
+def test_user_tables_with_the_exact_correspondence_as_the_fit(user, monkeypatch):
+    """The harness, with bc.fit_correspondence replaced by the exact answer: the automatic rows
+    then equal the exact ones, and Table 8 reports zero error."""
+    if not hasattr(bc, "Correspondence"):
+        pytest.fail("bc.Correspondence is not in this build")
+    rig, a, b, sources = user
+    srcs = [sources["remesh_1x"], sources["remesh_1x_rot30_mm"]]
+    identities = {s.name: a for s in srcs}
+
+    def exact_fit(V, F, RV, RF, **_):
+        s = next(x for x in srcs if x.V is V or np.array_equal(x.V, V))
+        return us.exact_correspondence(bc, s, rig, a)
+
+    monkeypatch.setattr(bc, "fit_correspondence", exact_fit, raising=False)
+    pairs = {c: pt.contact_pairs(rig.neutral, rig.expressions[rig.index(c)]) for c in pt.CONTACT_SHAPES}
+    fits, results = ue.evaluate_user_sources(bc, rig, srcs, identities, ["eyeBlink_L"], pairs, peer=False,
+                                             log=lambda *_: None)
+    auto = {f.source: f for f in fits if f.correspondence == "automatic"}
+    assert all(f.status == "ok" and f.error["mean"] == 0 for f in auto.values())
+    assert all(f.status == "not run" for f in fits if f.correspondence == "nricp (peer)")
+    R = {(r.source, r.method, r.correspondence): r for r in results}
+    sa = R[("remesh_1x", "structure-aware, relative, uniform", "(none)")]
+    assert sa.status == "ok" and 0.3 < sa.median_relative < 1.2
+    for (s, m, kind), r in R.items():
+        if kind == "automatic" and r.status == "ok":
+            assert r.median_relative == pytest.approx(R[(s, m, "exact")].median_relative)
+    md, csvs = ue.user_tables(fits, results, srcs, ["eyeBlink_L"], {c: len(p) for c, p in pairs.items()})
+    for title in ("Table 8", "Table 9", "Table 10", "Table 11", "Targets, as measured"):
+        assert title in md
+    assert "table8_correspondence.csv" in csvs and "table9_user_truth.csv" in csvs
