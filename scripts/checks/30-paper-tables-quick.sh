@@ -117,6 +117,27 @@ eb = eq.get("example-based cloning")
 if eb and eb["status"] == "ok":
     check(number(eb["relative_change"]) < 1e-8, f"example-based cloning not equivariant: {eb['relative_change']}")
 
+# Tables 8-11: sources as users meet them, through the correspondences
+for title in ["Table 8", "Table 9", "Table 10", "Table 11", "Targets, as measured"]:
+    check(title in md, f"tables.md lacks {title}")
+fit_rows = rows("table8_correspondence.csv")
+user_sources = {"remesh_1x", "remesh_1x_rot30_mm", "cropped_shuffled_mm"}
+check({r["source"] for r in fit_rows} == user_sources, f"table8 sources {sorted({r['source'] for r in fit_rows})}")
+for r in fit_rows:
+    if r["correspondence"] == "exact":
+        check(r["status"] == "ok" and number(r["mean_mm"]) == 0.0, f"exact correspondence on {r['source']}: {r}")
+    if r["correspondence"] == "automatic":
+        check(r["status"] == ("ok" if hasattr(bc, "fit_correspondence") else "not run"),
+              f"automatic correspondence on {r['source']}: {r['status']} {r['reason']}")
+        if r["status"] == "ok":
+            check(math.isfinite(number(r["mean_mm"])) and number(r["seconds"]) > 0, f"automatic fit {r}")
+user_rows = rows("table9_user_truth.csv")
+for r in user_rows:
+    if r["method"].startswith("structure-aware"):
+        check(r["status"] == "ok" and 0.3 < number(r["median_relative"]) < 1.5, f"structure-aware on {r['source']}: {r}")
+    if r["status"] == "ok":
+        check(math.isfinite(number(r["median_relative"])), f"{r['source']} / {r['method']}: not finite")
+
 if problems:
     print("paper_tables --quick check FAILED:")
     for p in problems:
