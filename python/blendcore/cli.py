@@ -173,7 +173,16 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
             if args.correspondence is not None:
                 options.correspondence = steps.load(args.correspondence, source, reference)
                 how = f", correspondence {args.correspondence}"
-            elif not registry.same_topology(source, reference):
+            elif registry.same_topology(source, reference):
+                options.correspondence = steps.same_topology_correspondence(source, reference)
+                if options.correspondence is not None:
+                    c = options.correspondence
+                    angle = np.degrees(np.arccos(np.clip((np.trace(c.rotation) - 1) / 2, -1, 1)))
+                    print(f"the source has the reference's topology but another pose or unit (scale "
+                          f"{c.scale:.4g}, rotated {angle:.1f} deg): transferring in the reference's frame",
+                          file=sys.stderr)
+                    how = ", in the reference's frame"
+            else:
                 start = time.perf_counter()
                 options.correspondence = steps.fit(reference, source, options.source_landmarks,
                                                    options.reference_landmarks, force=args.force,

@@ -10,6 +10,7 @@ and says so.
 from __future__ import annotations
 
 import inspect
+import math
 import sys
 import time
 from pathlib import Path
@@ -32,7 +33,7 @@ def _accepts(function: Callable[..., Any], keyword: str) -> bool:
         parameters = inspect.signature(function).parameters
     except (TypeError, ValueError):  # a pybind11 function: look at its docstring
         return f"{keyword}:" in (getattr(function, "__doc__", "") or "")
-    return keyword in parameters or any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values())
+    return keyword in parameters  # a named parameter: **options go to the C++ fit, which knows no callbacks
 
 
 def _figure(report: dict, key: str) -> float:
@@ -55,11 +56,22 @@ def describe_fit(corr: Any, source_V: np.ndarray) -> str:
     flipped = report.get("flipped_triangles", "?")
     seconds = _figure(report, "seconds")
     unit_name = UNIT_NAMES.get(unit, f"units of {unit:g} mm")
-    return (f"  fit quality: residual median {median:.3g}, 95th percentile {p95:.3g} (source units; "
-            f"{median * unit:.2g} / {p95 * unit:.2g} mm taking the source as {unit_name}, from its size)\n"
-            f"  {covered:.1%} of the source covered by the reference, {flipped} flipped triangles, "
-            f"scale {float(corr.scale):.4g} source units per reference unit"
-            + (f", {seconds:.2f} s" if np.isfinite(seconds) else ""))
+    lines = [f"  fit quality: residual median {median:.3g}, 95th percentile {p95:.3g} (source units; "
+             f"{median * unit:.2g} / {p95 * unit:.2g} mm taking the source as {unit_name}, from its size)",
+             f"  {covered:.1%} of the source covered by the reference, {flipped} flipped triangles, "
+             f"scale {float(corr.scale):.4g} source units per reference unit"
+             + (f", {seconds:.2f} s" if np.isfinite(seconds) else "")]
+    fitted, left = report.get("fitted_components"), report.get("left_components")
+    if isinstance(fitted, (list, tuple)) and isinstance(left, (list, tuple)) and left:
+        components = report.get("components") or []
+        left_vertices = sum(int(components[i].get("vertex_count", 0)) for i in left
+                            if isinstance(i, int) and i < len(components) and isinstance(components[i], dict))
+        lines.append(f"  fitted {len(fitted)} of {len(fitted) + len(left)} connected components; left "
+                     f"{len(left)} ({left_vertices} vertices: eyeballs, teeth, lashes … do not move)")
+    quality = report.get("quality")
+    if isinstance(quality, str) and quality.strip():
+        lines.append(f"  {' '.join(quality.split())}")
+    return "\n".join(lines)
 
 
 def fit(reference: BlendshapeSet, source: BlendshapeSet, source_landmarks: Optional[np.ndarray] = None,
@@ -118,3 +130,62 @@ def load(path: Path, source: BlendshapeSet, reference: BlendshapeSet) -> Any:
                                   f"vertices, but the source has {source.vertex_count} and the reference "
                                   f"{reference.vertex_count} (was it fitted for these meshes?)")
     return corr
+
+
+def similarity(reference_V: np.ndarray, source_V: np.ndarray):
+    """(scale, R, t) of the least-squares similarity source ≈ scale·R·reference + t between two
+    meshes with the same vertices (Umeyama 1991: SVD of the cross-covariance, det(R) = +1)."""
+    X = np.asarray(reference_V, np.float64)
+    Y = np.asarray(source_V, np.float64)
+    mx, my = X.mean(axis=0), Y.mean(axis=0)
+    A, B = X - mx, Y - my
+    U, S, Vt = np.linalg.svd(B.T @ A / len(X))
+    D = np.eye(3)
+    D[2, 2] = np.sign(np.linalg.det(U @ Vt)) or 1.0
+    R = U @ D @ Vt
+    var = (A ** 2).sum() / len(X)
+    scale = float((S * np.diag(D)).sum() / var) if var > 0 else 1.0
+    return scale, R, my - scale * R @ mx
+
+
+def posed_like_the_reference(scale: float, R: np.ndarray, tolerance_degrees: float = 10.0,
+                             tolerance_scale: float = 1.5) -> bool:
+    """Whether a similarity is close enough to the identity to be a face of another shape in the
+    same pose and unit: rotated by at most ``tolerance_degrees`` and scaled by at most a factor
+    ``tolerance_scale`` either way (heads differ in size; a unit change is a factor of 10)."""
+    angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+    return 1.0 / tolerance_scale <= scale <= tolerance_scale and angle <= tolerance_degrees
+
+
+def same_topology_correspondence(source: BlendshapeSet, reference: BlendshapeSet) -> Optional[Any]:
+    """For a source with the reference's vertices and triangles but another pose or unit (a
+    copy in millimetres, rotated): the vertex-to-vertex correspondence with the rotation that
+    aligns the two neutrals (Umeyama) and the power of ten nearest to their scale ratio (the
+    unit), so the motion is applied in the reference's frame and rotates and scales with the
+    source. None when the source is posed and scaled like the reference (the
+    methods then work on it directly)."""
+    import blendcore as bc
+
+    scale, R, t = similarity(reference.neutral, source.neutral)
+    if posed_like_the_reference(scale, R):
+        return None
+    # keep the unit, not the size: a smaller head in millimetres is scaled by 10, not by 8.6 (the
+    # methods map the reference's motion back through the scale, and a head's size is its own)
+    unit = 10.0 ** round(math.log10(scale))
+    t = source.neutral.mean(axis=0) - unit * R @ reference.neutral.mean(axis=0)
+    scale = unit
+    F = np.asarray(reference.triangles, np.int64)
+    n = reference.vertex_count
+    triangle = np.zeros(n, np.int64)
+    corner = np.zeros(n, np.int64)
+    seen = np.zeros(n, bool)
+    for k in range(3):  # the first triangle of each vertex, and which corner it is there
+        first = np.full(n, -1)
+        order = np.arange(len(F))[::-1]
+        first[F[order, k]] = order
+        new = (first >= 0) & ~seen
+        triangle[new], corner[new] = first[new], k
+        seen |= new
+    barycentric = np.zeros((n, 3))
+    barycentric[np.arange(n), corner] = 1.0
+    return bc.Correspondence(triangle, barycentric, seen, scale, R, t, source.neutral, F)

@@ -14,6 +14,13 @@ for target in "$out/rig" "$out/rig.glb" "$out/rig.gltf" "$out/rig.usda" "$out/ri
 done
 blendcore preview "$out/rig.glb" --compare data/sample/reference --displacement -o "$out/preview.png"
 test -s "$out/preview.png"
+# a head of another topology: the correspondence is fitted, saved, reused and shown
+blendcore correspond data/sample/reference data/sample/new_head.obj -o "$out/corr.npz"
+blendcore transfer data/sample/reference data/sample/new_head.obj -o "$out/head.glb" --correspondence "$out/corr.npz"
+blendcore info "$out/head.glb" | grep -q "vertices        7911"
+blendcore preview data/sample/new_head.obj --correspondence "$out/corr.npz" -o "$out/fit.png"
+test -s "$out/fit.png"
+blendcore transfer data/sample/reference data/sample/source_face.obj -o "$out/paper.glb" --method structure-aware
 # bad input: exit code 1 and one line naming the file
 set +e
 blendcore info "$out/missing.obj" 2> "$out/err.txt"

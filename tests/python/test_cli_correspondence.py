@@ -216,3 +216,33 @@ def test_a_source_that_is_not_a_face_exits_1_with_the_reason(tmp_path):
     forced = run("transfer", REFERENCE, tmp_path / "ball.obj", "-o", tmp_path / "x.glb", "--force")
     assert forced.returncode == 0, forced.stderr
     assert bc.read_blendshapes(tmp_path / "x.glb").vertex_count == len(V)
+
+
+def test_a_source_of_the_reference_topology_in_mm_and_rotated_gives_the_moved_rig(tmp_path):
+    """Same vertices and triangles, another pose and unit: the CLI aligns the two neutrals and
+    transfers in the reference's frame, so the rig is (nearly) the unmoved source's rig, moved;
+    the paper's method gives something else."""
+    source = bc.read_blendshapes(SOURCE)
+    R, t = rotation([0.3, 1.0, 0.2], 30.0), np.array([20.0, -50.0, 30.0])
+    moved = bc.BlendshapeSet.from_triangles(CM_TO_MM * source.neutral @ R.T + t, source.triangles)
+    bc.write_blendshapes(tmp_path / "moved.obj", moved)
+    plain = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "plain.glb")
+    turned = run("transfer", REFERENCE, tmp_path / "moved.obj", "-o", tmp_path / "turned.glb")
+    assert plain.returncode == 0 and turned.returncode == 0, turned.stderr
+    # the similarity between the two neutrals (another identity: not exactly x10 and 30 deg)
+    assert "another pose or unit (scale " in turned.stderr and "transferring in the reference's frame" in turned.stderr
+    assert "in the reference's frame" in turned.stdout and "fitting" not in turned.stderr
+    a = bc.read_blendshapes(tmp_path / "plain.glb")
+    b = bc.read_blendshapes(tmp_path / "turned.glb")
+    expected = CM_TO_MM * a.targets @ R.T + t
+    motion = CM_TO_MM * np.linalg.norm(a.targets - a.neutral[None])
+    # up to the small residual similarity between the two identities, which the plain source is
+    # transferred without (and float32 files)
+    assert np.linalg.norm(b.targets - expected) / motion < 0.05
+    # the paper's method is not equivariant: the same check fails for it
+    p1 = run("transfer", REFERENCE, SOURCE, "-o", tmp_path / "p1.glb", "--method", "structure-aware")
+    p2 = run("transfer", REFERENCE, tmp_path / "moved.obj", "-o", tmp_path / "p2.glb", "--method", "structure-aware")
+    assert p1.returncode == 0 and p2.returncode == 0
+    c, d = bc.read_blendshapes(tmp_path / "p1.glb"), bc.read_blendshapes(tmp_path / "p2.glb")
+    assert np.linalg.norm(d.targets - (CM_TO_MM * c.targets @ R.T + t)) / (
+        CM_TO_MM * np.linalg.norm(c.targets - c.neutral[None])) > 0.1
