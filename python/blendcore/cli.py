@@ -131,6 +131,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     if out_kind == "mesh":
         raise CliError(f"{args.output}: a single mesh file cannot hold blendshapes; "
                        "write a folder, .gltf/.glb or .usd/.usda/.usdc")
+    if args.save_correspondence is not None and args.save_correspondence.suffix.lower() != ".npz":
+        raise CliError(f"{args.save_correspondence}: a correspondence is saved as .npz")
     if out_kind == "usd":
         from .formats.usd import _pxr
         _pxr()  # MissingExtraError naming blendcore[usd] before the work, not after
