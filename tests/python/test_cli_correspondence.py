@@ -1,13 +1,14 @@
 """`blendcore transfer` / `correspond` / `preview --correspondence` on a source of another
 topology, end to end in a subprocess.
 
-The source is the shipped sample face remeshed in code: every triangle split into four at its
-edge midpoints (so the surface is the same and every new vertex has a known point on the
-reference: a vertex, or the middle of an edge), its vertices shuffled, then rotated 30° and
-moved to millimetres. Subdivision and the similarity are linear, so the exact answer of the
-linear model carries over too: truth = M (source + (r − n)), M the subdivision-and-move. The
-tests compare what the command writes against that truth, against the Python API through the
-same correspondence, and against the paper's method.
+The source is the shipped head of its own topology, data/sample/new_head.obj (an ICT identity
+isotropically remeshed: 7,911 vertices, none shared with the rig), with its vertices shuffled,
+rotated 30° and moved to millimetres. Its identity is known (data/sample/make_new_head.py), so
+every vertex has a true point on the reference (its closest point on the identity's face, whose
+triangles are the reference's) and every blendshape an exact answer: the linear model's
+identity + (r − n) sampled at those points, moved. The tests compare what the command writes
+against that truth, against the Python API through the same correspondence, and against the
+paper's method.
 """
 
 import math
@@ -71,28 +72,43 @@ def rotation(axis, degrees):
     return np.eye(3) + math.sin(a) * K + (1 - math.cos(a)) * K @ K
 
 
+def sample(X, F, triangles, barycentric):
+    return np.einsum("...nkj,nk->...nj", np.asarray(X)[..., F[triangles], :], barycentric)
+
+
 @pytest.fixture(scope="module")
 def remeshed(tmp_path_factory):
-    """The remeshed, shuffled, rotated, millimetre copy of the sample source, written as OBJ, with
-    its exact answers: {"path", "V", "F", "move" (x -> new positions), "original" (new index of
-    each old vertex)}."""
-    source = bc.read_blendshapes(SOURCE)
-    S, F4 = midpoint_subdivision(source.vertex_count, source.triangles)
-    order = np.random.default_rng(3).permutation(S.shape[0])     # new vertex k is subdivided vertex order[k]
-    S = S[order]
+    """new_head.obj shuffled, rotated and in millimetres, written as OBJ, with its exact answers:
+    {"path", "V", "F", "truth" (name -> (n, 3)), "on_reference" (n, 3): each vertex's true point
+    on the reference neutral}."""
+    sys.path.insert(0, str(SAMPLE))
+    import make_new_head
+
+    identity, identity_F = make_new_head.identity_face()
+    head = bc.read_blendshapes(SAMPLE / "new_head.obj")
+    reference = bc.read_blendshapes(REFERENCE)
+    np.testing.assert_array_equal(identity_F, reference.triangles)  # the identity has the rig's triangles
+    triangles, barycentric, _, distance = bc.closest_points(identity, identity_F, head.neutral)
+    assert distance.max() < 1e-4  # the head lies on its identity's surface (6 decimals in the file)
+    rng = np.random.default_rng(3)
+    order = rng.permutation(head.vertex_count)            # new vertex k is head vertex order[k]
     new_index = np.empty_like(order)
     new_index[order] = np.arange(len(order))
-    F4 = new_index[F4]
+    F = new_index[head.triangles][rng.permutation(len(head.triangles))]
     R, t = rotation([0.3, 1.0, 0.2], 30.0), np.array([20.0, -50.0, 30.0])
 
     def move(X):
-        return CM_TO_MM * (S @ X) @ R.T + t
+        return CM_TO_MM * np.asarray(X)[..., order, :] @ R.T + t
 
-    V = move(source.neutral)
-    path = tmp_path_factory.mktemp("remeshed") / "remeshed_head.obj"
-    bc.write_mesh(path, V, F4)
-    V_read, F_read = bc.read_mesh(path)   # what the command sees (OBJ stores float32)
-    return {"path": path, "V": V_read, "F": F_read, "move": move, "original": new_index[: source.vertex_count]}
+    tri, bary = np.asarray(triangles)[order], np.asarray(barycentric)[order]
+    truth = {name: move(sample(identity + reference[name] - reference.neutral, identity_F, triangles, barycentric))
+             for name in reference.names}
+    path = tmp_path_factory.mktemp("remeshed") / "new_head_moved.obj"
+    bc.write_mesh(path, move(head.neutral), F)
+    seen = bc.read_blendshapes(path)      # what the command sees (the rig reader, full text precision)
+    V_read, F_read = seen.neutral, seen.triangles
+    return {"path": path, "V": V_read, "F": F_read, "truth": truth,
+            "on_reference": sample(reference.neutral, identity_F, tri, bary)}
 
 
 @pytest.fixture(scope="module")
@@ -121,30 +137,31 @@ def test_transfer_is_close_to_the_exact_answer_and_closes_the_eyes(fitted, remes
     result, out = fitted
     assert result.returncode == 0, result.stderr
     rig = bc.read_blendshapes(out / "rig.glb")
-    source = bc.read_blendshapes(SOURCE)
     reference = bc.read_blendshapes(REFERENCE)
-    V = remeshed["V"]
-    errors, motions = [], []
-    for name in rig.names:
-        truth = remeshed["move"](source.neutral + reference[name] - reference.neutral)
-        errors.append(((rig[name] - truth) ** 2).sum())
-        motions.append(((truth - V) ** 2).sum())
-    relative = math.sqrt(sum(errors) / sum(motions))
+    V, truth = remeshed["V"], remeshed["truth"]
+
+    def relative(outputs):
+        err = sum(((outputs[j] - truth[n]) ** 2).sum() for j, n in enumerate(reference.names))
+        return math.sqrt(err / sum(((truth[n] - V) ** 2).sum() for n in reference.names))
+
+    ours = relative(rig.targets)
     # the paper's method on this source, for scale: it hardly moves it
     paper = bc.StructureAwareTransfer(V, remeshed["F"]).transfer_many(reference.targets, reference.neutral)
-    paper_relative = math.sqrt(sum(((paper[j] - remeshed["move"](source.neutral + reference[n] - reference.neutral))
-                                    ** 2).sum() for j, n in enumerate(reference.names)) / sum(motions))
-    assert relative < 0.3 < paper_relative, (relative, paper_relative)
-    # lid pairs that the reference closes (within 0.8 mm, 6 mm apart in its neutral), on the
-    # source: their old vertices keep their place under subdivision
+    assert ours < 0.3 < relative(paper), (ours, relative(paper))
+    # lid pairs that the reference closes (within 0.8 mm, 6 mm apart in its neutral), carried to
+    # the source vertices whose true points are nearest to them
     blink = reference["eyeBlink_L"]
     pairs = cKDTree(blink).query_pairs(0.08, output_type="ndarray")
     pairs = pairs[np.linalg.norm(reference.neutral[pairs[:, 0]] - reference.neutral[pairs[:, 1]], axis=1) >= 0.6]
-    on_source = remeshed["original"][pairs]
-    gap_mm = np.linalg.norm(np.diff(rig["eyeBlink_L"][on_source], axis=1), axis=2).mean()
-    paper_gap_mm = np.linalg.norm(np.diff(paper[reference.names.index("eyeBlink_L")][on_source], axis=1),
-                                  axis=2).mean()
-    assert gap_mm < 1.5 < paper_gap_mm, (gap_mm, paper_gap_mm)
+    _, nearest = cKDTree(remeshed["on_reference"]).query(reference.neutral[pairs.ravel()])
+    on_source = nearest.reshape(-1, 2)
+
+    def gap_mm(X):  # the source is in mm
+        return np.linalg.norm(np.diff(X[on_source], axis=1), axis=2).mean()
+
+    j = reference.names.index("eyeBlink_L")
+    exact, ours_gap, paper_gap = gap_mm(truth["eyeBlink_L"]), gap_mm(rig["eyeBlink_L"]), gap_mm(paper[j])
+    assert ours_gap < exact + 1.0 and paper_gap > exact + 2.0, (ours_gap, exact, paper_gap)
 
 
 def test_a_saved_correspondence_gives_the_same_rig(fitted, remeshed, tmp_path):
@@ -172,8 +189,8 @@ def test_correspond_then_preview(remeshed, tmp_path):
     assert "fit quality" in result.stdout and (tmp_path / "corr.npz").is_file()
     corr = bc.load_correspondence(tmp_path / "corr.npz")
     assert np.asarray(corr.barycentric).shape == (len(remeshed["V"]), 3)
-    # the similarity: millimetres over centimetres
-    assert abs(float(corr.scale) - CM_TO_MM) < 0.2
+    # the similarity: millimetres over centimetres (times the head's size over the reference's)
+    assert 0.8 * CM_TO_MM < float(corr.scale) < 1.2 * CM_TO_MM
     shown = run("preview", remeshed["path"], "--correspondence", tmp_path / "corr.npz", "-o", tmp_path / "fit.png")
     assert shown.returncode == 0, shown.stderr
     assert (tmp_path / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -30,21 +30,35 @@ def test_demo_script_transfers_onto_a_head_of_another_topology_and_closes_its_ey
     assert rig.names == reference.names and rig.vertex_count == head.vertex_count
     np.testing.assert_allclose(rig.neutral, head.neutral, atol=1e-5)
     assert "fit quality" in result.stderr and "(contact-aware, correspondence fitted)" in result.stdout
+    assert bc.load_correspondence(out / "new_head_corr.npz").source_vertex_count == head.vertex_count
     for png in ("new_head_preview.png", "new_head_fit.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # the eyes close: where the reference's eyeBlink_L brings lid vertices together, the points
-    # of the head nearest to them (on the fitted correspondence) come together too
+    # the eyes close: at the lid pairs the reference's eyeBlink_L closes (carried to the head
+    # vertices whose true points, on the head's known identity, are nearest to them) the gap is
+    # within 1 mm of the exact answer's, where it was over 4 mm open
     from scipy.spatial import cKDTree
 
-    corr = bc.load_correspondence(out / "new_head_corr.npz")
+    sys.path.insert(0, str(SAMPLE))
+    import make_new_head
+
+    identity, identity_F = make_new_head.identity_face()
+    triangles, barycentric, _, _ = bc.closest_points(identity, identity_F, head.neutral)
+
+    def at_points(X):
+        return np.einsum("nkj,nk->nj", X[identity_F[triangles]], barycentric)
+
     blink = reference["eyeBlink_L"]
     pairs = cKDTree(blink).query_pairs(0.08, output_type="ndarray")
     pairs = pairs[np.linalg.norm(reference.neutral[pairs[:, 0]] - reference.neutral[pairs[:, 1]], axis=1) >= 0.6]
-    _, nearest = cKDTree(head.neutral).query(np.asarray(corr.fitted_reference)[pairs.ravel()])
+    _, nearest = cKDTree(at_points(reference.neutral)).query(reference.neutral[pairs.ravel()])
     nearest = nearest.reshape(-1, 2)
-    gap = np.linalg.norm(np.diff(rig["eyeBlink_L"][nearest], axis=1), axis=2).mean()
-    open_gap = np.linalg.norm(np.diff(head.neutral[nearest], axis=1), axis=2).mean()
-    assert gap < 0.15 < 0.4 < open_gap, (gap, open_gap)  # cm: under 1.5 mm, from over 4 mm open
+
+    def gap(X):
+        return np.linalg.norm(np.diff(X[nearest], axis=1), axis=2).mean()
+
+    exact = at_points(identity + blink - reference.neutral)
+    assert gap(rig["eyeBlink_L"]) < gap(exact) + 0.1 < 0.4 < gap(head.neutral), (
+        gap(rig["eyeBlink_L"]), gap(exact), gap(head.neutral))   # cm
 
 
 def test_example_writes_every_blendshape(tmp_path):
