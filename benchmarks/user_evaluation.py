@@ -71,6 +71,7 @@ class FitResult:
     seconds: float = float("nan")
     error: Dict[str, float] = field(default_factory=dict)
     report: Dict[str, Any] = field(default_factory=dict)
+    refused: str = ""     # the fit's ValueError when it refused the source (then measured with force=True)
 
 
 def short_reason(exc: BaseException, limit: int = 240) -> str:
@@ -135,6 +136,8 @@ def evaluate_user_sources(bc, rig, sources: Sequence[us.UserSource], identities:
     moved = {s.base for s in sources if s.base}
     by_name = {s.name: s for s in sources}
     for src in sources:
+        if src.timing_only:   # fit time and memory only, measured in a fresh process by the caller
+            continue
         corrs: Dict[str, Any] = {}
         for kind in CORRESPONDENCES:
             fit = FitResult(src.name, kind)
@@ -143,7 +146,14 @@ def evaluate_user_sources(bc, rig, sources: Sequence[us.UserSource], identities:
                 if kind == "automatic":
                     if not hasattr(bc, "fit_correspondence"):
                         raise NotImplementedError("bc.fit_correspondence is not in this build of blendcore")
-                    corr = bc.fit_correspondence(src.V, src.F, rig.neutral, rig.F)
+                    try:
+                        corr = bc.fit_correspondence(src.V, src.F, rig.neutral, rig.F)
+                    except ValueError as exc:
+                        # refused as a poor fit (`blendcore transfer` would exit 1): measured anyway,
+                        # as --force would give it
+                        fit.refused = short_reason(exc)
+                        start = time.perf_counter()
+                        corr = bc.fit_correspondence(src.V, src.F, rig.neutral, rig.F, force=True)
                     fit.seconds = time.perf_counter() - start
                     fit.report = dict(getattr(corr, "report", {}) or {})
                 elif kind == "exact":
@@ -163,10 +173,9 @@ def evaluate_user_sources(bc, rig, sources: Sequence[us.UserSource], identities:
             fits.append(fit)
             note = fit.reason if fit.status != "ok" else (
                 f"mean {fit.error['mean']:.3f} mm, p95 {fit.error['p95']:.3f} mm, covered {fit.error['covered']:.1%}, "
-                f"{fit.seconds:.2f} s")
+                f"{fit.seconds:.2f} s" + (f" (REFUSED, measured with force=True: {fit.refused[:120]})"
+                                          if fit.refused else ""))
             log(f"  {src.name:22s} correspondence {kind:14s} {fit.status:8s} {note}")
-        if src.timing_only:
-            continue
         index, _ = us.reference_vertex_on_source(src, rig)
         pairs_on_source = {c: index[p] for c, p in contact_pairs.items()}
         for name, class_name, takes in METHODS:
@@ -239,14 +248,15 @@ def user_tables(fits: Sequence[FitResult], results: Sequence[UserResult], source
     by = {s.name: s for s in sources}
 
     rows = []
-    for s in sources:
+    for s in [x for x in sources if not x.timing_only]:
         row = [f"`{s.name}` ({len(s.V)} v)"]
         for kind in ("automatic", "nricp (peer)"):
             f = F.get((s.name, kind))
             if f is None or f.status != "ok":
                 row += [f.status if f else "–", "", "", ""]
             else:
-                row += [_f(f.error["mean"]), _f(f.error["p95"]), f"{f.error['covered']:.1%}", f"{f.seconds:.2f}"]
+                row += [_f(f.error["mean"]) + (" (refused; forced)" if f.refused else ""), _f(f.error["p95"]),
+                        f"{f.error['covered']:.1%}", f"{f.seconds:.2f}"]
         a, p = F.get((s.name, "automatic")), F.get((s.name, "nricp (peer)"))
         ratio = p.seconds / a.seconds if a and p and a.status == p.status == "ok" and a.seconds > 0 else float("nan")
         row.append(_f(ratio, 3))
@@ -257,9 +267,9 @@ def user_tables(fits: Sequence[FitResult], results: Sequence[UserResult], source
     md.append(markdown_table(["source", "automatic: mean", "p95", "covered", "s", "nricp: mean", "p95", "covered",
                               "s", "nricp s / automatic s"], rows))
     csvs["table8_correspondence.csv"] = (
-        ["source", "correspondence", "status", "mean_mm", "p95_mm", "max_mm", "covered", "seconds", "reason"],
+        ["source", "correspondence", "status", "mean_mm", "p95_mm", "max_mm", "covered", "seconds", "refused", "reason"],
         [[f.source, f.correspondence, f.status, f.error.get("mean"), f.error.get("p95"), f.error.get("max"),
-          f.error.get("covered"), f.seconds, f.reason] for f in fits])
+          f.error.get("covered"), f.seconds, f.refused, f.reason] for f in fits])
     if timing:
         md.append("\nFit time and peak memory, each fit in a fresh process (`fit_in_subprocess`): "
                   + "; ".join(f"{t['source']} ({t['vertices']} vertices): {t['status'] if t['status'] != 'ok' else ''}"
@@ -329,6 +339,11 @@ def user_tables(fits: Sequence[FitResult], results: Sequence[UserResult], source
     notes = sorted({f"- {r.method} via {r.correspondence}: {r.status}: {r.reason}" for r in results
                     if r.status != "ok"} | {f"- {f.correspondence} correspondence: {f.status}: {f.reason}"
                                             for f in fits if f.status != "ok"})
+    refused = [f for f in fits if f.refused]
+    if refused:
+        md.append("\n**Refused fits.** `bc.fit_correspondence` refused these sources as poor fits (`blendcore "
+                  "transfer` would exit 1 without `--force`); their rows are measured with `force=True`: "
+                  + "; ".join(f"`{f.source}` ({f.refused})" for f in refused))
     if notes:
         md.append("\nNot run or failed (first reason of each):\n\n" + "\n".join(notes))
     md.append("\n" + targets_summary(fits, results, names))
@@ -340,7 +355,10 @@ def targets_summary(fits: Sequence[FitResult], results: Sequence[UserResult], na
     """The issue's targets, met or not, from the measured numbers."""
     lines = ["**Targets, as measured in this run:**", ""]
     auto = [f for f in fits if f.correspondence == "automatic" and f.status == "ok" and f.source in names]
+    refused = [f.source for f in auto if f.refused]
     if auto:
+        lines.append(f"- the automatic fit accepted {len(auto) - len(refused)} of {len(auto)} sources without "
+                     f"--force" + (f" (refused: {', '.join(refused)})" if refused else ""))
         worst_mean = max(f.error["mean"] for f in auto)
         worst_p95 = max(f.error["p95"] for f in auto)
         lines.append(f"- correspondence error, no landmarks: worst mean {_f(worst_mean)} mm (target ≤ {TARGET_MEAN_MM}: "
