@@ -82,7 +82,8 @@ def short_reason(exc: BaseException, limit: int = 240) -> str:
 
 def fit_in_subprocess(V: np.ndarray, F: np.ndarray, rig, timeout: float = 600.0) -> Dict[str, float]:
     """Time bc.fit_correspondence in a fresh process and report its peak memory: {"seconds",
-    "peak_mb" (the process's peak resident set over its resident set just before the fit)}."""
+    "peak_mb" (the process's peak resident set over its resident set just before the fit),
+    "refused" (the reason when the fit refused the source; it is then timed with force=True)}."""
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "meshes.npz"
         np.savez(path, V=V, F=F, RV=rig.neutral, RF=rig.F)
@@ -92,10 +93,14 @@ def fit_in_subprocess(V: np.ndarray, F: np.ndarray, rig, timeout: float = 600.0)
             "def rss():\n"
             "    return int(open('/proc/self/statm').read().split()[1]) * resource.getpagesize() / 2**20\n"
             "before = rss(); t = time.perf_counter()\n"
-            "bc.fit_correspondence(V, F, RV, RF)\n"
+            "try:\n"
+            "    bc.fit_correspondence(V, F, RV, RF); refused = ''\n"
+            "except ValueError as e:\n"
+            "    refused = str(e).split(':')[1][:80]; t = time.perf_counter()\n"
+            "    bc.fit_correspondence(V, F, RV, RF, force=True)\n"
             "s = time.perf_counter() - t\n"
             "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
-            "print(json.dumps({'seconds': s, 'peak_mb': peak - before}))\n")
+            "print(json.dumps({'seconds': s, 'peak_mb': peak - before, 'refused': refused}))\n")
         out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True,
                              timeout=timeout, check=False, env=dict(os.environ))
         if out.returncode != 0:
@@ -274,7 +279,8 @@ def user_tables(fits: Sequence[FitResult], results: Sequence[UserResult], source
         md.append("\nFit time and peak memory, each fit in a fresh process (`fit_in_subprocess`): "
                   + "; ".join(f"{t['source']} ({t['vertices']} vertices): {t['status'] if t['status'] != 'ok' else ''}"
                               f"{_f(t.get('seconds', float('nan')))} s, {_f(t.get('peak_mb', float('nan')))} MB"
-                              for t in timing) + ".")
+                              + (" (refused; timed with force=True)" if t.get("refused") else "")
+                              for t in timing) + ". Targets: 20k vertices ≤ 1.5 s, 100k ≤ 5 s on the 2-core machine.")
         csvs["table8_fit_time.csv"] = (["source", "vertices", "status", "seconds", "peak_mb"],
                                        [[t["source"], t["vertices"], t["status"], t.get("seconds"), t.get("peak_mb")]
                                         for t in timing])

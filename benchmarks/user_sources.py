@@ -146,19 +146,20 @@ def distinct_nearest(V: np.ndarray, points: np.ndarray, k: int = 16) -> np.ndarr
 
 
 def make_user_source(rig, identity, name: str, description: str, density: float, R: np.ndarray, s: float,
-                     t: np.ndarray, crop_radius_cm: Optional[float] = None, shuffle_seed: Optional[int] = None,
+                     t: np.ndarray, crop_fraction: Optional[float] = None, shuffle_seed: Optional[int] = None,
                      remeshed: Optional[Tuple] = None, base: Optional[str] = None) -> UserSource:
     """The user-like source built from ``identity`` (a paper_tables.Source of the reference's
     topology): remeshed at ``density`` (or ``remeshed`` = (W, G, triangles, barycentric) reused),
-    cropped to ``crop_radius_cm`` around the face's centre, shuffled with ``shuffle_seed``, moved
+    cropped, shuffled with ``shuffle_seed``, moved
     by x → s R x + t."""
     from paper_tables import EXAMPLE_KEYS
 
     W, G, tri, bary = remeshed if remeshed is not None else isotropic_remesh(identity.V, identity.F, density)
-    if crop_radius_cm is not None:
+    if crop_fraction is not None:
         on_reference = sample(rig.neutral, rig.F, tri, bary)
         centre = rig.neutral[rig.landmarks].mean(axis=0)
-        vertices, G = largest_piece(G, np.linalg.norm(on_reference - centre, axis=1) <= crop_radius_cm)
+        distance = np.linalg.norm(on_reference - centre, axis=1)
+        vertices, G = largest_piece(G, distance <= np.quantile(distance, crop_fraction))
         W, tri, bary = W[vertices], tri[vertices], bary[vertices]
     if shuffle_seed is not None:
         rng = np.random.default_rng(shuffle_seed)
@@ -193,8 +194,9 @@ def make_user_sources(rig, identity_a, identity_b, quick: bool = False) -> List[
                               "in millimetres (x10) and moved", 1.0, R30, 10.0, np.array([20.0, -50.0, 30.0]),
                               remeshed=one.extra["remeshed"], base="remesh_1x")
     crop = make_user_source(rig, identity_b, "cropped_shuffled_mm", "identity_B remeshed at 1x, cropped to the "
-                            "central face (7 cm around the landmarks' centre), vertices shuffled, rotated 30 deg, mm",
-                            1.0, R30, 10.0, np.array([-5.0, 12.0, 3.0]), crop_radius_cm=7.0, shuffle_seed=11)
+                            "central 55 % of its vertices (around the landmarks' centre: no ears, neck or scalp), vertices "
+                            "shuffled, rotated 30 deg, mm", 1.0, R30, 10.0, np.array([-5.0, 12.0, 3.0]),
+                            crop_fraction=0.55, shuffle_seed=11)
     if quick:
         return [one, rot_mm, crop]
     half = make_user_source(rig, identity_a, "remesh_0.5x", "identity_A remeshed at 0.5x the density", 0.5,

@@ -361,6 +361,11 @@ def test_remeshed_vertices_lie_on_their_true_points(user):
     assert bc.face_areas(one.V, one.F).min() > 0
 
 
+def b_remesh_points(rig, identity):
+    W, G, tri, bary = us.isotropic_remesh(identity.V, identity.F, 1.0)
+    return tri, bary
+
+
 def test_moved_cropped_shuffled_sources(user):
     rig, a, b, sources = user
     one, moved, crop = sources["remesh_1x"], sources["remesh_1x_rot30_mm"], sources["cropped_shuffled_mm"]
@@ -368,11 +373,13 @@ def test_moved_cropped_shuffled_sources(user):
     np.testing.assert_allclose(moved.V, 10.0 * one.V @ moved.rotation.T + moved.translation, atol=1e-9)
     np.testing.assert_allclose(moved.truth, 10.0 * one.truth @ moved.rotation.T + moved.translation, atol=1e-9)
     assert moved.mm_per_unit == 1.0 and np.array_equal(moved.F, one.F) and moved.base == "remesh_1x"
-    # the cropped one: every true point within 7 cm of the landmarks' centre, one piece, fewer vertices
+    # the cropped one: the 55 % of the vertices nearest to the landmarks' centre, in one piece
     on_reference = us.sample(rig.neutral, rig.F, crop.true_triangles, crop.true_barycentric)
     centre = rig.neutral[rig.landmarks].mean(axis=0)
-    assert np.linalg.norm(on_reference - centre, axis=1).max() <= 7.0
-    assert len(crop.V) < 0.9 * len(one.V)
+    all_points = us.sample(rig.neutral, rig.F, *b_remesh_points(rig, b))
+    radius = np.quantile(np.linalg.norm(all_points - centre, axis=1), 0.55)
+    assert np.linalg.norm(on_reference - centre, axis=1).max() <= radius + 1e-12
+    assert 0.4 * len(all_points) < len(crop.V) <= 0.55 * len(all_points) + 1
     back = (crop.V - crop.translation) @ crop.rotation / crop.scale
     np.testing.assert_allclose(back, us.sample(b.V, rig.F, crop.true_triangles, crop.true_barycentric), atol=1e-9)
     # shuffled: the face list is not in the remesher's order (its first triangle's corners are far apart)
