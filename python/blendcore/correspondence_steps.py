@@ -58,7 +58,8 @@ def describe_fit(corr: Any, source_V: np.ndarray) -> str:
     unit_name = UNIT_NAMES.get(unit, f"units of {unit:g} mm")
     lines = [f"  fit quality: residual median {median:.3g}, 95th percentile {p95:.3g} (source units; "
              f"{median * unit:.2g} / {p95 * unit:.2g} mm taking the source as {unit_name}, from its size)",
-             f"  {covered:.1%} of the source covered by the reference, {flipped} flipped triangles, "
+             f"  {covered:.1%} of the source covered by the reference, {flipped} flipped triangle"
+             f"{'' if flipped == 1 else 's'}, "
              f"scale {float(corr.scale):.4g} source units per reference unit"
              + (f", {seconds:.2f} s" if np.isfinite(seconds) else "")]
     fitted, left = report.get("fitted_components"), report.get("left_components")
