@@ -70,6 +70,12 @@ class Method:
     build: Callable[[BlendshapeSet, BlendshapeSet, TransferOptions], TransferFunction]
     uses_correspondence: bool = False
 
+    @property
+    def needs_same_topology(self) -> bool:
+        """The former name of ``uses_correspondence`` (the reference topology, or a correspondence
+        in ``options.correspondence`` / ``options.extra["correspondence"]``); kept for callers."""
+        return self.uses_correspondence
+
 
 def _bc():
     import blendcore

@@ -97,7 +97,7 @@ def test_the_installed_cli_transfers_the_sample(venv, tmp_path):
     # The numbers, through the OBJ folder (whose coordinates are the rig's own, in any unit
     # policy), against this session's blendcore computed independently here.
     done = _run_cli(venv, tmp_path, "transfer", str(SAMPLE / "reference"), str(SAMPLE / "source_face.obj"),
-                    "-o", "out_obj")
+                    "-o", "out_obj", "--method", "structure-aware")   # the default is contact-aware
     assert done.returncode == 0, done.stderr
     written = bc.read_blendshapes(tmp_path / "out_obj")
     solver = bc.StructureAwareTransfer(source.neutral, source.triangles, lam=1.0)
