@@ -215,16 +215,18 @@ def test_fit_finds_the_similarity_and_is_equivariant(sources, fits, reference):
     assert np.linalg.norm(moved.rotation - truth.rotation @ base.rotation) < 1e-3
     expected_fitted = 10.0 * base.fitted_reference @ truth.rotation.T + truth.translation
     drift = np.linalg.norm(moved.fitted_reference - expected_fitted, axis=1)
-    assert np.median(drift) < 0.01 and drift.max() < 1.0  # mm (the moved source is in mm)
+    assert np.median(drift) < 1e-4 and np.percentile(drift, 99) < 0.05  # mm (the moved source is in mm)
     # the same points on the reference
+    # (measured: 3e-8 mm at most; the bounds leave room for a rounding-level tie broken the
+    # other way on another machine)
     difference = np.linalg.norm(moved.sample(RV) - base.sample(RV), axis=1) * 10
-    assert np.median(difference) < 0.01 and np.percentile(difference, 99) < 0.2
+    assert np.median(difference) < 1e-4 and np.percentile(difference, 99) < 0.05
     assert (moved.covered == base.covered).mean() > 0.999
     # and in metres
     metres = bc.fit_correspondence(sources["remeshed 0.8x"].V * 0.01, sources["remeshed 0.8x"].F, RV, RF)
     assert metres.scale == pytest.approx(0.01 * base.scale, rel=1e-6)
     difference = np.linalg.norm(metres.sample(RV) - base.sample(RV), axis=1) * 10
-    assert np.median(difference) < 0.01 and np.percentile(difference, 99) < 0.2
+    assert np.median(difference) < 1e-4 and np.percentile(difference, 99) < 0.05
 
 
 def test_full_head_fits_the_face_and_leaves_the_other_parts(sources, fits):
@@ -366,3 +368,71 @@ def test_bad_meshes_and_options_are_named(reference):
         bc.fit_correspondence(V, F, RV, RF, threads=-1)
     with pytest.raises(TypeError):
         bc.fit_correspondence(V, F, RV, RF, no_such_option=1)
+
+
+def test_the_benchmark_runs_and_prints_its_table(tmp_path):
+    import subprocess
+
+    script = REPO / "benchmarks" / "bench_correspondence.py"
+    out = tmp_path / "rows.json"
+    proc = subprocess.run([sys.executable, str(script), "--quick", "--no-trimesh", "--cache", str(tmp_path / "cache"),
+                           "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "| remeshed 0.8x |" in proc.stdout and "blendcore" in proc.stdout
+    import json
+
+    rows = json.loads(out.read_text())
+    assert len(rows) == 1 and rows[0]["contender"] == "blendcore"
+    assert rows[0]["mean_mm"] < 1.0 and rows[0]["covered_fraction"] > 0.97 and rows[0]["seconds"] > 0
+
+
+def test_awkward_sources_are_fitted_or_named(sources, reference):
+    RV, RF = reference
+    s = sources["remeshed 0.8x"]
+    V, F = s.V, s.F
+    bounds = ERROR_BOUNDS["remeshed 0.8x"]
+
+    def error_of(corr):
+        n = len(s.V)
+        head = bc.Correspondence(corr.reference_triangles[:n], corr.barycentric[:n], corr.covered[:n], corr.scale,
+                                 corr.rotation, corr.translation, corr.fitted_reference, corr.reference_faces)
+        return cs.correspondence_error(head, s, RV, RF)
+
+    # degenerate triangles (repeated corners) and a non-manifold fin: fitted
+    corr = bc.fit_correspondence(V, np.vstack([F, [[0, 0, 1], [5, 6, 5]]]), RV, RF)
+    e = error_of(corr)
+    assert e["mean_mm"] <= bounds[0] and e["p95_mm"] <= bounds[1]
+    a, b = F[100, :2]
+    fin_V = np.vstack([V, V[[a, b]].mean(axis=0) + [0.0, 0.0, 1.0]])
+    corr = bc.fit_correspondence(fin_V, np.vstack([F, [[a, b, len(V)]]]), RV, RF)
+    e = error_of(corr)
+    assert e["mean_mm"] <= bounds[0] and e["p95_mm"] <= bounds[1]
+    # vertices in no triangle: fitted, and far ones not covered
+    corr = bc.fit_correspondence(np.vstack([V, [[100.0, 100.0, 100.0]]]), F, RV, RF)
+    assert not corr.covered[-1]
+    # every triangle wound inward: fitted turned outward, the same correspondence
+    inward = bc.fit_correspondence(V, F[:, [0, 2, 1]], RV, RF)
+    assert inward.report["source_reoriented"] is True
+    e = error_of(inward)
+    assert e["mean_mm"] <= bounds[0] and e["p95_mm"] <= bounds[1]
+    # half of them wound inward: refused, saying so
+    mixed = F.copy()
+    flip = V[F].mean(axis=1)[:, 0] > 0
+    mixed[flip] = mixed[flip][:, [0, 2, 1]]
+    with pytest.raises(ValueError, match="not consistently oriented"):
+        bc.fit_correspondence(V, mixed, RV, RF)
+    # no area at all
+    with pytest.raises(ValueError, match="zero area"):
+        bc.fit_correspondence(np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]]), np.array([[0, 1, 2]]), RV, RF)
+
+
+def test_save_writes_numpy_values_of_a_report_as_json(tmp_path):
+    V, F, t, w, covered, s, R, tr, fitted = _hand_built()
+    c = bc.Correspondence(t, w, covered, s, R, tr, fitted, F,
+                          report={"seconds": np.float64(1.5), "counts": np.arange(3)})
+    c.save(tmp_path / "c.npz")
+    assert bc.load_correspondence(tmp_path / "c.npz").report == {"seconds": 1.5, "counts": [0, 1, 2]}
+    bad = bc.Correspondence(t, w, covered, s, R, tr, fitted, F, report={"thing": object()})
+    with pytest.raises(ValueError, match="only JSON values"):
+        bad.save(tmp_path / "bad.npz")
+    assert not (tmp_path / "bad.npz").exists()
