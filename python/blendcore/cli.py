@@ -1,4 +1,4 @@
-"""The ``blendcore`` command line: ``transfer``, ``info``, ``preview`` and ``evaluate``.
+"""The ``blendcore`` command line: ``transfer``, ``correspond``, ``info``, ``preview`` and ``evaluate``.
 
 Exit codes: 0 success; 2 bad usage (argparse); 1 bad input, with one line on stderr naming
 the file and the problem (a Python traceback only with ``--debug``).
@@ -51,6 +51,74 @@ def _read_indices(path: Path) -> np.ndarray:
         raise CliError(f"{path}: landmark files hold whitespace- or comma-separated vertex indices") from None
 
 
+def _landmarks(args: argparse.Namespace):
+    """(source indices or None, reference indices or None) from --landmarks FILE (one list for
+    both meshes) or --landmarks SRC_FILE:REF_FILE, and --source-landmarks / --reference-landmarks."""
+    source = reference = None
+    if args.landmarks is not None:
+        text = str(args.landmarks)
+        if ":" in text and not Path(text).is_file():
+            first, second = text.split(":", 1)
+            source, reference = _read_indices(Path(first)), _read_indices(Path(second))
+        else:
+            source = reference = _read_indices(Path(text))
+    if getattr(args, "source_landmarks", None) is not None:
+        source = _read_indices(args.source_landmarks)
+    if getattr(args, "reference_landmarks", None) is not None:
+        reference = _read_indices(args.reference_landmarks)
+    if reference is not None and source is None:
+        raise CliError("--reference-landmarks needs --source-landmarks (or --landmarks SRC_FILE:REF_FILE)")
+    return source, reference
+
+
+def _read_source(path: Path):
+    from .formats.rig_io import read_blendshapes
+
+    rig = read_blendshapes(path)
+    return rig.with_targets([], np.zeros((0, rig.vertex_count, 3)))
+
+
+def _contact_shapes(args: argparse.Namespace, reference) -> List[str]:
+    """The reference targets that close lids or lips: --contact-shapes, or found in the rig."""
+    from .contact_shapes import find_contact_shapes
+
+    if args.contact_shapes is not None:
+        if args.contact_shapes == ["none"]:
+            return []
+        missing = [n for n in args.contact_shapes if n not in reference.names]
+        if missing:
+            raise CliError(f"{args.reference_rig}: --contact-shapes names {', '.join(missing)}, which the rig "
+                           f"does not have (it has {', '.join(reference.names)})")
+        return list(args.contact_shapes)
+    if len(reference) == 0:
+        return []
+    found = find_contact_shapes(reference.neutral, reference.triangles, reference.targets, reference.names,
+                                unit_mm=args.units_mm)
+    return found.names
+
+
+# --- correspond --------------------------------------------------------------------------
+def _cmd_correspond(args: argparse.Namespace) -> int:
+    from . import correspondence_steps as steps
+    from .formats.rig_io import read_blendshapes
+
+    if args.output.suffix.lower() != ".npz":
+        raise CliError(f"{args.output}: a correspondence is saved as .npz")
+    reference = read_blendshapes(args.reference_rig, neutral=args.neutral)
+    source = _read_source(args.source_mesh)
+    source_landmarks, reference_landmarks = _landmarks(args)
+    try:
+        corr = steps.fit(reference, source, source_landmarks, reference_landmarks, force=args.force,
+                         label=str(args.source_mesh))
+    except steps.CorrespondenceError as err:
+        raise CliError(f"{args.source_mesh}: {err}") from err
+    print(steps.describe_fit(corr, source.neutral))
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    corr.save(args.output)
+    print(f"wrote {args.output} (reuse it: blendcore transfer REFERENCE_RIG SOURCE --correspondence {args.output})")
+    return EXIT_OK
+
+
 # --- transfer ----------------------------------------------------------------------------
 #: ``--units``: metres per unit of the inputs whose format does not say.
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
@@ -67,38 +135,88 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     if out_kind == "mesh":
         raise CliError(f"{args.output}: a single mesh file cannot hold blendshapes; "
                        "write a folder, .gltf/.glb or .usd/.usda/.usdc")
+    if args.save_correspondence is not None and args.save_correspondence.suffix.lower() != ".npz":
+        raise CliError(f"{args.save_correspondence}: a correspondence is saved as .npz")
     if out_kind == "usd":
         from .formats.usd import _pxr
         _pxr()  # MissingExtraError naming blendcore[usd] before the work, not after
 
+    from . import correspondence_steps as steps
+
     start = time.perf_counter()
-    try:
-        reference = read_blendshapes(args.reference_rig, neutral=args.neutral, shapes=args.shapes)
-    except KeyError as err:  # --shapes names a target the rig does not have
-        raise CliError(f"{args.reference_rig}: {_message(err)}") from err
-    if len(reference) == 0:
-        raise CliError(f"{args.reference_rig}: the reference rig has no blendshapes")
-    source_rig = read_blendshapes(args.source_mesh)
-    source = source_rig.with_targets([], np.zeros((0, source_rig.vertex_count, 3)))
+    whole_rig = read_blendshapes(args.reference_rig, neutral=args.neutral)
+    source = _read_source(args.source_mesh)
     read_time = time.perf_counter() - start
     # Units: a file that says (glTF: metres, USD: metersPerUnit) keeps its unit, the others
     # (OBJ, PLY …) are in --units. The reference is brought to the source's unit, so the two
-    # meshes the methods compare are in one unit, and the new rig is in the source's.
+    # meshes the methods compare are in one unit, and the new rig is in the source's. (The whole
+    # rig is converted: its contact shapes are used beside the selected targets.)
     assumed = UNITS[args.units]
     source_unit = source.meters_per_unit
     if source.meters_per_unit is None:
         source = source._replace(meters_per_unit=assumed)
-    reference_unit = reference.meters_per_unit
-    reference = reference._replace(meters_per_unit=reference_unit or assumed).in_units(source.meters_per_unit)
+    reference_unit = whole_rig.meters_per_unit
+    whole_rig = whole_rig._replace(meters_per_unit=reference_unit or assumed).in_units(source.meters_per_unit)
+    try:
+        reference = whole_rig.select(args.shapes) if args.shapes is not None else whole_rig
+    except KeyError as err:  # --shapes names a target the rig does not have
+        raise CliError(f"{args.reference_rig}: {_message(err)}") from err
+    if len(reference) == 0:
+        raise CliError(f"{args.reference_rig}: the reference rig has no blendshapes")
 
+    method = available[args.method]
+    paper_only = [flag for flag, given in (("--lam", args.lam is not None), ("--weighting", args.weighting is not None),
+                                           ("--ordering", args.ordering is not None), ("--absolute", args.absolute))
+                  if given]
+    if paper_only and args.method != "structure-aware":
+        raise CliError(f"{', '.join(paper_only)}: options of --method structure-aware (the paper's method), "
+                       f"not of {args.method}")
+    if args.contact_shapes is not None and args.method != "contact-aware":
+        raise CliError(f"--contact-shapes: an option of --method contact-aware, not of {args.method}")
+    args.lam = 1.0 if args.lam is None else args.lam
+    args.weighting = args.weighting or "uniform"
+    args.ordering = args.ordering or "auto"
     options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute,
                                        ordering=args.ordering)
-    if args.landmarks is not None:
-        options.source_landmarks = _read_indices(args.landmarks)
-    if args.source_landmarks is not None:
-        options.source_landmarks = _read_indices(args.source_landmarks)
-    if args.reference_landmarks is not None:
-        options.reference_landmarks = _read_indices(args.reference_landmarks)
+    options.source_landmarks, options.reference_landmarks = _landmarks(args)
+    fit_time = 0.0
+    how = ""
+    if args.correspondence is not None and not method.uses_correspondence:
+        raise CliError(f"--method {args.method} takes no correspondence (the ones that do: "
+                       f"{', '.join(m.name for m in available.values() if m.uses_correspondence)})")
+    if method.uses_correspondence:
+        try:
+            if args.correspondence is not None:
+                options.correspondence = steps.load(args.correspondence, source, reference)
+                how = f", correspondence {args.correspondence}"
+            elif registry.same_topology(source, reference):
+                options.correspondence = steps.same_topology_correspondence(source, reference)
+                if options.correspondence is not None:
+                    c = options.correspondence
+                    angle = np.degrees(np.arccos(np.clip((np.trace(c.rotation) - 1) / 2, -1, 1)))
+                    print(f"the source has the reference's topology but another pose or unit (scale "
+                          f"{c.scale:.4g}, rotated {angle:.1f} deg): transferring in the reference's frame",
+                          file=sys.stderr)
+                    how = ", in the reference's frame"
+            else:
+                start = time.perf_counter()
+                options.correspondence = steps.fit(reference, source, options.source_landmarks,
+                                                   options.reference_landmarks, force=args.force,
+                                                   label=str(args.source_mesh))
+                fit_time = time.perf_counter() - start
+                print(steps.describe_fit(options.correspondence, source.neutral), file=sys.stderr)
+                how = ", correspondence fitted"
+                if args.save_correspondence is not None:
+                    options.correspondence.save(args.save_correspondence)
+                    print(f"  saved the correspondence to {args.save_correspondence} (reuse it with "
+                          f"--correspondence)", file=sys.stderr)
+        except steps.CorrespondenceError as err:
+            raise CliError(f"{args.source_mesh}: {err}") from err
+    contact_names: List[str] = []
+    if args.method == "contact-aware":
+        contact_names = _contact_shapes(args, whole_rig)
+        if contact_names:
+            options.contact_shapes = whole_rig.select(contact_names).targets
     if args.source_keys is not None:
         keys = read_blendshapes(args.source_keys)
         keys = keys._replace(meters_per_unit=keys.meters_per_unit or assumed).in_units(source.meters_per_unit)
@@ -159,13 +277,18 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         if stale:
             print(f"note: {args.output} also holds {', '.join(stale[:5])}{' …' if len(stale) > 5 else ''}, "
                   "which this rig does not (left as they were)", file=sys.stderr)
-    mode = ""
+    mode = how
     if args.method == "structure-aware":
         mode = f", {'absolute' if args.absolute else 'relative'}, lam={args.lam:g}, {args.weighting} weighting"
     k = len(reference)
     print(f"wrote {k} shape{'s' if k != 1 else ''} to {args.output} ({args.method}{mode})")
     print(f"  source {source.vertex_count} vertices, {len(source.triangles)} triangles; "
           f"reference {reference.vertex_count} vertices")
+    if args.method == "contact-aware":
+        origin = "given" if args.contact_shapes is not None else "found in the rig"
+        print(f"  contact shapes ({origin}): {', '.join(contact_names) if contact_names else 'none'}")
+    if fit_time:
+        print(f"  correspondence fit {fit_time:.2f} s")
     def unit(mpu: Optional[float]) -> str:
         name = next((k for k, v in UNITS.items() if np.isclose(v, mpu or assumed)), f"{mpu or assumed:g} m")
         return name if mpu is not None else f"{name} (--units)"
@@ -220,6 +343,8 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     from .formats.rig_io import read_blendshapes
 
     rig = read_blendshapes(args.rig, neutral=args.neutral)
+    if args.correspondence is not None:
+        return _preview_fit(args, rig)
     other = read_blendshapes(args.compare) if args.compare is not None else None
     if other is not None and other.vertex_count != rig.vertex_count:
         raise CliError(f"{args.compare}: has {other.vertex_count} vertices, {args.rig} has {rig.vertex_count} "
@@ -227,6 +352,22 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     shown = render_preview(args.output, rig, other, shapes=args.shapes, max_shapes=args.max_shapes, view=args.view,
                            displacement=args.displacement, labels=(Path(args.rig).name, Path(args.compare).name if args.compare else ""))
     print(f"wrote {args.output} ({', '.join(shown)})")
+    return EXIT_OK
+
+
+def _preview_fit(args: argparse.Namespace, source) -> int:
+    import blendcore as bc
+
+    from .preview import render_fit_preview
+
+    if args.compare is not None:
+        raise CliError("--correspondence and --compare show different things; give one")
+    if not args.correspondence.is_file():
+        raise FileNotFoundError(f"{args.correspondence}: no such file")
+    corr = bc.load_correspondence(args.correspondence)
+    stats = render_fit_preview(args.output, source, corr, view=args.view, label=Path(args.rig).name)
+    print(f"wrote {args.output} (fitted reference over {args.rig}: distance to its surface median "
+          f"{stats['median']:.3g}, 95th percentile {stats['p95']:.3g}, max {stats['max']:.3g} source units)")
     return EXIT_OK
 
 
@@ -255,7 +396,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``blendcore`` command (all sub-commands)."""
     from . import __version__
-    from .methods import available_methods
+    from .methods import DEFAULT_METHOD, available_methods
 
     formats = "OBJ folder, .gltf/.glb, .usd/.usda/.usdc (with blendcore[usd])"
     parser = argparse.ArgumentParser(
@@ -276,22 +417,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("source_mesh", type=Path, metavar="SOURCE_MESH",
                    help="the new character's neutral (.obj/.ply/.off/.stl, or a rig whose neutral is used)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTPUT", help="where to write the new rig")
-    p.add_argument("--method", choices=methods, default="structure-aware",
-                   help="transfer method (default structure-aware); " +
+    default = DEFAULT_METHOD if DEFAULT_METHOD in methods else "structure-aware"
+    p.add_argument("--method", choices=methods, default=default,
+                   help=f"transfer method (default {default}, the most accurate in docs/evaluation.md); " +
                         "; ".join(f"{m.name}: {m.description}" for m in available_methods().values()))
-    p.add_argument("--lam", type=_positive, default=1.0, help="lambda, weight of gradient maintenance (default 1)")
-    p.add_argument("--weighting", choices=["uniform", "area"], default="uniform",
-                   help="gradient weighting (default uniform, the paper's)")
-    p.add_argument("--ordering", choices=["auto", "amd", "metis"], default="auto",
+    p.add_argument("--lam", type=_positive, default=None,
+                   help="structure-aware: lambda, weight of gradient maintenance (default 1)")
+    p.add_argument("--weighting", choices=["uniform", "area"], default=None,
+                   help="structure-aware: gradient weighting (default uniform, the paper's)")
+    p.add_argument("--ordering", choices=["auto", "amd", "metis"], default=None,
                    help="structure-aware: fill-reducing ordering of the factorization (default auto: "
                         "AMD below 150,000 vertices, METIS above; the result is the same to rounding)")
     p.add_argument("--shapes", type=_shape_list, metavar="a,b,c", help="only these blendshapes, in this order")
     p.add_argument("--absolute", action="store_true",
                    help="structure-aware: the paper's plain mode (ignore the reference neutral)")
     p.add_argument("--neutral", metavar="NAME", help="OBJ-folder reference: the neutral's file (default neutral.obj)")
-    p.add_argument("--landmarks", type=Path, metavar="FILE", help="vertex indices used as landmarks on both meshes")
-    p.add_argument("--source-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the source")
-    p.add_argument("--reference-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the reference")
+    _correspondence_options(p)
+    p.add_argument("--correspondence", type=Path, metavar="CORR.npz",
+                   help="reuse a correspondence saved by `blendcore correspond` (or --save-correspondence) "
+                        "instead of fitting one")
+    p.add_argument("--save-correspondence", type=Path, metavar="CORR.npz",
+                   help="save the correspondence this run fits, to reuse for the character's other rigs")
+    p.add_argument("--contact-shapes", type=_shape_list, metavar="a,b",
+                   help="contact-aware: the reference targets that close lids or lips ('none': no contact "
+                        "rows; default: found in the rig, the targets that bring vertex pairs within 0.8 mm "
+                        "that the neutral holds 6 mm apart)")
+    p.add_argument("--units-mm", type=_positive, metavar="MM",
+                   help="millimetres per unit of the reference rig for finding contact shapes (default: "
+                        "guessed from its size; 10 for centimetres, 1000 for metres)")
     p.add_argument("--source-keys", type=Path, metavar="RIG", help="example-based: key shapes sculpted for the source")
     p.add_argument("--sparse", choices=["auto", "on", "off"], default="auto",
                    help="glTF output: sparse morph-target accessors (default auto: when smaller)")
@@ -304,6 +457,18 @@ def build_parser() -> argparse.ArgumentParser:
                                                               "not a terminal)")
     p.set_defaults(run=_cmd_transfer)
 
+    p = sub.add_parser("correspond", help="fit a correspondence of a reference onto a source of another topology",
+                       description="Fit the reference rig's neutral onto SOURCE_MESH (any rotation, scale and "
+                                   "translation; a face of any topology) and save the correspondence as .npz, "
+                                   "to reuse with `blendcore transfer --correspondence` for every rig of the "
+                                   "character. Prints the fit's quality; a poor fit exits 1 unless --force.")
+    p.add_argument("reference_rig", type=Path, metavar="REFERENCE_RIG", help="the reference rig or mesh")
+    p.add_argument("source_mesh", type=Path, metavar="SOURCE_MESH", help="the new character's neutral")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="CORR.npz", help="where to save it")
+    p.add_argument("--neutral", metavar="NAME", help="OBJ-folder reference: the neutral's file (default neutral.obj)")
+    _correspondence_options(p)
+    p.set_defaults(run=_cmd_correspond)
+
     p = sub.add_parser("info", help="what a mesh or rig holds",
                        description="Print what a mesh or rig holds: vertices, polygons, connected components, "
                                    "boundary loops, bounding box and blendshape names.")
@@ -312,12 +477,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(run=_cmd_info)
 
-    p = sub.add_parser("preview", help="a PNG grid of a rig's shapes (and error heat maps with --compare)",
+    p = sub.add_parser("preview", help="a PNG grid of a rig's shapes (and error heat maps with --compare, "
+                                       "or a correspondence fit with --correspondence)",
                        description="Render the neutral and the targets of a rig or mesh headlessly into one image; "
                                    "with --compare OTHER also OTHER's shapes and a per-vertex error heat map with a "
                                    "colour bar.")
     p.add_argument("rig", type=Path, metavar="RIG_OR_MESH", help="the rig or mesh to show")
     p.add_argument("--compare", type=Path, metavar="OTHER", help="a rig or mesh with the same vertices to compare")
+    p.add_argument("--correspondence", type=Path, metavar="CORR.npz",
+                   help="show this correspondence's fitted reference over RIG_OR_MESH (the source it was "
+                        "fitted to), coloured by its distance to the source surface")
     p.add_argument("-o", "--output", type=Path, required=True, help="image to write (.png, .jpg, .pdf, .svg)")
     p.add_argument("--displacement", action="store_true",
                    help="with --compare: map the difference of the displacements from each rig's own neutral "
@@ -337,6 +506,15 @@ def build_parser() -> argparse.ArgumentParser:
                                                          "options meant for it, e.g. evaluate -- --quick)")
     p.set_defaults(run=_cmd_evaluate)
     return parser
+
+
+def _correspondence_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--landmarks", metavar="FILE|SRC_FILE:REF_FILE",
+                   help="landmark vertex indices (whitespace- or comma-separated): one file for both meshes, "
+                        "or SRC_FILE:REF_FILE; optional for the correspondence fit, needed by expression-cloning")
+    p.add_argument("--source-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the source")
+    p.add_argument("--reference-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the reference")
+    p.add_argument("--force", action="store_true", help="accept a correspondence fit that measures poor")
 
 
 def _message(err: BaseException) -> str:

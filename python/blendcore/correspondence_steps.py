@@ -1,0 +1,192 @@
+"""The command line's steps around a correspondence (``blendcore.fit_correspondence``): fit one
+with progress lines and a one-paragraph quality report, or load a saved one and check that it
+belongs to this source and this reference.
+
+Units: the fit's residuals are in the source's units; the report also gives them in millimetres
+with the unit guessed from the source's size (:func:`blendcore.contact_shapes.guess_unit_mm`),
+and says so.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Optional, TextIO
+
+import numpy as np
+
+from .contact_shapes import guess_unit_mm
+from .rig import BlendshapeSet
+
+UNIT_NAMES = {1.0: "millimetres", 10.0: "centimetres", 100.0: "decimetres", 1000.0: "metres"}
+
+
+class CorrespondenceError(ValueError):
+    """The correspondence could not be fitted, or a saved one does not fit these meshes."""
+
+
+def _accepts(function: Callable[..., Any], keyword: str) -> bool:
+    try:
+        parameters = inspect.signature(function).parameters
+    except (TypeError, ValueError):  # a pybind11 function: look at its docstring
+        return f"{keyword}:" in (getattr(function, "__doc__", "") or "")
+    return keyword in parameters  # a named parameter: **options go to the C++ fit, which knows no callbacks
+
+
+def _figure(report: dict, key: str) -> float:
+    try:
+        return float(report[key])
+    except (KeyError, TypeError, ValueError):
+        return float("nan")
+
+
+def describe_fit(corr: Any, source_V: np.ndarray) -> str:
+    """Two lines on a fit's quality: residual median and 95th percentile in source units and in
+    mm (unit guessed from the source's size), the covered fraction, flipped triangles, the
+    similarity's scale, the seconds it took."""
+    report = dict(getattr(corr, "report", {}) or {})
+    unit = guess_unit_mm(source_V)
+    median, p95 = _figure(report, "residual_median"), _figure(report, "residual_p95")
+    covered = _figure(report, "covered_fraction")
+    if not np.isfinite(covered):
+        covered = float(np.mean(np.asarray(corr.covered, dtype=bool)))
+    flipped = report.get("flipped_triangles", "?")
+    seconds = _figure(report, "seconds")
+    unit_name = UNIT_NAMES.get(unit, f"units of {unit:g} mm")
+    lines = [f"  fit quality: residual median {median:.3g}, 95th percentile {p95:.3g} (source units; "
+             f"{median * unit:.2g} / {p95 * unit:.2g} mm taking the source as {unit_name}, from its size)",
+             f"  {covered:.1%} of the source covered by the reference, {flipped} flipped triangle"
+             f"{'' if flipped == 1 else 's'}, "
+             f"scale {float(corr.scale):.4g} source units per reference unit"
+             + (f", {seconds:.2f} s" if np.isfinite(seconds) else "")]
+    fitted, left = report.get("fitted_components"), report.get("left_components")
+    if isinstance(fitted, (list, tuple)) and isinstance(left, (list, tuple)) and left:
+        components = report.get("components") or []
+        left_vertices = sum(int(components[i].get("vertex_count", 0)) for i in left
+                            if isinstance(i, int) and i < len(components) and isinstance(components[i], dict))
+        lines.append(f"  fitted {len(fitted)} of {len(fitted) + len(left)} connected components; left "
+                     f"{len(left)} ({left_vertices} vertices: eyeballs, teeth, lashes … do not move)")
+    quality = report.get("quality")
+    if isinstance(quality, str) and quality.strip():
+        lines.append(f"  {' '.join(quality.split())}")
+    return "\n".join(lines)
+
+
+def fit(reference: BlendshapeSet, source: BlendshapeSet, source_landmarks: Optional[np.ndarray] = None,
+        reference_landmarks: Optional[np.ndarray] = None, force: bool = False, stream: TextIO = sys.stderr,
+        label: str = "source") -> Any:
+    """``bc.fit_correspondence`` of the reference neutral onto the source neutral, with progress
+    lines on ``stream``. Raises CorrespondenceError with the fit's reason (and its figures) when
+    the fit fails or is poor and ``force`` is off."""
+    import blendcore as bc
+
+    if not hasattr(bc, "fit_correspondence"):
+        raise CorrespondenceError("this build of blendcore has no fit_correspondence: the source's topology "
+                                  "differs from the reference's, so a correspondence is needed")
+    kwargs: dict = {}
+    if source_landmarks is not None or reference_landmarks is not None:
+        kwargs["source_landmarks"] = source_landmarks
+        kwargs["reference_landmarks"] = reference_landmarks if reference_landmarks is not None else source_landmarks
+    if force:
+        kwargs["force"] = True
+    start = time.perf_counter()
+    if _accepts(bc.fit_correspondence, "progress"):
+        last = [""]
+
+        def progress(*args: Any, **_: Any) -> None:
+            text = " ".join(str(a) for a in args if isinstance(a, str)) or " ".join(f"{a:.0%}" if isinstance(
+                a, float) else str(a) for a in args)
+            if text and text != last[0]:
+                last[0] = text
+                print(f"  … {text} ({time.perf_counter() - start:.1f} s)", file=stream, flush=True)
+        kwargs["progress"] = progress
+    landmarks = "" if "source_landmarks" not in kwargs else f", {len(kwargs['source_landmarks'])} landmarks"
+    print(f"fitting a correspondence: the reference ({reference.vertex_count} vertices) onto the {label} "
+          f"({source.vertex_count} vertices{landmarks}) …", file=stream, flush=True)
+    try:
+        corr = bc.fit_correspondence(source.neutral, source.triangles, reference.neutral, reference.triangles,
+                                     **kwargs)
+    except ValueError as err:
+        hint = "" if force else " (--force accepts a poor fit)"
+        raise CorrespondenceError(f"the correspondence fit failed: {' '.join(str(err).split())}{hint}") from err
+    print(f"fitted in {time.perf_counter() - start:.2f} s", file=stream, flush=True)
+    return corr
+
+
+def load(path: Path, source: BlendshapeSet, reference: BlendshapeSet) -> Any:
+    """A saved correspondence (``bc.load_correspondence``), checked against the source's and the
+    reference's vertex counts (CorrespondenceError naming the file otherwise)."""
+    import blendcore as bc
+
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    corr = bc.load_correspondence(path)
+    n = len(np.asarray(corr.barycentric))
+    n_r = len(np.asarray(corr.fitted_reference))
+    if n != source.vertex_count or n_r != reference.vertex_count:
+        raise CorrespondenceError(f"{path}: the correspondence maps {n} source vertices onto {n_r} reference "
+                                  f"vertices, but the source has {source.vertex_count} and the reference "
+                                  f"{reference.vertex_count} (was it fitted for these meshes?)")
+    return corr
+
+
+def similarity(reference_V: np.ndarray, source_V: np.ndarray):
+    """(scale, R, t) of the least-squares similarity source ≈ scale·R·reference + t between two
+    meshes with the same vertices (Umeyama 1991: SVD of the cross-covariance, det(R) = +1)."""
+    X = np.asarray(reference_V, np.float64)
+    Y = np.asarray(source_V, np.float64)
+    mx, my = X.mean(axis=0), Y.mean(axis=0)
+    A, B = X - mx, Y - my
+    U, S, Vt = np.linalg.svd(B.T @ A / len(X))
+    D = np.eye(3)
+    D[2, 2] = np.sign(np.linalg.det(U @ Vt)) or 1.0
+    R = U @ D @ Vt
+    var = (A ** 2).sum() / len(X)
+    scale = float((S * np.diag(D)).sum() / var) if var > 0 else 1.0
+    return scale, R, my - scale * R @ mx
+
+
+def posed_like_the_reference(scale: float, R: np.ndarray, tolerance_degrees: float = 10.0,
+                             tolerance_scale: float = 1.5) -> bool:
+    """Whether a similarity is close enough to the identity to be a face of another shape in the
+    same pose and unit: rotated by at most ``tolerance_degrees`` and scaled by at most a factor
+    ``tolerance_scale`` either way (heads differ in size; a unit change is a factor of 10)."""
+    angle = np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
+    return 1.0 / tolerance_scale <= scale <= tolerance_scale and angle <= tolerance_degrees
+
+
+def same_topology_correspondence(source: BlendshapeSet, reference: BlendshapeSet) -> Optional[Any]:
+    """For a source with the reference's vertices and triangles but another pose or unit (a
+    copy in millimetres, rotated): the vertex-to-vertex correspondence with the rotation that
+    aligns the two neutrals (Umeyama) and the power of ten nearest to their scale ratio (the
+    unit), so the motion is applied in the reference's frame and rotates and scales with the
+    source. None when the source is posed and scaled like the reference (the
+    methods then work on it directly)."""
+    import blendcore as bc
+
+    scale, R, t = similarity(reference.neutral, source.neutral)
+    if posed_like_the_reference(scale, R):
+        return None
+    # keep the unit, not the size: a smaller head in millimetres is scaled by 10, not by 8.6 (the
+    # methods map the reference's motion back through the scale, and a head's size is its own)
+    unit = 10.0 ** round(math.log10(scale))
+    t = source.neutral.mean(axis=0) - unit * R @ reference.neutral.mean(axis=0)
+    scale = unit
+    F = np.asarray(reference.triangles, np.int64)
+    n = reference.vertex_count
+    triangle = np.zeros(n, np.int64)
+    corner = np.zeros(n, np.int64)
+    seen = np.zeros(n, bool)
+    for k in range(3):  # the first triangle of each vertex, and which corner it is there
+        first = np.full(n, -1)
+        order = np.arange(len(F))[::-1]
+        first[F[order, k]] = order
+        new = (first >= 0) & ~seen
+        triangle[new], corner[new] = first[new], k
+        seen |= new
+    barycentric = np.zeros((n, 3))
+    barycentric[np.arange(n), corner] = 1.0
+    return bc.Correspondence(triangle, barycentric, seen, scale, R, t, source.neutral, F)
