@@ -266,3 +266,55 @@ def test_bad_correspondences_are_refused(rig, cropped):
         bc.DeformationTransfer(source, F2, n, F, correspondence=corr, falloff_band=-1.0)
     with pytest.raises(ValueError, match="reference_V"):  # a blendshape of the wrong reference
         bc.DeltaTransfer(source, F2, n, correspondence=corr).transfer(source)
+
+
+@pytest.fixture(scope="module")
+def remeshed(rig, ict):
+    """data/sample/new_head.obj (an ICT identity isotropically remeshed: centroids fall anywhere
+    in the reference's triangles, also next to their edges) with its exact correspondence: every
+    vertex's closest point on the identity it was remeshed from (within 1e-5 cm)."""
+    from conftest import SAMPLE
+    import importlib.util
+
+    n, F, names, shapes, _ = rig
+    spec = importlib.util.spec_from_file_location("make_new_head", SAMPLE / "make_new_head.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    identity = ict.identity(module.IDENTITY_WEIGHTS)[:FACE_VERTICES]
+    V, F2 = bc.read_mesh(SAMPLE / "new_head.obj")
+    tri, bary, _, distance = bc.closest_points(identity, F, V)
+    assert distance.max() < 1e-4
+    bary = np.clip(bary, 0, None)
+    bary /= bary.sum(axis=1, keepdims=True)
+
+    def corr_for(R=np.eye(3), scale=1.0, t=np.zeros(3)):
+        return bc.Correspondence(tri, bary, np.ones(len(V), bool), scale, R, t, scale * identity @ R.T + t, F)
+
+    return V, F2, corr_for
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_results_are_continuous_in_the_source_on_a_remeshed_head(rig, remeshed, method):
+    # A perturbation at the level of float32 coordinates (1e-6 cm) must move the result by no more
+    # than a small multiple of it: no discrete choice (the reference triangle under a centroid, a
+    # contact's vertex) may flip and jump. Measured before the fix: 0.36 mm for contact-aware.
+    shapes = rig[3]
+    V, F2, corr_for = remeshed
+    corr = corr_for()
+    base = build(method, V, F2, rig, corr).transfer_many(shapes)
+    noise = np.random.default_rng(7).uniform(-1e-6, 1e-6, V.shape)
+    moved = build(method, V + noise, F2, rig, corr).transfer_many(shapes)
+    assert np.abs(moved - base).max() < 1e-4
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_equivariance_on_a_remeshed_head(rig, remeshed, method):
+    shapes = rig[3]
+    V, F2, corr_for = remeshed
+    base = build(method, V, F2, rig, corr_for()).transfer_many(shapes)
+    R, s, t = rotation(30), 10.0, np.array([1.0, 2.0, -3.0])
+    moved = build(method, s * V @ R.T + t, F2, rig, corr_for(R, s, t)).transfer_many(shapes)
+    expected = s * base @ R.T + t
+    # relative to the moved motion, as benchmarks/paper_tables.py's equivariance_error
+    motion = s * (base - V[None]) @ R.T
+    assert np.sqrt(((moved - expected) ** 2).sum() / (motion ** 2).sum()) < 1e-6

@@ -95,77 +95,65 @@ Eigen::RowVector3d point_on(const Vertices& V, const Faces& F, int t,
 namespace {
 
 /// The reference's contacts (found on the reference's own topology) carried onto the source
-/// through the fitted reference: the touching vertex to the source vertex nearest its fitted
-/// position, the touched point to the source surface point under its fitted position, both
-/// among triangles facing the same way (so a lid maps onto the same lid). Contacts that land
-/// on uncovered vertices, farther than one mean edge length from the source surface, or on a
-/// triangle holding the vertex itself are dropped; each source vertex keeps its closest one.
+/// through the correspondence. Each touching reference vertex a goes to the covered source vertex
+/// whose point on the reference (sample of the reference neutral) is nearest to a, if within one
+/// mean reference edge length; the touched reference point goes to the source surface point
+/// under its fitted position, among triangles facing the same way (so a lid maps onto the same
+/// lid). Which vertices touch thus depends on the correspondence only, not on the source's
+/// coordinates (rounding cannot flip it), and the touched point moves continuously with them.
+/// Contacts whose point is farther than one source edge length from the source surface, on a
+/// triangle holding the vertex itself, or on uncovered vertices are dropped; each source vertex
+/// keeps the reference contact nearest to it. Sorted by source vertex.
 Contacts carry_contacts(const Contacts& on_reference, const Correspondence& correspondence,
-                        const Vertices& source, const Faces& F, double edge_length) {
+                        const Vertices& reference_neutral, const Vertices& source, const Faces& F,
+                        double edge_length) {
   const Vertices& fitted = correspondence.fitted_reference();
   const Faces& RF = correspondence.reference_faces();
+  const Vertices points = correspondence.sample(reference_neutral);  // source vertices on the reference
+  const double reference_edge = mean_edge_length(reference_neutral, RF);
   const TriangleTree tree(source, F);
-  // Unit normals of the fitted reference's triangles and (area-weighted) vertices.
-  Eigen::MatrixXd face_normal(RF.rows(), 3);
-  Eigen::MatrixXd vertex_normal = Eigen::MatrixXd::Zero(fitted.rows(), 3);
-  for (Index t = 0; t < RF.rows(); ++t) {
-    const Eigen::RowVector3d c = (fitted.row(RF(t, 1)) - fitted.row(RF(t, 0)))
-                                     .cross(fitted.row(RF(t, 2)) - fitted.row(RF(t, 0)));
-    const double length = c.norm();
-    face_normal.row(t) = length > 0.0 ? Eigen::RowVector3d(c / length) : Eigen::RowVector3d::Zero();
-    for (int k = 0; k < 3; ++k) vertex_normal.row(RF(t, k)) += c;
-  }
-  std::map<int, size_t> best;
-  Contacts out;
   const std::vector<std::uint8_t>& covered = correspondence.covered();
+  std::map<int, std::pair<double, size_t>> best;  // source vertex -> (distance, reference contact)
   for (size_t c = 0; c < on_reference.size(); ++c) {
-    const int a = on_reference.vertex[c];
+    const Eigen::RowVector3d a = reference_neutral.row(on_reference.vertex[c]);
+    int nearest = -1;
+    double nearest_distance = reference_edge;
+    for (Index i = 0; i < points.rows(); ++i) {
+      if (!covered[static_cast<size_t>(i)]) continue;
+      const double d = (points.row(i) - a).norm();
+      if (d < nearest_distance) {
+        nearest_distance = d;
+        nearest = static_cast<int>(i);
+      }
+    }
+    if (nearest < 0) continue;
+    auto it = best.find(nearest);
+    if (it != best.end() && it->second.first <= nearest_distance) continue;
+    best[nearest] = {nearest_distance, c};
+  }
+  Contacts out;
+  for (const auto& [i, chosen] : best) {  // sorted by source vertex
+    const size_t c = chosen.second;
     const int t = on_reference.face[c];
     const Eigen::Vector3d& beta = on_reference.barycentric[c];
-    Eigen::Vector3d a_normal = vertex_normal.row(a).transpose();
-    if (a_normal.norm() > 0.0) a_normal.normalize();
-    const Eigen::Vector3d a_fitted = fitted.row(a).transpose();
-    const SurfacePoint at_vertex = tree.closest_point(a_fitted, a_normal, 0.5);
-    int corner = 0;  // the source vertex: the corner with the largest weight
-    for (int k = 1; k < 3; ++k) {
-      if (at_vertex.barycentric(k) > at_vertex.barycentric(corner)) corner = k;
-    }
-    const int i = F(at_vertex.face, corner);
-    if ((source.row(i).transpose() - a_fitted).norm() > edge_length) continue;
-    const Eigen::Vector3d p_fitted = (beta(0) * fitted.row(RF(t, 0)) + beta(1) * fitted.row(RF(t, 1)) +
-                                      beta(2) * fitted.row(RF(t, 2)))
-                                         .transpose();
-    const SurfacePoint at_point =
-        tree.closest_point(p_fitted, face_normal.row(t).transpose(), 0.5);
+    const Eigen::RowVector3d f0 = fitted.row(RF(t, 0)), f1 = fitted.row(RF(t, 1)), f2 = fitted.row(RF(t, 2));
+    const Eigen::Vector3d p_fitted = (beta(0) * f0 + beta(1) * f1 + beta(2) * f2).transpose();
+    Eigen::Vector3d normal = (f1 - f0).cross(f2 - f0).transpose();
+    if (normal.norm() > 0.0) normal.normalize();
+    const SurfacePoint at_point = tree.closest_point(p_fitted, normal, 0.5);
     if (std::sqrt(at_point.squared_distance) > edge_length) continue;
     const int face = at_point.face;
     if (F(face, 0) == i || F(face, 1) == i || F(face, 2) == i) continue;
-    if (!covered[static_cast<size_t>(i)] || !covered[static_cast<size_t>(F(face, 0))] ||
-        !covered[static_cast<size_t>(F(face, 1))] || !covered[static_cast<size_t>(F(face, 2))]) {
+    if (!covered[static_cast<size_t>(F(face, 0))] || !covered[static_cast<size_t>(F(face, 1))] ||
+        !covered[static_cast<size_t>(F(face, 2))]) {
       continue;
     }
-    auto it = best.find(i);
-    if (it != best.end() && out.distance[it->second] <= on_reference.distance[c]) continue;
-    if (it == best.end()) {
-      best[i] = out.size();
-      out.vertex.push_back(i);
-      out.face.push_back(face);
-      out.barycentric.push_back(at_point.barycentric);
-      out.distance.push_back(on_reference.distance[c]);
-    } else {
-      out.face[it->second] = face;
-      out.barycentric[it->second] = at_point.barycentric;
-      out.distance[it->second] = on_reference.distance[c];
-    }
+    out.vertex.push_back(i);
+    out.face.push_back(face);
+    out.barycentric.push_back(at_point.barycentric);
+    out.distance.push_back(on_reference.distance[c]);
   }
-  Contacts sorted;  // by source vertex
-  for (const auto& [vertex, index] : best) {
-    sorted.vertex.push_back(out.vertex[index]);
-    sorted.face.push_back(out.face[index]);
-    sorted.barycentric.push_back(out.barycentric[index]);
-    sorted.distance.push_back(out.distance[index]);
-  }
-  return sorted;
+  return out;
 }
 
 /// Per vertex, the closest contact over all `contact_shape_count` shapes of the mesh
@@ -267,7 +255,7 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
   d.options = options;
   if (correspondence != nullptr) {
     detail::CorrespondenceMapping mapping =
-        detail::map_through(*correspondence, source_V, source_F, options.falloff_band);
+        detail::map_through(*correspondence, source_V, source_F, reference_neutral, options.falloff_band);
     d.through = std::make_shared<const Correspondence>(*correspondence);
     d.rest = std::move(mapping.source_in_reference);
     d.triangle_map = std::move(mapping.triangle_map);
@@ -320,7 +308,7 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
   // topology and, through a correspondence, carried onto the source.
   d.contacts = closest_contacts(d.neutral, d.reference_F, contact_shapes, contact_shape_count, options);
   if (d.through) {
-    d.contacts = carry_contacts(d.contacts, *d.through, d.source, d.F,
+    d.contacts = carry_contacts(d.contacts, *d.through, d.neutral, d.source, d.F,
                                 mean_edge_length(d.source, d.F));
   }
   for (size_t c = 0; c < d.contacts.size(); ++c) {

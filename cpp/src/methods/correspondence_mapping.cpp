@@ -39,7 +39,8 @@ double default_falloff_band(const Correspondence& correspondence) {
 }
 
 CorrespondenceMapping map_through(const Correspondence& correspondence, const VerticesRef& source_V,
-                                  const FacesRef& source_F, double band) {
+                                  const FacesRef& source_F, const VerticesRef& reference_neutral,
+                                  double band) {
   CorrespondenceMapping out;
   out.band = band > 0.0 ? band : default_falloff_band(correspondence);
   out.source_in_reference = correspondence.similarity().to_reference(source_V);
@@ -48,9 +49,12 @@ CorrespondenceMapping map_through(const Correspondence& correspondence, const Ve
   for (Index i = 0; i < out.falloff.size(); ++i) {
     if (out.falloff(i) == 0.0) out.anchors.push_back(static_cast<int>(i));
   }
-  // The reference triangle under each covered source triangle's centroid, found on the fitted
-  // reference (which lies on the source surface, in the source frame).
-  const TriangleTree tree(correspondence.fitted_reference(), correspondence.reference_faces());
+  // The reference triangle under each covered source triangle's centroid, from the
+  // correspondence alone (see the header): the corners' shared triangle, or the one closest to
+  // the mean of their points on the reference neutral.
+  const std::vector<int>& triangle = correspondence.reference_triangles();
+  const Vertices on_reference = correspondence.sample(reference_neutral);
+  const TriangleTree tree(reference_neutral, correspondence.reference_faces());
   out.triangle_map.assign(static_cast<size_t>(source_F.rows()), -1);
   for (Index f = 0; f < source_F.rows(); ++f) {
     const int a = source_F(f, 0), b = source_F(f, 1), c = source_F(f, 2);
@@ -58,8 +62,13 @@ CorrespondenceMapping map_through(const Correspondence& correspondence, const Ve
         !covered[static_cast<size_t>(c)]) {
       continue;
     }
+    const int ta = triangle[static_cast<size_t>(a)];
+    if (ta == triangle[static_cast<size_t>(b)] && ta == triangle[static_cast<size_t>(c)]) {
+      out.triangle_map[static_cast<size_t>(f)] = ta;
+      continue;
+    }
     const Eigen::Vector3d centroid =
-        ((source_V.row(a) + source_V.row(b) + source_V.row(c)) / 3.0).transpose();
+        ((on_reference.row(a) + on_reference.row(b) + on_reference.row(c)) / 3.0).transpose();
     out.triangle_map[static_cast<size_t>(f)] = tree.closest_point(centroid).face;
   }
   return out;

@@ -40,7 +40,8 @@ double default_falloff_band(const Correspondence& correspondence);
 
 /// Builds the mapping. band <= 0: default_falloff_band. Inputs are validated by the caller.
 CorrespondenceMapping map_through(const Correspondence& correspondence, const VerticesRef& source_V,
-                                  const FacesRef& source_F, double band);
+                                  const FacesRef& source_F, const VerticesRef& reference_neutral,
+                                  double band);
 
 /// Maps n by 3 points of the reference frame back to the source frame (s R x + t), in place.
 void to_source_in_place(const Correspondence& correspondence, Eigen::Ref<RowMatrixXd> X);

@@ -104,7 +104,7 @@ DeformationTransfer::DeformationTransfer(const VerticesRef& source_V, const Face
   }
   detail::validate_correspondence(correspondence, source_V.rows(), reference_neutral, reference_F);
   detail::CorrespondenceMapping mapping =
-      detail::map_through(correspondence, source_V, source_F, falloff_band);
+      detail::map_through(correspondence, source_V, source_F, reference_neutral, falloff_band);
   auto impl = std::make_unique<Impl>(source_V.rows());
   impl->source = source_V;
   impl->rest = std::move(mapping.source_in_reference);

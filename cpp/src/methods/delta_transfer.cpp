@@ -42,7 +42,7 @@ DeltaTransfer::DeltaTransfer(const VerticesRef& source_V, const FacesRef& source
   neutral_ = reference_neutral;
   face_count_ = source_F.rows();
   correspondence_ = std::make_shared<const Correspondence>(correspondence);
-  falloff_ = detail::map_through(correspondence, source_V, source_F, falloff_band).falloff;
+  falloff_ = detail::map_through(correspondence, source_V, source_F, reference_neutral, falloff_band).falloff;
 }
 
 Vertices DeltaTransfer::transfer(const VerticesRef& reference_V) const {

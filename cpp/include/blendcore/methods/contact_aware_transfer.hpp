@@ -25,14 +25,16 @@
 // work happens in the reference frame (the source mapped by the inverse similarity, the result
 // mapped back) and every reference quantity is carried onto the source's own elements:
 //   * real triangles take the gradient of the reference triangle under their centroid
-//     (Q = I where the reference does not cover them);
+//     (chosen through the correspondence, see deformation_transfer.hpp; Q = I where the
+//     reference does not cover them);
 //   * the openings are the SOURCE's own loops (find_openings on the source), and their virtual
 //     triangles take the gradient of the same triangle spanned by the corresponding reference
 //     points, sample(n_r) -> sample(r);
 //   * contacts are found on the reference (exactly as for the same topology) and carried over:
-//     the touching reference vertex to the source vertex under its fitted position, the touched
-//     reference point to the source surface point under its fitted position (normal-compatible,
-//     so a lid maps to the same lid); their targets use sample(r);
+//     each touching reference vertex to the source vertex whose point on the reference is
+//     nearest to it (a choice of the correspondence alone, not of the source's coordinates),
+//     the touched point to the source surface point under its fitted position
+//     (normal-compatible, so a lid maps to the same lid); their targets use sample(r);
 //   * the Laplacian target is L(s + w ⊙ sample(r − n_r)), w the coverage falloff;
 //   * source vertices farther than falloff_band from the covered region are anchored at rest.
 #pragma once

@@ -19,8 +19,9 @@
 //
 // Through a Correspondence (any topology, pose and units; correspondence/correspondence.hpp):
 // the source is mapped into the reference frame by the inverse similarity, each source
-// triangle takes the deformation gradient of the reference triangle under its centroid on the
-// fitted reference, triangles the reference does not cover keep their shape (Q = I), source
+// triangle takes the deformation gradient of the reference triangle under its centroid (decided
+// by the correspondence alone: the triangle its corners share, else the one nearest the mean of
+// their points on the reference, so rounding of the source cannot flip it), triangles the reference does not cover keep their shape (Q = I), source
 // vertices farther than `falloff_band` from the covered region are anchored at their rest
 // position (so motion fades to zero there, smoothly, through the least squares), and the result
 // is mapped back by the similarity: rotating or scaling the source rotates or scales the result.
