@@ -402,8 +402,6 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
   const Impl& d = *impl_;
   const Index n = d.source.rows();
   const Index n_r = d.neutral.rows();
-  const Index m = d.F.rows();
-  const Index m_r = d.reference_F.rows();
   detail::validate_reference_stack(references, shape_count, n_r, "reference_V");
   if (shape_count == 0) return Vertices(0, 3);
   if (shape_count > detail::kShapesPerSolve) {
@@ -415,35 +413,14 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
 
   RowMatrixXd targets = RowMatrixXd::Zero(d.system.row_count(), 3 * shape_count);
   std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));
-  std::vector<Eigen::Matrix3d> Q(static_cast<size_t>(m_r));
-  Eigen::MatrixXd reference_shift(m_r, 3);
   RowMatrixXd fixed(static_cast<Index>(d.anchors.size()), 3 * shape_count);
   for (Index k = 0; k < shape_count; ++k) {
     // Row-major like VerticesRef, so that no call below makes a converted copy of it.
     const Vertices r = references.middleRows(k * n_r, n_r);
     // The reference blendshape at the source's vertices (itself for the same topology).
     const Vertices rs = d.at_source(r);
-    for (Index f = 0; f < m_r; ++f) {
-      const Eigen::RowVector3i tri = d.reference_F.row(f);
-      Q[static_cast<size_t>(f)] =
-          detail::deformation_gradient(d.real_inverse[static_cast<size_t>(f)], r, tri);
-      reference_shift.row(f) =
-          ((r.row(tri(0)) + r.row(tri(1)) + r.row(tri(2))) -
-           (d.neutral.row(tri(0)) + d.neutral.row(tri(1)) + d.neutral.row(tri(2)))) /
-          3.0;
-    }
-    Eigen::MatrixXd& shift = centroid_shift[static_cast<size_t>(k)];
-    shift.resize(m, 3);
-    for (Index f = 0; f < m; ++f) {
-      const int c = d.triangle_map[static_cast<size_t>(f)];
-      if (c < 0) {
-        targets.block(3 * f, 3 * k, 3, 3).setIdentity();
-        shift.row(f).setZero();
-        continue;
-      }
-      targets.block(3 * f, 3 * k, 3, 3) = Q[static_cast<size_t>(c)].transpose();
-      shift.row(f) = reference_shift.row(c);
-    }
+    detail::fill_triangle_targets(d.real_inverse, d.neutral, d.reference_F, r, d.triangle_map, k,
+                                  targets, centroid_shift[static_cast<size_t>(k)]);
     for (Index f = 0; f < d.virtual_F.rows(); ++f) {
       const Eigen::RowVector3i tri = d.virtual_F.row(f);
       targets.block(d.virtual_row + 3 * f, 3 * k, 3, 3) =

@@ -197,6 +197,34 @@ RowMatrixXd DeformationSystem::solve(const RowMatrixXd& targets, const RowMatrix
   return X;
 }
 
+void fill_triangle_targets(const std::vector<Eigen::Matrix3d>& reference_inverse,
+                           const VerticesRef& neutral, const Faces& reference_F,
+                           const VerticesRef& r, const std::vector<int>& triangle_map, Index k,
+                           RowMatrixXd& targets, Eigen::MatrixXd& shift) {
+  const Index m_r = reference_F.rows();
+  std::vector<Eigen::Matrix3d> Q(static_cast<size_t>(m_r));
+  Eigen::MatrixXd reference_shift(m_r, 3);
+  for (Index f = 0; f < m_r; ++f) {
+    const Eigen::RowVector3i tri = reference_F.row(f);
+    Q[static_cast<size_t>(f)] = deformation_gradient(reference_inverse[static_cast<size_t>(f)], r, tri);
+    reference_shift.row(f) = ((r.row(tri(0)) + r.row(tri(1)) + r.row(tri(2))) -
+                              (neutral.row(tri(0)) + neutral.row(tri(1)) + neutral.row(tri(2)))) /
+                             3.0;
+  }
+  const Index m = static_cast<Index>(triangle_map.size());
+  shift.resize(m, 3);
+  for (Index j = 0; j < m; ++j) {
+    const int c = triangle_map[static_cast<size_t>(j)];
+    if (c < 0) {
+      targets.block(3 * j, 3 * k, 3, 3).setIdentity();
+      shift.row(j).setZero();
+      continue;
+    }
+    targets.block(3 * j, 3 * k, 3, 3) = Q[static_cast<size_t>(c)].transpose();
+    shift.row(j) = reference_shift.row(c);
+  }
+}
+
 void validate_reference_stack(const VerticesRef& references, Index shape_count,
                               Index rows_per_shape, const char* name) {
   if (references.cols() != 3) {

@@ -118,6 +118,17 @@ void shift_components(Eigen::Ref<RowMatrixXd> X, const VerticesRef& rest, const 
                       int component_count,
                       const std::vector<std::uint8_t>* anchored = nullptr);
 
+/// The real-triangle targets of one blendshape r (reference topology, n_r by 3) for the source
+/// triangles: rows 3j..3j+2, columns 3k..3k+2 of `targets` get Q_c(j)ᵀ, the deformation gradient
+/// from the reference neutral to r of the reference triangle c(j) = triangle_map[j] (the
+/// identity where c(j) < 0: that triangle keeps its shape), and row j of `shift` (resized to
+/// m by 3) the displacement of c(j)'s centroid (0 where c(j) < 0), for shift_components.
+/// reference_inverse: the neutral's rest frames inverted, one per reference triangle.
+void fill_triangle_targets(const std::vector<Eigen::Matrix3d>& reference_inverse,
+                           const VerticesRef& neutral, const Faces& reference_F,
+                           const VerticesRef& r, const std::vector<int>& triangle_map, Index k,
+                           RowMatrixXd& targets, Eigen::MatrixXd& shift);
+
 /// Shapes solved together: 4 blendshapes are 12 columns, one panel of the blocked solve, and
 /// keep the 3m by 3k target block in cache (all 53 ICT shapes at once made a 70 MB block and
 /// were slower per shape than one at a time). Results do not depend on the chunking.

@@ -132,8 +132,6 @@ Vertices DeformationTransfer::transfer_many(const VerticesRef& references,
   const Impl& d = *impl_;
   const Index n = d.source.rows();
   const Index n_r = d.neutral.rows();
-  const Index m = d.source_F.rows();
-  const Index m_r = d.reference_F.rows();
   detail::validate_reference_stack(references, shape_count, n_r, "reference_V");
   if (shape_count == 0) return Vertices(0, 3);
   if (shape_count > detail::kShapesPerSolve) {
@@ -148,31 +146,10 @@ Vertices DeformationTransfer::transfer_many(const VerticesRef& references,
   RowMatrixXd targets(d.system.row_count(), 3 * shape_count);
   RowMatrixXd fixed(static_cast<Index>(d.anchors.size()), 3 * shape_count);
   std::vector<Eigen::MatrixXd> centroid_shift(static_cast<size_t>(shape_count));
-  std::vector<Eigen::Matrix3d> Q(static_cast<size_t>(m_r));
-  Eigen::MatrixXd reference_shift(m_r, 3);
   for (Index k = 0; k < shape_count; ++k) {
-    const auto r = references.middleRows(k * n_r, n_r);
-    for (Index f = 0; f < m_r; ++f) {
-      const Eigen::RowVector3i tri = d.reference_F.row(f);
-      Q[static_cast<size_t>(f)] =
-          detail::deformation_gradient(d.reference_inverse[static_cast<size_t>(f)], r, tri);
-      reference_shift.row(f) =
-          ((r.row(tri(0)) + r.row(tri(1)) + r.row(tri(2))) -
-           (d.neutral.row(tri(0)) + d.neutral.row(tri(1)) + d.neutral.row(tri(2)))) /
-          3.0;
-    }
-    Eigen::MatrixXd& shift = centroid_shift[static_cast<size_t>(k)];
-    shift.resize(m, 3);
-    for (Index j = 0; j < m; ++j) {
-      const int c = d.correspondence[static_cast<size_t>(j)];
-      if (c < 0) {
-        targets.block(3 * j, 3 * k, 3, 3).setIdentity();
-        shift.row(j).setZero();
-        continue;
-      }
-      targets.block(3 * j, 3 * k, 3, 3) = Q[static_cast<size_t>(c)].transpose();
-      shift.row(j) = reference_shift.row(c);
-    }
+    detail::fill_triangle_targets(d.reference_inverse, d.neutral, d.reference_F,
+                                  references.middleRows(k * n_r, n_r), d.correspondence, k,
+                                  targets, centroid_shift[static_cast<size_t>(k)]);
     for (size_t a = 0; a < d.anchors.size(); ++a) {
       fixed.block(static_cast<Index>(a), 3 * k, 1, 3) = d.rest.row(d.anchors[a]);
     }
