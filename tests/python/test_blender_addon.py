@@ -171,7 +171,11 @@ def api_result(method: str, target_rig, reference_rig, **options) -> np.ndarray:
     if method == "deformation":
         return bc.DeformationTransfer(S, F, n, Fr).transfer_many(refs)
     if method == "contact-aware":
-        return bc.ContactAwareTransfer(S, F, n, Fr).transfer_many(refs)
+        # The add-on, like the command line, takes the contact shapes from the rig: in the sample
+        # rig the two blinks and mouthClose (tests/python/test_contact_shapes.py checks the finding).
+        names = list(reference_rig.names)
+        contact = refs[[names.index(c) for c in ("eyeBlink_L", "eyeBlink_R", "mouthClose")]]
+        return bc.ContactAwareTransfer(S, F, n, Fr, contact_shapes=contact).transfer_many(refs)
     raise AssertionError(method)
 
 

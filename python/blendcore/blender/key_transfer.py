@@ -57,7 +57,7 @@ class KeyTransferSettings:
         batch: keys solved together between two progress updates (>= 1).
     """
 
-    method: str = "structure-aware"
+    method: str = registry.DEFAULT_METHOD
     options: registry.TransferOptions = field(default_factory=registry.TransferOptions)
     batch: int = 8
 
@@ -95,14 +95,22 @@ def transfer_keys(target: BlendshapeSet, reference: BlendshapeSet, settings: Key
     if settings.method not in methods:
         raise KeyError(f"unknown method {settings.method!r} (available: {', '.join(methods)})")
     source = target.with_targets([], np.zeros((0, target.vertex_count, 3)))
+    options = settings.options
+    if settings.method == "contact-aware" and options.contact_shapes is None:
+        # As the command line does: the keys that close the lids or the lips, found in the rig.
+        from ..contact_shapes import find_contact_shapes
+
+        found = find_contact_shapes(reference.neutral, reference.triangles, reference.targets, reference.names)
+        chosen = [reference.names.index(name) for name in found.names]
+        options = replace(options, contact_shapes=reference.targets[chosen])
     correspondence = None
     if needs_correspondence(settings.method, source, reference):
         correspondence = _fit_correspondence(settings.method, source, reference)
-        options = replace(settings.options, extra={**settings.options.extra, "correspondence": correspondence})
+        options = replace(options, correspondence=correspondence)
         # build_transfer would refuse the different topologies; the correspondence bridges them.
         transfer = methods[settings.method].build(source, reference, options)
     else:
-        transfer = registry.build_transfer(settings.method, source, reference, settings.options)
+        transfer = registry.build_transfer(settings.method, source, reference, options)
 
     k = len(reference)
     positions = np.empty((k, target.vertex_count, 3))

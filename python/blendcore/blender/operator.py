@@ -69,7 +69,7 @@ class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
     bl_label = "Transfer Shape Keys (blendcore)"
     bl_options = {"REGISTER", "UNDO"}
 
-    method: EnumProperty(name="Method", items=_method_items(), default=method_identifier("structure-aware"),
+    method: EnumProperty(name="Method", items=_method_items(), default=method_identifier(registry.DEFAULT_METHOD),
                          description="Transfer method (the blendcore command line's --method)")
     lam: FloatProperty(name="Lambda", default=1.0, min=1e-9, soft_min=0.001, soft_max=100.0, precision=4,
                        description="Structure-aware: weight of gradient maintenance (units of length² with "
