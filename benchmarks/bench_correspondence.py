@@ -43,7 +43,9 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
-ICT = REPO.parent / "shared" / "data" / "ict-facekit" / "ict_facekit.npz"
+sys.path.insert(0, str(REPO / "data" / "ict"))
+import ict_facekit  # noqa: E402  (the repository's ICT-FaceKit subset, data/ict)
+
 FACE_VERTICES, FACE_POLYGONS = 9409, 9230
 
 TARGETS = "targets (issue 11): mean ≤ 0.8 mm, p95 ≤ 2.0 mm; 20k source ≤ 1.5 s, 100k ≤ 5 s; ≥ 20× trimesh"
@@ -90,9 +92,7 @@ def triangulate(polygons: np.ndarray) -> np.ndarray:
 
 
 def load_ict():
-    if not ICT.exists():
-        sys.exit(f"ICT-FaceKit data not found at {ICT}")
-    data = np.load(ICT)
+    data = ict_facekit.load()  # the repository's subset (20 identity modes)
     neutral = data["neutral"].astype(np.float64)
     polygons = data["polygons"].astype(np.int64)
     identities = data["identities"].astype(np.float64)

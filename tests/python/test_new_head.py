@@ -143,10 +143,11 @@ def test_make_new_head_writes_the_committed_files(tmp_path):
     """The committed files are what the script writes (pymeshlab, pinned in requirements-test.txt).
 
     Byte for byte when the remesh repeats exactly. pymeshlab's isotropic remeshing does not
-    always (seen here: 7,913 vertices instead of 7,911 on a loaded machine, both on the
-    identity's surface), so otherwise the two must be the same surface up to the chord error of
-    this density: the same vertex count within 1 %, every vertex of each within 1 mm of the
-    other's triangles, and the landmarks at the same places within 2 mm."""
+    always (seen here: 7,913 and 8,121 vertices instead of 7,911, on a loaded machine and in a
+    fresh environment, all on the identity's surface), so otherwise the two must be the same
+    surface up to the chord error of this density: the same vertex count within 5 %, every vertex
+    of each within 1 mm of the other's triangles, and the landmarks at the same places within
+    2 mm."""
     mk.main(tmp_path / "new_head.obj", tmp_path / "landmarks.txt")
     made, committed = tmp_path / "new_head.obj", HEAD
     if made.read_bytes() == committed.read_bytes():
@@ -154,7 +155,7 @@ def test_make_new_head_writes_the_committed_files(tmp_path):
         return
     Vm, Fm = bc.read_mesh(made)
     Vc, Fc = bc.read_mesh(committed)
-    assert abs(len(Vm) - len(Vc)) <= 0.01 * len(Vc)
+    assert abs(len(Vm) - len(Vc)) <= 0.05 * len(Vc)
     assert bc.closest_points(Vc, Fc, Vm)[3].max() < 0.1
     assert bc.closest_points(Vm, Fm, Vc)[3].max() < 0.1
     lm = np.loadtxt(tmp_path / "landmarks.txt", dtype=np.int64)
