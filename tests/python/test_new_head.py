@@ -139,25 +139,29 @@ def test_expression_cloning_transfers_the_sample_rig_onto_it(head):
     assert np.linalg.norm(jaw[brow] - V[brow]) < 0.1 * drop
 
 
-def test_make_new_head_writes_the_committed_files(tmp_path):
-    """The committed files are what the script writes (pymeshlab, pinned in requirements-test.txt).
-
-    Byte for byte when the remesh repeats exactly. pymeshlab's isotropic remeshing does not
-    always (seen here: 7,913 and 8,121 vertices instead of 7,911, on a loaded machine and in a
-    fresh environment, all on the identity's surface), so otherwise the two must be the same
-    surface up to the chord error of this density: the same vertex count within 5 %, every vertex
-    of each within 1 mm of the other's triangles, and the landmarks at the same places within
-    2 mm."""
+def test_make_new_head_remakes_such_a_head(tmp_path, identity, face):
+    """The script (pymeshlab, pinned in requirements-test.txt) remakes the committed files: byte
+    for byte where the remesh repeats exactly. pymeshlab's isotropic remeshing does not always
+    repeat (seen: 7,913 vertices on a loaded machine, 8,121 in a fresh environment, instead of
+    7,911, with the rim cut differently), so otherwise what it makes must be a head of the same
+    kind, checked as the committed one is above: one open surface with the rig's four openings,
+    on the identity's surface and covering it, about as many vertices, and its 68 landmarks at the
+    identity's."""
     mk.main(tmp_path / "new_head.obj", tmp_path / "landmarks.txt")
-    made, committed = tmp_path / "new_head.obj", HEAD
-    if made.read_bytes() == committed.read_bytes():
+    made = tmp_path / "new_head.obj"
+    if made.read_bytes() == HEAD.read_bytes():
         assert (tmp_path / "landmarks.txt").read_bytes() == (SAMPLE / "new_head_landmarks.txt").read_bytes()
         return
-    Vm, Fm = bc.read_mesh(made)
-    Vc, Fc = bc.read_mesh(committed)
-    assert abs(len(Vm) - len(Vc)) <= 0.05 * len(Vc)
-    assert bc.closest_points(Vc, Fc, Vm)[3].max() < 0.1
-    assert bc.closest_points(Vm, Fm, Vc)[3].max() < 0.1
-    lm = np.loadtxt(tmp_path / "landmarks.txt", dtype=np.int64)
-    lc = np.loadtxt(SAMPLE / "new_head_landmarks.txt", dtype=np.int64)
-    assert np.linalg.norm(Vm[lm] - Vc[lc], axis=1).max() < 0.2
+    V, F = bc.read_mesh(made)
+    Vc, _ = bc.read_mesh(HEAD)
+    assert abs(len(V) - len(Vc)) <= 0.05 * len(Vc)
+    assert connected_components(igl.adjacency_matrix(F), directed=False)[0] == 1
+    assert len(boundary_loops(F, len(V))) == len(boundary_loops(face[1], len(face[0]))) == 4
+    V0, F0 = identity
+    on, _, _ = igl.point_mesh_squared_distance(V, V0, F0)
+    assert np.sqrt(on.max()) < 1e-5
+    back, _, _ = igl.point_mesh_squared_distance(V0, V, F)
+    assert np.sqrt(back.max()) < 0.5 * mk.TARGET_EDGE_CM
+    landmarks = np.loadtxt(tmp_path / "landmarks.txt", dtype=np.int64).ravel()
+    assert landmarks.shape == (68,) and len(set(landmarks.tolist())) == 68
+    assert np.linalg.norm(V[landmarks] - V0[ict_facekit.landmarks()], axis=1).max() < mk.TARGET_EDGE_CM
