@@ -56,18 +56,6 @@ const Correspondence* as_correspondence(const py::object& obj) {
   }
 }
 
-/// A 1-D array-like of n truth values (bool or 0/1 integers); ValueError naming `name`.
-std::vector<std::uint8_t> as_mask(const py::handle& obj, const char* name) {
-  py::array a = py::array::ensure(obj);
-  if (!a || a.ndim() != 1 || std::string("biu").find(a.dtype().kind()) == std::string::npos) {
-    throw std::invalid_argument(std::string(name) + " must be a 1-D boolean array");
-  }
-  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
-  std::vector<std::uint8_t> out(static_cast<size_t>(a.shape(0)));
-  for (size_t i = 0; i < out.size(); ++i) out[i] = wide.data()[i] != 0 ? 1 : 0;
-  return out;
-}
-
 py::list loops_to_python(const std::vector<std::vector<int>>& loops) {
   py::list out;
   for (const auto& loop : loops) {
@@ -258,7 +246,7 @@ void bind_deformation_transfer(py::module_& m) {
       [](const py::handle& V, const py::handle& F, const py::handle& covered) {
         const VerticesView v = as_vertices(V, "V");
         const RowMatrixXi f = as_faces(F, "F");
-        const std::vector<std::uint8_t> mask = as_mask(covered, "covered");
+        const std::vector<std::uint8_t> mask = as_flag_vector(covered, "covered");
         py::gil_scoped_release release;
         return distance_to_covered(v.map, f, mask);
       },
@@ -268,7 +256,7 @@ void bind_deformation_transfer(py::module_& m) {
       [](const py::handle& V, const py::handle& F, const py::handle& covered, double band) {
         const VerticesView v = as_vertices(V, "V");
         const RowMatrixXi f = as_faces(F, "F");
-        const std::vector<std::uint8_t> mask = as_mask(covered, "covered");
+        const std::vector<std::uint8_t> mask = as_flag_vector(covered, "covered");
         py::gil_scoped_release release;
         return coverage_falloff(v.map, f, mask, band);
       },

@@ -114,4 +114,23 @@ py::array to_numpy_stack(Vertices&& V, Index count, Index n) {
   return py::array_t<double>({count, n, Index(3)}, owned->data(), free_when_done);
 }
 
+std::vector<std::uint8_t> as_flag_vector(const py::handle& obj, const char* name) {
+  py::array a = py::array::ensure(obj);
+  if (!a || a.ndim() != 1 || std::string("biu").find(a.dtype().kind()) == std::string::npos) {
+    throw std::invalid_argument(std::string(name) + " must be a 1-D bool array");
+  }
+  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
+  std::vector<std::uint8_t> out(static_cast<size_t>(a.shape(0)));
+  for (size_t i = 0; i < out.size(); ++i) {
+    const long long v = wide.data()[i];
+    if (v != 0 && v != 1) {
+      throw std::invalid_argument(std::string(name) + "[" + std::to_string(i) +
+                                  "] must be 0 or 1 (bool), got " + std::to_string(v));
+    }
+    out[i] = static_cast<std::uint8_t>(v);
+  }
+  return out;
+}
+
+
 }  // namespace blendcore::python

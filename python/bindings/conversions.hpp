@@ -6,6 +6,8 @@
 #include <pybind11/pybind11.h>
 
 #include <blendcore/types.hpp>
+#include <cstdint>
+#include <vector>
 
 namespace blendcore::python {
 
@@ -32,6 +34,10 @@ VerticesView as_vertex_stack(const py::handle& obj, const char* name, Index& cou
 /// Converts an integer array-like with ndim == 2 to int32 triangle indices. Raises
 /// ValueError naming `name` for a non-integer dtype or indices that do not fit in int32.
 RowMatrixXi as_faces(const py::handle& obj, const char* name);
+
+/// A 1-D bool (or 0/1 integer) array -> 0/1 bytes; ValueError naming `name` (and the entry)
+/// for another dtype, ndim or value.
+std::vector<std::uint8_t> as_flag_vector(const py::handle& obj, const char* name);
 
 /// Hands a result to NumPy without copying: (n, 3) float64.
 py::array to_numpy(Vertices&& V);

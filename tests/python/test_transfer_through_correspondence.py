@@ -248,6 +248,8 @@ def test_coverage_falloff_is_a_smooth_step_of_the_edge_distance(small_grid):
         bc.coverage_falloff(V, F, covered, 0.0)
     with pytest.raises(ValueError, match="covered"):
         bc.coverage_falloff(V, F, covered[:-1], 0.4)
+    with pytest.raises(ValueError, match=r"covered\[0\] must be 0 or 1"):
+        bc.coverage_falloff(V, F, np.full(len(V), 2), 0.4)
 
 
 def test_bad_correspondences_are_refused(rig, cropped):
