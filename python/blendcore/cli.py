@@ -1,4 +1,5 @@
-"""The ``blendcore`` command line: ``transfer``, ``correspond``, ``info``, ``preview`` and ``evaluate``.
+"""The ``blendcore`` command line: ``transfer``, ``correspond``, ``info``, ``preview`` and ``evaluate``
+(here), ``animate`` and ``markers`` (cli_animate.py).
 
 Exit codes: 0 success; 2 bad usage (argparse); 1 bad input, with one line on stderr naming
 the file and the problem (a Python traceback only with ``--debug``).
@@ -505,6 +506,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("args", nargs="*", metavar="ARG", help="arguments passed on to the script (put -- before "
                                                          "options meant for it, e.g. evaluate -- --quick)")
     p.set_defaults(run=_cmd_evaluate)
+
+    from .cli_animate import add_parsers as add_animation_parsers
+    add_animation_parsers(sub, formats)
     return parser
 
 
