@@ -64,6 +64,7 @@ add_library(blendcore
   cpp/src/geometry/rbf_warp.cpp
   cpp/src/geometry/boundary_loops.cpp
   cpp/src/geometry/contact_detection.cpp
+  cpp/src/geometry/contact_shapes.cpp
   cpp/src/geometry/coverage_falloff.cpp
   # methods/: the methods the paper compares with
   cpp/src/methods/deformation_system.cpp

@@ -8,6 +8,7 @@
 #include <blendcore/geometry/boundary_loops.hpp>
 #include <blendcore/methods/contact_aware_transfer.hpp>
 #include <blendcore/geometry/contact_detection.hpp>
+#include <blendcore/geometry/contact_shapes.hpp>
 #include <blendcore/geometry/coverage_falloff.hpp>
 #include <blendcore/methods/deformation_transfer.hpp>
 #include <blendcore/methods/delta_transfer.hpp>
@@ -292,6 +293,25 @@ void bind_deformation_transfer(py::module_& m) {
       },
       py::arg("neutral"), py::arg("F"), py::arg("blendshape"), py::arg("contact_distance") = 0.0,
       py::arg("min_separation") = 0.0, doc::find_contacts);
+  m.def(
+      "contact_pair_counts",
+      [](const py::handle& neutral, const py::handle& F, const py::handle& targets, double close, double apart,
+         int threads) {
+        const VerticesView n = as_vertices(neutral, "neutral");
+        const RowMatrixXi f = as_faces(F, "F");
+        Index count = 0;
+        const VerticesView t = as_vertex_stack(targets, "targets", count);
+        std::vector<Index> counts;
+        {
+          py::gil_scoped_release release;
+          counts = contact_pair_counts(n.map, f, t.map, count, close, apart, threads);
+        }
+        py::array_t<std::int64_t> out(static_cast<py::ssize_t>(counts.size()));
+        std::copy(counts.begin(), counts.end(), out.mutable_data());
+        return out;
+      },
+      py::arg("neutral"), py::arg("F"), py::arg("targets"), py::arg("close"), py::arg("apart"),
+      py::arg("threads") = 0, doc::contact_pair_counts);
   m.def(
       "contact_gaps",
       [](const py::handle& V, const py::handle& F, const py::handle& vertex,

@@ -97,6 +97,15 @@ blendshape brings within contact_distance although they are at least min_separat
 the neutral; triangles containing i are skipped, each vertex keeps its closest contact.
 0 selects the defaults 0.1 and 0.5 times the neutral's mean edge length.)";
 
+inline constexpr const char* contact_pair_counts =
+    R"(contact_pair_counts(neutral, F, targets, close, apart, threads=0) -> ndarray (k,) int64
+
+For every target (targets (k, n, 3), full positions): the vertex pairs i < j of one connected
+component of (neutral, F) that the target brings within `close` of each other although the
+neutral holds them at least `apart` apart -- the lids of a blink, the lips of mouthClose.
+Distances in the rig's units; 0 < close < apart. Exact and deterministic; targets counted in
+parallel (threads 0: all cores).)";
+
 inline constexpr const char* contact_gaps =
     R"(contact_gaps(V, F, vertex, face, barycentric) -> ndarray (k,)
 

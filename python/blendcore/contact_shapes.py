@@ -62,31 +62,13 @@ class ContactShapeReport:
     unit_guessed: bool
 
 
-def _components(vertex_count: int, F: np.ndarray) -> np.ndarray:
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
+def contact_pair_count(neutral: np.ndarray, target: np.ndarray, F: np.ndarray, close: float, apart: float) -> int:
+    """How many vertex pairs of one connected component of (neutral, F) ``target`` brings within
+    ``close`` that ``neutral`` holds at least ``apart`` apart (both (n, 3), same vertex order);
+    the core's :func:`blendcore.contact_pair_counts` for one target."""
+    from . import _core
 
-    if len(F) == 0:
-        return np.arange(vertex_count)
-    edges = np.concatenate([F[:, [0, 1]], F[:, [1, 2]]])
-    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(vertex_count,) * 2)
-    return connected_components(graph, directed=False)[1]
-
-
-def contact_pair_count(neutral: np.ndarray, target: np.ndarray, close: float, apart: float,
-                       component: Optional[np.ndarray] = None) -> int:
-    """How many vertex pairs ``target`` brings within ``close`` that ``neutral`` holds at least
-    ``apart`` apart (both (n, 3), same vertex order); with ``component`` (n,) only pairs of one
-    connected component count."""
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(target).query_pairs(close, output_type="ndarray")
-    if len(pairs) == 0:
-        return 0
-    separated = np.linalg.norm(neutral[pairs[:, 0]] - neutral[pairs[:, 1]], axis=1) >= apart
-    if component is not None:
-        separated &= component[pairs[:, 0]] == component[pairs[:, 1]]
-    return int(separated.sum())
+    return int(_core.contact_pair_counts(neutral, F, np.asarray(target)[None], close, apart)[0])
 
 
 def find_contact_shapes(neutral: np.ndarray, F: np.ndarray, targets: np.ndarray, names: Sequence[str],
@@ -119,13 +101,10 @@ def find_contact_shapes(neutral: np.ndarray, F: np.ndarray, targets: np.ndarray,
     if not (unit > 0 and math.isfinite(unit)):
         raise ValueError(f"unit_mm must be a positive number of millimetres per unit, got {unit_mm}")
     close, apart = close_mm / unit, apart_mm / unit
-    component = _components(len(V), F)
-    counts: Dict[str, int] = {}
-    for name, target in zip(names, T):
-        if not np.isfinite(target).all():
-            raise ValueError(f"targets[{name!r}] has non-finite coordinates")
-        c = contact_pair_count(V, target, close, apart, component)
-        if c:
-            counts[str(name)] = c
+    from . import _core
+
+    # The pair search is the core's (geometry/contact_shapes): exact, over every target in parallel.
+    pair_counts = _core.contact_pair_counts(V, F, T, close, apart)
+    counts: Dict[str, int] = {str(name): int(c) for name, c in zip(names, pair_counts) if c}
     chosen = [str(n) for n in names if counts.get(str(n), 0) >= min_pairs]
     return ContactShapeReport(chosen, counts, close, apart, unit, guessed)

@@ -10,6 +10,7 @@ set(BLENDCORE_CPP_TESTS
   transfer/test_gradient_operator
   transfer/test_structure_aware_transfer
   transfer/test_transfer_error
+  geometry/test_contact_shapes
   methods/test_expression_cloning
   methods/test_deformation_transfer
   methods/test_transfer_through_correspondence

@@ -1,10 +1,15 @@
-"""blendcore.contact_shapes: the targets that close lids or lips, found from the rig in any unit,
-checked against brute-force pair counts and on the ICT rig."""
+"""blendcore.contact_shapes (over the core's contact_pair_counts): the targets that close lids or
+lips, found from the rig in any unit, checked against brute-force pair counts, scipy's k-d tree
+and connected components, and on the ICT rig."""
 
 import numpy as np
 import pytest
 
 import blendcore as bc
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
 from blendcore.contact_shapes import contact_pair_count, find_contact_shapes, guess_unit_mm
 from conftest import FACE_VERTICES, SAMPLE, grid
 
@@ -21,18 +26,59 @@ def brute_force_count(neutral, target, close, apart, component=None):
     return int(hit.sum())
 
 
+def scipy_count(neutral, target, F, close, apart):
+    """The independent reference: scipy's k-d tree pairs, scipy's connected components."""
+    edges = np.concatenate([F[:, [0, 1]], F[:, [1, 2]]])
+    graph = sp.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(len(neutral),) * 2)
+    component = connected_components(graph, directed=False)[1]
+    pairs = cKDTree(target).query_pairs(close, output_type="ndarray")
+    if len(pairs) == 0:
+        return 0
+    keep = np.linalg.norm(neutral[pairs[:, 0]] - neutral[pairs[:, 1]], axis=1) >= apart
+    keep &= component[pairs[:, 0]] == component[pairs[:, 1]]
+    return int(keep.sum())
+
+
+def eye_region(rig):
+    """The vertices within 3 cm of the lid the blink closes most, and their triangles."""
+    blink = rig["eyeBlink_L"]
+    centre = rig.neutral[np.argmax(np.linalg.norm(blink - rig.neutral, axis=1))]
+    near = np.flatnonzero(np.linalg.norm(rig.neutral - centre, axis=1) < 3.0)
+    inside = np.isin(rig.triangles, near).all(axis=1)
+    renumber = np.full(rig.vertex_count, -1)
+    renumber[near] = np.arange(len(near))
+    return near, renumber[rig.triangles[inside]]
+
+
 def test_pair_count_matches_brute_force_on_the_eye_region():
     rig = bc.read_blendshapes(SAMPLE / "reference")
-    # the vertices around the left eye (within 3 cm of the lid pair the blink closes most)
-    blink = rig["eyeBlink_L"]
-    moved = np.linalg.norm(blink - rig.neutral, axis=1)
-    centre = rig.neutral[np.argmax(moved)]
-    near = np.flatnonzero(np.linalg.norm(rig.neutral - centre, axis=1) < 3.0)
+    near, F = eye_region(rig)
     assert 300 < len(near) < 3000
+    blink = rig["eyeBlink_L"]
+    _, component = connected_components(
+        sp.coo_matrix((np.ones(2 * len(F)), (np.r_[F[:, 0], F[:, 1]], np.r_[F[:, 1], F[:, 2]])),
+                      shape=(len(near),) * 2), directed=False)
     for close, apart in ((0.08, 0.6), (0.1, 0.2), (0.05, 0.3)):
-        want = brute_force_count(rig.neutral[near], blink[near], close, apart)
-        assert contact_pair_count(rig.neutral[near], blink[near], close, apart) == want
-    assert brute_force_count(rig.neutral[near], blink[near], 0.08, 0.6) >= 5
+        want = brute_force_count(rig.neutral[near], blink[near], close, apart, component)
+        assert contact_pair_count(rig.neutral[near], blink[near], F, close, apart) == want
+    assert brute_force_count(rig.neutral[near], blink[near], 0.08, 0.6, component) >= 5
+
+
+def test_pair_counts_match_scipy_on_every_ict_target(ict):
+    """All 53 targets of the whole head (56 components), at the default and at looser thresholds."""
+    for close, apart in ((0.08, 0.6), (0.2, 0.5)):
+        counts = bc.contact_pair_counts(ict.neutral, ict.F, ict.expressions, close, apart)
+        assert counts.dtype == np.int64 and counts.shape == (len(ict.expressions),)
+        want = [scipy_count(ict.neutral.astype(float), t.astype(float), ict.F, close, apart) for t in ict.expressions]
+        assert counts.tolist() == want
+        assert sum(c > 0 for c in want) >= 6  # the comparison is not between zeros
+
+
+def test_pair_counts_do_not_depend_on_threads(ict):
+    args = (ict.neutral, ict.F, ict.expressions, 0.2, 0.5)
+    one = bc.contact_pair_counts(*args, threads=1)
+    assert np.array_equal(one, bc.contact_pair_counts(*args, threads=2))
+    assert np.array_equal(one, bc.contact_pair_counts(*args, threads=7))
 
 
 def test_the_sample_rig():
@@ -74,14 +120,13 @@ def test_pairs_of_two_components_are_no_contact():
     neutral = np.concatenate([V, top])
     both_F = np.concatenate([F, F + len(V)])
     target = np.concatenate([V, V + [0.0, 0.0, 0.01]])   # the target presses them together
-    component = np.repeat([0, 1], len(V))
-    assert contact_pair_count(neutral, target, 0.1, 5.0) == len(V)
-    assert contact_pair_count(neutral, target, 0.1, 5.0, component) == 0
+    joined = np.concatenate([F, F + len(V), [[0, len(V), 1]]])  # a triangle joins the two plates
+    assert contact_pair_count(neutral, target, joined, 0.1, 5.0) == len(V)
+    assert contact_pair_count(neutral, target, both_F, 0.1, 5.0) == 0
     found = find_contact_shapes(neutral, both_F, target[None], ["press"], unit_mm=1.0, min_pairs=1)
     assert found.names == [] and found.pair_counts == {}
     # one folded surface: the same press is a contact
-    strip = np.concatenate([F, F + len(V), [[0, len(V), 1]]])  # a triangle joins the two plates
-    found = find_contact_shapes(neutral, strip, target[None], ["press"], unit_mm=1.0, min_pairs=1)
+    found = find_contact_shapes(neutral, joined, target[None], ["press"], unit_mm=1.0, min_pairs=1)
     assert found.names == ["press"] and found.pair_counts["press"] >= len(V) - 2
 
 
@@ -104,3 +149,16 @@ def test_bad_input():
     bad[1, 5, 0] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
         find_contact_shapes(rig.neutral, rig.triangles, bad, rig.names)
+    V, F = rig.neutral, rig.triangles
+    with pytest.raises(ValueError, match=r"targets\[1\] has non-finite"):
+        bc.contact_pair_counts(V, F, bad, 0.1, 0.5)
+    with pytest.raises(ValueError, match="targets"):
+        bc.contact_pair_counts(V, F, rig.targets[:, :10], 0.1, 0.5)
+    with pytest.raises(ValueError, match="close and apart"):
+        bc.contact_pair_counts(V, F, rig.targets, 0.5, 0.1)
+    with pytest.raises(ValueError, match="close and apart"):
+        bc.contact_pair_counts(V, F, rig.targets, 0.0, 0.1)
+    with pytest.raises(ValueError, match="too small"):
+        bc.contact_pair_counts(V, F, rig.targets, 1e-300, 0.1)
+    with pytest.raises(ValueError, match="F"):
+        bc.contact_pair_counts(V, F + len(V), rig.targets, 0.1, 0.5)

@@ -32,6 +32,7 @@
 #include "blendcore/geometry/boundary_loops.hpp"
 #include "blendcore/geometry/closest_point.hpp"
 #include "blendcore/geometry/contact_detection.hpp"
+#include "blendcore/geometry/contact_shapes.hpp"
 #include "blendcore/geometry/coverage_falloff.hpp"
 #include "blendcore/geometry/rbf_warp.hpp"
 
