@@ -18,26 +18,6 @@
 namespace blendcore::python {
 namespace {
 
-/// A 1-D integer array -> int indices (values checked against int's range here, against the
-/// mesh by the core).
-std::vector<int> as_int_vector(const py::handle& obj, const char* name) {
-  py::array a = py::array::ensure(obj);
-  if (!a || a.ndim() != 1 || std::string("iu").find(a.dtype().kind()) == std::string::npos) {
-    throw std::invalid_argument(std::string(name) + " must be a 1-D integer array");
-  }
-  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
-  std::vector<int> out(static_cast<size_t>(a.shape(0)));
-  for (size_t i = 0; i < out.size(); ++i) {
-    const long long v = wide.data()[i];
-    if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max()) {
-      throw std::invalid_argument(std::string(name) + "[" + std::to_string(i) + "] = " +
-                                  std::to_string(v) + " is out of range");
-    }
-    out[i] = static_cast<int>(v);
-  }
-  return out;
-}
-
 Vertices as_n_by_3(const py::handle& obj, const char* name) {
   const VerticesView v = as_vertices(obj, name);
   if (v.map.cols() != 3) {
@@ -78,12 +58,7 @@ Similarity as_similarity(double scale, const py::handle& rotation, const py::han
 
 std::vector<int> as_landmarks(const py::object& obj, const char* name) {
   if (obj.is_none()) return {};
-  py::array a = py::array::ensure(obj);
-  if (!a || a.ndim() != 1 || (a.size() > 0 && std::string("iu").find(a.dtype().kind()) == std::string::npos)) {
-    throw std::invalid_argument(std::string(name) + " must be a 1-D list of integer vertex indices");
-  }
-  if (a.size() == 0) return {};
-  return as_int_vector(a, name);
+  return as_index_vector(obj, name);
 }
 
 py::dict report_to_python(const FitReport& r) {
@@ -130,7 +105,7 @@ void bind_correspondence(py::module_& m) {
                       const py::handle& covered, double scale, const py::handle& rotation,
                       const py::handle& translation, const py::handle& fitted_reference,
                       const py::handle& reference_faces) {
-            std::vector<int> t = as_int_vector(reference_triangles, "reference_triangles");
+            std::vector<int> t = as_index_vector(reference_triangles, "reference_triangles");
             Vertices w = as_n_by_3(barycentric, "barycentric");
             std::vector<std::uint8_t> c = as_flag_vector(covered, "covered");
             Similarity s = as_similarity(scale, rotation, translation);

@@ -26,23 +26,6 @@
 namespace blendcore::python {
 namespace {
 
-std::vector<int> as_index_vector(const py::handle& obj, const char* name) {
-  py::array a = py::array::ensure(obj);
-  if (!a || a.ndim() != 1 || std::string("iu").find(a.dtype().kind()) == std::string::npos) {
-    throw std::invalid_argument(std::string(name) + " must be a 1-D integer array");
-  }
-  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
-  std::vector<int> out(static_cast<size_t>(a.shape(0)));
-  for (size_t i = 0; i < out.size(); ++i) {
-    const long long v = wide.data()[i];
-    if (v < 0 || v > std::numeric_limits<int>::max()) {
-      throw std::invalid_argument(std::string(name) + " has index " + std::to_string(v) +
-                                  " at position " + std::to_string(i) + ", which is out of range");
-    }
-    out[i] = static_cast<int>(v);
-  }
-  return out;
-}
 
 /// None or a blendcore.Correspondence (the C++ object); TypeError names the argument otherwise.
 const Correspondence* as_correspondence(const py::object& obj) {

@@ -20,25 +20,10 @@
 namespace blendcore::python {
 namespace {
 
-/// A 1-D integer array-like of vertex indices (landmarks); ValueError naming `name` otherwise.
+/// Landmark vertex indices as the core takes them (conversions' as_index_vector, widened).
 std::vector<Index> as_indices(const py::handle& obj, const char* name) {
-  py::array a = py::array::ensure(obj);
-  if (!a) {
-    throw std::invalid_argument(std::string(name) + " must be a 1-D array of vertex indices");
-  }
-  const char kind = a.dtype().kind();
-  if (kind != 'i' && kind != 'u') {
-    throw std::invalid_argument(std::string(name) + " must hold integer vertex indices, got dtype " +
-                                std::string(py::str(a.dtype())));
-  }
-  if (a.ndim() != 1) {
-    throw std::invalid_argument(std::string(name) + " must be a 1-D array of vertex indices, got " +
-                                std::to_string(a.ndim()) + " dimensions");
-  }
-  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
-  std::vector<Index> out(static_cast<size_t>(wide.size()));
-  for (size_t i = 0; i < out.size(); ++i) out[i] = static_cast<Index>(wide.data()[i]);
-  return out;
+  const std::vector<int> indices = as_index_vector(obj, name);
+  return std::vector<Index>(indices.begin(), indices.end());
 }
 
 }  // namespace

@@ -114,6 +114,31 @@ py::array to_numpy_stack(Vertices&& V, Index count, Index n) {
   return py::array_t<double>({count, n, Index(3)}, owned->data(), free_when_done);
 }
 
+std::vector<int> as_index_vector(const py::handle& obj, const char* name) {
+  py::array a = py::array::ensure(obj);
+  if (!a) throw std::invalid_argument(std::string(name) + " must be a 1-D array of integer indices");
+  if (a.ndim() == 1 && a.size() == 0) return {};
+  if (std::string("iu").find(a.dtype().kind()) == std::string::npos) {
+    throw std::invalid_argument(std::string(name) + " must be a 1-D array of integer indices, got dtype " +
+                                std::string(py::str(a.dtype())));
+  }
+  if (a.ndim() != 1) {
+    throw std::invalid_argument(std::string(name) + " must be a 1-D array of integer indices, got " +
+                                std::to_string(a.ndim()) + " dimensions");
+  }
+  auto wide = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(a);
+  std::vector<int> out(static_cast<size_t>(a.shape(0)));
+  for (size_t i = 0; i < out.size(); ++i) {
+    const long long v = wide.data()[i];
+    if (v < 0 || v > std::numeric_limits<int>::max()) {
+      throw std::invalid_argument(std::string(name) + "[" + std::to_string(i) + "] = " + std::to_string(v) +
+                                  " is out of range (indices are >= 0)");
+    }
+    out[i] = static_cast<int>(v);
+  }
+  return out;
+}
+
 std::vector<std::uint8_t> as_flag_vector(const py::handle& obj, const char* name) {
   py::array a = py::array::ensure(obj);
   if (!a || a.ndim() != 1 || std::string("biu").find(a.dtype().kind()) == std::string::npos) {

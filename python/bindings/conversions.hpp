@@ -35,6 +35,12 @@ VerticesView as_vertex_stack(const py::handle& obj, const char* name, Index& cou
 /// ValueError naming `name` for a non-integer dtype or indices that do not fit in int32.
 RowMatrixXi as_faces(const py::handle& obj, const char* name);
 
+/// A 1-D integer array of indices (vertices, triangles, landmarks, loops) -> int. An empty
+/// list of any dtype is empty; otherwise ValueError naming `name` for another dtype or ndim,
+/// and naming the entry for a negative index or one beyond int's range (the core checks the
+/// upper bound against its mesh).
+std::vector<int> as_index_vector(const py::handle& obj, const char* name);
+
 /// A 1-D bool (or 0/1 integer) array -> 0/1 bytes; ValueError naming `name` (and the entry)
 /// for another dtype, ndim or value.
 std::vector<std::uint8_t> as_flag_vector(const py::handle& obj, const char* name);

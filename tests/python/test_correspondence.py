@@ -290,8 +290,8 @@ def test_landmarks_are_soft_constraints(sources, reference, ict):
         ([0, 1, 2], [0, 5, 5], "reference_landmarks repeats vertex 5"),
         ([0, 1, -3], [0, 1, 2], "source_landmarks\\[2\\] = -3 is out of range"),
         ([0, 1, 2], None, "must be given together"),
-        ([[0, 1]], [[0, 1]], "source_landmarks must be a 1-D list"),
-        ([0.5, 1.0, 2.0], [0, 1, 2], "source_landmarks must be a 1-D list of integer"),
+        ([[0, 1]], [[0, 1]], "source_landmarks must be a 1-D array of integer indices"),
+        ([0.5, 1.0, 2.0], [0, 1, 2], "source_landmarks must be a 1-D array of integer indices, got dtype float64"),
     ],
 )
 def test_bad_landmarks_are_named(source_landmarks, reference_landmarks, message, sources, reference):

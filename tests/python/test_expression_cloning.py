@@ -292,7 +292,7 @@ def test_bad_input_raises_value_error_naming_the_argument(ict, face):
     bad = L.copy(); bad[7] = bad[2]
     with pytest.raises(ValueError, match="reference_landmarks has vertex"):
         make(reference_landmarks=bad)
-    with pytest.raises(ValueError, match="source_landmarks must hold integer vertex indices"):
+    with pytest.raises(ValueError, match="source_landmarks must be a 1-D array of integer indices, got dtype"):
         make(source_landmarks=L.astype(float))
     with pytest.raises(ValueError, match="reference_landmarks must be a 1-D array"):
         make(reference_landmarks=L.reshape(-1, 2))
