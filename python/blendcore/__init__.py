@@ -100,3 +100,15 @@ __all__ += [
 from .correspondence import Correspondence, fit_correspondence, load_correspondence
 
 __all__ += ["Correspondence", "fit_correspondence", "load_correspondence"]
+
+# Animation in files (issue 14): motion files in (Live Link Face / plain weight CSVs, Vicon /
+# OptiTrack / plain marker CSVs, C3D) and blendshape animation out (glTF weights, USD
+# SkelAnimation) through write_blendshapes(..., animation=); previews of an animation.
+from .animation.shape_animation import ShapeAnimation
+from .animation.weight_curves import WeightCurves, read_weight_curves
+from .animation.marker_takes import MarkerTake, read_markers
+from .formats.rig_io import read_animation
+from .preview import write_animation_preview
+
+__all__ += ["MarkerTake", "ShapeAnimation", "WeightCurves", "read_animation", "read_markers", "read_weight_curves",
+            "write_animation_preview"]

@@ -216,3 +216,111 @@ def render_fit_preview(path: PathLike, source: BlendshapeSet, correspondence, vi
     finally:
         plt.close(fig)
     return stats
+
+
+# --- animation --------------------------------------------------------------------------
+ANIMATION_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg", ".gif", ".mp4")
+
+
+def animation_frame_positions(rig: BlendshapeSet, animation, rows: Sequence[int]) -> np.ndarray:
+    """float64 ``(len(rows), n, 3)``: the rig's linear blend ``neutral + Σ_j w_j (target_j −
+    neutral)`` at the given rows (0-based frame rows) of ``animation`` (its names must be rig
+    shapes; inbetweens are not applied)."""
+    weights = animation.weights_for(rig.names)[list(rows)]
+    deltas = rig.deltas.reshape(len(rig), -1)
+    return (rig.neutral.reshape(1, -1) + weights @ deltas).reshape(len(rows), rig.vertex_count, 3)
+
+
+def write_animation_preview(rig: BlendshapeSet, animation, path: PathLike, frames: Optional[Sequence[int]] = None,
+                            view: str = "front", dpi: int = 90, count: int = 12) -> List[int]:
+    """Write a preview of ``animation`` (a :class:`~blendcore.animation.ShapeAnimation` of
+    ``rig``'s shapes) played on ``rig`` to ``path``, atomically, and return the frame numbers
+    shown. Headless (matplotlib's Agg backend), drawn with the same renderer as
+    :func:`render_preview`.
+
+    - ``.png``/``.jpg``/``.pdf``/``.svg``: a contact sheet of ``frames`` (frame numbers; default
+      ``count`` evenly spaced frames from the first to the last), 6 to a row, each titled with
+      its frame and time;
+    - ``.gif``: every frame of ``frames`` (default: every frame of the animation, at most 240
+      evenly spaced) at the animation's fps, through matplotlib's PillowWriter;
+    - ``.mp4``: the same through ffmpeg, only when matplotlib finds ffmpeg (otherwise a
+      ValueError naming ``.gif`` and ``.png`` as alternatives).
+
+    ValueError for a frame outside the animation, an animated name the rig lacks, or another
+    extension."""
+    try:
+        import matplotlib
+    except ImportError as err:
+        from .formats.usd import MissingExtraError
+        raise MissingExtraError("previews need matplotlib: pip install 'blendcore[preview]'") from err
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in ANIMATION_SUFFIXES:
+        raise RigFileError(path, f"unknown extension {suffix or '(none)'} for an animation preview (use .png for "
+                                 "a contact sheet, .gif or .mp4 for a movie)")
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    movie = suffix in (".gif", ".mp4")
+    if suffix == ".mp4":
+        from matplotlib import animation as mpl_animation
+        if not mpl_animation.writers.is_available("ffmpeg"):
+            raise ValueError(f"{path}: writing .mp4 needs ffmpeg, which is not installed; write .gif (Pillow) "
+                             "or a .png contact sheet instead")
+    if frames is None:
+        if movie:
+            shown = min(animation.frame_count, 240)
+        else:
+            shown = min(animation.frame_count, count)
+        rows = np.unique(np.round(np.linspace(0, animation.frame_count - 1, shown)).astype(int)).tolist()
+    else:
+        wanted = [int(f) for f in frames]
+        outside = [f for f in wanted if not animation.start_frame <= f <= animation.end_frame]
+        if outside or not wanted:
+            raise ValueError(f"frames must be frame numbers of the animation ({animation.start_frame} to "
+                             f"{animation.end_frame}), got {outside or 'none'}")
+        rows = [f - animation.start_frame for f in wanted]
+    positions = animation_frame_positions(rig, animation, rows)
+    tri = np.asarray(rig.triangles)
+    numbers = [animation.start_frame + r for r in rows]
+
+    def title(i: int) -> str:
+        return f"frame {numbers[i]}  ({numbers[i] / animation.fps:.2f} s)"
+
+    if not movie:
+        cols = min(6, len(rows))
+        lines = -(-len(rows) // cols)
+        fig = plt.figure(figsize=(2.3 * cols, 2.6 * lines), dpi=dpi)
+        for i in range(len(rows)):
+            _draw(fig.add_subplot(lines, cols, i + 1), positions[i], tri, view, title=title(i))
+        fig.tight_layout()
+        try:
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, format=suffix.lstrip(".").replace("jpg", "jpeg"))
+        finally:
+            plt.close(fig)
+        return numbers
+
+    from matplotlib import animation as mpl_animation
+
+    fig = plt.figure(figsize=(3.2, 3.6), dpi=dpi)
+    ax = fig.add_subplot(1, 1, 1)
+
+    def draw(i: int):
+        ax.clear()
+        _draw(ax, positions[i], tri, view, title=title(i))
+        return []
+
+    movie_fps = animation.fps * len(rows) / max(1, rows[-1] - rows[0] + 1) if len(rows) > 1 else animation.fps
+    player = mpl_animation.FuncAnimation(fig, draw, frames=len(rows), blit=False, repeat=False)
+    writer = (mpl_animation.PillowWriter(fps=movie_fps) if suffix == ".gif"
+              else mpl_animation.FFMpegWriter(fps=movie_fps))
+    try:
+        with atomic_path(path) as tmp:
+            player.save(str(tmp), writer=writer)
+    finally:
+        plt.close(fig)
+    return numbers

@@ -8,3 +8,9 @@ blendshape weights over time, and those weights written as animation (glTF, USD)
 - ``marker_takes`` — marker capture files (CSV, C3D) as ``(T, m, 3)`` positions.
 - ``shape_animation`` — :class:`ShapeAnimation`, weights over time, what the rig writers take.
 """
+
+# Motion files in, animation out (weight curves, marker takes, the ShapeAnimation the writers take).
+from .shape_animation import ShapeAnimation
+from .weight_curves import ARKIT_NAMES, ARKIT_TO_ICT, NameMatchReport, WeightCurves, WeightMatch, read_weight_curves
+from .marker_takes import MarkerGap, MarkerTake, read_markers
+from ._csv_table import MotionFileError

@@ -277,10 +277,17 @@ def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: s
 
 
 def gltf_bytes(rig: BlendshapeSet, binary: bool, sparse: Union[bool, str] = "auto",
-               source: Optional[Path] = None) -> bytes:
+               source: Optional[Path] = None, animation=None) -> bytes:
     """The bytes of a ``.glb`` (``binary=True``) or ``.gltf`` (buffer embedded as a base64 data
-    URI, so the rig is one self-contained file) holding ``rig``."""
+    URI, so the rig is one self-contained file) holding ``rig`` and, given a
+    :class:`~blendcore.animation.ShapeAnimation`, its weights animation
+    (:mod:`blendcore.formats.gltf_animation`)."""
     doc, blob = gltf_document(rig, sparse=sparse, source=source)
+    if animation is not None:
+        from .gltf_animation import add_weights_animation
+        blob = bytearray(blob)
+        add_weights_animation(doc, blob, rig.names, animation)
+        blob = bytes(blob)
     if binary:
         doc.set_binary_blob(blob)
         return b"".join(doc.save_to_bytes())
@@ -288,13 +295,15 @@ def gltf_bytes(rig: BlendshapeSet, binary: bool, sparse: Union[bool, str] = "aut
     return doc.gltf_to_json().encode("utf-8")
 
 
-def write_gltf(path: PathLike, rig: BlendshapeSet, sparse: Union[bool, str] = "auto") -> None:
-    """Write ``rig`` to ``path`` (``.glb`` binary or ``.gltf`` JSON, by extension) atomically."""
+def write_gltf(path: PathLike, rig: BlendshapeSet, sparse: Union[bool, str] = "auto", animation=None) -> None:
+    """Write ``rig`` to ``path`` (``.glb`` binary or ``.gltf`` JSON, by extension) atomically,
+    with the weights animation ``animation`` (a ShapeAnimation) when given."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".gltf", ".glb"):
         raise RigFileError(path, f"not a glTF file name (extension {suffix or 'none'}; use .gltf or .glb)")
-    write_bytes_atomic(path, gltf_bytes(rig, binary=suffix == ".glb", sparse=sparse, source=path))
+    write_bytes_atomic(path, gltf_bytes(rig, binary=suffix == ".glb", sparse=sparse, source=path,
+                                        animation=animation))
 
 # --- reading -----------------------------------------------------------------------------
 def _load_document(path: Path):

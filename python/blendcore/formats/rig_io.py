@@ -77,7 +77,8 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
 
 
 def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[PathLike] = None,
-                      sparse: Union[bool, str] = "auto", allow_outside_files: bool = False) -> None:
+                      sparse: Union[bool, str] = "auto", allow_outside_files: bool = False,
+                      animation=None) -> None:
     """Write ``rig`` to ``path`` in the format its extension names (a path without extension is
     an OBJ folder), atomically.
 
@@ -89,20 +90,26 @@ def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[Pat
             ``True`` or ``False``.
         allow_outside_files: OBJ folders: copy a template's ``.mtl`` and textures even when
             they lie outside the template's folder (left out with a warning by default).
+        animation: a :class:`blendcore.animation.ShapeAnimation` of the rig's shapes, written
+            as a glTF ``weights`` animation or a USD ``SkelAnimation`` (glTF and USD only; an
+            animated name the rig lacks is a ValueError, rig shapes it does not animate stay 0).
 
     A single mesh file (``.obj``, ``.ply`` …) can only hold a rig without targets.
     """
     path = Path(path)
     kind = rig_format(path, for_writing=True)
+    if animation is not None and kind not in ("gltf", "usd"):
+        what = "an OBJ folder" if kind == "obj-folder" else "a single mesh file"
+        raise RigFileError(path, f"{what} cannot hold animation; write .glb or .usda")
     if kind == "obj-folder":
         from .obj_folder import write_obj_folder
         write_obj_folder(path, rig, template=template, allow_outside_files=allow_outside_files)
     elif kind == "gltf":
         from .gltf import write_gltf
-        write_gltf(path, rig, sparse=sparse)
+        write_gltf(path, rig, sparse=sparse, animation=animation)
     elif kind == "usd":
         from .usd import write_usd
-        write_usd(path, rig)
+        write_usd(path, rig, animation=animation)
     else:
         if len(rig):
             raise RigFileError(path, f"a single mesh file cannot hold {len(rig)} blendshapes; "
@@ -115,3 +122,22 @@ def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[Pat
         else:
             from .. import _core
             _core.write_mesh(path, rig.neutral, rig.triangles)
+
+
+def read_animation(path: PathLike):
+    """The blendshape animation stored in a ``.gltf``/``.glb`` (the first ``weights``
+    animation) or ``.usd``/``.usda``/``.usdc`` file (the first ``SkelAnimation`` with
+    ``blendShapeWeights``) as a :class:`blendcore.animation.ShapeAnimation` with the file's
+    shape names. FileNotFoundError for a missing file; RigFileError for another format or a
+    file without such an animation."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file")
+    kind = rig_format(path)
+    if kind == "gltf":
+        from .gltf_animation import read_gltf_animation
+        return read_gltf_animation(path)
+    if kind == "usd":
+        from .usd_animation import read_usd_animation
+        return read_usd_animation(path)
+    raise RigFileError(path, "only glTF (.gltf/.glb) and USD (.usd/.usda/.usdc) files hold animation")

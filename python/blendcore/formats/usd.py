@@ -133,10 +133,12 @@ def _author_materials(stage, path: Path, rig: BlendshapeSet, mesh, Tf, Sdf, UsdG
     UsdGeom.Subset.SetFamilyType(mesh, "materialBind", family_type)
 
 
-def write_usd(path: PathLike, rig: BlendshapeSet) -> None:
+def write_usd(path: PathLike, rig: BlendshapeSet, animation=None) -> None:
     """Write ``rig`` as a UsdSkel rig to ``path`` (``.usda``, ``.usdc`` or ``.usd``), atomically
-    (see the module docstring for the layout). Raises MissingExtraError (an ImportError)
-    naming ``blendcore[usd]`` without usd-core."""
+    (see the module docstring for the layout), with the blend-shape animation ``animation``
+    (a ShapeAnimation: a Skeleton and a SkelAnimation, :mod:`blendcore.formats.usd_animation`)
+    when given. Raises MissingExtraError (an ImportError) naming ``blendcore[usd]`` without
+    usd-core."""
     Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     path = Path(path)
     if path.suffix.lower() not in (".usd", ".usda", ".usdc"):
@@ -196,6 +198,9 @@ def write_usd(path: PathLike, rig: BlendshapeSet) -> None:
         shape_paths.append(shape.GetPath())
     binding.CreateBlendShapeTargetsRel().SetTargets(shape_paths)
     _author_materials(stage, path, rig, mesh, Tf, Sdf, UsdGeom, Vt, set(shape_prims))
+    if animation is not None:
+        from .usd_animation import author_animation
+        author_animation(stage, mesh.GetPrim(), rig.names, animation)
     with atomic_path(path) as tmp:
         if not stage.GetRootLayer().Export(str(tmp)):
             raise RigFileError(path, "USD could not write the file")
