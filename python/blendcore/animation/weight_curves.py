@@ -433,6 +433,12 @@ def _read_live_link(path: Path, rows, clip: bool, fps: Optional[float]) -> Weigh
         frame_field[r] = f + (float("0." + match.group(5)) if match.group(5) else 0.0)
     # A take that crosses midnight keeps counting.
     seconds += 86400 * np.cumsum(np.concatenate([[0], np.diff(seconds) < -43200]))
+    order = seconds * 1000.0 + frame_field  # the frame field has at most 3 digits
+    back = np.flatnonzero(np.diff(order) <= 0)
+    if back.size:
+        r = int(back[0]) + 1
+        raise MotionFileError(path, f"timecode {texts[r][0]} does not come after {texts[r - 1][0]} on line "
+                                    f"{int(lines[r - 1])} (rows must go forward in time)", int(lines[r]), 1, header[0])
     if fps is None:
         largest = int(np.floor(frame_field.max()))
         rate = _timecode_rate(largest)
