@@ -378,8 +378,9 @@ def _read_optitrack(path: Path, rows, units: Optional[str]) -> MarkerTake:
             raise MotionFileError(path, f"no ',{needed.capitalize()},…' row above the 'Frame' line",
                                   rows[header_index][0])
     head_line, header = rows[header_index]
-    header = trim_trailing(header, 2)
     types, names_row = labelled["type"][1], labelled["name"][1]
+    # A quality column (Mean Marker Error …) has no axis label: the header is as wide as the Type row.
+    header = trim_trailing(header, len(types)) + [""] * max(0, len(types) - len(header))
     kinds = labelled.get("kind", (None, []))[1]
     groups: Dict[str, Dict[str, int]] = {}
     order: List[str] = []
@@ -460,7 +461,7 @@ def _read_c3d(path: Path, units: Optional[str], fps: Optional[float]) -> MarkerT
             rows = []
             for _, points, _ in reader.read_frames():
                 rows.append(np.array(points[:, :4], dtype=np.float64))
-    except (ValueError, KeyError, IndexError, AssertionError, EOFError, OSError, AttributeError) as err:
+    except Exception as err:  # the c3d package raises many kinds of errors for broken files
         raise MotionFileError(path, f"not a readable C3D file ({type(err).__name__}: {err})") from None
     if not rows:
         raise MotionFileError(path, "the C3D file has no frames")
