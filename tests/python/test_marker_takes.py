@@ -187,6 +187,8 @@ VICON_HEAD = "Trajectories\n100\n,,A,,,B,,\nFrame,Sub Frame,X,Y,Z,X,Y,Z\n,,mm,mm
      r"line 2, column 1 \(frame rate\): 'fast' is not a number"),
     ("Trajectories\n100\n,,A,,\nFrame,Sub Frame,X,Y,W\n,,mm,mm,mm\n1,0,1,2,3\n", r"line 4, column 3: expected X,Y,Z"),
     ("Trajectories\n100\n,,A,,\n", r"line 1: the Trajectories block is cut short"),
+    ("frame,a_x,a_y,a_z\n0,1,2,3\n1e300,1,2,3\n", r"line 3, column 1 \(frame\): frame 1e\+300 is beyond"),
+    (VICON_HEAD + "1,0,1,2,3,4,5,6\n100000,0,1,2,3,4,5,6\n", r"the frames run from 1 to 100000 \(100000 frames\) for 2"),
     ("Trajectories\n100\n,,A,,,A,,\nFrame,Sub Frame,X,Y,Z,X,Y,Z\n,,mm,mm,mm,mm,mm,mm\n1,0,1,2,3,4,5,6\n",
      r"marker names repeat: A"),
     ("Format Version,1.23,Export Frame Rate,120,Length Units,Meters\n,Type,Marker,Marker\n,Name,A,A\n"

@@ -85,3 +85,31 @@ def parse_float(path: PathLike, text: str, line: int, column: int, name: Optiona
     if value != value or value in (float("inf"), float("-inf")):
         raise MotionFileError(path, f"{text!r} is not a finite number", line, column, name)
     return value
+
+
+#: Frame numbers a motion file may use (|frame| <= this): far beyond any take (a 120 Hz take of a
+#: year is 3.8e9 frames at most), small enough to stay exact in int64 and float64.
+MAX_FRAME = 10**12
+
+
+def check_frame_numbers(path: PathLike, values, lines, column: int, name: Optional[str]) -> None:
+    """MotionFileError for the first frame number (or frame position) beyond :data:`MAX_FRAME`."""
+    import numpy as np
+
+    big = np.flatnonzero(~(np.abs(np.asarray(values, dtype=np.float64)) <= MAX_FRAME))
+    if big.size:
+        r = int(big[0])
+        raise MotionFileError(path, f"frame {float(values[r]):g} is beyond ±{MAX_FRAME:.0e}", int(lines[r]), column,
+                              name)
+
+
+def check_span(frames, rows: int, where: str) -> None:
+    """ValueError when filling the missing frames between the first and last of ``frames`` would
+    make a take more than 4 times (plus 1,000 frames) as long as the ``rows`` it was read from:
+    a jump like that is a broken frame column or two takes in one file, not dropped frames, and
+    filling it would take memory out of all proportion to the file."""
+    span = int(frames[-1]) - int(frames[0]) + 1
+    if span > 4 * rows + 1000:
+        raise ValueError(f"{where}: the frames run from {int(frames[0])} to {int(frames[-1])} ({span} frames) for "
+                         f"{rows} rows; a gap that long is not dropped frames (split the take, or check the frame "
+                         "column)")

@@ -42,7 +42,7 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ._csv_table import MotionFileError, parse_float, read_rows, trim_trailing
+from ._csv_table import MotionFileError, check_frame_numbers, check_span, parse_float, read_rows, trim_trailing
 
 PathLike = Union[str, Path]
 
@@ -263,6 +263,10 @@ def _assemble(path: Path, names: List[str], lines: np.ndarray, frames: np.ndarra
     if len(set(names)) != len(names):
         repeated = sorted({n for n in names if names.count(n) > 1})
         raise MotionFileError(path, f"marker names repeat: {', '.join(repeated)}")
+    try:
+        check_span(frames, len(frames), "the take")
+    except ValueError as err:
+        raise MotionFileError(path, str(err).split(": ", 1)[1]) from None
     full = np.full((int(frames[-1] - frames[0]) + 1, len(names), 3), np.nan)
     full[frames - frames[0]] = coords
     return MarkerTake(tuple(names), full, fps, mpu, int(frames[0]), fmt)
@@ -284,6 +288,7 @@ def _parse_points(path: Path, rows, start: int, stop: int, columns: List[Tuple[i
             raise MotionFileError(path, f"the row has {len(cells)} cells, the header has {len(header)} (a ragged "
                                         "row)", line)
         value = parse_float(path, cells[frame_column], line, frame_column + 1, header[frame_column] or "Frame")
+        check_frame_numbers(path, [value], [line], frame_column + 1, header[frame_column] or "Frame")
         if value != round(value):
             raise MotionFileError(path, f"frame {value:g} is not a whole number", line, frame_column + 1,
                                   header[frame_column] or "Frame")

@@ -51,7 +51,7 @@ from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ._csv_table import MotionFileError, parse_float, read_rows, trim_trailing
+from ._csv_table import MotionFileError, check_frame_numbers, check_span, parse_float, read_rows, trim_trailing
 from .shape_animation import ShapeAnimation
 
 PathLike = Union[str, Path]
@@ -256,6 +256,7 @@ class WeightCurves:
                              f"{' …' if len(self.names) > 10 else ''}; rig shapes {', '.join(rig_names[:10])}"
                              f"{' …' if len(rig_names) > 10 else ''}")
         sampled = np.stack(columns, axis=1)
+        check_span(self.frames, len(self.frames), "frames")
         every = np.arange(int(self.frames[0]), int(self.frames[-1]) + 1)
         report.filled_frames = int(len(every) - len(self.frames))
         if report.filled_frames:
@@ -367,6 +368,7 @@ def _read_plain(path: Path, rows, clip: bool, fps: Optional[float]) -> WeightCur
     lines, _, values = _data(path, rows, header, [0] + shape_columns)
     key, weights = values[:, 0], values[:, 1:]
     if header[0].lower() == "frame":
+        check_frame_numbers(path, key, lines, 1, header[0])
         bad = np.flatnonzero(key != np.round(key))
         if bad.size:
             raise MotionFileError(path, f"frame {key[bad[0]]:g} is not a whole number", int(lines[bad[0]]), 1,
@@ -385,6 +387,7 @@ def _read_plain(path: Path, rows, clip: bool, fps: Optional[float]) -> WeightCur
         else:
             rate = fps
         exact = key * rate
+        check_frame_numbers(path, exact, lines, 1, header[0])
         frames = np.round(exact).astype(np.int64)
         off = np.abs(exact - frames) > 0.25
         if off.any():
@@ -396,8 +399,16 @@ def _read_plain(path: Path, rows, clip: bool, fps: Optional[float]) -> WeightCur
             raise MotionFileError(path, f"time {key[r]:g} s falls on the same {rate:g} fps frame as the row before",
                                   int(lines[r]), 1, header[0])
     weights, clipped = _check_range(path, weights, lines, shape_columns, header, clip)
+    _check_span(path, frames)
     return WeightCurves([header[c] for c in shape_columns], weights, rate, frames, "plain-csv", clipped=clipped,
                         path=path)
+
+
+def _check_span(path: Path, frames: np.ndarray) -> None:
+    try:
+        check_span(frames, len(frames), "the take")
+    except ValueError as err:
+        raise MotionFileError(path, str(err).split(": ", 1)[1]) from None
 
 
 def _timecode_rate(max_frame_field: int) -> Optional[int]:
@@ -467,6 +478,7 @@ def _read_live_link(path: Path, rows, clip: bool, fps: Optional[float]) -> Weigh
         raise MotionFileError(path, f"the row falls on the same {tc_rate * per_frame:g} fps frame as the row before",
                               int(lines[r]), 1, header[0])
     weights, clipped = _check_range(path, weights, lines, shape_columns, header, clip)
+    _check_span(path, frames)
     extra = {name: np.stack([extra_values[c] for c in cols], axis=1) for name, cols in rotation_columns.items()}
     return WeightCurves([header[c] for c in shape_columns], weights, tc_rate * per_frame, frames, "live-link-face",
                         extra_columns=extra, clipped=clipped, start_timecode=texts[0][0], path=path)
