@@ -1,11 +1,13 @@
 """atheris fuzz targets for blendcore's pure-Python rig readers.
 
-    python fuzz/fuzz_python_readers.py obj|obj_folder|gltf|usd CORPUS_DIR [libFuzzer flags]
+    python fuzz/fuzz_python_readers.py obj|obj_folder|gltf|usd|weights|markers|animation CORPUS_DIR [libFuzzer flags]
 
 Each input is written to a private temporary folder and read back. The contract (as for the
 C++ readers): a result, FileNotFoundError, or ValueError (RigFileError is one) naming the
 problem; any other exception, a hang (-timeout) or memory beyond -rss_limit_mb is a finding.
 `usd` needs usd-core (the optional extra); without it the target says so and exits 0.
+`weights` and `markers` read motion files (weight-curve and marker CSVs), `animation` the
+weights animation of a glTF file (blendcore.animation, blendcore.formats.gltf_animation).
 """
 
 import os
@@ -16,7 +18,10 @@ from pathlib import Path
 import atheris
 
 with atheris.instrument_imports(include=["blendcore"]):
+    import blendcore.animation.marker_takes
+    import blendcore.animation.weight_curves
     import blendcore.formats.gltf
+    import blendcore.formats.gltf_animation
     import blendcore.formats.obj_folder
 
 import numpy as np
@@ -73,7 +78,42 @@ def one_usd(data: bytes):
         return
 
 
-TARGETS = {"obj": one_obj, "obj_folder": one_obj_folder, "gltf": one_gltf, "usd": one_usd}
+def one_weights(data: bytes):
+    path = WORK / "weights.csv"
+    path.write_bytes(data)
+    try:
+        curves = blendcore.animation.weight_curves.read_weight_curves(path, clip=bool(data[-1:] == b"\n"))
+        animation, _ = curves.match(curves.names, clip=True)
+    except (ValueError, FileNotFoundError):
+        return
+    assert np.isfinite(animation.weights).all() and animation.weights.min() >= 0 and animation.weights.max() <= 1
+
+
+def one_markers(data: bytes):
+    path = WORK / "markers.csv"
+    path.write_bytes(data)
+    try:
+        take = blendcore.animation.marker_takes.read_markers(path, units="mm" if data[:5].lower() == b"frame" else None)
+    except (ValueError, FileNotFoundError):
+        return
+    assert not np.isinf(take.positions).any(), "inf position returned"
+    take.missing_report()
+
+
+def one_animation(data: bytes):
+    path = WORK / ("animation.glb" if data[:4] == b"glTF" else "animation.gltf")
+    path.write_bytes(data)
+    try:
+        animation = blendcore.formats.gltf_animation.read_gltf_animation(path)
+    except (ValueError, FileNotFoundError):
+        return
+    finally:
+        path.unlink()
+    assert np.isfinite(animation.weights).all(), "non-finite weight returned"
+
+
+TARGETS = {"obj": one_obj, "obj_folder": one_obj_folder, "gltf": one_gltf, "usd": one_usd, "weights": one_weights,
+           "markers": one_markers, "animation": one_animation}
 
 
 def main():

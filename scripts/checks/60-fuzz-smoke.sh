@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Fuzz smoke run (issue 6), 60 seconds of fuzzing in all:
+# Fuzz smoke run (issue 6), about 70 seconds of fuzzing in all:
 #   * libFuzzer + ASan/UBSan on blendcore::read_mesh for each C++ reader (obj, ply, off, stl),
 #     12 s each, seeded from fuzz/corpus and the crash regressions in fuzz/regressions;
-#   * atheris on the pure-Python rig readers (OBJ file, OBJ folder, glTF; USD when usd-core is
-#     installed), 12 s in all.
+#   * atheris on the pure-Python readers (OBJ file, OBJ folder, glTF; USD when usd-core is
+#     installed; weight-curve and marker CSVs and glTF animation), 3 s each (21 s in all).
 # Any crash, sanitizer report, uncaught exception, hang (> 10 s per input) or memory beyond
 # 2 GiB fails the C++ part, and any finding in the Python part fails it too
 # (BLENDCORE_FUZZ_PYTHON=report only reports them; past findings: fuzz/regressions-python/).
@@ -69,20 +69,42 @@ if ! python -c "import blendcore.formats.gltf, blendcore.formats.obj_folder" 2> 
   echo "fuzz-smoke: the blendcore package with its rig readers is not importable; Python readers not fuzzed"
 elif python -c "import atheris" 2> /dev/null; then
   py_corpus="$build/corpus-python"
-  rm -rf "$py_corpus" && mkdir -p "$py_corpus/obj" "$py_corpus/gltf"
+  rm -rf "$py_corpus" && mkdir -p "$py_corpus/obj" "$py_corpus/gltf" "$py_corpus/weights" "$py_corpus/markers" \
+    "$py_corpus/animation"
   cp fuzz/corpus/obj/* "$py_corpus/obj/"
-  python - "$py_corpus/gltf" <<'PY'
+  python - "$py_corpus" <<'PY'
 import sys
 import numpy as np
+from blendcore.animation import ShapeAnimation
 from blendcore.formats.gltf import write_gltf
 from blendcore.rig import BlendshapeSet
+corpus = sys.argv[1]
 V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.5]], float)
 rig = BlendshapeSet(V, [3, 3], [0, 1, 2, 1, 3, 2], ["a"], (V + 0.1)[None])
-write_gltf(f"{sys.argv[1]}/seed.gltf", rig)
-write_gltf(f"{sys.argv[1]}/seed.glb", rig)
+write_gltf(f"{corpus}/gltf/seed.gltf", rig)
+write_gltf(f"{corpus}/gltf/seed.glb", rig)
+animation = ShapeAnimation([[0.0], [0.5], [1.0]], ["a"], 30, start_frame=2)
+write_gltf(f"{corpus}/animation/seed.gltf", rig, animation=animation)
+write_gltf(f"{corpus}/animation/seed.glb", rig, animation=animation)
+seeds = {
+    "weights/plain.csv": "frame,jawOpen,eyeBlink_L\n0,0.5,0.1\n1,0.6,0.2\n3,0.1,0\n",
+    "weights/timed.csv": "time,jawOpen\n0.0,0.1\n0.0333333,0.2\n0.0666667,0.3\n",
+    "weights/live_link.csv": "Timecode,BlendShapeCount,EyeBlinkLeft,JawOpen,HeadYaw,HeadPitch,HeadRoll\n"
+                             "12:00:00:58.500,61,0.1,0.2,0.1,0.2,0.3\n12:00:00:59.000,61,0.1,0.2,0.1,0.2,0.3\n"
+                             "12:00:01:00.000,61,0.1,0.2,0.1,0.2,0.3\n",
+    "markers/vicon.csv": "Trajectories\n100\n,,A,,,B,,\nFrame,Sub Frame,X,Y,Z,X,Y,Z\n,,mm,mm,mm,mm,mm,mm\n"
+                         "1,0,1,2,3,4,5,6\n2,0,,,,4,5,6\n",
+    "markers/optitrack.csv": "Format Version,1.23,Export Frame Rate,120,Length Units,Meters\n\n,Type,Marker,Marker,Marker\n"
+                             ",Name,A,A,A\n,ID,1,1,1\n,,Position,Position,Position\nFrame,Time (Seconds),X,Y,Z\n"
+                             "0,0,1,2,3\n1,0.1,1,2,3\n",
+    "markers/plain.csv": "frame,a_x,a_y,a_z\n0,1,2,3\n1,,,\n",
+}
+for name, text in seeds.items():
+    with open(f"{corpus}/{name}", "w") as f:
+        f.write(text)
 PY
   py_status=0
-  for target in obj:obj obj_folder:obj gltf:gltf usd:gltf; do
+  for target in obj:obj obj_folder:obj gltf:gltf usd:gltf weights:weights markers:markers animation:animation; do
     name=${target%%:*}
     log="$build/fuzz-python-$name.log"
     if python fuzz/fuzz_python_readers.py "$name" "$py_corpus/${target#*:}" -max_total_time=3 \

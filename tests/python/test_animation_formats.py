@@ -196,3 +196,28 @@ def test_read_animation_errors(tmp_path):
     (tmp_path / "mesh.obj").write_text("v 0 0 0\n")
     with pytest.raises(RigFileError, match="only glTF .* and USD .* files hold animation"):
         bc.read_animation(tmp_path / "mesh.obj")
+
+
+def test_broken_gltf_animation_is_a_clear_error(tmp_path, rig, animation):
+    """Key times that do not increase (all 0, the case the fuzzer found: a division by zero),
+    a recorded rate that is not a number > 0, and a sampler that names no accessor."""
+    path = tmp_path / "rig.gltf"
+    bc.write_blendshapes(path, rig, animation=animation)
+    doc = pygltflib.GLTF2().load(str(path))
+    doc.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)
+    sampler = doc.animations[0].samplers[0]
+    times = doc.accessors[sampler.input]
+    view = doc.bufferViews[times.bufferView]
+    blob = bytearray(doc.binary_blob())
+    blob[view.byteOffset:view.byteOffset + view.byteLength] = bytes(view.byteLength)
+    doc.set_binary_blob(bytes(blob))
+    doc.animations[0].extras = {"blendcoreFps": True, "blendcoreStartFrame": "12"}
+    doc.convert_buffers(pygltflib.BufferFormat.DATAURI)
+    broken = tmp_path / "broken.gltf"
+    doc.save(str(broken))
+    with pytest.raises(RigFileError, match="broken.gltf: the weight keys' times must be finite and strictly increasing"):
+        bc.read_animation(broken)
+    doc.animations[0].samplers[0].input = 999
+    doc.save(str(broken))
+    with pytest.raises(RigFileError, match="broken.gltf: accessor 999 does not exist"):
+        bc.read_animation(broken)

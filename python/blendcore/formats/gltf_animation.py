@@ -96,10 +96,14 @@ def read_gltf_animation(path: PathLike, animation: Union[None, int, str] = None)
         candidates = [animations[animation]]
     else:
         candidates = animations
-    for anim in candidates:
-        for channel in anim.channels or []:
-            if channel.target is not None and channel.target.path == "weights":
-                return _channel_animation(path, doc, _Reader(path, doc), anim, channel)
+    try:
+        for anim in candidates:
+            for channel in anim.channels or []:
+                if channel.target is not None and channel.target.path == "weights":
+                    return _channel_animation(path, doc, _Reader(path, doc), anim, channel)
+    except (TypeError, AttributeError, KeyError, IndexError, OverflowError) as err:
+        # pygltflib checks no types: a structure that is not glTF's surfaces here
+        raise RigFileError(path, f"malformed glTF animation ({type(err).__name__}: {err})") from None
     raise RigFileError(path, "the file has no animation of morph-target weights")
 
 
@@ -122,15 +126,25 @@ def _channel_animation(path: Path, doc: Any, reader: Any, anim: Any, channel: An
     names = list(extras.get("targetNames") or [])
     if len(names) != target_count:
         names = [f"target_{i}" for i in range(target_count)]
+    if times.size == 0 or not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
+        raise RigFileError(path, "the weight keys' times must be finite and strictly increasing")
+    if not np.isfinite(values).all():
+        raise RigFileError(path, "the weight keys hold NaN or inf")
     info = anim.extras if isinstance(anim.extras, dict) else {}
-    fps: Optional[float] = info.get(FPS_KEY) if isinstance(info.get(FPS_KEY), (int, float)) else None
-    start = info.get(START_FRAME_KEY) if isinstance(info.get(START_FRAME_KEY), int) else None
+    recorded, start = info.get(FPS_KEY), info.get(START_FRAME_KEY)
+    fps: Optional[float] = None
+    if isinstance(recorded, (int, float)) and not isinstance(recorded, bool) and np.isfinite(recorded) and recorded > 0:
+        fps = float(recorded)
+    if isinstance(start, bool) or not isinstance(start, int) or abs(start) > 10**12:
+        start = None
     if fps is None:
         if times.size < 2:
             raise RigFileError(path, "one key gives no frame rate (and the file does not record one)")
         fps = 1.0 / float(np.median(np.diff(times)))
     frames = times * fps
     if start is None:
+        if not abs(float(frames[0])) <= 10**12:
+            raise RigFileError(path, "the first weight key lies beyond any frame number")
         start = int(round(float(frames[0])))
     expected = start + np.arange(times.size)
     tolerance = 1e-3 + 2 * float(np.spacing(np.float32(np.abs(times).max()))) * fps  # float32 key times
