@@ -310,7 +310,8 @@ def _read_vicon(path: Path, rows, units: Optional[str]) -> MarkerTake:
     if index + 4 >= len(rows):
         raise MotionFileError(path, "the Trajectories block is cut short (it needs a frame-rate line, a marker-name "
                                     "line, a Frame/Sub Frame line, a units line and data)", rows[index][0])
-    (rate_line, rate_cells), (name_line, name_cells), (head_line, header), (unit_line, unit_cells) = rows[index + 1:index + 5]
+    block = rows[index + 1:index + 5]
+    (rate_line, rate_cells), (name_line, name_cells), (head_line, header), (unit_line, unit_cells) = block
     rate = parse_float(path, rate_cells[0], rate_line, 1, "frame rate")
     if rate <= 0:
         raise MotionFileError(path, f"frame rate {rate:g} is not positive", rate_line, 1, "frame rate")

@@ -393,7 +393,8 @@ def _read_plain(path: Path, rows, clip: bool, fps: Optional[float]) -> WeightCur
         if off.any():
             r = int(np.flatnonzero(off)[0])
             raise MotionFileError(path, f"time {key[r]:g} s is {exact[r] - frames[r]:+.2f} frames off the "
-                                        f"{rate:g} fps grid (pass fps= for the take's rate)", int(lines[r]), 1, header[0])
+                                        f"{rate:g} fps grid (pass fps= for the take's rate)", int(lines[r]), 1,
+                                  header[0])
         if np.any(np.diff(frames) <= 0):
             r = int(np.flatnonzero(np.diff(frames) <= 0)[0]) + 1
             raise MotionFileError(path, f"time {key[r]:g} s falls on the same {rate:g} fps frame as the row before",

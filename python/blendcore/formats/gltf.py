@@ -41,12 +41,15 @@ import urllib.parse
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any, Dict, List, Optional, TYPE_CHECKING, Tuple, Union
 
 import numpy as np
 
 from .._atomic import write_bytes_atomic
 from ..rig import BlendshapeSet, Material, RigFileError, RigFormatWarning, fan_triangles, polygons_from_fan
+
+if TYPE_CHECKING:
+    from ..animation.shape_animation import ShapeAnimation
 
 PathLike = Union[str, Path]
 
@@ -277,7 +280,7 @@ def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: s
 
 
 def gltf_bytes(rig: BlendshapeSet, binary: bool, sparse: Union[bool, str] = "auto",
-               source: Optional[Path] = None, animation=None) -> bytes:
+               source: Optional[Path] = None, animation: Optional["ShapeAnimation"] = None) -> bytes:
     """The bytes of a ``.glb`` (``binary=True``) or ``.gltf`` (buffer embedded as a base64 data
     URI, so the rig is one self-contained file) holding ``rig`` and, given a
     :class:`~blendcore.animation.ShapeAnimation`, its weights animation
@@ -295,7 +298,8 @@ def gltf_bytes(rig: BlendshapeSet, binary: bool, sparse: Union[bool, str] = "aut
     return doc.gltf_to_json().encode("utf-8")
 
 
-def write_gltf(path: PathLike, rig: BlendshapeSet, sparse: Union[bool, str] = "auto", animation=None) -> None:
+def write_gltf(path: PathLike, rig: BlendshapeSet, sparse: Union[bool, str] = "auto",
+               animation: Optional["ShapeAnimation"] = None) -> None:
     """Write ``rig`` to ``path`` (``.glb`` binary or ``.gltf`` JSON, by extension) atomically,
     with the weights animation ``animation`` (a ShapeAnimation) when given."""
     path = Path(path)

@@ -6,9 +6,12 @@ keeps its polygons; ``.ply``/``.off``/``.stl`` through the core's OpenMesh reade
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional, Sequence, Union
+from typing import Optional, Sequence, TYPE_CHECKING, Union
 
 from ..rig import BlendshapeSet, RigFileError
+
+if TYPE_CHECKING:
+    from ..animation.shape_animation import ShapeAnimation
 
 PathLike = Union[str, Path]
 
@@ -78,7 +81,7 @@ def read_blendshapes(path: PathLike, neutral: Optional[str] = None,
 
 def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[PathLike] = None,
                       sparse: Union[bool, str] = "auto", allow_outside_files: bool = False,
-                      animation=None) -> None:
+                      animation: Optional["ShapeAnimation"] = None) -> None:
     """Write ``rig`` to ``path`` in the format its extension names (a path without extension is
     an OBJ folder), atomically.
 
@@ -124,7 +127,7 @@ def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[Pat
             _core.write_mesh(path, rig.neutral, rig.triangles)
 
 
-def read_animation(path: PathLike):
+def read_animation(path: PathLike) -> "ShapeAnimation":
     """The blendshape animation stored in a ``.gltf``/``.glb`` (the first ``weights``
     animation) or ``.usd``/``.usda``/``.usdc`` file (the first ``SkelAnimation`` with
     ``blendShapeWeights``) as a :class:`blendcore.animation.ShapeAnimation` with the file's

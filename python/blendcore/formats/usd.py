@@ -33,12 +33,15 @@ from __future__ import annotations
 import os
 import warnings
 from pathlib import Path
-from typing import Dict, List, Optional, Union
+from typing import Dict, List, Optional, TYPE_CHECKING, Union
 
 import numpy as np
 
 from .._atomic import atomic_path
 from ..rig import BlendshapeSet, Inbetween, Material, RigFileError, RigFormatWarning
+
+if TYPE_CHECKING:
+    from ..animation.shape_animation import ShapeAnimation
 
 PathLike = Union[str, Path]
 USD_EXTRA_HINT = "USD support needs the optional extra: pip install 'blendcore[usd]' (it installs usd-core)"
@@ -133,7 +136,7 @@ def _author_materials(stage, path: Path, rig: BlendshapeSet, mesh, Tf, Sdf, UsdG
     UsdGeom.Subset.SetFamilyType(mesh, "materialBind", family_type)
 
 
-def write_usd(path: PathLike, rig: BlendshapeSet, animation=None) -> None:
+def write_usd(path: PathLike, rig: BlendshapeSet, animation: Optional["ShapeAnimation"] = None) -> None:
     """Write ``rig`` as a UsdSkel rig to ``path`` (``.usda``, ``.usdc`` or ``.usd``), atomically
     (see the module docstring for the layout), with the blend-shape animation ``animation``
     (a ShapeAnimation: a Skeleton and a SkelAnimation, :mod:`blendcore.formats.usd_animation`)
