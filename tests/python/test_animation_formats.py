@@ -221,3 +221,19 @@ def test_broken_gltf_animation_is_a_clear_error(tmp_path, rig, animation):
     doc.save(str(broken))
     with pytest.raises(RigFileError, match="broken.gltf: accessor 999 does not exist"):
         bc.read_animation(broken)
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".usda"])
+def test_awkward_shape_names_round_trip(tmp_path, rig, suffix):
+    """USD prim names are made valid identifiers, but UsdSkel matches animation to blend shapes
+    by the names in skel:blendShapes: the rig's own names, kept as they are."""
+    names = ["jaw open.v2", "1st-blink", "eyeBlink_R", "mouthClose", "smile:L"]
+    odd = rig.with_targets(names, rig.targets)
+    animation = ShapeAnimation(np.linspace(0, 1, 10)[:, None] * np.ones((1, 2)), ["smile:L", "jaw open.v2"], 60)
+    path = tmp_path / f"odd{suffix}"
+    bc.write_blendshapes(path, odd, animation=animation)
+    if suffix == ".usda":
+        assert validation_errors(path) == []
+    back = bc.read_animation(path)
+    assert back.names == tuple(names) and back.fps == 60
+    np.testing.assert_allclose(back.weights, animation.weights_for(names), atol=1e-7)
