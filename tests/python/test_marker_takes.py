@@ -3,6 +3,7 @@ exports written here in their layouts, plain CSVs, C3D files written by the `c3d
 writer, positions against the arrays they were written from (markers on the ICT face, mm), the
 missing-marker runs per marker, and every bad input as one error naming file, line and column."""
 
+import sys
 import warnings
 
 import numpy as np
@@ -208,3 +209,11 @@ def test_bad_marker_files(tmp_path, text, message):
 
 def test_exported_from_the_package_root():
     assert bc.read_markers is read_markers and bc.MarkerTake is MarkerTake
+
+
+def test_c3d_without_the_extra_names_it(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "c3d", None)  # as if the c3d package were not installed
+    path = tmp_path / "take.c3d"
+    path.write_bytes(b"\x02\x50" + b"\x00" * 510)
+    with pytest.raises(ImportError, match=r"pip install 'blendcore\[mocap\]'"):
+        read_markers(path)
