@@ -207,6 +207,8 @@ def test_values_outside_0_1(tmp_path):
     ("time,jawOpen\n0.5,0.1\n0.4,0.1\n", r"line 3, column 1: time 0.4 does not come after 0.5"),
     ("frame,jawOpen\n0,0.1\n9e93,0.2\n", r"line 3, column 1 \(frame\): frame 9e\+93 is beyond"),
     ("frame,jawOpen\n0,0.1\n1,0.2\n5000,0.2\n", r"the frames run from 0 to 5000 \(5001 frames\) for 3 rows"),
+    ("Timecode,BlendShapeCount,JawOpen\n01:00:00:00.000,61,0.1\n01:00:00:00.010,61,0.1\n01:00:01:00.000,61,0.1\n"
+     "01:00:01:00.010,61,0.1\n", r"the rows are 0.01 timecode frames apart \(median\); a take has at most 8 rows"),
     ("Timecode,BlendShapeCount,JawOpen\n01:00:00:00,61,0.1\n01:00:01:00,61,0.1\n23:00:00:00,61,0.2\n",
      r"for 3 rows; a gap that long is not dropped frames"),
     ("Timecode,BlendShapeCount,JawOpen\n12:00:00:01,61,0.1\nnoon,61,0.2\n",

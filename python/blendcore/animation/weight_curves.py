@@ -11,7 +11,7 @@ The timecode is ``HH:MM:SS:FF.sub``: ``FF`` counts frames within the second and 
 fraction of a frame. The timecode's rate is found from where ``FF`` wraps (the largest ``FF``
 seen, rounded up to the nearest of 24, 25, 30, 48, 50, 60, 100, 120) or given as ``fps=``; the
 take's rate is that rate times the whole number of rows per timecode frame (the app records
-60 Hz rows on a 30 fps timecode as frames ``…:10.000``, ``…:10.500``). Frames count from the
+60 Hz rows on a 30 fps timecode as frames ``…:10.000``, ``…:10.500``; at most 8 rows a frame). Frames count from the
 first row (frame 0); its timecode is kept in ``start_timecode``. A take that crosses midnight
 keeps counting. ``BlendShapeCount`` is checked to be a number and left out; the nine head and
 eye rotation columns are kept in ``extra_columns`` as ``head_rotation``, ``left_eye_rotation``
@@ -100,6 +100,10 @@ LIVE_LINK_ROTATIONS: Dict[str, Tuple[str, str, str]] = {
 }
 #: Timecode rates the frame field's wrap is rounded up to.
 TIMECODE_RATES = (24, 25, 30, 48, 50, 60, 100, 120)
+#: At most this many rows per timecode frame: ARKit tracks at up to 60 Hz and timecode runs at
+#: 24 fps or more (2.5 rows a frame); 8 leaves room for 120 Hz capture on a 24 fps timecode
+#: (5) and refuses subframe noise read as a rate of thousands of frames per second.
+MAX_ROWS_PER_TIMECODE_FRAME = 8
 _TIMECODE = re.compile(r"^(\d{1,2}):(\d{2}):(\d{2})[:;](\d{1,3})(?:\.(\d+))?$")
 
 
@@ -472,6 +476,10 @@ def _read_live_link(path: Path, rows, clip: bool, fps: Optional[float]) -> Weigh
     _increasing(path, tc_frames, lines, "timecode frame")
     # Rows per timecode frame: a whole number, from the median step (60 Hz rows on 30 fps: 2).
     per_frame = max(1, int(round(1.0 / float(np.median(np.diff(tc_frames)))))) if len(tc_frames) > 1 else 1
+    if per_frame > MAX_ROWS_PER_TIMECODE_FRAME:
+        raise MotionFileError(path, f"the rows are {1 / per_frame:.3g} timecode frames apart (median); a take has at "
+                                    f"most {MAX_ROWS_PER_TIMECODE_FRAME} rows per timecode frame (pass fps= for the "
+                                    "timecode's rate)")
     exact = tc_frames * per_frame
     frames = np.round(exact).astype(np.int64)
     if np.any(np.diff(frames) <= 0):
