@@ -237,3 +237,33 @@ def test_awkward_shape_names_round_trip(tmp_path, rig, suffix):
     back = bc.read_animation(path)
     assert back.names == tuple(names) and back.fps == 60
     np.testing.assert_allclose(back.weights, animation.weights_for(names), atol=1e-7)
+
+
+def test_live_link_take_onto_the_ict_face_end_to_end(tmp_path, ict):
+    """A Live Link Face take (ARKit names) matched to the ICT face region's 53 expressions
+    (ICT names), written as .glb and .usdc and read back: every ICT shape carries its ARKit
+    curve (browInnerUp and cheekPuff on both sides), tongueOut is reported, not written."""
+    from conftest import FACE_POLYGONS, FACE_VERTICES
+    from test_weight_curves import LIVE_LINK_HEADER, live_link_rows
+
+    polygons = ict.polygons[:FACE_POLYGONS]
+    counts = np.where(polygons[:, 3] >= 0, 4, 3)
+    indices = np.concatenate([p[:c] for p, c in zip(polygons, counts)])
+    face = bc.BlendshapeSet(ict.neutral[:FACE_VERTICES], counts, indices, ict.expression_names,
+                            ict.expressions[:, :FACE_VERTICES])
+    rng = np.random.default_rng(3)
+    weights, rotations = rng.uniform(0, 1, (90, 52)), rng.uniform(-0.3, 0.3, (90, 9))
+    take = tmp_path / "take.csv"
+    take.write_text(live_link_rows(weights, rotations, rate=30))
+    animation, report = bc.read_weight_curves(take).match(face.names)
+    assert report.unmatched_curves == ["TongueOut"] and not report.unanimated_shapes
+    column = {n.lower(): i for i, n in enumerate(LIVE_LINK_HEADER[2:54])}
+    for suffix in (".glb", ".usdc"):
+        path = tmp_path / f"face{suffix}"
+        bc.write_blendshapes(path, face, animation=animation)
+        back = bc.read_animation(path)
+        assert back.names == tuple(face.names) and back.fps == 30 and back.frame_count == 90
+        for name in ("eyeBlink_L", "browInnerUp_R", "cheekPuff_L", "jawOpen", "mouthRight", "noseSneer_R"):
+            arkit = {"eyeBlink_L": "eyeblinkleft", "browInnerUp_R": "browinnerup", "cheekPuff_L": "cheekpuff",
+                     "jawOpen": "jawopen", "mouthRight": "mouthright", "noseSneer_R": "nosesneerright"}[name]
+            np.testing.assert_allclose(back.curve(name), np.round(weights[:, column[arkit]], 6), atol=1e-6)
