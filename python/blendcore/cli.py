@@ -346,6 +346,8 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     rig = read_blendshapes(args.rig, neutral=args.neutral)
     if args.correspondence is not None:
         return _preview_fit(args, rig)
+    if args.animation is not None:
+        return _preview_animation(args, rig)
     other = read_blendshapes(args.compare) if args.compare is not None else None
     if other is not None and other.vertex_count != rig.vertex_count:
         raise CliError(f"{args.compare}: has {other.vertex_count} vertices, {args.rig} has {rig.vertex_count} "
@@ -353,6 +355,32 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     shown = render_preview(args.output, rig, other, shapes=args.shapes, max_shapes=args.max_shapes, view=args.view,
                            displacement=args.displacement, labels=(Path(args.rig).name, Path(args.compare).name if args.compare else ""))
     print(f"wrote {args.output} ({', '.join(shown)})")
+    return EXIT_OK
+
+
+def _preview_animation(args: argparse.Namespace, rig) -> int:
+    """preview --animation FILE: the animation of FILE (a .glb/.usda written by `blendcore
+    animate`, or a weight CSV, matched to RIG's shapes by name) played on RIG."""
+    from .formats.rig_io import read_animation
+    from .preview import write_animation_preview
+
+    if args.compare is not None:
+        raise CliError("--animation and --compare show different things; give one")
+    if args.animation.suffix.lower() == ".csv":
+        from .animation import read_weight_curves
+        animation, report = read_weight_curves(args.animation).match(rig.names)
+        notes = report.lines()
+    else:
+        animation = read_animation(args.animation)
+        missing = [n for n in animation.names if n not in rig.names]
+        if missing:
+            raise CliError(f"{args.animation}: animates {', '.join(missing[:6])}, which {args.rig} does not have")
+        notes = []
+    shown = write_animation_preview(rig, animation, args.output, view=args.view)
+    print(f"wrote {args.output} ({len(shown)} frames of {animation.frame_count} at {animation.fps:g} fps: "
+          f"{shown[0]}..{shown[-1]})")
+    for line in notes:
+        print(f"  {line}")
     return EXIT_OK
 
 
@@ -488,7 +516,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--correspondence", type=Path, metavar="CORR.npz",
                    help="show this correspondence's fitted reference over RIG_OR_MESH (the source it was "
                         "fitted to), coloured by its distance to the source surface")
-    p.add_argument("-o", "--output", type=Path, required=True, help="image to write (.png, .jpg, .pdf, .svg)")
+    p.add_argument("--animation", type=Path, metavar="FILE",
+                   help="show an animation played on RIG_OR_MESH: a .glb/.usda written by `blendcore animate`, "
+                        "or a weight CSV; a contact sheet of frames (.png), or every frame (.gif; .mp4 with ffmpeg)")
+    p.add_argument("-o", "--output", type=Path, required=True,
+                   help="image to write (.png, .jpg, .pdf, .svg; with --animation also .gif, .mp4)")
     p.add_argument("--displacement", action="store_true",
                    help="with --compare: map the difference of the displacements from each rig's own neutral "
                         "(for a transferred rig against its reference) instead of the distance between vertices")

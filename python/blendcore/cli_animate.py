@@ -137,14 +137,15 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
             raise cli.CliError("--method deng2006 needs --key-poses FILE: a CSV of frame numbers of the take and "
                                "the rig weights each shows (a frame column, then one column per shape)")
         curves = read_weight_curves(args.key_poses)
-        key_weights = curves.match(rig.names).weights
-        index = np.asarray(curves.frames, dtype=np.int64) - int(take_first_frame(take))
+        matched, _ = curves.match(rig.names)
+        key_weights = np.asarray(matched.weights)[np.asarray(curves.frames, dtype=np.int64) - int(curves.frames[0])]
+        index = np.asarray(curves.frames, dtype=np.int64) - int(take.start_frame)
         if index.min() < 0 or index.max() >= len(frames):
             raise cli.CliError(f"{args.key_poses}: key frame numbers run {int(curves.frames[0])}..{int(curves.frames[-1])}, "
                                f"outside the take's frames")
         key_poses = (frames[index], key_weights)
         if args.performer_neutral_frame is not None:
-            i = args.performer_neutral_frame - int(take_first_frame(take))
+            i = args.performer_neutral_frame - int(take.start_frame)
             if not 0 <= i < len(frames):
                 raise cli.CliError(f"--performer-neutral-frame {args.performer_neutral_frame}: not a frame of {args.markers}")
             performer_neutral = frames[i]
@@ -160,7 +161,7 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
     angles = np.degrees(np.arccos(np.clip((np.trace(np.asarray(solved.head_rotation), axis1=1, axis2=2) - 1) / 2, -1, 1)))
     moved = np.linalg.norm(np.asarray(solved.head_translation) - np.asarray(solved.head_translation)[:1], axis=1) * mm
     missing = np.asarray(solved.missing)
-    animation = ShapeAnimation(np.asarray(solved.weights), rig.names, fps=fps)
+    animation = ShapeAnimation(np.asarray(solved.weights), tuple(rig.names), fps, int(take.start_frame))
     lines = [f"  markers: {frames.shape[1]} of {args.markers} on rig vertices ({args.method}); solved "
              f"{len(frames)} frames in {seconds:.3f} s ({len(frames) / max(seconds, 1e-9):,.0f} frames/s)",
              f"  marker fit residual (RMS per frame): median {np.median(residual):.3g} mm, 95th percentile "
@@ -169,44 +170,21 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
              f"  missing markers: {int((missing > 0).sum())} frame(s) with any, at most {int(missing.max())} in a frame"]
     if unused:
         lines.append(f"  markers in the file with no rig vertex (not used): {', '.join(unused)}")
+    lines += [f"  {line}" for line in take.missing_report()]
     return animation, lines
-
-
-def take_first_frame(take) -> int:
-    """The first frame number of a marker take (0 when the reader does not record one)."""
-    first = getattr(take, "first_frame", None)
-    return 0 if first is None else int(first)
 
 
 def _weights_animation(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
-    """(ShapeAnimation, summary lines) from --weights."""
+    """(ShapeAnimation, summary lines) from --weights: the curves matched to the rig's shapes by
+    name (case-insensitively, ARKit and ICT-style names as aliases); what matched nothing on
+    either side is listed, never dropped silently."""
     from .animation import read_weight_curves
 
-    curves = read_weight_curves(args.weights, clip=args.clip, **({"fps": args.fps} if args.fps else {}))
-    matched = curves.match(rig.names, clip=args.clip)
-    report = getattr(matched, "report", None) or getattr(curves, "report", None)
-    lines = [f"  weights: {len(curves.names)} curve(s) in {args.weights} ({curves.source_format})"]
-    unmatched_file, unmatched_rig = _unmatched(matched, curves, rig)
-    if unmatched_file:
-        lines.append(f"  curves matching no shape of the rig (not used): {', '.join(unmatched_file)}")
-    if unmatched_rig:
-        lines.append(f"  rig shapes with no curve (held at 0): {', '.join(unmatched_rig)}")
-    clipped = getattr(matched, "clipped", None) if report is None else getattr(report, "clipped", None)
-    if clipped:
-        lines.append(f"  clipped {clipped} value(s) outside [0, 1] (--clip)")
-    animation = matched.animation if hasattr(matched, "animation") else matched
+    curves = read_weight_curves(args.weights, clip=args.clip, fps=args.fps)
+    animation, report = curves.match(rig.names, clip=args.clip)
+    lines = [f"  weights: {len(curves.names)} curve(s) in {args.weights} ({curves.source_format}, {curves.fps:g} fps)"]
+    lines += [f"  {line}" for line in report.lines()]
     return animation, lines
-
-
-def _unmatched(matched, curves, rig) -> Tuple[List[str], List[str]]:
-    for source in (matched, getattr(matched, "report", None), curves):
-        if source is None:
-            continue
-        in_file = getattr(source, "unmatched_in_file", None)
-        in_rig = getattr(source, "unmatched_in_rig", None)
-        if in_file is not None or in_rig is not None:
-            return list(in_file or []), list(in_rig or [])
-    return [], []
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
@@ -248,7 +226,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
         write_blendshapes(args.output, rig, animation=animation)
         step(2)
         if args.preview is not None:
-            from .animation import write_animation_preview
+            from .preview import write_animation_preview
             write_animation_preview(rig, animation, args.preview)
             step(3)
     seconds = time.perf_counter() - start
