@@ -203,7 +203,8 @@ void bind_correspondence(py::module_& m) {
       [](const py::handle& source_V, const py::handle& source_F, const py::handle& reference_V,
          const py::handle& reference_F, const py::object& source_landmarks,
          const py::object& reference_landmarks, int node_count, std::vector<double> graph_smoothness,
-         double rigidity_ratio, int graph_iterations, double settled_motion, int graph_samples,
+         double rigidity_ratio, int graph_iterations, double settled_motion, double graph_min_sigma,
+         int graph_samples,
          std::vector<double> vertex_stiffness,
          int vertex_iterations, double point_to_point, double min_normal_cosine,
          double landmark_weight, bool match_rims, double rim_weight, double reverse_share, int reverse_samples,
@@ -228,6 +229,7 @@ void bind_correspondence(py::module_& m) {
         o.rigidity_ratio = rigidity_ratio;
         o.graph_iterations = graph_iterations;
         o.graph_samples = graph_samples;
+        o.graph_min_sigma = graph_min_sigma;
         o.settled_motion = settled_motion;
         o.vertex_stiffness = std::move(vertex_stiffness);
         o.vertex_iterations = vertex_iterations;
@@ -264,6 +266,7 @@ void bind_correspondence(py::module_& m) {
       py::arg("rigidity_ratio") = defaults.rigidity_ratio,
       py::arg("graph_iterations") = defaults.graph_iterations,
       py::arg("settled_motion") = defaults.settled_motion,
+      py::arg("graph_min_sigma") = defaults.graph_min_sigma,
       py::arg("graph_samples") = defaults.graph_samples,
       py::arg("vertex_stiffness") = defaults.vertex_stiffness,
       py::arg("vertex_iterations") = defaults.vertex_iterations,

@@ -95,6 +95,9 @@ void accept_rim_matches(std::vector<SurfaceMatch>& matches, const std::vector<st
   }
 }
 
+/// The floor of the Welsch scale of rim-to-rim matches in the graph stage (relative to h).
+constexpr double kRimMinSigma = 0.5;
+
 /// Rim-to-rim matches count rim_weight times.
 void weight_rim_matches(const std::vector<SurfaceMatch>& matches, double rim_weight, std::vector<double>& w) {
   for (size_t i = 0; i < matches.size(); ++i) {
@@ -231,6 +234,9 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   for (double v : options.vertex_stiffness) {
     if (!(v > 0.0) || !std::isfinite(v)) throw std::invalid_argument("vertex_stiffness must be finite and > 0");
   }
+  if (!(options.graph_min_sigma >= 0.0) || !std::isfinite(options.graph_min_sigma)) {
+    throw std::invalid_argument("graph_min_sigma must be finite and >= 0");
+  }
   if (options.graph_iterations < 0 || options.vertex_iterations < 0) {
     throw std::invalid_argument("graph_iterations and vertex_iterations must be >= 0");
   }
@@ -327,7 +333,14 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
         const Vertices N = vertex_normals(X, reference_F);
         matches = match_rows(target, X, N, graph_rows, level == 0 && it == 0 ? std::min(cosine, 0.0) : cosine, threads);
         if (options.match_rims) accept_rim_matches(matches, rim);
-        std::vector<double> w = robust_weights(matches, sigma_factor, 0.25 * h, 3.0);
+        std::vector<double> w = robust_weights(matches, sigma_factor, options.graph_min_sigma * h, 3.0);
+        // Rim-to-rim matches keep the tight scale: a far rim match is the reference's rim
+        // pulled onto a cut that is not its own (the chin cut of a cropped face), and at 32
+        // times the weight it would drag the jaw along.
+        const std::vector<double> tight = robust_weights(matches, sigma_factor, kRimMinSigma * h, 3.0);
+        for (size_t i = 0; i < w.size(); ++i) {
+          if (matches[i].boundary) w[i] = tight[i];
+        }
         weight_rim_matches(matches, options.rim_weight, w);
         make_targets(X, matches, options.point_to_point, targets);
         add_reverse_targets(X, reference_F, moving, S, target.normals(), source_samples, source_rim, cosine,
@@ -374,11 +387,33 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   r.residual_median = median * sim.scale;
   r.residual_p95 = p95 * sim.scale;
   {
-    // How far the fit had to bend the reference: RMS displacement over the RMS radius.
+    // How far the fit had to bend the part of the reference that found the source: the RMS
+    // distance of the matched vertices from the similarity that best maps them (Umeyama) over
+    // the reference's RMS radius. Only the matched part counts: the rest (the neck and scalp
+    // of a reference fitted onto a cropped face) just follows the regularisation. And only
+    // the bending: a scale or pose the alignment left slightly off (9 % on a cropped face)
+    // is no sign of a poor fit.
     const MeshMoments moments = mesh_moments(reference_V, reference_F);
-    double total = 0.0;
-    for (Index i = 0; i < X.rows(); ++i) total += (X.row(i) - reference_V.row(i)).squaredNorm();
-    r.deformation = std::sqrt(total / static_cast<double>(X.rows())) / moments.rms_radius;
+    std::vector<Index> matched_rows;
+    for (Index i = 0; i < X.rows(); ++i) {
+      if (matches[static_cast<size_t>(i)].valid) matched_rows.push_back(i);
+    }
+    r.deformation = 0.0;
+    if (matched_rows.size() >= 3) {
+      Vertices from(static_cast<Index>(matched_rows.size()), 3), to(from.rows(), 3);
+      for (size_t k = 0; k < matched_rows.size(); ++k) {
+        from.row(static_cast<Index>(k)) = reference_V.row(matched_rows[k]);
+        to.row(static_cast<Index>(k)) = X.row(matched_rows[k]);
+      }
+      double total = 0.0;
+      try {
+        const Vertices moved = similarity_from_points(from, to).to_source(from);
+        total = (moved - to).rowwise().squaredNorm().sum();
+      } catch (const std::invalid_argument&) {
+        total = (from - to).rowwise().squaredNorm().sum();  // matched points all in a line
+      }
+      r.deformation = std::sqrt(total / static_cast<double>(from.rows())) / moments.rms_radius;
+    }
   }
   const Vertices N0 = face_normals(reference_V, reference_F);
   const Vertices N1 = face_normals(X, reference_F);

@@ -42,11 +42,19 @@ struct FitOptions {
   int node_count = 200;
   /// Graph stage: smoothness weights per level (Sumner's E_reg, relative to the data term)
   /// and ICP steps per level; the rigidity weight is rigidity_ratio · smoothness.
-  std::vector<double> graph_smoothness = {1000.0, 300.0, 100.0, 30.0, 10.0, 3.0, 1.0};
+  /// The schedule ends soft (0.1): a face further from the reference's (a longer nose, a
+  /// wider jaw) needs the graph to bend locally before the vertex stage, which only refines.
+  std::vector<double> graph_smoothness = {1000.0, 300.0, 100.0, 30.0, 10.0, 3.0, 1.0, 0.3, 0.1};
   double rigidity_ratio = 0.001;
   int graph_iterations = 8;
   /// A graph level ends early once no vertex moved more than settled_motion · h in a step.
   double settled_motion = 0.02;
+  /// Floor of the graph stage's Welsch scale σ (relative to h; σ = max(2 · median distance,
+  /// graph_min_sigma · h)). Once most of the face has settled the median is small, and a
+  /// region that differs more than the rest (the nose of a face further from the reference)
+  /// would be weighed out as an outlier and never pulled into place; with the floor it keeps
+  /// pulling. (0.25 h left 3–6 mm nose-tip errors on the evaluation's identity_B.)
+  double graph_min_sigma = 1.0;
   /// Reference vertices matched per graph step (spread evenly; rim vertices always).
   int graph_samples = 1500;
   /// Vertex stage: membrane stiffness per level (relative to the data term) and steps per level.
@@ -66,7 +74,10 @@ struct FitOptions {
   double reverse_share = 0.5;
   int reverse_samples = 4000;
   /// Soft landmark weight (relative to the data term).
-  double landmark_weight = 1.0;
+  /// (0.1: every landmark still lands within 0.1 mm of its source vertex, but a landmark a
+  /// little off its true point, such as the nearest vertex of a remeshed source, no longer
+  /// drags the soft last graph levels with it: 1.0 cost 0.12 mm mean error there.)
+  double landmark_weight = 0.1;
   /// A source vertex is covered when within coverage_factor · residual p95 (and at least
   /// min_coverage_distance · h) of the fitted reference.
   double coverage_factor = 4.0;
@@ -79,9 +90,11 @@ struct FitOptions {
   /// Quality gates (see FitReport): the fit is refused when alignment_score exceeds
   /// max_alignment_score, matched_fraction is below min_matched_fraction, residual_p95
   /// exceeds max_residual_p95 · h, more than max_flipped_fraction of the reference's
-  /// triangles turned over, or no source vertex is covered. Measured on ICT faces: good fits
-  /// score 0.007–0.017 with residual p95 0.06–0.3 h and under 0.1 % flipped; a sphere, a
-  /// plane, a triangle soup, the nose alone or half a face score 0.03–0.09 with p95 2–7 h.
+  /// triangles turned over, deformation exceeds max_deformation, or no source vertex is
+  /// covered. Measured on ICT faces: good fits score 0.007–0.06 (a cropped central face, 0.04–
+  /// 0.06) with residual p95 0.06–0.3 h, under 0.5 % flipped and deformation 0.01–0.08; a
+  /// sphere, a plane, a triangle soup, the nose alone or half a face fail at least one of
+  /// residual p95 (4–22 h), flipped (3–25 %) or deformation (0.2–0.8).
   double max_alignment_score = 0.08;
   double min_matched_fraction = 0.5;
   double max_residual_p95 = 1.0;
@@ -108,8 +121,11 @@ struct FitReport {
   int iterations = 0;             ///< ICP steps, all stages
   double alignment_score = 0.0;   ///< the similarity's truncated residual / reference radius
   double matched_fraction = 0.0;  ///< reference vertices with a valid match at the end
-  /// RMS displacement of the non-rigid fit (reference frame) over the reference's RMS radius:
-  /// how much the reference had to be bent to fit (a face onto another face: a few %).
+  /// How much the reference had to be bent to fit: the RMS distance of the matched reference
+  /// vertices (fitted) from the similarity that best maps them from their rest positions
+  /// (Umeyama), over the reference's RMS radius. Only the matched part counts (a reference
+  /// fitted onto a cropped face leaves its neck and scalp to the regularisation). A face onto
+  /// another face: 0.01–0.08; a sphere 0.2, a plane 0.66, the nose alone 0.34.
   double deformation = 0.0;
   double scale = 1.0;             ///< the similarity's scale (source units per reference unit)
   double reference_edge_length = 0.0;  ///< h, mean edge length of the reference (its units)
