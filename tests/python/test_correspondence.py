@@ -206,6 +206,77 @@ def test_fit_recovers_the_ict_correspondence(name, sources, fits, reference):
     assert np.median(d) * units_to_mm < 0.1 and np.percentile(d, 90) * units_to_mm < 1.0
 
 
+# ---------------------------------------------------------------------------------------------
+# A face further from the reference: identity_B of docs/evaluation.md (N(0, 1) weights, seed 6,
+# on identity modes 0-19; its RMS distance from the reference neutral is 6.3 mm against 3.5 mm
+# for identity_A). Before the graph stage's robust scale had a floor, its nose tip was weighed
+# out as an outlier once the rest had settled: 2.54 / 6.4 mm overall, 2.60 / 4.8 mm (mean / p95)
+# on the central face; now 2.15 / 6.6 and 1.74 / 3.8. (The p95 overall is the neck, a smooth
+# cylinder where the fit slides along the surface; see docs/evaluation.md.)
+
+
+def _identity_b(ict) -> np.ndarray:
+    weights = np.random.default_rng(6).standard_normal(20)
+    return ict.identity(dict(enumerate(weights)))[:FACE_VERTICES]
+
+
+def _central(points: np.ndarray, RV: np.ndarray, fraction: float = 0.55, of_points: bool = False) -> np.ndarray:
+    """Points (on the reference) within the `fraction` quantile of the distances to the
+    reference landmarks' centre, of the reference's vertices (or of the points themselves,
+    as benchmarks/user_sources.py crops): the central face, no ears, neck or scalp."""
+    from paper_tables import LANDMARKS
+
+    centre = RV[LANDMARKS].mean(axis=0)
+    distance = np.linalg.norm(points - centre, axis=1)
+    radius = np.quantile(distance if of_points else np.linalg.norm(RV - centre, axis=1), fraction)
+    return distance <= radius
+
+
+@pytest.fixture(scope="module")
+def identity_b_2x(ict, reference):
+    """(identity_B's face vertices, the face remeshed at 2x the reference's density)."""
+    RV, RF = reference
+    identity = _identity_b(ict)
+    return identity, cs.identity_source(identity, RF, 1 / np.sqrt(2), name="identity_B 2x")
+
+
+def test_fit_holds_on_a_face_further_from_the_reference(identity_b_2x, reference):
+    RV, RF = reference
+    identity, s = identity_b_2x
+    corr = bc.fit_correspondence(s.V, s.F, RV, RF)
+    assert corr.report["accepted"]
+    e = cs.correspondence_error(corr, s, RV, RF)
+    assert e["mean_mm"] <= 2.35 and e["covered_fraction"] >= 0.99, e
+    # the central face (eyes, nose, mouth, cheeks): where the transfer matters
+    central = _central(s.truth_on(RV, RF), RV) & corr.covered
+    error = e["error_mm"][central]
+    assert error.mean() <= 2.1 and np.percentile(error, 95) <= 4.3, (error.mean(), np.percentile(error, 95))
+    # the nose tip region, the part the old fit left 3-6 mm off: the fitted reference's
+    # vertices within 1.5 cm of the reference's nose tip against the identity's own vertices
+    # (same topology as the reference: vertex i of the fit should land on identity vertex i)
+    tip = np.argmax(RV[:, 2])
+    near_tip = np.linalg.norm(RV - RV[tip], axis=1) < 1.5
+    fitted_error = np.linalg.norm(corr.fitted_reference[near_tip] - identity[near_tip], axis=1) * 10
+    assert fitted_error.mean() <= 1.5, fitted_error.mean()
+
+
+def test_a_cropped_central_face_is_accepted_and_fitted(ict, reference):
+    """identity_B cropped to the central 55 % (no ears, neck or scalp), rotated, in mm, shuffled:
+    accepted without force (it was refused for a deformation measured over the whole
+    reference), within the stated error."""
+    RV, RF = reference
+    base = cs.identity_source(_identity_b(ict), RF, 1.0, name="identity_B 1x")
+    inside = _central(base.truth_on(RV, RF), RV, of_points=True)
+    crop = cs.cropped(base, lambda V: inside, name="cropped central")
+    assert 0.45 * len(base.V) < len(crop.V) < 0.6 * len(base.V)
+    moved = cs.shuffled(cs.transformed(crop, cs.rotation_about([0.3, 1.0, 0.2], 30.0), 10.0,
+                                       np.array([-5.0, 12.0, 3.0])), seed=11)
+    corr = bc.fit_correspondence(moved.V, moved.F, RV, RF)
+    assert corr.report["accepted"] and corr.report["deformation"] < 0.1
+    e = cs.correspondence_error(corr, moved, RV, RF)
+    assert e["mean_mm"] <= 2.6 and e["p95_mm"] <= 5.5 and e["covered_fraction"] >= 0.97, e
+
+
 def test_fit_finds_the_similarity_and_is_equivariant(sources, fits, reference):
     RV, RF = reference
     base, moved = fits["remeshed 0.8x"], fits["rotated 30°, mm"]
