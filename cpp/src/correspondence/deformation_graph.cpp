@@ -8,7 +8,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
-#include <map>
+#include <array>
 #include <queue>
 #include <stdexcept>
 #include <utility>
@@ -179,8 +179,93 @@ DeformationGraph build_deformation_graph(const VerticesRef& V, const FacesRef& F
 DeformationGraphSolver::DeformationGraphSolver(DeformationGraph graph, const VerticesRef& V)
     : graph_(std::move(graph)), V_(V) {
   const Index N = graph_.nodes.rows();
+  const Index n = V_.rows();
   A_.assign(static_cast<size_t>(N), Eigen::Matrix3d::Identity());
   t_.assign(static_cast<size_t>(N), Eigen::Vector3d::Zero());
+  // Every block the steps ever touch: vertex couplings (the same summation rule as step's
+  // point term: the pair (s, q) adds to block (node_s, node_q) when node_s < node_q, or
+  // node_s == node_q and s ≤ q), node diagonals and smoothness edges.
+  std::vector<std::pair<int, int>> keys;
+  for (Index j = 0; j < N; ++j) keys.emplace_back(static_cast<int>(j), static_cast<int>(j));
+  for (Index i = 0; i < n; ++i) {
+    for (int s = 0; s < 4; ++s) {
+      const int a = graph_.vertex_nodes(i, s);
+      if (a < 0) continue;
+      for (int q = 0; q < 4; ++q) {
+        const int b = graph_.vertex_nodes(i, q);
+        if (b < 0 || b < a || (b == a && q < s)) continue;
+        keys.emplace_back(a, b);
+      }
+    }
+  }
+  for (Index j = 0; j < N; ++j) {
+    for (int k : graph_.neighbours[static_cast<size_t>(j)]) {
+      keys.emplace_back(std::min(static_cast<int>(j), k), std::max(static_cast<int>(j), k));
+    }
+  }
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  slot_keys_ = std::move(keys);
+  vertex_slots_.assign(static_cast<size_t>(n), {});
+  for (Index i = 0; i < n; ++i) {
+    auto& slots = vertex_slots_[static_cast<size_t>(i)];
+    slots.fill(-1);
+    for (int s = 0; s < 4; ++s) {
+      const int a = graph_.vertex_nodes(i, s);
+      if (a < 0) continue;
+      for (int q = 0; q < 4; ++q) {
+        const int b = graph_.vertex_nodes(i, q);
+        if (b < 0 || b < a || (b == a && q < s)) continue;
+        slots[static_cast<size_t>(4 * s + q)] = slot_of(a, b);
+      }
+    }
+  }
+  for (Index j = 0; j < N; ++j) {
+    node_slots_.push_back(slot_of(static_cast<int>(j), static_cast<int>(j)));
+    for (int k : graph_.neighbours[static_cast<size_t>(j)]) {
+      const int jj = static_cast<int>(j);
+      edge_slots_.push_back({slot_of(jj, jj), slot_of(k, k), slot_of(std::min(jj, k), std::max(jj, k))});
+    }
+  }
+  // The matrix's pattern (full symmetric storage) and where each block entry is stored.
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(slot_keys_.size() * 32);
+  for (const auto& [j, k] : slot_keys_) {
+    for (int u = 0; u < 4; ++u) {
+      for (int v = 0; v < 4; ++v) {
+        triplets.emplace_back(4 * j + u, 4 * k + v, 0.0);
+        if (j != k) triplets.emplace_back(4 * k + v, 4 * j + u, 0.0);
+      }
+    }
+  }
+  matrix_.resize(4 * N, 4 * N);
+  matrix_.setFromTriplets(triplets.begin(), triplets.end());
+  matrix_.makeCompressed();
+  auto storage_index = [&](Index row, Index col) -> Index {
+    const auto* begin = matrix_.innerIndexPtr() + matrix_.outerIndexPtr()[col];
+    const auto* end = matrix_.innerIndexPtr() + matrix_.outerIndexPtr()[col + 1];
+    const auto* at = std::lower_bound(begin, end, static_cast<SparseMatrix::StorageIndex>(row));
+    return static_cast<Index>(at - matrix_.innerIndexPtr());
+  };
+  value_index_.resize(slot_keys_.size());
+  mirror_index_.resize(slot_keys_.size());
+  for (size_t slot = 0; slot < slot_keys_.size(); ++slot) {
+    const auto [j, k] = slot_keys_[slot];
+    for (int u = 0; u < 4; ++u) {
+      for (int v = 0; v < 4; ++v) {
+        value_index_[slot][static_cast<size_t>(4 * u + v)] = storage_index(4 * j + u, 4 * k + v);
+        mirror_index_[slot][static_cast<size_t>(4 * u + v)] = j != k ? storage_index(4 * k + v, 4 * j + u) : -1;
+      }
+    }
+  }
+}
+
+int DeformationGraphSolver::slot_of(int j, int k) const {
+  const auto it = std::lower_bound(slot_keys_.begin(), slot_keys_.end(), std::make_pair(j, k));
+  if (it == slot_keys_.end() || *it != std::make_pair(j, k)) {
+    throw std::logic_error("deformation graph: a node pair outside the system's pattern");
+  }
+  return static_cast<int>(it - slot_keys_.begin());
 }
 
 Vertices DeformationGraphSolver::deformed() const {
@@ -205,13 +290,8 @@ void DeformationGraphSolver::step(const Vertices& targets, const std::vector<dou
                                   const Vertices& landmark_positions, double landmark_weight) {
   const Index N = graph_.nodes.rows();
   const Index n = V_.rows();
-  // 4x4 blocks per node pair (j <= k), and the right-hand sides (4N by 3).
-  std::map<std::pair<int, int>, Eigen::Matrix4d> blocks;
-  auto block = [&](int j, int k) -> Eigen::Matrix4d& {
-    auto [it, inserted] = blocks.try_emplace({j, k});
-    if (inserted) it->second.setZero();
-    return it->second;
-  };
+  // 4x4 blocks per node pair (j <= k) in the fixed slots, and the right-hand sides (4N by 3).
+  std::vector<Eigen::Matrix4d> blocks(slot_keys_.size(), Eigen::Matrix4d::Zero());
   Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(4 * N, 3);
   double total = 0.0;
   for (double w : weights) total += w;
@@ -232,22 +312,23 @@ void DeformationGraphSolver::step(const Vertices& targets, const std::vector<dou
       offset += w * g;
     }
     const Eigen::Vector3d r = target - offset;
+    const auto& slots = vertex_slots_[static_cast<size_t>(i)];
     for (int s = 0; s < 4; ++s) {
       if (node[s] < 0) continue;
       for (int q = 0; q < 4; ++q) {
-        if (node[q] < 0 || node[q] < node[s]) continue;
-        if (node[q] == node[s] && q < s) continue;
+        const int slot = slots[static_cast<size_t>(4 * s + q)];
+        if (slot < 0) continue;
         Eigen::Matrix4d contribution = omega * y[s] * y[q].transpose();
         if (node[q] == node[s] && q != s) contribution += contribution.transpose().eval();
-        block(node[s], node[q]) += contribution;
+        blocks[static_cast<size_t>(slot)] += contribution;
       }
       rhs.block(4 * node[s], 0, 4, 3) += omega * y[s] * r.transpose();
     }
   };
-  // Pattern entries for every pair a vertex couples, even at zero weight (fixed pattern).
+  // Vertices without weight add nothing (their blocks are in the fixed pattern regardless).
   for (Index i = 0; i < n; ++i) {
     const double omega = weights[static_cast<size_t>(i)] * data_scale;
-    point_term(i, omega, targets.row(i).transpose());
+    if (omega != 0.0) point_term(i, omega, targets.row(i).transpose());
   }
   if (!landmark_vertices.empty()) {
     const double lw = landmark_weight / static_cast<double>(landmark_vertices.size());
@@ -259,6 +340,7 @@ void DeformationGraphSolver::step(const Vertices& targets, const std::vector<dou
   Index edge_count = 0;
   for (Index j = 0; j < N; ++j) edge_count += static_cast<Index>(graph_.neighbours[static_cast<size_t>(j)].size());
   const double ls = edge_count > 0 ? smooth_weight / static_cast<double>(edge_count) : 0.0;
+  size_t edge = 0;
   for (Index j = 0; j < N; ++j) {
     for (int k : graph_.neighbours[static_cast<size_t>(j)]) {
       const Eigen::Vector3d d = (graph_.nodes.row(k) - graph_.nodes.row(j)).transpose();
@@ -266,12 +348,13 @@ void DeformationGraphSolver::step(const Vertices& targets, const std::vector<dou
       aj << d, 1.0;
       ak << 0.0, 0.0, 0.0, -1.0;
       const int jj = static_cast<int>(j);
-      block(jj, jj) += ls * aj * aj.transpose();
-      block(k, k) += ls * ak * ak.transpose();
+      const auto& slots = edge_slots_[edge++];
+      blocks[static_cast<size_t>(slots[0])] += ls * aj * aj.transpose();
+      blocks[static_cast<size_t>(slots[1])] += ls * ak * ak.transpose();
       if (jj < k) {
-        block(jj, k) += ls * aj * ak.transpose();
+        blocks[static_cast<size_t>(slots[2])] += ls * aj * ak.transpose();
       } else {
-        block(k, jj) += ls * ak * aj.transpose();
+        blocks[static_cast<size_t>(slots[2])] += ls * ak * aj.transpose();
       }
       rhs.block(4 * j, 0, 4, 3) += ls * aj * d.transpose();
       rhs.block(4 * k, 0, 4, 3) += ls * ak * d.transpose();
@@ -283,7 +366,7 @@ void DeformationGraphSolver::step(const Vertices& targets, const std::vector<dou
   const double tiny = 1e-8 * (ls + lr + data_scale + 1e-300);
   for (Index j = 0; j < N; ++j) {
     const Eigen::Matrix3d R = nearest_rotation(A_[static_cast<size_t>(j)]);
-    Eigen::Matrix4d& b = block(static_cast<int>(j), static_cast<int>(j));
+    Eigen::Matrix4d& b = blocks[static_cast<size_t>(node_slots_[static_cast<size_t>(j)])];
     for (int u = 0; u < 3; ++u) b(u, u) += lr + tiny;
     b(3, 3) += tiny;
     for (int c = 0; c < 3; ++c) {
@@ -291,20 +374,20 @@ void DeformationGraphSolver::step(const Vertices& targets, const std::vector<dou
       rhs(4 * j + 3, c) += tiny * t_[static_cast<size_t>(j)](c);
     }
   }
-  // Assemble (full symmetric storage; the pattern is the same every step).
-  std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(blocks.size() * 32);
-  for (const auto& [key, B] : blocks) {
-    const int j = key.first, k = key.second;
+  // Into the fixed pattern (full symmetric storage), entry by entry.
+  double* values = matrix_.valuePtr();
+  for (size_t slot = 0; slot < blocks.size(); ++slot) {
+    const Eigen::Matrix4d& B = blocks[slot];
+    const auto& at = value_index_[slot];
+    const auto& mirror = mirror_index_[slot];
     for (int u = 0; u < 4; ++u) {
       for (int v = 0; v < 4; ++v) {
-        triplets.emplace_back(4 * j + u, 4 * k + v, B(u, v));
-        if (j != k) triplets.emplace_back(4 * k + v, 4 * j + u, B(u, v));
+        values[at[static_cast<size_t>(4 * u + v)]] = B(u, v);
+        if (mirror[static_cast<size_t>(4 * u + v)] >= 0) values[mirror[static_cast<size_t>(4 * u + v)]] = B(u, v);
       }
     }
   }
-  SparseMatrix M(4 * N, 4 * N);
-  M.setFromTriplets(triplets.begin(), triplets.end());
+  const SparseMatrix& M = matrix_;
   if (!analysed_) {
     solver_.analyzePattern(M);
     analysed_ = true;

@@ -26,6 +26,7 @@
 
 #include <Eigen/SparseCholesky>
 
+#include <array>
 #include <vector>
 
 #include "blendcore/types.hpp"
@@ -67,11 +68,24 @@ class DeformationGraphSolver {
   const std::vector<Eigen::Matrix3d>& affine() const { return A_; }
 
  private:
+  /// The fixed block pattern of the 4N system, found once at construction: the node pairs
+  /// (j ≤ k) a vertex, an edge or a node couples, each a 4×4 block ("slot"); for every vertex
+  /// the slot of each of its node pairs (s, q), −1 where the pair is summed under (q, s); for
+  /// every smoothness edge its three slots; and where each block entry lives in the
+  /// compressed matrix (and its mirror below the diagonal).
+  int slot_of(int j, int k) const;
+
   DeformationGraph graph_;
   Vertices V_;
   std::vector<Eigen::Matrix3d> A_;
   std::vector<Eigen::Vector3d> t_;
-  SparseMatrix pattern_;  // upper-triangle-complete pattern of the 4N system
+  std::vector<std::pair<int, int>> slot_keys_;            // sorted (j, k), j ≤ k
+  std::vector<std::array<int, 16>> vertex_slots_;         // n: slot of pair (s, q) at 4 s + q
+  std::vector<std::array<int, 3>> edge_slots_;            // per directed edge: (j, j), (k, k), (min, max)
+  std::vector<int> node_slots_;                           // (j, j)
+  std::vector<std::array<Index, 16>> value_index_;        // slot → storage index of entry (u, v)
+  std::vector<std::array<Index, 16>> mirror_index_;       // the same for (v, u) of the mirror, −1 on the diagonal
+  SparseMatrix matrix_;                                   // full symmetric storage, fixed pattern
   Eigen::SimplicialLDLT<SparseMatrix> solver_;
   bool analysed_ = false;
 };
