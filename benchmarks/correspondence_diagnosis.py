@@ -20,6 +20,13 @@ landmark; ``inner`` (the rest of the central 55 % around the landmarks' centre),
 
     python benchmarks/correspondence_diagnosis.py --seeds 1 6 --density 2 --stages rigid graph full
     python benchmarks/correspondence_diagnosis.py --seeds 6 --crop --option vertex_stiffness=3,1,0.3
+    python benchmarks/correspondence_diagnosis.py --table 2 3 5 4 7   # Table 8's sources + identities
+
+``--table``: the automatic fit's Table 8 row (mean, p95, covered, seconds, accepted without
+force) on the seven sources of docs/evaluation.md's Table 8 (user_sources.make_user_sources,
+identity_A and identity_B), then on the identities of the given seeds built the same way as
+identity_B's two sources (remeshed 2x and shuffled; remeshed 1x, cropped to the central 55 %,
+rotated 30°, mm, shuffled).
 """
 
 from __future__ import annotations
@@ -119,6 +126,28 @@ def parse_option(text: str):
     return key, {"true": True, "false": False}.get(value.lower(), value)
 
 
+def table(rig, seeds) -> None:
+    """Table 8 rows of the automatic fit (see the module docstring)."""
+    a = pt.model_source(rig, "identity_A", "", pt.identity_weights(1))
+    b = pt.model_source(rig, "identity_B", "", pt.identity_weights(6))
+    sources = us.make_user_sources(rig, a, b)
+    R30 = pt.rotation_matrix([0.3, 1.0, 0.2], 30.0)
+    for seed in seeds:
+        identity = pt.model_source(rig, f"seed{seed}", "", pt.identity_weights(seed))
+        sources.append(us.make_user_source(rig, identity, f"seed{seed}_2x_shuffled", "", 2.0, np.eye(3), 1.0,
+                                           np.zeros(3), shuffle_seed=5))
+        sources.append(us.make_user_source(rig, identity, f"seed{seed}_cropped_shuffled_mm", "", 1.0, R30, 10.0,
+                                           np.array([-5.0, 12.0, 3.0]), crop_fraction=0.55, shuffle_seed=11))
+    print("| source | mean mm | p95 mm | covered | s | accepted |\n|---|---|---|---|---|---|")
+    for src in sources:
+        start = time.perf_counter()
+        corr = bc.fit_correspondence(src.V, src.F, rig.neutral, rig.F, force=True)
+        seconds = time.perf_counter() - start
+        e = us.correspondence_error_mm(corr.reference_triangles, corr.barycentric, src, rig, corr.covered)
+        print(f"| `{src.name}` ({len(src.V)} v) | {e['mean']:.3f} | {e['p95']:.2f} | {100 * e['covered']:.1f}% "
+              f"| {seconds:.2f} | {'yes' if corr.report['accepted'] else 'refused'} |", flush=True)
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 6])
@@ -128,8 +157,13 @@ def main() -> int:
     p.add_argument("--option", action="append", default=[], help="FitOptions field=value (lists: a,b,c)")
     p.add_argument("--cache", type=Path, default=Path("/tmp/blendcore_diagnosis"))
     p.add_argument("--fitted", action="store_true", help="also print the fitted reference's error per region")
+    p.add_argument("--table", type=int, nargs="*", metavar="SEED",
+                   help="Table 8 rows of the automatic fit, then these identities' (see above)")
     args = p.parse_args()
     rig = pt.load_rig()
+    if args.table is not None:
+        table(rig, args.table)
+        return 0
     options = dict(parse_option(o) for o in args.option)
     print(f"options {options}; cells: mean/p95 mm; regions {' '.join(REGIONS)}")
     summary = []
