@@ -437,6 +437,9 @@ def test_bad_meshes_and_options_are_named(reference):
         bc.fit_correspondence(V, F, RV, RF, point_to_point=2.0)
     with pytest.raises(ValueError, match="threads"):
         bc.fit_correspondence(V, F, RV, RF, threads=-1)
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="graph_min_sigma"):
+            bc.fit_correspondence(V, F, RV, RF, graph_min_sigma=bad)
     with pytest.raises(TypeError):
         bc.fit_correspondence(V, F, RV, RF, no_such_option=1)
 
