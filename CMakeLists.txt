@@ -81,6 +81,14 @@ add_library(blendcore
   cpp/src/correspondence/vertex_fit.cpp
   cpp/src/correspondence/coverage.cpp
   cpp/src/correspondence/fit.cpp
+  # animation/: marker capture to blendshape weights (rigid head motion, bounded least squares,
+  # Deng et al. 2006's cross-mapping, marker layouts)
+  cpp/src/animation/bounded_least_squares.cpp
+  cpp/src/animation/rigid_head_motion.cpp
+  cpp/src/animation/stable_markers.cpp
+  cpp/src/animation/cross_mapping.cpp
+  cpp/src/animation/marker_retargeter.cpp
+  cpp/src/animation/marker_layout.cpp
 )
 add_library(blendcore::blendcore ALIAS blendcore)
 target_compile_features(blendcore PUBLIC cxx_std_17)
@@ -140,6 +148,7 @@ if(BLENDCORE_BUILD_PYTHON)
     python/bindings/bind_expression_cloning.cpp
     python/bindings/bind_deformation_transfer.cpp
     python/bindings/bind_correspondence.cpp
+    python/bindings/bind_animation.cpp
   )
   target_link_libraries(_core PRIVATE blendcore::blendcore)
   target_compile_definitions(_core PRIVATE BLENDCORE_VERSION_INFO="${PROJECT_VERSION}")

@@ -17,6 +17,10 @@ set(BLENDCORE_CPP_TESTS
   linalg/test_fill_ordering
   correspondence/test_correspondence
   correspondence/test_fit
+  animation/test_bounded_least_squares
+  animation/test_rigid_head_motion
+  animation/test_marker_retargeter
+  animation/test_marker_layout
   test_robustness
   test_concurrency
 )

@@ -12,6 +12,8 @@
 //   geometry/   what those methods are built from: loops, contacts, closest points, RBF warp
 //   io/         mesh files and input validation
 //   correspondence/  the automatic dense correspondence between meshes of any topology
+//   animation/  marker capture to blendshape weights (rigid head motion, bounded least squares,
+//               Deng et al. 2006's cross-mapping) and proposed marker layouts
 #pragma once
 
 #include "blendcore/errors.hpp"
@@ -48,3 +50,10 @@
 #include "blendcore/correspondence/similarity_alignment.hpp"
 #include "blendcore/correspondence/surface_matching.hpp"
 #include "blendcore/correspondence/vertex_fit.hpp"
+
+#include "blendcore/animation/bounded_least_squares.hpp"
+#include "blendcore/animation/cross_mapping.hpp"
+#include "blendcore/animation/marker_layout.hpp"
+#include "blendcore/animation/marker_retargeter.hpp"
+#include "blendcore/animation/rigid_head_motion.hpp"
+#include "blendcore/animation/stable_markers.hpp"

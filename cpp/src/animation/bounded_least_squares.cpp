@@ -1,0 +1,129 @@
+#include "blendcore/animation/bounded_least_squares.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "blendcore/errors.hpp"
+#include "blendcore/io/validation.hpp"
+
+namespace blendcore {
+
+int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
+                      const Eigen::Ref<const Eigen::VectorXd>& c, Eigen::VectorXd& w,
+                      std::vector<BoxBound>& bounds, BoxQpWorkspace& ws) {
+  const Index k = c.size();
+  // A start that breaks the contract is made to keep it (held unknowns exactly at their bound,
+  // free ones inside the box), so one stale entry cannot make the iterate infeasible.
+  for (Index i = 0; i < k; ++i) {
+    if (bounds[i] == BoxBound::Lower) w(i) = 0.0;
+    else if (bounds[i] == BoxBound::Upper) w(i) = 1.0;
+    else w(i) = std::min(1.0, std::max(0.0, w(i)));
+  }
+  // A bound unknown is freed only when its gradient pushes inward by more than this: rounding
+  // of the gradient at the optimum must not free it again and again.
+  const double tolerance =
+      1e-12 * (1.0 + c.cwiseAbs().maxCoeff() + Q.diagonal().cwiseAbs().maxCoeff());
+  const int max_steps = static_cast<int>(20 * k + 100);
+  for (int step = 1; step <= max_steps; ++step) {
+    ws.free.clear();
+    for (Index i = 0; i < k; ++i) {
+      if (bounds[i] == BoxBound::Free) ws.free.push_back(i);
+    }
+    const Index f = static_cast<Index>(ws.free.size());
+    if (f > 0) {
+      // The free block's system Q_FF z_F = c_F − Q_FU 1 (the unknowns held at 0 drop out).
+      ws.free_block.resize(f, f);
+      ws.rhs.resize(f);
+      for (Index b = 0; b < f; ++b) {
+        const Index j = ws.free[b];
+        for (Index a = b; a < f; ++a) ws.free_block(a, b) = Q(ws.free[a], j);
+      }
+      for (Index a = 0; a < f; ++a) ws.rhs(a) = c(ws.free[a]);
+      for (Index j = 0; j < k; ++j) {
+        if (bounds[j] != BoxBound::Upper) continue;
+        for (Index a = 0; a < f; ++a) ws.rhs(a) -= Q(ws.free[a], j);
+      }
+      ws.factor.compute(ws.free_block);  // reads the lower triangle only
+      // a pivot below 1e-14 of its diagonal entry is a singular block that rounding made positive
+      bool singular = ws.factor.info() != Eigen::Success;
+      for (Index a = 0; a < f && !singular; ++a) {
+        const double pivot = ws.factor.matrixLLT()(a, a);
+        singular = !(pivot * pivot > 1e-14 * ws.free_block(a, a));
+      }
+      if (singular) {
+        throw NumericalError("bounded least squares: a block of the normal matrix is not positive "
+                             "definite (the targets' marker displacements are linearly dependent; "
+                             "a temporal weight > 0 makes it definite)");
+      }
+      ws.solution = ws.factor.solve(ws.rhs);
+    }
+    // Does the free block's solution leave the box? Then step towards it up to the first bound.
+    double alpha = 1.0;
+    Index blocking = -1;
+    BoxBound blocking_bound = BoxBound::Free;
+    for (Index a = 0; a < f; ++a) {
+      const double z = ws.solution(a), now = w(ws.free[a]);
+      if (z < 0.0) {
+        const double t = now / (now - z);
+        if (t < alpha) alpha = t, blocking = a, blocking_bound = BoxBound::Lower;
+      } else if (z > 1.0) {
+        const double t = (1.0 - now) / (z - now);
+        if (t < alpha) alpha = t, blocking = a, blocking_bound = BoxBound::Upper;
+      }
+    }
+    if (blocking >= 0) {
+      for (Index a = 0; a < f; ++a) {
+        const Index i = ws.free[a];
+        w(i) = std::min(1.0, std::max(0.0, w(i) + alpha * (ws.solution(a) - w(i))));
+      }
+      const Index i = ws.free[blocking];
+      bounds[i] = blocking_bound;
+      w(i) = blocking_bound == BoxBound::Upper ? 1.0 : 0.0;
+      continue;
+    }
+    for (Index a = 0; a < f; ++a) w(ws.free[a]) = ws.solution(a);
+    // KKT: at a held unknown the gradient Q w − c must point out of the box (≥ 0 at 0, ≤ 0 at
+    // 1). Free the one that most wants in; none: w is the minimizer.
+    Index release = -1;
+    double worst = tolerance;
+    for (Index i = 0; i < k; ++i) {
+      if (bounds[i] == BoxBound::Free) continue;
+      const double g = Q.col(i).dot(w) - c(i);
+      const double inward = bounds[i] == BoxBound::Lower ? -g : g;
+      if (inward > worst) worst = inward, release = i;
+    }
+    if (release < 0) return step;
+    bounds[release] = BoxBound::Free;
+  }
+  throw NumericalError("bounded least squares: the active-set steps did not end after " +
+                       std::to_string(max_steps) + " steps");
+}
+
+Eigen::VectorXd bounded_least_squares(const Eigen::Ref<const Eigen::MatrixXd>& A,
+                                      const Eigen::Ref<const Eigen::VectorXd>& b, double ridge) {
+  if (A.cols() < 1 || A.rows() < 1) {
+    throw std::invalid_argument("A must have shape (rows, k) with rows, k >= 1, got " +
+                                shape_string(A.rows(), A.cols()));
+  }
+  if (b.size() != A.rows()) {
+    throw std::invalid_argument("b must have " + std::to_string(A.rows()) +
+                                " entries (A's rows), got " + std::to_string(b.size()));
+  }
+  if (!A.allFinite()) throw std::invalid_argument("A has a non-finite entry");
+  if (!b.allFinite()) throw std::invalid_argument("b has a non-finite entry");
+  if (!(ridge >= 0.0) || !std::isfinite(ridge)) {
+    throw std::invalid_argument("ridge must be finite and >= 0, got " + std::to_string(ridge));
+  }
+  Eigen::MatrixXd Q = A.transpose() * A;
+  Q.diagonal().array() += ridge;
+  const Eigen::VectorXd c = A.transpose() * b;
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(A.cols());
+  std::vector<BoxBound> bounds(static_cast<size_t>(A.cols()), BoxBound::Lower);
+  BoxQpWorkspace workspace;
+  solve_unit_box_qp(Q, c, w, bounds, workspace);
+  return w;
+}
+
+}  // namespace blendcore

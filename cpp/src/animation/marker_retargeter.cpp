@@ -1,0 +1,446 @@
+#include "blendcore/animation/marker_retargeter.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+
+#include "blendcore/animation/bounded_least_squares.hpp"
+#include "blendcore/animation/stable_markers.hpp"
+#include "blendcore/io/validation.hpp"
+#include "utilities/parallel.hpp"
+
+namespace blendcore {
+
+RetargetMethod retarget_method_from_string(const std::string& name) {
+  if (name == "least-squares") return RetargetMethod::LeastSquares;
+  if (name == "deng2006") return RetargetMethod::Deng2006;
+  throw std::invalid_argument("method must be \"least-squares\" or \"deng2006\", got \"" + name + "\"");
+}
+
+std::string to_string(RetargetMethod method) {
+  return method == RetargetMethod::LeastSquares ? "least-squares" : "deng2006";
+}
+
+namespace {
+
+bool marker_present(const Eigen::Ref<const RowMatrixXd>& frames, Index row) {
+  return !std::isnan(frames(row, 0)) && !std::isnan(frames(row, 1)) && !std::isnan(frames(row, 2));
+}
+
+void check_weight_option(double value, const char* name) {
+  if (!std::isfinite(value) || value < 0.0) {
+    std::ostringstream out;
+    out << name << " must be finite and >= 0, got " << value;
+    throw std::invalid_argument(out.str());
+  }
+}
+
+}  // namespace
+
+struct MarkerRetargeter::Impl {
+  RetargetMethod method = RetargetMethod::LeastSquares;
+  Index m = 0, k = 0;
+  std::vector<int> markers;
+  std::vector<int> stable;
+  int min_markers = 0;
+  RowMatrixXd rest;             // (m, 3): what the rigid fit is onto
+  RowMatrixXd rest_stable;      // (s, 3)
+  RigidFitOptions rigid;
+  int refinements = 1;
+  // least-squares
+  Eigen::MatrixXd A;            // (3m, k)
+  Eigen::MatrixXd normal;       // AᵀA + ridge
+  Eigen::MatrixXd normal_temporal;  // AᵀA + ridge + λ_t I
+  double scale = 0.0, temporal = 0.0, sparsity = 0.0, ridge = 0.0;
+  // deng2006
+  std::optional<CrossMapping> mapping;
+  Index key_poses = 0;
+
+  /// One frame's rigid motion, onto `rest`; the stable markers' presence was checked.
+  RigidMotion rigid_fit(const Eigen::Ref<const RowMatrixXd>& frames, Index t) const {
+    RowMatrixXd observed(static_cast<Index>(stable.size()), 3);
+    for (size_t i = 0; i < stable.size(); ++i) observed.row(static_cast<Index>(i)) = frames.row(t * m + stable[i]);
+    const std::string what = "frames[" + std::to_string(t) + "]";
+    return fit_rigid_motion(rest_stable, observed, rigid, what.c_str());
+  }
+
+  void check_frames(const Eigen::Ref<const RowMatrixXd>& frames, Index T) const;
+  void solve_range(const Eigen::Ref<const RowMatrixXd>& frames, Index first, Index begin, Index end,
+                   MarkerSolution& out, bool detailed) const;
+};
+
+void MarkerRetargeter::Impl::check_frames(const Eigen::Ref<const RowMatrixXd>& frames, Index T) const {
+  for (Index t = 0; t < T; ++t) {
+    int present = 0, stable_present = 0;
+    for (Index i = 0; i < m; ++i) {
+      const Index row = t * m + i;
+      for (int c = 0; c < 3; ++c) {
+        if (std::isinf(frames(row, c))) {
+          std::ostringstream out;
+          out << "frames[" << t << "] has an infinite coordinate at marker " << i
+              << " (NaN marks a missing marker; infinity is not allowed)";
+          throw std::invalid_argument(out.str());
+        }
+      }
+      present += marker_present(frames, row);
+    }
+    for (int s : stable) stable_present += marker_present(frames, t * m + s);
+    if (present < min_markers) {
+      std::ostringstream out;
+      out << "frames[" << t << "] has " << present << " of " << m << " markers present (" << (m - present)
+          << " missing); at least min_markers = " << min_markers << " are needed";
+      throw std::invalid_argument(out.str());
+    }
+    if (stable_present < kMinRigidMarkers) {
+      std::ostringstream out;
+      out << "frames[" << t << "] has " << stable_present << " of its " << stable.size()
+          << " stable markers present; the head's rigid fit needs at least " << kMinRigidMarkers;
+      throw std::invalid_argument(out.str());
+    }
+  }
+}
+
+void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& frames, Index first,
+                                         Index begin, Index end, MarkerSolution& out,
+                                         bool detailed) const {
+  // Frames [first, begin) are the warm-up: solved for their temporal term and warm start only.
+  Eigen::VectorXd w = Eigen::VectorXd::Zero(k), previous = Eigen::VectorXd::Zero(k);
+  std::vector<BoxBound> bounds(static_cast<size_t>(k), BoxBound::Lower);
+  BoxQpWorkspace workspace;
+  Eigen::VectorXd c(k), residual(3 * m), d(3 * m), predicted(3 * m), coefficients;
+  Eigen::MatrixXd Q;
+  RowMatrixXd model(m, 3);
+  std::vector<std::uint8_t> present(static_cast<size_t>(m));
+  for (Index t = first; t < end; ++t) {
+    Index missing = 0;
+    for (Index i = 0; i < m; ++i) {
+      present[static_cast<size_t>(i)] = marker_present(frames, t * m + i);
+      missing += !present[static_cast<size_t>(i)];
+    }
+    const Index present_count = m - missing;
+    const auto frame = frames.middleRows(t * m, m);
+    // least-squares: the frame's system (the normal matrix without the missing rows)
+    const bool has_previous = t > first;
+    const Eigen::MatrixXd* system = has_previous ? &normal_temporal : &normal;
+    if (method == RetargetMethod::LeastSquares && missing > 0) {
+      if (missing <= present_count) {  // downdate by the missing rows
+        Q = *system;
+        for (Index i = 0; i < m; ++i) {
+          if (present[static_cast<size_t>(i)]) continue;
+          const auto rows = A.middleRows(3 * i, 3);
+          Q.noalias() -= rows.transpose() * rows;
+        }
+      } else {  // fewer present than missing: build it from the present rows
+        Q = *system - A.transpose() * A;
+        for (Index i = 0; i < m; ++i) {
+          if (!present[static_cast<size_t>(i)]) continue;
+          const auto rows = A.middleRows(3 * i, 3);
+          Q.noalias() += rows.transpose() * rows;
+        }
+      }
+      system = &Q;
+    }
+    RigidMotion motion = rigid_fit(frames, t);
+    double fit_residual = 0.0;
+    for (int pass = 0;; ++pass) {
+      const Eigen::Matrix3d Rt = motion.rotation.transpose();
+      for (Index i = 0; i < m; ++i) {
+        if (!present[static_cast<size_t>(i)]) {
+          d.segment<3>(3 * i).setZero();
+          continue;
+        }
+        // the frame in the rest frame, minus the rest position
+        d.segment<3>(3 * i) = Rt * (frame.row(i).transpose() - motion.translation) - rest.row(i).transpose();
+      }
+      if (method == RetargetMethod::LeastSquares) {
+        c.noalias() = A.transpose() * d;  // missing rows of d are 0
+        if (has_previous) c += temporal * previous;
+        c.array() -= 0.5 * sparsity;
+        solve_unit_box_qp(*system, c, w, bounds, workspace);
+        predicted.noalias() = A * w;
+      } else {
+        fit_residual = mapping->coefficients(d, present, coefficients);
+        predicted = mapping->reconstruct(coefficients);
+      }
+      if (pass == refinements) break;
+      // refit the head on every present marker against where the model puts it
+      for (Index i = 0; i < m; ++i) model.row(i) = rest.row(i) + predicted.segment<3>(3 * i).transpose();
+      const std::string what = "frames[" + std::to_string(t) + "]";
+      motion = fit_rigid_motion(model, frame, rigid, what.c_str());
+    }
+    if (method == RetargetMethod::LeastSquares) {
+      previous = w;
+      if (t < begin) continue;
+      residual.noalias() = predicted - d;
+      double sum = 0.0;
+      for (Index i = 0; i < m; ++i) {
+        if (present[static_cast<size_t>(i)]) sum += residual.segment<3>(3 * i).squaredNorm();
+      }
+      fit_residual = std::sqrt(sum / static_cast<double>(present_count));
+    } else {
+      w = mapping->weights(coefficients);
+    }
+    if (t < begin) continue;
+    out.weights.row(t) = w.transpose();
+    if (detailed) {
+      for (int r = 0; r < 3; ++r) {
+        for (int col = 0; col < 3; ++col) out.head_rotation(t, 3 * r + col) = motion.rotation(r, col);
+      }
+      out.head_translation.row(t) = motion.translation.transpose();
+      out.residual(t) = fit_residual;
+      out.missing(t) = static_cast<int>(missing);
+    }
+  }
+}
+
+MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef& targets,
+                                   Index target_count, const std::vector<int>& marker_vertices,
+                                   MarkerRetargeterOptions options) {
+  auto impl = std::make_unique<Impl>();
+  validate_vertices(neutral, "neutral");
+  const Index n = neutral.rows();
+  if (target_count < 1) {
+    throw std::invalid_argument("targets: a rig without targets (k = 0); marker solving needs at least one");
+  }
+  if (targets.cols() != 3 || targets.rows() != target_count * n) {
+    throw std::invalid_argument("targets must have shape (k, " + std::to_string(n) +
+                                ", 3) (the neutral's vertex count), got " + std::to_string(target_count) +
+                                " blocks of " + shape_string(targets.rows() / std::max<Index>(target_count, 1),
+                                                             targets.cols()));
+  }
+  for (Index j = 0; j < target_count; ++j) {
+    const std::string name = "targets[" + std::to_string(j) + "]";
+    validate_vertices(targets.middleRows(j * n, n), name.c_str());
+  }
+  const Index m = static_cast<Index>(marker_vertices.size());
+  if (m < 4) {
+    throw std::invalid_argument("marker_vertices must hold at least 4 markers (3 for the head's rigid "
+                                "fit and one more), got " + std::to_string(m));
+  }
+  std::vector<int> seen(static_cast<size_t>(n), -1);
+  for (Index i = 0; i < m; ++i) {
+    const int v = marker_vertices[static_cast<size_t>(i)];
+    if (v < 0 || v >= n) {
+      throw std::invalid_argument("marker_vertices[" + std::to_string(i) + "] = " + std::to_string(v) +
+                                  " is not a vertex index in [0, " + std::to_string(n) + ")");
+    }
+    if (seen[static_cast<size_t>(v)] >= 0) {
+      throw std::invalid_argument("marker_vertices[" + std::to_string(i) + "] = " + std::to_string(v) +
+                                  " repeats marker_vertices[" + std::to_string(seen[static_cast<size_t>(v)]) +
+                                  "]; each marker needs a vertex of its own");
+    }
+    seen[static_cast<size_t>(v)] = static_cast<int>(i);
+  }
+  check_weight_option(options.temporal, "temporal");
+  check_weight_option(options.sparsity, "sparsity");
+  impl->method = options.method;
+  impl->m = m;
+  impl->k = target_count;
+  impl->markers = marker_vertices;
+  impl->rigid = options.rigid;
+  if (options.rigid_refinements < 0 || options.rigid_refinements > 100) {
+    throw std::invalid_argument("rigid_refinements must be in [0, 100], got " + std::to_string(options.rigid_refinements));
+  }
+  impl->refinements = options.rigid_refinements;
+  impl->min_markers = options.min_markers < 0 ? static_cast<int>((m + 1) / 2) : options.min_markers;
+  if (impl->min_markers < 1 || impl->min_markers > m) {
+    throw std::invalid_argument("min_markers must be in [1, " + std::to_string(m) + "] (the marker count), got " +
+                                std::to_string(options.min_markers));
+  }
+  if (!(options.cross_mapping.variance_kept > 0.0 && options.cross_mapping.variance_kept <= 1.0)) {
+    throw std::invalid_argument("variance_kept must be in (0, 1]");
+  }
+  check_weight_option(options.cross_mapping.ridge, "ridge");
+
+  // Stable markers: given, or the least-moving quarter.
+  if (options.stable_markers.empty()) {
+    impl->stable = least_moving_markers(marker_motion(neutral, targets, target_count, marker_vertices));
+  } else {
+    std::vector<char> used(static_cast<size_t>(m), 0);
+    for (size_t i = 0; i < options.stable_markers.size(); ++i) {
+      const int s = options.stable_markers[i];
+      if (s < 0 || s >= m) {
+        throw std::invalid_argument("stable_markers[" + std::to_string(i) + "] = " + std::to_string(s) +
+                                    " is not a marker index in [0, " + std::to_string(m) + ")");
+      }
+      if (used[static_cast<size_t>(s)]) {
+        throw std::invalid_argument("stable_markers[" + std::to_string(i) + "] = " + std::to_string(s) +
+                                    " is repeated");
+      }
+      used[static_cast<size_t>(s)] = 1;
+    }
+    if (options.stable_markers.size() < static_cast<size_t>(kMinRigidMarkers)) {
+      throw std::invalid_argument("stable_markers must name at least " + std::to_string(kMinRigidMarkers) +
+                                  " markers (a rotation needs 3), got " +
+                                  std::to_string(options.stable_markers.size()));
+    }
+    impl->stable = options.stable_markers;
+  }
+
+  RowMatrixXd rig_markers(m, 3);
+  for (Index i = 0; i < m; ++i) rig_markers.row(i) = neutral.row(marker_vertices[static_cast<size_t>(i)]);
+
+  if (impl->method == RetargetMethod::LeastSquares) {
+    if (options.key_frames.size() > 0 || options.key_weights.size() > 0) {
+      throw std::invalid_argument("key_poses are used by method \"deng2006\" only, not by \"least-squares\"");
+    }
+    if (options.performer_neutral.size() > 0) {
+      throw std::invalid_argument("performer_neutral is used by method \"deng2006\" only, not by \"least-squares\"");
+    }
+    impl->rest = rig_markers;
+    impl->A.resize(3 * m, target_count);
+    for (Index j = 0; j < target_count; ++j) {
+      for (Index i = 0; i < m; ++i) {
+        const Index v = marker_vertices[static_cast<size_t>(i)];
+        impl->A.block<3, 1>(3 * i, j) = (targets.row(j * n + v) - neutral.row(v)).transpose();
+      }
+    }
+    const Eigen::MatrixXd gram = impl->A.transpose() * impl->A;
+    impl->scale = gram.trace() / static_cast<double>(target_count);
+    if (!(impl->scale > 0.0)) {
+      throw std::invalid_argument("targets: no target moves any marker vertex (the markers see no motion)");
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(gram, Eigen::EigenvaluesOnly);
+    const double largest = eigen.eigenvalues().maxCoeff(), smallest = eigen.eigenvalues().minCoeff();
+    impl->ridge = smallest < 1e-10 * largest ? 1e-10 * largest : 0.0;
+    impl->temporal = options.temporal * impl->scale;
+    impl->sparsity = options.sparsity * impl->scale;
+    impl->normal = gram;
+    impl->normal.diagonal().array() += impl->ridge;
+    impl->normal_temporal = impl->normal;
+    impl->normal_temporal.diagonal().array() += impl->temporal;
+  } else {
+    // deng2006: the key poses, the performer's neutral, the cross-mapping.
+    const Index rows = options.key_frames.rows();
+    if (rows == 0 && options.key_weights.rows() == 0) {
+      throw std::invalid_argument("key_poses: method \"deng2006\" needs key poses (frames (K, m, 3), weights (K, k))");
+    }
+    if (options.key_frames.cols() != 3 || rows % m != 0) {
+      throw std::invalid_argument("key_poses frames must have shape (K, " + std::to_string(m) +
+                                  ", 3) (m = the marker count), got " + std::to_string(rows) + " rows of " +
+                                  std::to_string(options.key_frames.cols()));
+    }
+    const Index K = rows / m;
+    if (options.key_weights.rows() != K || options.key_weights.cols() != target_count) {
+      throw std::invalid_argument("key_poses weights must have shape (" + std::to_string(K) + ", " +
+                                  std::to_string(target_count) + ") (key poses, targets), got " +
+                                  shape_string(options.key_weights.rows(), options.key_weights.cols()));
+    }
+    if (K < 2) {
+      throw std::invalid_argument("key_poses holds " + std::to_string(K) +
+                                  " pose; deng2006 needs at least 2 (the neutral and one expression)");
+    }
+    for (Index j = 0; j < K; ++j) {
+      for (Index s = 0; s < target_count; ++s) {
+        const double v = options.key_weights(j, s);
+        if (!(v >= 0.0 && v <= 1.0)) {
+          std::ostringstream out;
+          out << "key_poses weights[" << j << ", " << s << "] = " << v << " is outside [0, 1]";
+          throw std::invalid_argument(out.str());
+        }
+      }
+      for (Index i = 0; i < m; ++i) {
+        if (!options.key_frames.row(j * m + i).allFinite()) {
+          throw std::invalid_argument("key_poses frames[" + std::to_string(j) + "] marker " + std::to_string(i) +
+                                      " is missing or not finite; key poses need every marker");
+        }
+      }
+    }
+    RowMatrixXd performer;
+    if (options.performer_neutral.size() > 0) {
+      if (options.performer_neutral.rows() != m || options.performer_neutral.cols() != 3) {
+        throw std::invalid_argument("performer_neutral must have shape (" + std::to_string(m) + ", 3), got " +
+                                    shape_string(options.performer_neutral.rows(), options.performer_neutral.cols()));
+      }
+      validate_vertices(options.performer_neutral, "performer_neutral");
+      performer = options.performer_neutral;
+    } else {
+      Index zero = -1;
+      for (Index j = 0; j < K && zero < 0; ++j) {
+        if (options.key_weights.row(j).cwiseAbs().maxCoeff() == 0.0) zero = j;
+      }
+      if (zero < 0) {
+        throw std::invalid_argument("performer_neutral: deng2006 needs the performer's neutral: give "
+                                    "performer_neutral, or a key pose whose weights are all zero");
+      }
+      performer = options.key_frames.middleRows(zero * m, m);
+    }
+    impl->rest = performer;
+    impl->key_poses = K;
+  }
+  impl->rest_stable.resize(static_cast<Index>(impl->stable.size()), 3);
+  for (size_t i = 0; i < impl->stable.size(); ++i) impl->rest_stable.row(static_cast<Index>(i)) = impl->rest.row(impl->stable[i]);
+
+  if (impl->method == RetargetMethod::Deng2006) {
+    const Index K = impl->key_poses;
+    RowMatrixXd displacements(K, 3 * m);
+    for (Index j = 0; j < K; ++j) {
+      const std::string what = "key_poses frames[" + std::to_string(j) + "]";
+      RowMatrixXd observed(static_cast<Index>(impl->stable.size()), 3);
+      for (size_t i = 0; i < impl->stable.size(); ++i) observed.row(static_cast<Index>(i)) = options.key_frames.row(j * m + impl->stable[i]);
+      const RigidMotion motion = fit_rigid_motion(impl->rest_stable, observed, impl->rigid, what.c_str());
+      for (Index i = 0; i < m; ++i) {
+        const Eigen::Vector3d x = motion.rotation.transpose() *
+                                  (options.key_frames.row(j * m + i).transpose() - motion.translation);
+        displacements.block<1, 3>(j, 3 * i) = (x - impl->rest.row(i).transpose()).transpose();
+      }
+    }
+    impl->mapping.emplace(displacements, options.key_weights, options.cross_mapping);
+  }
+  impl_ = std::move(impl);
+}
+
+MarkerRetargeter::~MarkerRetargeter() = default;
+MarkerRetargeter::MarkerRetargeter(MarkerRetargeter&&) noexcept = default;
+MarkerRetargeter& MarkerRetargeter::operator=(MarkerRetargeter&&) noexcept = default;
+
+MarkerSolution MarkerRetargeter::solve_detailed(const Eigen::Ref<const RowMatrixXd>& frames,
+                                                Index frame_count, int threads) const {
+  const Impl& s = *impl_;
+  if (frame_count < 0 || frames.cols() != 3 || frames.rows() != frame_count * s.m) {
+    throw std::invalid_argument("frames must have shape (T, " + std::to_string(s.m) +
+                                ", 3) (T frames of the " + std::to_string(s.m) + " markers), got " +
+                                std::to_string(frames.rows()) + " rows of " + std::to_string(frames.cols()) +
+                                " for " + std::to_string(frame_count) + " frames");
+  }
+  s.check_frames(frames, frame_count);
+  MarkerSolution out;
+  out.weights.resize(frame_count, s.k);
+  out.head_rotation.resize(frame_count, 9);
+  out.head_translation.resize(frame_count, 3);
+  out.residual.resize(frame_count);
+  out.missing.resize(frame_count);
+  const Index chunks = (frame_count + kChunkFrames - 1) / kChunkFrames;
+  detail::parallel_tasks(chunks, detail::resolve_thread_count(threads), [&](Index chunk, int) {
+    const Index begin = chunk * kChunkFrames;
+    const Index end = std::min(frame_count, begin + kChunkFrames);
+    const Index first = std::max<Index>(0, begin - kWarmupFrames);
+    s.solve_range(frames, first, begin, end, out, true);
+  });
+  return out;
+}
+
+RowMatrixXd MarkerRetargeter::solve(const Eigen::Ref<const RowMatrixXd>& frames, Index frame_count,
+                                    int threads) const {
+  return solve_detailed(frames, frame_count, threads).weights;
+}
+
+RetargetMethod MarkerRetargeter::method() const { return impl_->method; }
+Index MarkerRetargeter::marker_count() const { return impl_->m; }
+Index MarkerRetargeter::target_count() const { return impl_->k; }
+const std::vector<int>& MarkerRetargeter::marker_vertices() const { return impl_->markers; }
+const std::vector<int>& MarkerRetargeter::stable_markers() const { return impl_->stable; }
+int MarkerRetargeter::min_markers() const { return impl_->min_markers; }
+double MarkerRetargeter::regularizer_scale() const { return impl_->scale; }
+double MarkerRetargeter::temporal_weight() const { return impl_->temporal; }
+double MarkerRetargeter::sparsity_weight() const { return impl_->sparsity; }
+double MarkerRetargeter::ridge() const { return impl_->ridge; }
+Index MarkerRetargeter::pca_components() const { return impl_->mapping ? impl_->mapping->components() : 0; }
+double MarkerRetargeter::kernel_width() const { return impl_->mapping ? impl_->mapping->kernel_width() : 0.0; }
+Index MarkerRetargeter::key_pose_count() const { return impl_->key_poses; }
+const RowMatrixXd& MarkerRetargeter::rest_markers() const { return impl_->rest; }
+
+}  // namespace blendcore
