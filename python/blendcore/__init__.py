@@ -100,3 +100,9 @@ __all__ += [
 from .correspondence import Correspondence, fit_correspondence, load_correspondence
 
 __all__ += ["Correspondence", "fit_correspondence", "load_correspondence"]
+
+# Marker solving (animation/retargeting.py over the C++ animation/ subsystem): capture markers
+# to blendshape weights (bounded least squares, Deng et al. 2006), and proposed marker layouts.
+from .animation.retargeting import MarkerRetargeter, MarkerSolution, propose_marker_layout
+
+__all__ += ["MarkerRetargeter", "MarkerSolution", "propose_marker_layout"]

@@ -12,11 +12,13 @@ namespace blendcore {
 
 int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
                       const Eigen::Ref<const Eigen::VectorXd>& c, Eigen::VectorXd& w,
-                      std::vector<BoxBound>& bounds, BoxQpWorkspace& ws) {
+                      std::vector<BoxBound>& bounds, BoxQpWorkspace& ws, Index bounded) {
   const Index k = c.size();
+  if (bounded < 0 || bounded > k) bounded = k;
+  for (Index i = bounded; i < k; ++i) bounds[i] = BoxBound::Free;
   // A start that breaks the contract is made to keep it (held unknowns exactly at their bound,
   // free ones inside the box), so one stale entry cannot make the iterate infeasible.
-  for (Index i = 0; i < k; ++i) {
+  for (Index i = 0; i < bounded; ++i) {
     if (bounds[i] == BoxBound::Lower) w(i) = 0.0;
     else if (bounds[i] == BoxBound::Upper) w(i) = 1.0;
     else w(i) = std::min(1.0, std::max(0.0, w(i)));
@@ -64,6 +66,7 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
     Index blocking = -1;
     BoxBound blocking_bound = BoxBound::Free;
     for (Index a = 0; a < f; ++a) {
+      if (ws.free[a] >= bounded) continue;
       const double z = ws.solution(a), now = w(ws.free[a]);
       if (z < 0.0) {
         const double t = now / (now - z);
@@ -76,7 +79,8 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
     if (blocking >= 0) {
       for (Index a = 0; a < f; ++a) {
         const Index i = ws.free[a];
-        w(i) = std::min(1.0, std::max(0.0, w(i) + alpha * (ws.solution(a) - w(i))));
+        w(i) += alpha * (ws.solution(a) - w(i));
+        if (i < bounded) w(i) = std::min(1.0, std::max(0.0, w(i)));
       }
       const Index i = ws.free[blocking];
       bounds[i] = blocking_bound;
@@ -88,7 +92,7 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
     // 1). Free the one that most wants in; none: w is the minimizer.
     Index release = -1;
     double worst = tolerance;
-    for (Index i = 0; i < k; ++i) {
+    for (Index i = 0; i < bounded; ++i) {
       if (bounds[i] == BoxBound::Free) continue;
       const double g = Q.col(i).dot(w) - c(i);
       const double inward = bounds[i] == BoxBound::Lower ? -g : g;

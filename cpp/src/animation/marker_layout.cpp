@@ -71,14 +71,23 @@ std::vector<int> propose_marker_layout(const VerticesRef& neutral, const FacesRe
     throw std::invalid_argument("count = " + std::to_string(count) + " is more than the " +
                                 std::to_string(candidates.size()) + " vertices off the mesh's boundary");
   }
-  std::vector<double> motion(static_cast<size_t>(n), 0.0);
+  // motion: the largest displacement over the targets; relative: the largest over the targets
+  // of the displacement divided by that target's own largest (1 where some target moves most)
+  std::vector<double> motion(static_cast<size_t>(n), 0.0), relative(static_cast<size_t>(n), 0.0);
+  std::vector<double> length(static_cast<size_t>(n));
+  double largest = 0.0;
   for (Index j = 0; j < target_count; ++j) {
+    double peak = 0.0;
     for (int v : candidates) {
-      motion[static_cast<size_t>(v)] = std::max(motion[static_cast<size_t>(v)], (targets.row(j * n + v) - neutral.row(v)).norm());
+      length[static_cast<size_t>(v)] = (targets.row(j * n + v) - neutral.row(v)).norm();
+      peak = std::max(peak, length[static_cast<size_t>(v)]);
+    }
+    largest = std::max(largest, peak);
+    for (int v : candidates) {
+      motion[static_cast<size_t>(v)] = std::max(motion[static_cast<size_t>(v)], length[static_cast<size_t>(v)]);
+      if (peak > 0.0) relative[static_cast<size_t>(v)] = std::max(relative[static_cast<size_t>(v)], length[static_cast<size_t>(v)] / peak);
     }
   }
-  double largest = 0.0;
-  for (int v : candidates) largest = std::max(largest, motion[static_cast<size_t>(v)]);
   if (!(largest > 0.0)) {
     throw std::invalid_argument("targets: no target moves any vertex off the boundary (nothing to place markers on)");
   }
@@ -98,7 +107,7 @@ std::vector<int> propose_marker_layout(const VerticesRef& neutral, const FacesRe
   farthest_points(neutral, pool, stable - 1, [](int) { return 1.0; }, chosen, nearest);
   // 4. the moving markers
   farthest_points(neutral, candidates, count - stable,
-                  [&](int v) { return motion[static_cast<size_t>(v)] / largest; }, chosen, nearest);
+                  [&](int v) { return relative[static_cast<size_t>(v)]; }, chosen, nearest);
   if (static_cast<int>(chosen.size()) < count) {
     throw std::invalid_argument("count = " + std::to_string(count) + ": only " + std::to_string(chosen.size()) +
                                 " vertices move (or are stable) enough to take a marker");

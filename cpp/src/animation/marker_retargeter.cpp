@@ -1,6 +1,7 @@
 #include "blendcore/animation/marker_retargeter.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <optional>
@@ -50,11 +51,15 @@ struct MarkerRetargeter::Impl {
   RowMatrixXd rest_stable;      // (s, 3)
   RigidFitOptions rigid;
   int refinements = 1;
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // the rest markers' centroid
+  double radius = 1.0;                               // their RMS distance from it
+  Eigen::Matrix<double, 3, Eigen::Dynamic> present_row_sum;  // Σ_i A_i (3 by k), all markers
   // least-squares
   Eigen::MatrixXd A;            // (3m, k)
   Eigen::MatrixXd normal;       // AᵀA + ridge
   Eigen::MatrixXd normal_temporal;  // AᵀA + ridge + λ_t I
   double scale = 0.0, temporal = 0.0, sparsity = 0.0, ridge = 0.0;
+  Eigen::VectorXd temporal_j, sparsity_j;  // λ_t and λ_s per shape
   // deng2006
   std::optional<CrossMapping> mapping;
   Index key_poses = 0;
@@ -103,15 +108,30 @@ void MarkerRetargeter::Impl::check_frames(const Eigen::Ref<const RowMatrixXd>& f
   }
 }
 
+namespace {
+
+/// [u]×, the cross-product matrix: [u]× v = u × v.
+Eigen::Matrix3d cross_matrix(const Eigen::Vector3d& u) {
+  Eigen::Matrix3d M;
+  M << 0.0, -u(2), u(1), u(2), 0.0, -u(0), -u(1), u(0), 0.0;
+  return M;
+}
+
+}  // namespace
+
 void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& frames, Index first,
                                          Index begin, Index end, MarkerSolution& out,
                                          bool detailed) const {
   // Frames [first, begin) are the warm-up: solved for their temporal term and warm start only.
+  const Index unknowns = k + 6;  // the weights, then the head's update (ω, τ)
   Eigen::VectorXd w = Eigen::VectorXd::Zero(k), previous = Eigen::VectorXd::Zero(k);
+  Eigen::VectorXd z = Eigen::VectorXd::Zero(unknowns);
   std::vector<BoxBound> bounds(static_cast<size_t>(k), BoxBound::Lower);
+  std::vector<BoxBound> joint_bounds(static_cast<size_t>(unknowns), BoxBound::Lower);
   BoxQpWorkspace workspace;
-  Eigen::VectorXd c(k), residual(3 * m), d(3 * m), predicted(3 * m), coefficients;
-  Eigen::MatrixXd Q;
+  Eigen::VectorXd c(k), cj(unknowns), residual(3 * m), d(3 * m), predicted(3 * m), coefficients;
+  Eigen::MatrixXd Q, J(unknowns, unknowns);
+  Eigen::Matrix<double, 3, Eigen::Dynamic> row_sum(3, k);
   RowMatrixXd model(m, 3);
   std::vector<std::uint8_t> present(static_cast<size_t>(m));
   for (Index t = first; t < end; ++t) {
@@ -144,34 +164,81 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
       system = &Q;
     }
     RigidMotion motion = rigid_fit(frames, t);
-    double fit_residual = 0.0;
-    for (int pass = 0;; ++pass) {
+    const auto to_rest = [&]() {  // d: the frame in the rest frame, minus the rest positions
       const Eigen::Matrix3d Rt = motion.rotation.transpose();
       for (Index i = 0; i < m; ++i) {
         if (!present[static_cast<size_t>(i)]) {
           d.segment<3>(3 * i).setZero();
           continue;
         }
-        // the frame in the rest frame, minus the rest position
         d.segment<3>(3 * i) = Rt * (frame.row(i).transpose() - motion.translation) - rest.row(i).transpose();
       }
-      if (method == RetargetMethod::LeastSquares) {
-        c.noalias() = A.transpose() * d;  // missing rows of d are 0
-        if (has_previous) c += temporal * previous;
-        c.array() -= 0.5 * sparsity;
-        solve_unit_box_qp(*system, c, w, bounds, workspace);
-        predicted.noalias() = A * w;
-      } else {
-        fit_residual = mapping->coefficients(d, present, coefficients);
-        predicted = mapping->reconstruct(coefficients);
-      }
-      if (pass == refinements) break;
-      // refit the head on every present marker against where the model puts it
-      for (Index i = 0; i < m; ++i) model.row(i) = rest.row(i) + predicted.segment<3>(3 * i).transpose();
-      const std::string what = "frames[" + std::to_string(t) + "]";
-      motion = fit_rigid_motion(model, frame, rigid, what.c_str());
-    }
+    };
+    double fit_residual = 0.0;
     if (method == RetargetMethod::LeastSquares) {
+      // Gauss–Newton on the head's motion and the weights together: the frame in the rest frame,
+      // y = Rᵀ(x − t), is moved by a small rotation ω about the markers' centre and a shift τ,
+      // y + ω × (y − centre) + τ ≈ rest + A w, and (w, ω, τ) solve one bounded least squares
+      // (ω, τ unbounded); R, t take the step; until the step is below 1e-12.
+      row_sum = present_row_sum;
+      for (Index i = 0; i < m && missing > 0; ++i) {
+        if (!present[static_cast<size_t>(i)]) row_sum -= A.middleRows(3 * i, 3);
+      }
+      for (int step = 0; step < refinements; ++step) {
+        to_rest();
+        J.topLeftCorner(k, k) = *system;
+        Eigen::Matrix<double, Eigen::Dynamic, 3> w_omega = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(k, 3);
+        Eigen::Matrix3d omega_omega = Eigen::Matrix3d::Zero();
+        Eigen::Vector3d u_sum = Eigen::Vector3d::Zero(), c_omega = Eigen::Vector3d::Zero(), c_tau = Eigen::Vector3d::Zero();
+        for (Index i = 0; i < m; ++i) {
+          if (!present[static_cast<size_t>(i)]) continue;
+          const Eigen::Vector3d b = d.segment<3>(3 * i);
+          const Eigen::Vector3d u = b + rest.row(i).transpose() - centre;
+          const auto a = A.middleRows(3 * i, 3);
+          w_omega.col(0) += u(2) * a.row(1).transpose() - u(1) * a.row(2).transpose();
+          w_omega.col(1) += u(0) * a.row(2).transpose() - u(2) * a.row(0).transpose();
+          w_omega.col(2) += u(1) * a.row(0).transpose() - u(0) * a.row(1).transpose();
+          omega_omega += u.squaredNorm() * Eigen::Matrix3d::Identity() - u * u.transpose();
+          u_sum += u;
+          c_omega += b.cross(u);
+          c_tau -= b;
+        }
+        J.block(0, k, k, 3) = w_omega;
+        J.block(0, k + 3, k, 3) = -row_sum.transpose();
+        J.block(k, 0, 3, k) = w_omega.transpose();
+        J.block(k + 3, 0, 3, k) = -row_sum;
+        J.block<3, 3>(k, k) = omega_omega;
+        J.block<3, 3>(k, k + 3) = cross_matrix(u_sum);
+        J.block<3, 3>(k + 3, k) = cross_matrix(u_sum).transpose();
+        J.block<3, 3>(k + 3, k + 3) = static_cast<double>(present_count) * Eigen::Matrix3d::Identity();
+        cj.head(k).noalias() = A.transpose() * d;
+        if (has_previous) cj.head(k) += temporal_j.cwiseProduct(previous);
+        cj.head(k) -= 0.5 * sparsity_j;
+        cj.segment<3>(k) = c_omega;
+        cj.segment<3>(k + 3) = c_tau;
+        z.head(k) = w;
+        z.tail(6).setZero();
+        for (Index i = 0; i < k; ++i) joint_bounds[static_cast<size_t>(i)] = bounds[static_cast<size_t>(i)];
+        solve_unit_box_qp(J, cj, z, joint_bounds, workspace, k);
+        w = z.head(k);
+        for (Index i = 0; i < k; ++i) bounds[static_cast<size_t>(i)] = joint_bounds[static_cast<size_t>(i)];
+        const Eigen::Vector3d omega = z.segment<3>(k), tau = z.segment<3>(k + 3);
+        const double angle = omega.norm();
+        const Eigen::Matrix3d Rd = angle > 0.0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix()
+                                               : Eigen::Matrix3d::Identity();
+        // y' = centre + Rd (y − centre) + τ = R'ᵀ (x − t') with R' = R Rdᵀ, t' = t + R' (Rd c − c − τ)
+        const Eigen::Matrix3d R_next = motion.rotation * Rd.transpose();
+        motion.translation += R_next * (Rd * centre - centre - tau);
+        motion.rotation = R_next;
+        if (angle < 1e-12 && tau.norm() < 1e-12 * radius) break;
+      }
+      // the weights at the final head motion (what is reported is what they were solved with)
+      to_rest();
+      c.noalias() = A.transpose() * d;
+      if (has_previous) c += temporal_j.cwiseProduct(previous);
+      c -= 0.5 * sparsity_j;
+      solve_unit_box_qp(*system, c, w, bounds, workspace);
+      predicted.noalias() = A * w;
       previous = w;
       if (t < begin) continue;
       residual.noalias() = predicted - d;
@@ -181,6 +248,8 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
       }
       fit_residual = std::sqrt(sum / static_cast<double>(present_count));
     } else {
+      to_rest();
+      fit_residual = mapping->coefficients(d, present, coefficients);
       w = mapping->weights(coefficients);
     }
     if (t < begin) continue;
@@ -308,10 +377,15 @@ MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef
     impl->ridge = smallest < 1e-10 * largest ? 1e-10 * largest : 0.0;
     impl->temporal = options.temporal * impl->scale;
     impl->sparsity = options.sparsity * impl->scale;
+    // One λ for every shape (a shape the markers barely see is pulled harder, relative to its
+    // data, than the jaw: what the noise calls for; scaling each by its own ‖A_j‖² measured worse
+    // on the ICT rig with 1 mm noise, 0.22 against 0.12 RMS).
+    impl->temporal_j = Eigen::VectorXd::Constant(target_count, impl->temporal);
+    impl->sparsity_j = Eigen::VectorXd::Constant(target_count, impl->sparsity);
     impl->normal = gram;
     impl->normal.diagonal().array() += impl->ridge;
     impl->normal_temporal = impl->normal;
-    impl->normal_temporal.diagonal().array() += impl->temporal;
+    impl->normal_temporal.diagonal() += impl->temporal_j;
   } else {
     // deng2006: the key poses, the performer's neutral, the cross-mapping.
     const Index rows = options.key_frames.rows();
@@ -370,6 +444,12 @@ MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef
     }
     impl->rest = performer;
     impl->key_poses = K;
+  }
+  impl->centre = impl->rest.colwise().mean().transpose();
+  impl->radius = std::max(1e-300, std::sqrt((impl->rest.rowwise() - impl->centre.transpose()).rowwise().squaredNorm().mean()));
+  if (impl->method == RetargetMethod::LeastSquares) {
+    impl->present_row_sum = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, target_count);
+    for (Index i = 0; i < m; ++i) impl->present_row_sum += impl->A.middleRows(3 * i, 3);
   }
   impl->rest_stable.resize(static_cast<Index>(impl->stable.size()), 3);
   for (size_t i = 0; i < impl->stable.size(); ++i) impl->rest_stable.row(static_cast<Index>(i)) = impl->rest.row(impl->stable[i]);

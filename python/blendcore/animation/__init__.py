@@ -8,3 +8,5 @@ blendshape weights over time, and those weights written as animation (glTF, USD)
 - ``marker_takes`` — marker capture files (CSV, C3D) as ``(T, m, 3)`` positions.
 - ``shape_animation`` — :class:`ShapeAnimation`, weights over time, what the rig writers take.
 """
+
+from .retargeting import MarkerRetargeter, MarkerSolution, propose_marker_layout

@@ -45,9 +45,12 @@ struct BoxQpWorkspace {
 /// Returns the number of active-set steps. Throws NumericalError if a free block of Q is not
 /// positive definite or the steps do not end (a cycle, which rounding alone can cause).
 /// Inputs are trusted (sizes agree, Q symmetric); no allocation once `workspace` has grown.
+/// Unknowns from index `bounded` on (default: none) have no bounds: they stay Free (the head's
+/// rigid-motion update solved with the weights, in MarkerRetargeter).
 int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
                       const Eigen::Ref<const Eigen::VectorXd>& c, Eigen::VectorXd& w,
-                      std::vector<BoxBound>& bounds, BoxQpWorkspace& workspace);
+                      std::vector<BoxBound>& bounds, BoxQpWorkspace& workspace,
+                      Index bounded = -1);
 
 /// Checked entry point for one-off use: min ‖A w − b‖² + ridge ‖w‖², 0 ≤ w ≤ 1, from w = 0.
 /// A is (rows, k) with k ≥ 1, b (rows), ridge ≥ 0; std::invalid_argument names the argument.

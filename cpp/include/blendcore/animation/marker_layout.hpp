@@ -9,9 +9,11 @@
 //    farthest-point sampling over the least-moving tenth of the candidates (on a face: forehead,
 //    temples, nose bridge, the rim), starting from the least-moving candidate.
 // 4. The other count − s markers: farthest-point sampling over all candidates where a vertex's
-//    score is its distance to the markers chosen so far times its motion relative to the
-//    largest, so markers spread over the moving regions (lips, jaw, lids, brows) and are densest
-//    where the motion is.
+//    score is its distance to the markers chosen so far times its relative motion, the largest
+//    over the targets of its displacement divided by that target's own largest displacement. So
+//    markers spread over the moving regions (lips, jaw, lids, brows), densest where the motion
+//    is, and a target that moves little (an eye look that only moves the lids by 2 mm) still gets
+//    markers where it moves most, as one that moves a lot (the jaw) does: every target is seen.
 // Ties go to the lower vertex index.
 #pragma once
 

@@ -85,7 +85,7 @@ struct MarkerRetargeterOptions {
   CrossMappingOptions cross_mapping;
   RigidFitOptions rigid;
   /// Rigid refits on all markers against the model's positions after each frame's solve, ≥ 0.
-  int rigid_refinements = 1;
+  int rigid_refinements = 2;
 };
 
 /// What solve_detailed returns, one row per frame.

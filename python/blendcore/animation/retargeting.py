@@ -1,0 +1,117 @@
+"""Facial marker capture to blendshape weights, over the C++ ``animation/`` subsystem.
+
+:class:`MarkerRetargeter` is built once per rig and marker layout and turns takes of marker
+positions ``(T, m, 3)`` (NaN where a marker is missing) into weights ``(T, k)`` in [0, 1]:
+
+- ``method="least-squares"`` — markers on a face shaped like the rig: per frame, bounded least
+  squares on the rig's own marker displacements, ``‖A w − b‖² + λ_t ‖w − w_prev‖² + λ_s Σ w``,
+  ``0 ≤ w ≤ 1``, with ``λ_t = temporal · s`` and ``λ_s = sparsity · s``, ``s = trace(AᵀA) / k``
+  (so the options mean the same in any unit). Missing markers drop their rows.
+- ``method="deng2006"`` — Deng et al. 2006's cross-mapping, for a performer whose face is not
+  the rig's: the performer's marker displacements (from the performer's neutral) are reduced by
+  PCA (the components explaining ``variance_kept`` = 99.9 % of the key poses' variance) and
+  mapped to weights by RBF regression learned from ``key_poses=(frames (K, m, 3), weights (K, k))``:
+  a Gaussian kernel ``exp(−r² / 2σ²)`` with σ the mean nearest-neighbour distance of the key poses
+  in PCA space, plus an affine part, with a ridge ``ridge`` = 1e-6 on the kernel's unit diagonal.
+  Output weights are clipped to [0, 1]. Missing markers are filled from the PCA basis (the
+  coefficients are fitted to the present coordinates).
+
+Both first remove the head's rigid motion: a robust (Welsch IRLS) rigid fit of the stable
+markers onto their rest positions (the rig's marker vertices, or the performer's neutral), then
+``rigid_refinements`` refits on all markers against the model's positions. The stable markers
+are ``stable_markers`` or the least-moving quarter (at least 4) over the rig's targets.
+
+:func:`propose_marker_layout` proposes ``count`` marker vertices on a rig.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional, Tuple
+
+import numpy as np
+import numpy.typing as npt
+
+from .. import _core
+
+__all__ = ["MarkerRetargeter", "MarkerSolution", "propose_marker_layout"]
+
+
+@dataclass(frozen=True)
+class MarkerSolution:
+    """What :meth:`MarkerRetargeter.solve_detailed` returns, one row per frame.
+
+    ``weights`` (T, k) in [0, 1]; ``head_rotation`` (T, 3, 3) and ``head_translation`` (T, 3),
+    the head's rigid motion with ``frame ≈ R · rest + t`` (rest: the rig's marker vertices for
+    least-squares, the performer's neutral for deng2006); ``residual`` (T,), the RMS over the
+    present markers of the distance the fit leaves, in rig units (least-squares: ``|A w − b|``
+    per marker; deng2006: the PCA fit's residual); ``missing`` (T,), markers missing per frame.
+    """
+
+    weights: npt.NDArray[np.float64]
+    head_rotation: npt.NDArray[np.float64]
+    head_translation: npt.NDArray[np.float64]
+    residual: npt.NDArray[np.float64]
+    missing: npt.NDArray[np.int64]
+
+
+class MarkerRetargeter(_core._MarkerRetargeterBase):
+    """Marker positions per frame to rig weights (the module docstring has the methods).
+
+    ``MarkerRetargeter(neutral, targets, marker_vertices, method="least-squares", key_poses=None,
+    performer_neutral=None, stable_markers=None, temporal=0.01, sparsity=0.001, min_markers=None)``:
+    neutral (n, 3) and targets (k, n, 3), full positions, k ≥ 1; marker_vertices (m,), m ≥ 4,
+    distinct vertex indices (the vertex each marker sits on, in marker order); key_poses
+    ``(frames (K, m, 3), weights (K, k))`` with K ≥ 2 and weights in [0, 1], for deng2006 only;
+    performer_neutral (m, 3), deng2006's performer neutral (default: the key pose whose weights
+    are all zero); stable_markers, indices into the markers (≥ 3; default: the least-moving
+    quarter, at least 4); temporal, sparsity ≥ 0 (least-squares, relative to trace(AᵀA)/k);
+    min_markers, the fewest markers a frame may have present (default ⌈m/2⌉). Keyword-only:
+    rigid_refinements (1), variance_kept (0.999), ridge (1e-6). Bad input: ValueError naming the
+    argument. Immutable; ``solve`` may run from several threads (the GIL is released).
+    """
+
+    def __init__(self, neutral: Any, targets: Any, marker_vertices: Any, method: str = "least-squares",
+                 key_poses: Optional[Tuple[Any, Any]] = None, performer_neutral: Any = None,
+                 stable_markers: Any = None, temporal: float = 0.01, sparsity: float = 0.001,
+                 min_markers: Optional[int] = None, *, rigid_refinements: int = 2,
+                 variance_kept: float = 0.999, ridge: float = 1e-6) -> None:
+        key_frames = key_weights = None
+        if key_poses is not None:
+            if not isinstance(key_poses, (tuple, list)) or len(key_poses) != 2:
+                raise ValueError("key_poses must be a pair (frames (K, m, 3), weights (K, k))")
+            key_frames, key_weights = key_poses
+        if min_markers is not None and (isinstance(min_markers, bool) or not isinstance(min_markers, (int, np.integer))):
+            raise ValueError(f"min_markers must be an integer, got {min_markers!r}")
+        super().__init__(neutral, targets, marker_vertices, method, key_frames, key_weights, performer_neutral,
+                         stable_markers, float(temporal), float(sparsity),
+                         None if min_markers is None else int(min_markers), int(rigid_refinements),
+                         float(variance_kept), float(ridge))
+
+    def solve(self, frames: Any, threads: int = 0) -> npt.NDArray[np.float64]:
+        """(T, m, 3) marker positions (NaN: missing) -> (T, k) weights in [0, 1].
+
+        threads: 0 uses every core; the result is bit-identical for any value. A frame with
+        fewer than min_markers markers (or 3 stable markers) present is a ValueError naming it.
+        """
+        return self._solve(frames, threads)["weights"]
+
+    def solve_detailed(self, frames: Any, threads: int = 0) -> MarkerSolution:
+        """:meth:`solve` with the head's motion, the fit residual and the missing counts per frame."""
+        return MarkerSolution(**self._solve(frames, threads))
+
+
+def propose_marker_layout(neutral: Any, faces: Any, targets: Any, count: int = 60) -> npt.NDArray[np.int64]:
+    """``count`` marker vertices on a rig, spread over its moving regions, with stable anchors.
+
+    neutral (n, 3), faces (f, 3) triangles, targets (k, n, 3) full positions; count ≥ 5. The rule
+    (deterministic, straight-line distances on the neutral): candidates are the vertices off the
+    mesh's boundary; ``max(4, count // 6)`` stable markers are spread by farthest-point sampling
+    over the least-moving tenth of them (a vertex's motion: its largest displacement over the
+    targets), from the least-moving one; the rest by farthest-point sampling where a vertex's
+    score is its distance to the markers so far times its motion relative to the largest.
+    Returns (count,) int64 vertex indices, the stable markers first.
+    """
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
+        raise ValueError(f"count must be an integer, got {count!r}")
+    return _core._propose_marker_layout(neutral, faces, targets, int(count))
