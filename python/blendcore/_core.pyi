@@ -336,7 +336,7 @@ class _MarkerRetargeterBase:
                  key_frames: Optional[_Array] = None, key_weights: Optional[_Array] = None,
                  performer_neutral: Optional[_Array] = None, stable_markers: Optional[_Array] = None,
                  temporal: float = 0.01, sparsity: float = 0.001, min_markers: Optional[int] = None,
-                 rigid_refinements: int = 2, variance_kept: float = 0.999, ridge: float = 1e-6) -> None: ...
+                 rigid_refinements: int = 1, variance_kept: float = 0.999, ridge: float = 1e-6) -> None: ...
     def _solve(self, frames: _Array, threads: int = 0) -> dict:
         """frames (T, m, 3) -> {weights (T, k), head_rotation (T, 3, 3), head_translation (T, 3),
         residual (T,), missing (T,)}."""

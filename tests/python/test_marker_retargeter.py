@@ -97,8 +97,10 @@ def test_weights_recovered_exactly_through_head_motion(rig, markers):
     X = markers_of(neutral, targets, markers, W, R, shift)
     # the rig's stable markers do move a little (0.5-1.5 mm) with ICT's expressions: the joint
     # Gauss-Newton refit of the head removes the bias they put into the stable-marker fit
-    exact = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.0, sparsity=0.0)
+    exact = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.0, sparsity=0.0, rigid_refinements=3)
     assert rms(exact.solve(X), W) <= 1e-6
+    one_step = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.0, sparsity=0.0)  # the default
+    assert rms(one_step.solve(X), W) <= 1e-4
     stable_only = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.0, sparsity=0.0, rigid_refinements=0)
     assert rms(stable_only.solve(X), W) > 0.01
 

@@ -89,17 +89,18 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
     }
     for (Index a = 0; a < f; ++a) w(ws.free[a]) = ws.solution(a);
     // KKT: at a held unknown the gradient Q w − c must point out of the box (≥ 0 at 0, ≤ 0 at
-    // 1). Free the one that most wants in; none: w is the minimizer.
-    Index release = -1;
-    double worst = tolerance;
+    // 1). Free every one that wants in (the next free-block solve still lowers the objective, so
+    // the steps still end; freeing them together takes fewer steps than one at a time, which
+    // matters from frame to frame, where a few weights near 0 come and go); none: w is the
+    // minimizer.
+    bool released = false;
     for (Index i = 0; i < bounded; ++i) {
       if (bounds[i] == BoxBound::Free) continue;
       const double g = Q.col(i).dot(w) - c(i);
       const double inward = bounds[i] == BoxBound::Lower ? -g : g;
-      if (inward > worst) worst = inward, release = i;
+      if (inward > tolerance) bounds[i] = BoxBound::Free, released = true;
     }
-    if (release < 0) return step;
-    bounds[release] = BoxBound::Free;
+    if (!released) return step;
   }
   throw NumericalError("bounded least squares: the active-set steps did not end after " +
                        std::to_string(max_steps) + " steps");

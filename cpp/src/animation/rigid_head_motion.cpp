@@ -106,7 +106,7 @@ RigidMotion fit_rigid_motion(const Eigen::Ref<const RowMatrixXd>& rest,
     const double change = (next.rotation - fit.rotation).cwiseAbs().maxCoeff() +
                           (next.translation - fit.translation).norm() / std::max(radius, floor);
     fit = next;
-    if (change < 1e-10) break;
+    if (change < 1e-8) break;
   }
   // Report the residual over every present marker (what the weighted fit leaves), not the
   // weighted mean: an outlier shows up in it.

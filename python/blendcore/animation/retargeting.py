@@ -17,9 +17,11 @@ positions ``(T, m, 3)`` (NaN where a marker is missing) into weights ``(T, k)`` 
   coefficients are fitted to the present coordinates).
 
 Both first remove the head's rigid motion: a robust (Welsch IRLS) rigid fit of the stable
-markers onto their rest positions (the rig's marker vertices, or the performer's neutral), then
-``rigid_refinements`` refits on all markers against the model's positions. The stable markers
-are ``stable_markers`` or the least-moving quarter (at least 4) over the rig's targets.
+markers onto their rest positions (the rig's marker vertices, or the performer's neutral);
+least-squares then takes ``rigid_refinements`` Gauss–Newton steps (1) that solve the head's
+motion and the weights together on all markers (stable markers move a little with ICT's
+expressions, and a 0.3° tilt reads as 0.1 of weight). The stable markers are ``stable_markers``
+or the least-moving quarter (at least 4) over the rig's targets.
 
 :func:`propose_marker_layout` proposes ``count`` marker vertices on a rig.
 """
@@ -74,7 +76,7 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
     def __init__(self, neutral: Any, targets: Any, marker_vertices: Any, method: str = "least-squares",
                  key_poses: Optional[Tuple[Any, Any]] = None, performer_neutral: Any = None,
                  stable_markers: Any = None, temporal: float = 0.01, sparsity: float = 0.001,
-                 min_markers: Optional[int] = None, *, rigid_refinements: int = 2,
+                 min_markers: Optional[int] = None, *, rigid_refinements: int = 1,
                  variance_kept: float = 0.999, ridge: float = 1e-6) -> None:
         key_frames = key_weights = None
         if key_poses is not None:

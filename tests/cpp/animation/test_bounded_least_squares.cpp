@@ -121,21 +121,28 @@ TEST(BoundedLeastSquares, AnyWarmStartEndsAtTheSameBits) {
   }
 }
 
-TEST(BoundedLeastSquares, DependentColumnsAreANumericalErrorOnlyWhenBothAreFree) {
+TEST(BoundedLeastSquares, DependentColumnsAreANumericalError) {
   Eigen::MatrixXd A(5, 2);
   A.col(0) << 1, 2, 3, 4, 5;
   A.col(1) = A.col(0);
   const Eigen::VectorXd b = 0.5 * A.col(0);
-  // from w = 0 the first column alone fits b exactly, and the second is never freed
-  const Eigen::VectorXd w = bounded_least_squares(A, b);
-  EXPECT_LT((A * w - b).norm(), 1e-12);
-  // with both free, the block is singular: a NumericalError, not a made-up answer
+  // both columns want in from w = 0, so both are freed: a singular block, reported, not a
+  // made-up answer
+  EXPECT_THROW(bounded_least_squares(A, b), NumericalError);
   const Eigen::MatrixXd Q = A.transpose() * A;
   const Eigen::VectorXd c = A.transpose() * b;
   Eigen::VectorXd start = Eigen::VectorXd::Constant(2, 0.5);
   std::vector<BoxBound> bounds(2, BoxBound::Free);
   BoxQpWorkspace workspace;
   EXPECT_THROW(solve_unit_box_qp(Q, c, start, bounds, workspace), NumericalError);
+  // with one of them held at 0 the other alone fits b exactly
+  start = Eigen::VectorXd::Zero(2);
+  bounds = {BoxBound::Free, BoxBound::Lower};
+  Eigen::MatrixXd Q1 = Q;
+  Q1(1, 1) += 1e-3;  // the second column slightly dearer: it stays held
+  solve_unit_box_qp(Q1, c, start, bounds, workspace);
+  EXPECT_NEAR(start(0), 0.5, 1e-12);
+  EXPECT_EQ(start(1), 0.0);
   // a ridge makes it definite: the two equal columns share the weight
   const Eigen::VectorXd shared = bounded_least_squares(A, b, 1e-9);
   EXPECT_NEAR(shared(0), 0.25, 1e-6);

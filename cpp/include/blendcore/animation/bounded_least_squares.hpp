@@ -11,7 +11,7 @@
 // constraints): a working set of unknowns held at a bound, the others ("free") solved exactly
 // from the Cholesky factor of Q's free block; a step that leaves the box stops at the first
 // bound it meets and holds that unknown there; at a point that solves its free block, the
-// bound unknown whose gradient most wants to leave its bound is freed, until none does (the
+// bound unknowns whose gradients want to leave their bounds are freed, until none does (the
 // KKT conditions). It ends after finitely many steps at the exact minimizer, and the answer is
 // always the last free-block solve, so it does not depend on the start (the warm start from
 // the previous frame's working set only makes it come sooner). k ≈ 50: the free block is

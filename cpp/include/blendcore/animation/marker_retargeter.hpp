@@ -29,12 +29,18 @@
 // weights are clipped to [0, 1]. The performer's neutral is `performer_neutral`, else the key
 // pose whose weights are all zero. Missing markers are filled from the PCA basis.
 //
-// Refinement: stable markers that do move a little with an expression (a brow raise reaches
-// the forehead) tilt the rigid fit, and that tilt would be read as expression. So after a
-// frame's weights are solved, its rigid motion is fitted again, robustly, on all present
-// markers against where the model puts them (rest + A w for least-squares, rest + μ + U c for
-// deng2006), and the frame solved again; `rigid_refinements` times (1 by default). The fit is
-// the same Welsch IRLS; with 0 only the stable markers are used.
+// Joint refit (least-squares): stable markers that do move a little with an expression (on
+// ICT's face the least-moving tenth of the vertices still moves 0.5–1.5 mm) tilt the rigid fit,
+// and a tilt of 0.3° reads as 0.1 of weight. So the stable-marker fit is only the start: then
+// `rigid_refinements` Gauss–Newton steps (1 by default; they stop once the step is below 1e-12)
+// solve the head's motion and the weights together on all present markers — the frame in the
+// rest frame y = Rᵀ(x − t) is moved by a small rotation ω about the rest markers' centroid c and
+// a shift τ, y + ω × (y − c) + τ ≈ rest + A w, and (w, ω, τ) are one bounded least squares with
+// ω, τ unbounded (six more free unknowns in bounded_least_squares.hpp); R, t take the exact
+// rotation of the step. Last, the weights are solved once more at the final R, t, so the reported
+// motion is the one the weights were solved with. 0 steps: the stable markers alone. deng2006
+// uses the stable-marker fit alone, for its key poses and its frames alike (the regression then
+// learns whatever the fit does with an expression).
 //
 // Missing markers: a frame may lack markers down to `min_markers` present (default ⌈m/2⌉), and
 // needs at least 3 of its stable markers; a frame with fewer is an std::invalid_argument naming
@@ -84,8 +90,8 @@ struct MarkerRetargeterOptions {
   RowMatrixXd performer_neutral;
   CrossMappingOptions cross_mapping;
   RigidFitOptions rigid;
-  /// Rigid refits on all markers against the model's positions after each frame's solve, ≥ 0.
-  int rigid_refinements = 2;
+  /// least-squares: Gauss–Newton steps of the head's motion solved with the weights, in [0, 100].
+  int rigid_refinements = 1;
 };
 
 /// What solve_detailed returns, one row per frame.

@@ -11,7 +11,7 @@
 // kept above 1e-9 of the rest markers' RMS radius so an exact fit stays defined). Each step is
 // the closed-form weighted Kabsch/Umeyama rotation (SVD of the weighted cross-covariance, the
 // sign of the smallest singular direction fixed so det R = +1). It starts from the unweighted
-// fit and stops when R and t change by less than 1e-13 (relative) or after `iterations` steps.
+// fit and stops when R and t change by less than 1e-8 (relative) or after `iterations` steps.
 // A few markers that move (an expression reaching the forehead) or are mislabelled therefore
 // get weights near 0 and do not spoil the fit. Markers whose observed row holds a NaN are
 // missing and skipped.
