@@ -49,11 +49,15 @@ NOISE = 0.1  # cm: 1 mm per coordinate
 PERFORMER = {0: 1.5, 2: -1.2, 5: 1.0}
 
 
-def smooth_weights(T: int, k: int, seed: int) -> np.ndarray:
+#: a take that uses 12 of the 53 shapes (jaw, mouth, brows, blinks: speech-like), by ICT index
+SUBSET = [0, 1, 2, 3, 10, 11, 26, 33, 39, 45, 46, 28]
+
+
+def smooth_weights(T: int, k: int, seed: int, shapes=None) -> np.ndarray:
     rng = np.random.default_rng(seed)
     t = np.arange(T)
     W = np.zeros((T, k))
-    for j in range(k):
+    for j in (range(k) if shapes is None else shapes):
         for _ in range(rng.poisson(T / 200)):
             centre, width, height = rng.uniform(0, T), rng.uniform(10, 40), rng.uniform(0.2, 1.0)
             W[:, j] += height * np.exp(-0.5 * ((t - centre) / (width / 2.5)) ** 2)
@@ -110,6 +114,16 @@ def main() -> int:
     e_rms, e_max = rms(still, W), float(np.abs(still - W).max())
     rows.append(("weights, rig's own face, 1 mm noise, 60 markers: RMS", f"{e_rms:.4f}", "≤ 0.02", e_rms <= 0.02))
     rows.append(("  … max", f"{e_max:.4f}", "≤ 0.1", e_max <= 0.1))
+    seen = np.linalg.norm(targets[:, idx] - neutral[idx], axis=2).max(axis=1) > 1.0
+    rows.append((f"  … RMS over the {seen.sum()} shapes that move a marker by > 1 cm", f"{rms(still[:, seen], W[:, seen]):.4f}", "(reported)", None))
+    worst = np.argsort(-np.sqrt(((still - W) ** 2).mean(axis=0)))[:5]
+    rows.append(("  … worst shapes (their RMS; largest marker motion)", ", ".join(
+        f"{data['expression_names'][j]} {np.sqrt(((still[:, j] - W[:, j]) ** 2).mean()):.2f} "
+        f"({10 * np.linalg.norm(targets[j, idx] - neutral[idx], axis=1).max():.1f} mm)" for j in worst), "", None))
+    for label, noise in (("1 mm as the 3-D RMS (0.58 mm per coordinate)", NOISE / np.sqrt(3)), ("no noise", 0.0)):
+        Xn = markers_of(neutral, targets, idx, W, noise=noise, seed=2)
+        wn = solver.solve(Xn)
+        rows.append((f"  … {label}: RMS / max", f"{rms(wn, W):.4f} / {np.abs(wn - W).max():.3f}", "(reported)", None))
 
     # 3. rigid head motion
     R, shift = head_motion(T, seed=3)
@@ -133,12 +147,27 @@ def main() -> int:
         rows.append((f"other identity, deng2006, {K} key poses ({deng.pca_components} PCA components): RMS",
                      f"{d_rms:.4f}", "≤ 0.05", d_rms <= 0.05))
     rows.append(("  … least-squares on the same take (the rig's markers, not the performer's)", f"{ls_rms:.4f}", "(reported)", None))
+    # the same on a take that uses 12 shapes (what key poses can cover)
+    Wsub = smooth_weights(T, k, seed=9, shapes=SUBSET)
+    Psub = markers_of(performer, performer + (targets - neutral), idx, Wsub, R, shift, noise=NOISE, seed=10)
+    for K in (20, 40):
+        keys = np.sort(rng.choice(T, K - 1, replace=False))
+        deng = bc.MarkerRetargeter(neutral, targets, idx, method="deng2006",
+                                   key_poses=(np.concatenate([zero, Psub[keys]]), np.concatenate([np.zeros((1, k)), Wsub[keys]])))
+        test = np.setdiff1d(np.arange(T), keys)
+        d_rms = rms(deng.solve(Psub)[test], Wsub[test])
+        rows.append((f"  … a take of 12 shapes (speech-like), deng2006, {K} key poses: RMS", f"{d_rms:.4f}", "≤ 0.05", d_rms <= 0.05))
+    rows.append(("  … least-squares on the 12-shape take", f"{rms(solver.solve(Psub), Wsub):.4f}", "(reported)", None))
 
     # 4. speed
     Ws = smooth_weights(speed_frames, k, seed=7)
     Xs = markers_of(neutral, targets, idx, Ws, noise=NOISE, seed=8)
     solver.solve(Xs[:500], threads=2)  # warm up
     rates = {}
+    speed_stable = bc.MarkerRetargeter(neutral, targets, idx, rigid_refinements=0)
+    t0 = time.perf_counter()
+    speed_stable.solve(Xs, threads=2)
+    stable_rate = speed_frames / (time.perf_counter() - t0)
     for threads in (2, 1):
         best = np.inf
         for _ in range(2):
@@ -155,6 +184,7 @@ def main() -> int:
     scipy_rate = scipy_frames / (time.perf_counter() - t0)
     rows.append(("frames/s, 53 shapes, 60 markers, 2 threads", f"{rates[2]:,.0f}", "≥ 20,000", rates[2] >= 20000))
     rows.append(("frames/s, 1 thread", f"{rates[1]:,.0f}", "(reported)", None))
+    rows.append(("frames/s, 2 threads, rigid_refinements=0 (stable markers only, less accurate)", f"{stable_rate:,.0f}", "(reported)", None))
     rows.append(("scipy lsq_linear (bvls) per frame, 1 thread, the solve alone", f"{scipy_rate:,.0f}", "(reference)", None))
     rows.append(("ratio blendcore 2 threads / scipy", f"{rates[2] / scipy_rate:,.0f}×", "", None))
     rows.append(("ratio blendcore 1 thread / scipy", f"{rates[1] / scipy_rate:,.0f}×", "", None))
@@ -165,7 +195,8 @@ def main() -> int:
         f"`python benchmarks/bench_animation.py` — ICT face region (9,409 vertices, {k} expressions, cm), "
         f"60 markers from `bc.propose_marker_layout` ({layout_s * 1000:.0f} ms), takes of {T} frames "
         f"(speed: {speed_frames}), 1 mm noise per coordinate; defaults (temporal 0.01, sparsity 0.001, "
-        "one rigid refinement). "
+        "one Gauss–Newton step of the head with the weights). "
+        f"Load average (1 min) at the end: {os.getloadavg()[0]:.1f} (the machine's cores were shared with other jobs). "
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}.",
         "",
         "| measure | measured | target | met |",

@@ -280,3 +280,14 @@ def test_bad_input_names_the_argument(rig, markers):
         bc.propose_marker_layout(neutral, faces, targets, 6.5)
     with pytest.raises(ValueError, match="faces"):
         bc.propose_marker_layout(neutral, faces + 100000, targets, 60)
+
+
+def test_public_names_are_exported_and_documented():
+    from blendcore.animation import retargeting
+
+    for name in retargeting.__all__:
+        value = getattr(retargeting, name)
+        assert getattr(bc, name) is value and name in bc.__all__
+        assert value.__doc__ and value.__doc__.strip(), name
+    for method in ("solve", "solve_detailed"):
+        assert getattr(bc.MarkerRetargeter, method).__doc__.strip()
