@@ -9,6 +9,46 @@
 #include "blendcore/io/validation.hpp"
 
 namespace blendcore {
+namespace {
+
+/// Q_FF z_F = c_F − Q_FU 1 on the free set of `bounds`, z held at 0 / 1 elsewhere: `z` (k).
+void solve_free_block(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::VectorXd>& c,
+                      const std::vector<BoxBound>& bounds, BoxQpWorkspace& ws, Eigen::VectorXd& z) {
+  const Index k = c.size();
+  ws.free.clear();
+  for (Index i = 0; i < k; ++i) {
+    if (bounds[i] == BoxBound::Free) ws.free.push_back(i);
+  }
+  const Index f = static_cast<Index>(ws.free.size());
+  for (Index i = 0; i < k; ++i) z(i) = bounds[i] == BoxBound::Upper ? 1.0 : 0.0;
+  if (f == 0) return;
+  ws.free_block.resize(f, f);
+  ws.rhs.resize(f);
+  for (Index b = 0; b < f; ++b) {
+    const Index j = ws.free[b];
+    for (Index a = b; a < f; ++a) ws.free_block(a, b) = Q(ws.free[a], j);
+  }
+  for (Index a = 0; a < f; ++a) ws.rhs(a) = c(ws.free[a]);
+  for (Index j = 0; j < k; ++j) {
+    if (bounds[j] != BoxBound::Upper) continue;
+    for (Index a = 0; a < f; ++a) ws.rhs(a) -= Q(ws.free[a], j);
+  }
+  ws.factor.compute(ws.free_block);  // reads the lower triangle only
+  bool singular = ws.factor.info() != Eigen::Success;
+  for (Index a = 0; a < f && !singular; ++a) {
+    const double pivot = ws.factor.matrixLLT()(a, a);
+    singular = !(pivot * pivot > 1e-14 * ws.free_block(a, a));
+  }
+  if (singular) {
+    throw NumericalError("bounded least squares: a block of the normal matrix is not positive "
+                         "definite (the targets' marker displacements are linearly dependent; "
+                         "a temporal weight > 0 makes it definite)");
+  }
+  ws.solution = ws.factor.solve(ws.rhs);
+  for (Index a = 0; a < f; ++a) z(ws.free[a]) = ws.solution(a);
+}
+
+}  // namespace
 
 int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
                       const Eigen::Ref<const Eigen::VectorXd>& c, Eigen::VectorXd& w,
@@ -16,6 +56,55 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
   const Index k = c.size();
   if (bounded < 0 || bounded > k) bounded = k;
   for (Index i = bounded; i < k; ++i) bounds[i] = BoxBound::Free;
+  const double gradient_tolerance =
+      1e-12 * (1.0 + c.cwiseAbs().maxCoeff() + Q.diagonal().cwiseAbs().maxCoeff());
+  // Fast path: block principal pivoting (Júdice & Pires 1994; Kim & Park 2011 for NNLS). From the
+  // warm start's partition, solve the free block; every unknown that breaks its condition
+  // (a free one outside [0, 1], a held one whose gradient points into the box) changes sides at
+  // once; when that does not lower the count of such unknowns three times running, only the
+  // one of largest index changes (Murty's rule, which ends). One factorization per step and,
+  // frame to frame, two or three steps, however many weights near 0 come and go. It ends at
+  // the partition whose free-block solve satisfies every condition: the minimizer.
+  {
+    std::vector<BoxBound> partition = bounds;
+    Eigen::VectorXd& z = ws.gradient;
+    z.resize(k);
+    Index best = k + 1;
+    int tries = 3;
+    std::vector<Index> wrong;
+    for (int step = 1; step <= 50; ++step) {
+      solve_free_block(Q, c, partition, ws, z);
+      wrong.clear();
+      for (Index i = 0; i < bounded; ++i) {
+        if (partition[i] == BoxBound::Free) {
+          if (z(i) < 0.0 || z(i) > 1.0) wrong.push_back(i);
+        } else {
+          const double g = Q.col(i).dot(z) - c(i);
+          if ((partition[i] == BoxBound::Lower ? -g : g) > gradient_tolerance) wrong.push_back(i);
+        }
+      }
+      if (wrong.empty()) {
+        w = z;
+        bounds = partition;
+        return step;
+      }
+      const auto flip = [&](Index i) {
+        if (partition[i] != BoxBound::Free) partition[i] = BoxBound::Free;
+        else partition[i] = z(i) < 0.0 ? BoxBound::Lower : BoxBound::Upper;
+      };
+      if (static_cast<Index>(wrong.size()) < best) {
+        best = static_cast<Index>(wrong.size());
+        tries = 3;
+        for (Index i : wrong) flip(i);
+      } else if (tries > 0) {
+        --tries;
+        for (Index i : wrong) flip(i);
+      } else {
+        flip(wrong.back());
+      }
+    }
+    // did not settle (it may only in degenerate cases): the primal active set below, which ends
+  }
   // A start that breaks the contract is made to keep it (held unknowns exactly at their bound,
   // free ones inside the box), so one stale entry cannot make the iterate infeasible.
   for (Index i = 0; i < bounded; ++i) {
@@ -25,8 +114,7 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
   }
   // A bound unknown is freed only when its gradient pushes inward by more than this: rounding
   // of the gradient at the optimum must not free it again and again.
-  const double tolerance =
-      1e-12 * (1.0 + c.cwiseAbs().maxCoeff() + Q.diagonal().cwiseAbs().maxCoeff());
+  const double tolerance = gradient_tolerance;
   const int max_steps = static_cast<int>(20 * k + 100);
   for (int step = 1; step <= max_steps; ++step) {
     ws.free.clear();

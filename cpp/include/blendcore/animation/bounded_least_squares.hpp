@@ -7,15 +7,19 @@
 // Q = AᵀA, c = Aᵀb; a temporal term λ_t ‖w − w_prev‖² adds λ_t to Q's diagonal and λ_t w_prev to
 // c, a sparsity term λ_s Σ w_i (an L1 norm on nonnegative weights) subtracts λ_s / 2 from c.
 //
-// The method is a primal active set (Nocedal & Wright 2006, §16.5, with bounds as the
-// constraints): a working set of unknowns held at a bound, the others ("free") solved exactly
-// from the Cholesky factor of Q's free block; a step that leaves the box stops at the first
-// bound it meets and holds that unknown there; at a point that solves its free block, the
-// bound unknowns whose gradients want to leave their bounds are freed, until none does (the
-// KKT conditions). It ends after finitely many steps at the exact minimizer, and the answer is
-// always the last free-block solve, so it does not depend on the start (the warm start from
-// the previous frame's working set only makes it come sooner). k ≈ 50: the free block is
-// refactorized each step (k³/3 flops, microseconds), no updates.
+// The method: block principal pivoting (Júdice & Pires 1994; Kim & Park 2011 for NNLS) from
+// the warm start's partition of the unknowns into free / held at 0 / held at 1: solve the free
+// block exactly (Cholesky of Q's free block), and move every unknown that breaks its condition
+// (a free one outside [0, 1], a held one whose gradient Q w − c points into the box) to the
+// other side at once; when that fails to lower the count of such unknowns three times running,
+// only the one of largest index moves (Murty's rule). Frame to frame it takes two or three
+// factorizations however many weights near 0 come and go. If it has not settled after 50 steps
+// (degenerate cases only) a primal active set (Nocedal & Wright 2006, §16.5) finishes from a
+// feasible point: a step that leaves the box stops at the first bound, the held unknowns whose
+// gradients point inward are freed, until none does. Either way the answer is the last
+// free-block solve, so it does not depend on the start (the warm start from the previous
+// frame's partition only makes it come sooner). k ≈ 50: the free block is refactorized each
+// step (k³/3 flops, microseconds), no updates.
 #pragma once
 
 #include <Eigen/Cholesky>
