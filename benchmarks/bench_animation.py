@@ -194,7 +194,7 @@ def main() -> int:
         "",
         f"`python benchmarks/bench_animation.py` — ICT face region (9,409 vertices, {k} expressions, cm), "
         f"60 markers from `bc.propose_marker_layout` ({layout_s * 1000:.0f} ms), takes of {T} frames "
-        f"(speed: {speed_frames}), 1 mm noise per coordinate; defaults (temporal 0.01, sparsity 0.001, "
+        f"(speed: {speed_frames}), 1 mm noise per coordinate; defaults (temporal 0.03, sparsity 0.003, "
         "one Gauss–Newton step of the head with the weights). "
         f"Load average (1 min) at the end: {os.getloadavg()[0]:.1f} (the machine's cores were shared with other jobs). "
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}.",
