@@ -114,7 +114,7 @@ def test_weights_with_1mm_noise_and_head_motion(rig, markers):
     X = markers_of(neutral, targets, markers, W, noise=0.1, seed=6)
     still = solver.solve(X)
     moved = solver.solve(np.einsum("tij,tmj->tmi", R, X) + shift[:, None, :])
-    # measured 0.12 (the target 0.02 is not met: the eye-look, eyeWide and mouthShrugUpper
+    # measured 0.09-0.12 (the target 0.02 is not met: the eye-look, eyeWide and mouthShrugUpper
     # shapes move the markers by 1-3 mm, the noise's size; benchmarks/bench_animation.py)
     assert rms(still, W) <= 0.15
     assert rms(np.zeros_like(W), W) > 1.5 * rms(still, W)
@@ -190,7 +190,7 @@ def test_deng2006_on_a_performer_of_another_identity(ict, rig, markers):
         out = solver.solve_detailed(X)
         errors[K] = rms(out.weights[test], W[test])
         assert out.weights.min() >= 0.0 and out.weights.max() <= 1.0
-    # measured 0.12 and 0.10 RMS: the 0.05 is not met with 1 mm noise and takes that move
+    # measured 0.12-0.17 RMS: the 0.05 is not met with 1 mm noise and takes that move
     # all 53 shapes (benchmarks/bench_animation.py); more key poses help
     assert errors[40] <= 0.15 and errors[40] < errors[20]
     # least squares on the rig's own markers does not know this face

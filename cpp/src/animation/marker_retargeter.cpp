@@ -132,7 +132,6 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
   Eigen::VectorXd c(k), cj(unknowns), residual(3 * m), d(3 * m), predicted(3 * m), coefficients;
   Eigen::MatrixXd Q, J(unknowns, unknowns);
   Eigen::Matrix<double, 3, Eigen::Dynamic> row_sum(3, k);
-  RowMatrixXd model(m, 3);
   std::vector<std::uint8_t> present(static_cast<size_t>(m));
   for (Index t = first; t < end; ++t) {
     Index missing = 0;
