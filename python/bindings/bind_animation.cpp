@@ -37,12 +37,13 @@ void bind_animation(py::module_& m) {
                       const std::string& method, const py::object& key_frames, const py::object& key_weights,
                       const py::object& performer_neutral, const py::object& stable_markers, double temporal,
                       double sparsity, const py::object& min_markers, int rigid_refinements,
-                      double variance_kept, double ridge) {
+                      double variance_kept, double ridge, bool reject_outliers) {
             MarkerRetargeterOptions options;
             options.method = retarget_method_from_string(method);
             options.temporal = temporal;
             options.sparsity = sparsity;
             options.rigid_refinements = rigid_refinements;
+            options.reject_outliers = reject_outliers;
             options.cross_mapping.variance_kept = variance_kept;
             options.cross_mapping.ridge = ridge;
             if (!min_markers.is_none()) options.min_markers = min_markers.cast<int>();
@@ -79,7 +80,8 @@ void bind_animation(py::module_& m) {
           py::arg("sparsity") = MarkerRetargeterOptions{}.sparsity, py::arg("min_markers") = py::none(),
           py::arg("rigid_refinements") = MarkerRetargeterOptions{}.rigid_refinements,
           py::arg("variance_kept") = CrossMappingOptions{}.variance_kept,
-          py::arg("ridge") = CrossMappingOptions{}.ridge)
+          py::arg("ridge") = CrossMappingOptions{}.ridge,
+          py::arg("reject_outliers") = MarkerRetargeterOptions{}.reject_outliers)
       .def(
           "_solve",
           [](const MarkerRetargeter& self, const py::handle& frames, int threads) {
@@ -105,13 +107,16 @@ void bind_animation(py::module_& m) {
             std::copy(out.residual.data(), out.residual.data() + T, residual.mutable_data());
             py::array_t<std::int64_t> missing(T_);
             std::copy(out.missing.data(), out.missing.data() + T, missing.mutable_data());
+            py::array_t<std::int64_t> rejected(T_);
+            std::copy(out.rejected.data(), out.rejected.data() + T, rejected.mutable_data());
             d["residual"] = residual;
             d["missing"] = missing;
+            d["rejected"] = rejected;
             return d;
           },
           py::arg("frames"), py::arg("threads") = 0,
           "_solve(frames (T, m, 3), threads=0) -> dict of weights, head_rotation, head_translation, "
-          "residual, missing")
+          "residual, missing, rejected")
       .def_property_readonly("method", [](const MarkerRetargeter& self) { return to_string(self.method()); })
       .def_property_readonly("marker_count", &MarkerRetargeter::marker_count)
       .def_property_readonly("target_count", &MarkerRetargeter::target_count)

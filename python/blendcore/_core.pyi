@@ -336,10 +336,11 @@ class _MarkerRetargeterBase:
                  key_frames: Optional[_Array] = None, key_weights: Optional[_Array] = None,
                  performer_neutral: Optional[_Array] = None, stable_markers: Optional[_Array] = None,
                  temporal: float = 0.03, sparsity: float = 0.003, min_markers: Optional[int] = None,
-                 rigid_refinements: int = 1, variance_kept: float = 0.999, ridge: float = 1e-6) -> None: ...
+                 rigid_refinements: int = 1, variance_kept: float = 0.999, ridge: float = 1e-6,
+                 reject_outliers: bool = False) -> None: ...
     def _solve(self, frames: _Array, threads: int = 0) -> dict:
         """frames (T, m, 3) -> {weights (T, k), head_rotation (T, 3, 3), head_translation (T, 3),
-        residual (T,), missing (T,)}."""
+        residual (T,), missing (T,), rejected (T,)}."""
     @property
     def method(self) -> str: ...
     @property

@@ -291,3 +291,26 @@ def test_public_names_are_exported_and_documented():
         assert value.__doc__ and value.__doc__.strip(), name
     for method in ("solve", "solve_detailed"):
         assert getattr(bc.MarkerRetargeter, method).__doc__.strip()
+
+
+def test_outlier_markers_are_dropped(rig, markers):
+    neutral, _, targets = rig
+    T = 120
+    W = smooth_weights(T, len(targets), seed=19)
+    R, shift = head_motion(T, seed=20)
+    X = markers_of(neutral, targets, markers, W, R, shift, noise=0.02, seed=21)
+    solver = bc.MarkerRetargeter(neutral, targets, markers, reject_outliers=True)
+    clean = solver.solve_detailed(X)
+    Y = X.copy()
+    Y[:, 3] += [1.5, 0.0, 0.5]   # a stable marker and a moving one, 1.4-1.6 cm off (mislabelled)
+    Y[:, 40] += [0.0, -1.0, 1.0]
+    out = solver.solve_detailed(Y)
+    assert np.all(clean.rejected == 0)
+    assert np.all(out.rejected >= 2) and np.all(out.missing == 0)
+    # the two bad markers cost no more than two missing ones would
+    Z = X.copy()
+    Z[:, [3, 40]] = np.nan
+    assert rms(out.weights, W) <= 1.05 * rms(solver.solve(Z), W) + 1e-3
+    plain = bc.MarkerRetargeter(neutral, targets, markers).solve_detailed(Y)  # reject_outliers=False
+    assert np.all(plain.rejected == 0)
+    assert rms(out.weights, W) < 0.7 * rms(plain.weights, W)

@@ -51,6 +51,7 @@ struct MarkerRetargeter::Impl {
   RowMatrixXd rest_stable;      // (s, 3)
   RigidFitOptions rigid;
   int refinements = 1;
+  bool reject_outliers = false;
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // the rest markers' centroid
   double radius = 1.0;                               // their RMS distance from it
   Eigen::Matrix<double, 3, Eigen::Dynamic> present_row_sum;  // Σ_i A_i (3 by k), all markers
@@ -139,13 +140,16 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
       present[static_cast<size_t>(i)] = marker_present(frames, t * m + i);
       missing += !present[static_cast<size_t>(i)];
     }
-    const Index present_count = m - missing;
+    Index present_count = m - missing;
     const auto frame = frames.middleRows(t * m, m);
     // least-squares: the frame's system (the normal matrix without the missing rows)
     const bool has_previous = t > first;
     const Eigen::MatrixXd* system = has_previous ? &normal_temporal : &normal;
-    if (method == RetargetMethod::LeastSquares && missing > 0) {
-      if (missing <= present_count) {  // downdate by the missing rows
+    const auto build_system = [&]() {
+      system = has_previous ? &normal_temporal : &normal;
+      const Index absent = m - present_count;
+      if (method != RetargetMethod::LeastSquares || absent == 0) return;
+      if (absent <= present_count) {  // downdate by the missing rows
         Q = *system;
         for (Index i = 0; i < m; ++i) {
           if (present[static_cast<size_t>(i)]) continue;
@@ -161,7 +165,9 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
         }
       }
       system = &Q;
-    }
+    };
+    build_system();
+    Index rejected = 0;
     RigidMotion motion = rigid_fit(frames, t);
     const auto to_rest = [&]() {  // d: the frame in the rest frame, minus the rest positions
       const Eigen::Matrix3d Rt = motion.rotation.transpose();
@@ -179,64 +185,97 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
       // y = Rᵀ(x − t), is moved by a small rotation ω about the markers' centre and a shift τ,
       // y + ω × (y − centre) + τ ≈ rest + A w, and (w, ω, τ) solve one bounded least squares
       // (ω, τ unbounded); R, t take the step; until the step is below 1e-12.
-      row_sum = present_row_sum;
-      for (Index i = 0; i < m && missing > 0; ++i) {
-        if (!present[static_cast<size_t>(i)]) row_sum -= A.middleRows(3 * i, 3);
-      }
-      for (int step = 0; step < refinements; ++step) {
-        to_rest();
-        J.topLeftCorner(k, k) = *system;
-        Eigen::Matrix<double, Eigen::Dynamic, 3> w_omega = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(k, 3);
-        Eigen::Matrix3d omega_omega = Eigen::Matrix3d::Zero();
-        Eigen::Vector3d u_sum = Eigen::Vector3d::Zero(), c_omega = Eigen::Vector3d::Zero(), c_tau = Eigen::Vector3d::Zero();
-        for (Index i = 0; i < m; ++i) {
-          if (!present[static_cast<size_t>(i)]) continue;
-          const Eigen::Vector3d b = d.segment<3>(3 * i);
-          const Eigen::Vector3d u = b + rest.row(i).transpose() - centre;
-          const auto a = A.middleRows(3 * i, 3);
-          w_omega.col(0) += u(2) * a.row(1).transpose() - u(1) * a.row(2).transpose();
-          w_omega.col(1) += u(0) * a.row(2).transpose() - u(2) * a.row(0).transpose();
-          w_omega.col(2) += u(1) * a.row(0).transpose() - u(0) * a.row(1).transpose();
-          omega_omega += u.squaredNorm() * Eigen::Matrix3d::Identity() - u * u.transpose();
-          u_sum += u;
-          c_omega += b.cross(u);
-          c_tau -= b;
+      const RigidMotion start = motion;
+      const std::vector<BoxBound> start_bounds = bounds;
+      const Eigen::VectorXd start_w = w;
+      for (int pass = 0;; ++pass) {
+        row_sum = present_row_sum;
+        for (Index i = 0; i < m && present_count < m; ++i) {
+          if (!present[static_cast<size_t>(i)]) row_sum -= A.middleRows(3 * i, 3);
         }
-        J.block(0, k, k, 3) = w_omega;
-        J.block(0, k + 3, k, 3) = -row_sum.transpose();
-        J.block(k, 0, 3, k) = w_omega.transpose();
-        J.block(k + 3, 0, 3, k) = -row_sum;
-        J.block<3, 3>(k, k) = omega_omega;
-        J.block<3, 3>(k, k + 3) = cross_matrix(u_sum);
-        J.block<3, 3>(k + 3, k) = cross_matrix(u_sum).transpose();
-        J.block<3, 3>(k + 3, k + 3) = static_cast<double>(present_count) * Eigen::Matrix3d::Identity();
-        cj.head(k).noalias() = A.transpose() * d;
-        if (has_previous) cj.head(k) += temporal_j.cwiseProduct(previous);
-        cj.head(k) -= 0.5 * sparsity_j;
-        cj.segment<3>(k) = c_omega;
-        cj.segment<3>(k + 3) = c_tau;
-        z.head(k) = w;
-        z.tail(6).setZero();
-        for (Index i = 0; i < k; ++i) joint_bounds[static_cast<size_t>(i)] = bounds[static_cast<size_t>(i)];
-        solve_unit_box_qp(J, cj, z, joint_bounds, workspace, k);
-        w = z.head(k);
-        for (Index i = 0; i < k; ++i) bounds[static_cast<size_t>(i)] = joint_bounds[static_cast<size_t>(i)];
-        const Eigen::Vector3d omega = z.segment<3>(k), tau = z.segment<3>(k + 3);
-        const double angle = omega.norm();
-        const Eigen::Matrix3d Rd = angle > 0.0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix()
-                                               : Eigen::Matrix3d::Identity();
-        // y' = centre + Rd (y − centre) + τ = R'ᵀ (x − t') with R' = R Rdᵀ, t' = t + R' (Rd c − c − τ)
-        const Eigen::Matrix3d R_next = motion.rotation * Rd.transpose();
-        motion.translation += R_next * (Rd * centre - centre - tau);
-        motion.rotation = R_next;
-        if (angle < 1e-12 && tau.norm() < 1e-12 * radius) break;
+        for (int step = 0; step < refinements; ++step) {
+          to_rest();
+          J.topLeftCorner(k, k) = *system;
+          Eigen::Matrix<double, Eigen::Dynamic, 3> w_omega = Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(k, 3);
+          Eigen::Matrix3d omega_omega = Eigen::Matrix3d::Zero();
+          Eigen::Vector3d u_sum = Eigen::Vector3d::Zero(), c_omega = Eigen::Vector3d::Zero(), c_tau = Eigen::Vector3d::Zero();
+          for (Index i = 0; i < m; ++i) {
+            if (!present[static_cast<size_t>(i)]) continue;
+            const Eigen::Vector3d b = d.segment<3>(3 * i);
+            const Eigen::Vector3d u = b + rest.row(i).transpose() - centre;
+            const auto a = A.middleRows(3 * i, 3);
+            w_omega.col(0) += u(2) * a.row(1).transpose() - u(1) * a.row(2).transpose();
+            w_omega.col(1) += u(0) * a.row(2).transpose() - u(2) * a.row(0).transpose();
+            w_omega.col(2) += u(1) * a.row(0).transpose() - u(0) * a.row(1).transpose();
+            omega_omega += u.squaredNorm() * Eigen::Matrix3d::Identity() - u * u.transpose();
+            u_sum += u;
+            c_omega += b.cross(u);
+            c_tau -= b;
+          }
+          J.block(0, k, k, 3) = w_omega;
+          J.block(0, k + 3, k, 3) = -row_sum.transpose();
+          J.block(k, 0, 3, k) = w_omega.transpose();
+          J.block(k + 3, 0, 3, k) = -row_sum;
+          J.block<3, 3>(k, k) = omega_omega;
+          J.block<3, 3>(k, k + 3) = cross_matrix(u_sum);
+          J.block<3, 3>(k + 3, k) = cross_matrix(u_sum).transpose();
+          J.block<3, 3>(k + 3, k + 3) = static_cast<double>(present_count) * Eigen::Matrix3d::Identity();
+          cj.head(k).noalias() = A.transpose() * d;
+          if (has_previous) cj.head(k) += temporal_j.cwiseProduct(previous);
+          cj.head(k) -= 0.5 * sparsity_j;
+          cj.segment<3>(k) = c_omega;
+          cj.segment<3>(k + 3) = c_tau;
+          z.head(k) = w;
+          z.tail(6).setZero();
+          for (Index i = 0; i < k; ++i) joint_bounds[static_cast<size_t>(i)] = bounds[static_cast<size_t>(i)];
+          solve_unit_box_qp(J, cj, z, joint_bounds, workspace, k);
+          w = z.head(k);
+          for (Index i = 0; i < k; ++i) bounds[static_cast<size_t>(i)] = joint_bounds[static_cast<size_t>(i)];
+          const Eigen::Vector3d omega = z.segment<3>(k), tau = z.segment<3>(k + 3);
+          const double angle = omega.norm();
+          const Eigen::Matrix3d Rd = angle > 0.0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix()
+                                                 : Eigen::Matrix3d::Identity();
+          // y' = centre + Rd (y − centre) + τ = R'ᵀ (x − t') with R' = R Rdᵀ, t' = t + R' (Rd c − c − τ)
+          const Eigen::Matrix3d R_next = motion.rotation * Rd.transpose();
+          motion.translation += R_next * (Rd * centre - centre - tau);
+          motion.rotation = R_next;
+          if (angle < 1e-12 && tau.norm() < 1e-12 * radius) break;
+        }
+        // the weights at the final head motion (what is reported is what they were solved with)
+        to_rest();
+        c.noalias() = A.transpose() * d;
+        if (has_previous) c += temporal_j.cwiseProduct(previous);
+        c -= 0.5 * sparsity_j;
+        solve_unit_box_qp(*system, c, w, bounds, workspace);
+        if (pass == 1 || !reject_outliers) break;
+        // Markers the fit cannot explain (mislabelled, or knocked off the face): a residual above
+        // 5 σ̂, σ̂ = 1.4826 · median residual (kept above 1e-6 of the markers' RMS radius); with
+        // Gaussian noise a 3-D residual that large has odds below 1e-20. They are dropped (at
+        // most down to min_markers present, the largest first) and the frame solved again.
+        residual.noalias() = A * w - d;
+        std::vector<std::pair<double, Index>> errors;
+        for (Index i = 0; i < m; ++i) {
+          if (present[static_cast<size_t>(i)]) errors.emplace_back(residual.segment<3>(3 * i).norm(), i);
+        }
+        std::vector<std::pair<double, Index>> sorted = errors;
+        const size_t mid = sorted.size() / 2;
+        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(mid), sorted.end());
+        const double sigma = std::max(1.4826 * sorted[mid].first, 1e-6 * radius);
+        std::sort(errors.begin(), errors.end(), [](const auto& a, const auto& b) {
+          return a.first > b.first || (a.first == b.first && a.second < b.second);
+        });
+        for (const auto& [error, i] : errors) {
+          if (error <= 5.0 * sigma || present_count <= min_markers) break;
+          present[static_cast<size_t>(i)] = 0;
+          --present_count;
+          ++rejected;
+        }
+        if (rejected == 0) break;
+        build_system();
+        motion = start;
+        bounds = start_bounds;
+        w = start_w;
       }
-      // the weights at the final head motion (what is reported is what they were solved with)
-      to_rest();
-      c.noalias() = A.transpose() * d;
-      if (has_previous) c += temporal_j.cwiseProduct(previous);
-      c -= 0.5 * sparsity_j;
-      solve_unit_box_qp(*system, c, w, bounds, workspace);
       predicted.noalias() = A * w;
       previous = w;
       if (t < begin) continue;
@@ -260,6 +299,7 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
       out.head_translation.row(t) = motion.translation.transpose();
       out.residual(t) = fit_residual;
       out.missing(t) = static_cast<int>(missing);
+      out.rejected(t) = static_cast<int>(rejected);
     }
   }
 }
@@ -313,6 +353,7 @@ MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef
     throw std::invalid_argument("rigid_refinements must be in [0, 100], got " + std::to_string(options.rigid_refinements));
   }
   impl->refinements = options.rigid_refinements;
+  impl->reject_outliers = options.reject_outliers;
   impl->min_markers = options.min_markers < 0 ? static_cast<int>((m + 1) / 2) : options.min_markers;
   if (impl->min_markers < 1 || impl->min_markers > m) {
     throw std::invalid_argument("min_markers must be in [1, " + std::to_string(m) + "] (the marker count), got " +
@@ -492,6 +533,7 @@ MarkerSolution MarkerRetargeter::solve_detailed(const Eigen::Ref<const RowMatrix
   out.head_translation.resize(frame_count, 3);
   out.residual.resize(frame_count);
   out.missing.resize(frame_count);
+  out.rejected.resize(frame_count);
   const Index chunks = (frame_count + kChunkFrames - 1) / kChunkFrames;
   detail::parallel_tasks(chunks, detail::resolve_thread_count(threads), [&](Index chunk, int) {
     const Index begin = chunk * kChunkFrames;

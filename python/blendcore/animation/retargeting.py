@@ -47,7 +47,9 @@ class MarkerSolution:
     the head's rigid motion with ``frame ≈ R · rest + t`` (rest: the rig's marker vertices for
     least-squares, the performer's neutral for deng2006); ``residual`` (T,), the RMS over the
     present markers of the distance the fit leaves, in rig units (least-squares: ``|A w − b|``
-    per marker; deng2006: the PCA fit's residual); ``missing`` (T,), markers missing per frame.
+    per marker; deng2006: the PCA fit's residual); ``missing`` (T,), markers missing (NaN) per
+    frame; ``rejected`` (T,), with ``reject_outliers``: markers present but dropped as outliers (a
+    residual above 5 × the MAD scale of the frame's residuals; the frame is solved without them).
     """
 
     weights: npt.NDArray[np.float64]
@@ -55,6 +57,7 @@ class MarkerSolution:
     head_translation: npt.NDArray[np.float64]
     residual: npt.NDArray[np.float64]
     missing: npt.NDArray[np.int64]
+    rejected: npt.NDArray[np.int64]
 
 
 class MarkerRetargeter(_core._MarkerRetargeterBase):
@@ -69,7 +72,9 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
     are all zero); stable_markers, indices into the markers (≥ 3; default: the least-moving
     quarter, at least 4); temporal, sparsity ≥ 0 (least-squares, relative to trace(AᵀA)/k);
     min_markers, the fewest markers a frame may have present (default ⌈m/2⌉). Keyword-only:
-    rigid_refinements (1), variance_kept (0.999), ridge (1e-6). Bad input: ValueError naming the
+    rigid_refinements (1), variance_kept (0.999), ridge (1e-6), reject_outliers (False: when True,
+    least-squares drops markers whose residual exceeds 5 × the MAD scale of the frame's residuals
+    and solves the frame again — for takes with mislabelled markers). Bad input: ValueError naming the
     argument. Immutable; ``solve`` may run from several threads (the GIL is released).
     """
 
@@ -77,7 +82,7 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
                  key_poses: Optional[Tuple[Any, Any]] = None, performer_neutral: Any = None,
                  stable_markers: Any = None, temporal: float = 0.03, sparsity: float = 0.003,
                  min_markers: Optional[int] = None, *, rigid_refinements: int = 1,
-                 variance_kept: float = 0.999, ridge: float = 1e-6) -> None:
+                 variance_kept: float = 0.999, ridge: float = 1e-6, reject_outliers: bool = False) -> None:
         key_frames = key_weights = None
         if key_poses is not None:
             if not isinstance(key_poses, (tuple, list)) or len(key_poses) != 2:
@@ -88,7 +93,7 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
         super().__init__(neutral, targets, marker_vertices, method, key_frames, key_weights, performer_neutral,
                          stable_markers, float(temporal), float(sparsity),
                          None if min_markers is None else int(min_markers), int(rigid_refinements),
-                         float(variance_kept), float(ridge))
+                         float(variance_kept), float(ridge), bool(reject_outliers))
 
     def solve(self, frames: Any, threads: int = 0) -> npt.NDArray[np.float64]:
         """(T, m, 3) marker positions (NaN: missing) -> (T, k) weights in [0, 1].

@@ -150,6 +150,24 @@ TEST(MarkerRetargeter, MissingMarkersDropTheirRows) {
   EXPECT_LE(out.missing.maxCoeff(), 12);
 }
 
+TEST(MarkerRetargeter, OutlierMarkersAreDroppedWhenAsked) {
+  const Rig rig;
+  Take take(rig, 30, true);
+  const Index m = static_cast<Index>(rig.markers.size());
+  for (Index t = 0; t < take.T; ++t) take.frames.row(t * m + 11) += Eigen::RowVector3d(0.0, 3.0, -2.0);
+  MarkerRetargeterOptions options = exact();
+  const MarkerSolution plain = MarkerRetargeter(rig.neutral, rig.targets, rig.k, rig.markers, options)
+                                   .solve_detailed(take.frames, take.T);
+  options.reject_outliers = true;
+  const MarkerSolution robust = MarkerRetargeter(rig.neutral, rig.targets, rig.k, rig.markers, options)
+                                    .solve_detailed(take.frames, take.T);
+  EXPECT_GT((plain.weights - take.weights).cwiseAbs().maxCoeff(), 1e-3);
+  EXPECT_LT((robust.weights - take.weights).cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_EQ(robust.rejected.minCoeff(), 1);
+  EXPECT_EQ(robust.rejected.maxCoeff(), 1);
+  EXPECT_EQ(plain.rejected.maxCoeff(), 0);
+}
+
 TEST(MarkerRetargeter, TooManyMissingMarkersNameTheFrame) {
   const Rig rig;
   Take take(rig, 10, false);

@@ -42,6 +42,15 @@
 // uses the stable-marker fit alone, for its key poses and its frames alike (the regression then
 // learns whatever the fit does with an expression).
 //
+// Outliers (least-squares, with `reject_outliers`, off by default): the joint refit uses every
+// marker, so a mislabelled one pulls the head and the weights. After a frame's solve, markers
+// whose residual exceeds 5 σ̂
+// (σ̂ = 1.4826 · median residual, the MAD scale, floored at 1e-6 of the markers' RMS radius) are
+// dropped — the largest first, never below min_markers present — and the frame solved again from
+// the stable-marker fit; `rejected` counts them. A mislabelled or knocked-off marker then costs
+// nothing beyond its own rows. Off by default because on clean takes the regularizers' own
+// residuals, where most markers of a frame are still, can pass the threshold and cost markers.
+//
 // Missing markers: a frame may lack markers down to `min_markers` present (default ⌈m/2⌉), and
 // needs at least 3 of its stable markers; a frame with fewer is an std::invalid_argument naming
 // the frame and the counts, raised before any solving.
@@ -92,6 +101,8 @@ struct MarkerRetargeterOptions {
   RigidFitOptions rigid;
   /// least-squares: Gauss–Newton steps of the head's motion solved with the weights, in [0, 100].
   int rigid_refinements = 1;
+  /// least-squares: drop markers the frame's fit cannot explain and solve it again (see above).
+  bool reject_outliers = false;
 };
 
 /// What solve_detailed returns, one row per frame.
@@ -103,6 +114,8 @@ struct MarkerSolution {
   /// least-squares |A w − b| per marker, deng2006 the PCA fit's residual.
   Eigen::VectorXd residual;
   Eigen::VectorXi missing;       ///< (T): markers missing (NaN) in the frame
+  /// (T): least-squares, markers present but dropped as outliers (residual above 5 σ̂)
+  Eigen::VectorXi rejected;
 };
 
 class MarkerRetargeter {
