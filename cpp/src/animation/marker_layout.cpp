@@ -105,8 +105,28 @@ std::vector<int> propose_marker_layout(const VerticesRef& neutral, const FacesRe
   // the least-moving candidate first (its score is the only finite one), then spread
   farthest_points(neutral, pool, 1, [&](int v) { return v == least ? 1.0 : 0.0; }, chosen, nearest);
   farthest_points(neutral, pool, stable - 1, [](int) { return 1.0; }, chosen, nearest);
-  // 4. the moving markers
-  farthest_points(neutral, candidates, count - stable,
+  // 4a. every target seen: a target none of whose markers moves by half its own largest
+  // displacement gets a marker at its most-moving candidate (in target order, while any are left)
+  const auto moved = [&](Index j, int v) { return (targets.row(j * n + v) - neutral.row(v)).norm(); };
+  for (Index j = 0; j < target_count && static_cast<int>(chosen.size()) < count; ++j) {
+    double peak = 0.0;
+    int at = -1;
+    for (int v : candidates) {
+      const double d = moved(j, v);
+      if (d > peak) peak = d, at = v;
+    }
+    if (at < 0) continue;
+    bool seen = false;
+    for (int v : chosen) seen |= moved(j, v) >= 0.5 * peak;
+    if (seen || nearest[static_cast<size_t>(at)] == 0.0) continue;
+    chosen.push_back(at);
+    for (Index v = 0; v < neutral.rows(); ++v) {
+      nearest[static_cast<size_t>(v)] = std::min(nearest[static_cast<size_t>(v)], (neutral.row(v) - neutral.row(at)).norm());
+    }
+    nearest[static_cast<size_t>(at)] = 0.0;
+  }
+  // 4b. the moving markers
+  farthest_points(neutral, candidates, count - static_cast<int>(chosen.size()),
                   [&](int v) { return relative[static_cast<size_t>(v)]; }, chosen, nearest);
   if (static_cast<int>(chosen.size()) < count) {
     throw std::invalid_argument("count = " + std::to_string(count) + ": only " + std::to_string(chosen.size()) +

@@ -115,8 +115,11 @@ def propose_marker_layout(neutral: Any, faces: Any, targets: Any, count: int = 6
     (deterministic, straight-line distances on the neutral): candidates are the vertices off the
     mesh's boundary; ``max(4, count // 6)`` stable markers are spread by farthest-point sampling
     over the least-moving tenth of them (a vertex's motion: its largest displacement over the
-    targets), from the least-moving one; the rest by farthest-point sampling where a vertex's
-    score is its distance to the markers so far times its motion relative to the largest.
+    targets), from the least-moving one; then, in target order, a marker at the most-moving
+    candidate of every target that no marker so far sees moving by half its largest displacement;
+    the rest by farthest-point sampling where a vertex's score is its distance to the markers so
+    far times its relative motion (the largest over the targets of its displacement divided by
+    that target's own largest).
     Returns (count,) int64 vertex indices, the stable markers first.
     """
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
