@@ -114,3 +114,9 @@ from .preview import write_animation_preview
 
 __all__ += ["MarkerTake", "ShapeAnimation", "WeightCurves", "read_animation", "read_markers", "read_weight_curves",
             "write_animation_preview"]
+
+# Marker solving (animation/retargeting.py over the C++ animation/ subsystem): capture markers
+# to blendshape weights (bounded least squares, Deng et al. 2006), and proposed marker layouts.
+from .animation.retargeting import MarkerRetargeter, MarkerSolution, propose_marker_layout
+
+__all__ += ["MarkerRetargeter", "MarkerSolution", "propose_marker_layout"]

@@ -14,3 +14,6 @@ from .shape_animation import ShapeAnimation
 from .weight_curves import ARKIT_NAMES, ARKIT_TO_ICT, NameMatchReport, WeightCurves, WeightMatch, read_weight_curves
 from .marker_takes import MarkerGap, MarkerTake, read_markers
 from ._csv_table import MotionFileError
+
+# Marker solving (over the C++ animation/ subsystem).
+from .retargeting import MarkerRetargeter, MarkerSolution, propose_marker_layout
