@@ -124,6 +124,14 @@ def main() -> int:
         Xn = markers_of(neutral, targets, idx, W, noise=noise, seed=2)
         wn = solver.solve(Xn)
         rows.append((f"  … {label}: RMS / max", f"{rms(wn, W):.4f} / {np.abs(wn - W).max():.3f}", "(reported)", None))
+    # The regularizers trade noise for bias: ten times the defaults (the best of a grid at 1 mm
+    # noise) halve the noisy error and triple the clean one (a causal pull towards the previous
+    # frame lags fast shapes, a blink most).
+    noisy_tuned = bc.MarkerRetargeter(neutral, targets, idx, temporal=0.03, sparsity=0.003)
+    wt = noisy_tuned.solve(X)
+    wc = noisy_tuned.solve(markers_of(neutral, targets, idx, W, noise=0.0, seed=2))
+    rows.append(("  … temporal 0.03, sparsity 0.003 (tuned for 1 mm noise): RMS / max; no noise: RMS",
+                 f"{rms(wt, W):.4f} / {np.abs(wt - W).max():.3f}; {rms(wc, W):.4f}", "(reported)", None))
 
     # 3. rigid head motion
     R, shift = head_motion(T, seed=3)
@@ -194,7 +202,7 @@ def main() -> int:
         "",
         f"`python benchmarks/bench_animation.py` — ICT face region (9,409 vertices, {k} expressions, cm), "
         f"60 markers from `bc.propose_marker_layout` ({layout_s * 1000:.0f} ms), takes of {T} frames "
-        f"(speed: {speed_frames}), 1 mm noise per coordinate; defaults (temporal 0.03, sparsity 0.003, "
+        f"(speed: {speed_frames}), 1 mm noise per coordinate; defaults (temporal 0.003, sparsity 0.0003, "
         "one Gauss–Newton step of the head with the weights). "
         f"Load average (1 min) at the end: {os.getloadavg()[0]:.1f} (the machine's cores were shared with other jobs). "
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}.",

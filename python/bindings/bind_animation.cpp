@@ -48,7 +48,7 @@ void bind_animation(py::module_& m) {
             options.cross_mapping.ridge = ridge;
             if (!min_markers.is_none()) options.min_markers = min_markers.cast<int>();
             if (!stable_markers.is_none()) {
-              options.stable_markers = as_int_indices(stable_markers, "stable_markers");
+              options.stable_markers = as_index_vector(stable_markers, "stable_markers");
               if (options.stable_markers.empty()) {
                 throw std::invalid_argument("stable_markers must name at least 3 markers, got none "
                                             "(None chooses them automatically)");
@@ -69,7 +69,7 @@ void bind_animation(py::module_& m) {
             const VerticesView n = as_vertices(neutral, "neutral");
             Index k = 0;
             const VerticesView t = as_vertex_stack(targets, "targets", k);
-            const std::vector<int> markers = as_int_indices(marker_vertices, "marker_vertices");
+            const std::vector<int> markers = as_index_vector(marker_vertices, "marker_vertices");
             py::gil_scoped_release release;
             return MarkerRetargeter(n.map, t.map, k, markers, std::move(options));
           }),

@@ -166,24 +166,4 @@ VerticesView as_real_matrix(const py::handle& obj, const char* name) {
   return view_of(a, a.shape(0), a.shape(1), name);
 }
 
-std::vector<int> as_int_indices(const py::handle& obj, const char* name) {
-  py::array a = as_array(obj, name, "(m,)");
-  if (a.ndim() != 1) {
-    throw std::invalid_argument(std::string(name) + " must be a 1-D array of integer indices, got shape " +
-                                shape_of(a));
-  }
-  if (a.size() > 0) require_kind(a, name, "iu", "integer indices");
-  auto wide = converted<py::array_t<long long, py::array::c_style | py::array::forcecast>>(a, name, "int64");
-  std::vector<int> out(static_cast<size_t>(a.shape(0)));
-  for (size_t i = 0; i < out.size(); ++i) {
-    const long long v = wide.data()[i];
-    if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max()) {
-      throw std::invalid_argument(std::string(name) + "[" + std::to_string(i) + "] = " + std::to_string(v) +
-                                  " is out of range");
-    }
-    out[i] = static_cast<int>(v);
-  }
-  return out;
-}
-
 }  // namespace blendcore::python

@@ -49,10 +49,6 @@ std::vector<std::uint8_t> as_flag_vector(const py::handle& obj, const char* name
 /// float64); ValueError naming `name` for another dtype or ndim. Values are not checked.
 VerticesView as_real_matrix(const py::handle& obj, const char* name);
 
-/// A 1-D integer array-like -> int indices (each checked against int's range; ranges against
-/// the data are the core's job); ValueError naming `name` (and the entry) otherwise.
-std::vector<int> as_int_indices(const py::handle& obj, const char* name);
-
 /// Hands a result to NumPy without copying: (n, 3) float64.
 py::array to_numpy(Vertices&& V);
 /// Hands a stacked result (k·n, 3) to NumPy as (k, n, 3) without copying.

@@ -337,7 +337,7 @@ class _MarkerRetargeterBase:
     def __init__(self, neutral: _Array, targets: _Array, marker_vertices: _Array, method: str = "least-squares",
                  key_frames: Optional[_Array] = None, key_weights: Optional[_Array] = None,
                  performer_neutral: Optional[_Array] = None, stable_markers: Optional[_Array] = None,
-                 temporal: float = 0.03, sparsity: float = 0.003, min_markers: Optional[int] = None,
+                 temporal: float = 0.003, sparsity: float = 0.0003, min_markers: Optional[int] = None,
                  rigid_refinements: int = 1, variance_kept: float = 0.999, ridge: float = 1e-6,
                  reject_outliers: bool = False) -> None: ...
     def _solve(self, frames: _Array, threads: int = 0) -> dict:

@@ -29,6 +29,16 @@ def _cli():
     return cli
 
 
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value >= 0 and np.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return value
+
+
 def read_marker_vertices(path: Path) -> Tuple[Optional[List[str]], np.ndarray]:
     """A marker-vertex file: one marker a line, ``INDEX`` or ``NAME INDEX`` (what ``blendcore
     markers`` writes); ``#`` starts a comment. Returns (names or None, indices (m,) int64).
@@ -151,8 +161,14 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
             performer_neutral = frames[i]
     elif args.key_poses is not None:
         raise cli.CliError("--key-poses: an option of --method deng2006")
+    regularizers = {}
+    if args.method == "least-squares":
+        regularizers = {"temporal": args.temporal, "sparsity": args.sparsity}
+    elif args.temporal is not None or args.sparsity is not None:
+        raise cli.CliError("--temporal, --sparsity: options of --method least-squares")
     retargeter = bc.MarkerRetargeter(rig.neutral, rig.targets, vertices, method=args.method, key_poses=key_poses,
-                                     performer_neutral=performer_neutral)
+                                     performer_neutral=performer_neutral,
+                                     **{k: v for k, v in regularizers.items() if v is not None})
     start = time.perf_counter()
     solved = retargeter.solve_detailed(frames)
     seconds = time.perf_counter() - start
@@ -296,6 +312,12 @@ def add_parsers(sub, formats: str) -> None:
                         "with every weight 0, or give --performer-neutral-frame)")
     p.add_argument("--performer-neutral-frame", type=int, metavar="N",
                    help="deng2006: the take's frame where the performer holds a neutral face")
+    p.add_argument("--temporal", type=_non_negative, metavar="X",
+                   help="least-squares: the pull towards the previous frame's weights, relative to the rig's "
+                        "marker motion (default 0.003; 0.03 for noisy capture, which lags fast shapes)")
+    p.add_argument("--sparsity", type=_non_negative, metavar="X",
+                   help="least-squares: the L1 weight that keeps shapes the markers barely see at 0 "
+                        "(default 0.0003; 0.003 for noisy capture)")
     p.add_argument("--marker-units", choices=list(cli.UNITS), default=None,
                    help="--markers: the unit of a marker file that does not say (plain CSV; Vicon and OptiTrack "
                         "files say it)")

@@ -64,7 +64,7 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
     """Marker positions per frame to rig weights (the module docstring has the methods).
 
     ``MarkerRetargeter(neutral, targets, marker_vertices, method="least-squares", key_poses=None,
-    performer_neutral=None, stable_markers=None, temporal=0.03, sparsity=0.003, min_markers=None)``:
+    performer_neutral=None, stable_markers=None, temporal=0.003, sparsity=0.0003, min_markers=None)``:
     neutral (n, 3) and targets (k, n, 3), full positions, k ≥ 1; marker_vertices (m,), m ≥ 4,
     distinct vertex indices (the vertex each marker sits on, in marker order); key_poses
     ``(frames (K, m, 3), weights (K, k))`` with K ≥ 2 and weights in [0, 1], for deng2006 only;
@@ -80,7 +80,7 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
 
     def __init__(self, neutral: Any, targets: Any, marker_vertices: Any, method: str = "least-squares",
                  key_poses: Optional[Tuple[Any, Any]] = None, performer_neutral: Any = None,
-                 stable_markers: Any = None, temporal: float = 0.03, sparsity: float = 0.003,
+                 stable_markers: Any = None, temporal: float = 0.003, sparsity: float = 0.0003,
                  min_markers: Optional[int] = None, *, rigid_refinements: int = 1,
                  variance_kept: float = 0.999, ridge: float = 1e-6, reject_outliers: bool = False) -> None:
         key_frames = key_weights = None

@@ -84,9 +84,9 @@ std::string to_string(RetargetMethod method);
 struct MarkerRetargeterOptions {
   RetargetMethod method = RetargetMethod::LeastSquares;
   /// least-squares: λ_t / s, the pull towards the previous frame's weights, ≥ 0.
-  double temporal = 0.03;
+  double temporal = 0.003;
   /// least-squares: λ_s / s, the L1 weight on the weights, ≥ 0.
-  double sparsity = 0.003;
+  double sparsity = 0.0003;
   /// Indices into the markers (0 … m−1), at least 3 distinct; empty: the least-moving quarter.
   std::vector<int> stable_markers;
   /// The fewest markers a frame may have present; −1: ⌈m/2⌉. In [1, m].
