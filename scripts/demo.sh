@@ -7,6 +7,9 @@
 #   new_head_corr.npz     the correspondence, reusable with --correspondence
 #   new_head_preview.png  the new rig's shapes
 #   new_head_fit.png      the fitted reference over the head, coloured by residual
+#   new_head_animated.glb the new rig animated by an iPhone-style take (Live Link Face CSV of
+#                         ARKit curves: blinks, a jaw opening, a smile; data/sample/motion)
+#   new_head_animation.png a contact sheet of that animation's frames
 # Extra arguments go to `blendcore transfer` (e.g. --method structure-aware).
 # BLENDCORE_DEMO_NO_SETUP=1 skips the set-up and uses the blendcore on PATH (the tests do).
 set -euo pipefail
@@ -23,4 +26,7 @@ blendcore transfer data/sample/reference "$head" -o "$out/new_head_rig.glb" \
   --save-correspondence "$out/new_head_corr.npz" "$@"
 blendcore preview "$out/new_head_rig.glb" -o "$out/new_head_preview.png"
 blendcore preview "$head" --correspondence "$out/new_head_corr.npz" -o "$out/new_head_fit.png"
+blendcore animate "$out/new_head_rig.glb" --weights data/sample/motion/live_link_face.csv \
+  -o "$out/new_head_animated.glb" --preview "$out/new_head_animation.png"
 echo "demo: open $out/new_head_rig.glb in Blender (File > Import > glTF) or any glTF viewer; shape keys are the morph targets"
+echo "demo: $out/new_head_animated.glb plays the take (60 fps: set the scene's frame rate to 60 before importing into Blender)"

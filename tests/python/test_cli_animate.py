@@ -142,3 +142,37 @@ def test_marker_vertices_must_name_markers_of_the_take(tmp_path):
     layout.write_text("M01 ten\n")
     assert_input_error(run("animate", REFERENCE, "--markers", VICON, "--marker-vertices", layout,
                            "-o", tmp_path / "a.glb"), "line 1", "not a vertex index")
+
+
+def test_deng2006_for_a_performer_of_another_face(tmp_path, rig, ict):
+    """A performer whose face is another ICT identity (the rig's markers' rest positions are off
+    by millimetres), markers in a Vicon CSV; 24 key poses (every 10th frame, the first neutral)
+    in a plain weight CSV. deng2006 recovers the weights of the other frames; least-squares, which
+    reads the performer's different face as motion, does worse."""
+    from blendcore.cli_animate import read_marker_vertices
+
+    names, vertices = read_marker_vertices(MARKER_VERTICES)
+    face = slice(0, rig.vertex_count)
+    performer = rig.neutral + 1.2 * (ict.identity({3: 1.0})[face] - ict.neutral[face])
+    weights = known_weights(rig)
+    deltas = rig.targets[:, vertices] - rig.neutral[vertices]
+    frames_mm = 10.0 * (performer[vertices][None] + np.einsum("tk,kmc->tmc", weights, deltas))
+    take = tmp_path / "performer.csv"
+    take.write_text(make_sample_motion.vicon_csv(frames_mm, names))
+    keys = np.arange(0, 240, 10)
+    key_csv = tmp_path / "keys.csv"
+    key_csv.write_text("frame," + ",".join(rig.names) + "\n" + "".join(
+        f"{f + 1}," + ",".join(f"{w:.6f}" for w in weights[f]) + "\n" for f in keys))  # Vicon frames count from 1
+    errors = {}
+    for method in ("deng2006", "least-squares"):
+        out = tmp_path / f"{method}.glb"
+        extra = ["--key-poses", key_csv] if method == "deng2006" else []
+        result = run("animate", REFERENCE, "--markers", take, "--marker-vertices", MARKER_VERTICES,
+                     "--method", method, *extra, "-o", out)
+        assert result.returncode == 0, result.stderr
+        solved = bc.read_animation(out).weights
+        others = np.setdiff1d(np.arange(240), keys)
+        errors[method] = float(np.sqrt(np.mean((solved[others] - weights[others]) ** 2)))
+    assert errors["deng2006"] < 0.05 and errors["deng2006"] < 0.5 * errors["least-squares"], errors
+    assert_input_error(run("animate", REFERENCE, "--markers", take, "--marker-vertices", MARKER_VERTICES,
+                           "--method", "deng2006", "-o", tmp_path / "x.glb"), "--key-poses")

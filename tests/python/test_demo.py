@@ -1,5 +1,6 @@
 """The README's demo, scripts/demo.sh (`blendcore transfer` of the sample rig onto a head of its
-own topology, a glb and two preview PNGs), and the Python example examples/transfer_sample.py
+own topology, a glb and two preview PNGs, then `blendcore animate` of the new rig by a Live Link
+Face take), and the Python example examples/transfer_sample.py
 (the paper's method on the sample face of the rig's topology, one OBJ per blendshape)."""
 
 import os
@@ -31,8 +32,15 @@ def test_demo_script_transfers_onto_a_head_of_another_topology_and_closes_its_ey
     np.testing.assert_allclose(rig.neutral, head.neutral, atol=1e-5)
     assert "fit quality" in result.stderr and "(contact-aware, correspondence fitted)" in result.stdout
     assert bc.load_correspondence(out / "new_head_corr.npz").source_vertex_count == head.vertex_count
-    for png in ("new_head_preview.png", "new_head_fit.png"):
+    for png in ("new_head_preview.png", "new_head_fit.png", "new_head_animation.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the new rig, animated by the sample take's ARKit curves, matched to its shapes by alias
+    animation = bc.read_animation(out / "new_head_animated.glb")
+    assert list(animation.names) == list(reference.names) and animation.frame_count == 240 and animation.fps == 60
+    curves = bc.read_weight_curves(SAMPLE / "motion" / "live_link_face.csv")
+    blink = animation.weights[:, list(animation.names).index("eyeBlink_L")]
+    np.testing.assert_allclose(blink, curves.weights[:, curves.names.index("EyeBlinkLeft")], atol=1e-6)
+    assert "matched 5 rig shapes" in result.stdout
     # the eyes close: at the lid pairs the reference's eyeBlink_L closes (carried to the head
     # vertices whose true points, on the head's known identity, are nearest to them) the gap is
     # within 1 mm of the exact answer's, where it was over 4 mm open
