@@ -82,21 +82,12 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def triangulate(polygons: np.ndarray) -> np.ndarray:
-    quads = polygons[:, 3] >= 0
-    out = np.empty((len(polygons) + quads.sum(), 3), dtype=np.int64)
-    rows = np.arange(len(polygons)) + np.concatenate([[0], np.cumsum(quads)[:-1]])
-    out[rows] = polygons[:, [0, 1, 2]]
-    out[rows[quads] + 1] = polygons[quads][:, [0, 2, 3]]
-    return out
-
-
 def load_ict():
     data = ict_facekit.load()  # the repository's subset (20 identity modes)
     neutral = data["neutral"].astype(np.float64)
     polygons = data["polygons"].astype(np.int64)
     identities = data["identities"].astype(np.float64)
-    return neutral, triangulate(polygons), triangulate(polygons[:FACE_POLYGONS]), identities
+    return neutral, ict_facekit.triangulate(polygons), ict_facekit.triangulate(polygons[:FACE_POLYGONS]), identities
 
 
 def build_sources(cache: Path, quick: bool) -> list:
