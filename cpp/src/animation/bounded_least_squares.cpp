@@ -11,16 +11,18 @@
 namespace blendcore {
 namespace {
 
-/// Q_FF z_F = c_F − Q_FU 1 on the free set of `bounds`, z held at 0 / 1 elsewhere: `z` (k).
-void solve_free_block(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::VectorXd>& c,
-                      const std::vector<BoxBound>& bounds, BoxQpWorkspace& ws, Eigen::VectorXd& z) {
+/// The free set F of `bounds` into ws.free and the solution of Q_FF z_F = c_F − Q_FU 1 (the
+/// unknowns held at 0 drop out, those at 1 move to the right-hand side) into ws.solution (|F|).
+/// A pivot below 1e-14 of its diagonal entry is a singular block that rounding made positive:
+/// NumericalError.
+void solve_on_free_set(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::VectorXd>& c,
+                       const std::vector<BoxBound>& bounds, BoxQpWorkspace& ws) {
   const Index k = c.size();
   ws.free.clear();
   for (Index i = 0; i < k; ++i) {
     if (bounds[i] == BoxBound::Free) ws.free.push_back(i);
   }
   const Index f = static_cast<Index>(ws.free.size());
-  for (Index i = 0; i < k; ++i) z(i) = bounds[i] == BoxBound::Upper ? 1.0 : 0.0;
   if (f == 0) return;
   ws.free_block.resize(f, f);
   ws.rhs.resize(f);
@@ -45,7 +47,15 @@ void solve_free_block(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::R
                          "a temporal weight > 0 makes it definite)");
   }
   ws.solution = ws.factor.solve(ws.rhs);
-  for (Index a = 0; a < f; ++a) z(ws.free[a]) = ws.solution(a);
+}
+
+/// Q_FF z_F = c_F − Q_FU 1 on the free set of `bounds`, z held at 0 / 1 elsewhere: `z` (k).
+void solve_free_block(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::VectorXd>& c,
+                      const std::vector<BoxBound>& bounds, BoxQpWorkspace& ws, Eigen::VectorXd& z) {
+  const Index k = c.size();
+  solve_on_free_set(Q, c, bounds, ws);
+  for (Index i = 0; i < k; ++i) z(i) = bounds[i] == BoxBound::Upper ? 1.0 : 0.0;
+  for (size_t a = 0; a < ws.free.size(); ++a) z(ws.free[a]) = ws.solution(static_cast<Index>(a));
 }
 
 }  // namespace
@@ -117,38 +127,8 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
   const double tolerance = gradient_tolerance;
   const int max_steps = static_cast<int>(20 * k + 100);
   for (int step = 1; step <= max_steps; ++step) {
-    ws.free.clear();
-    for (Index i = 0; i < k; ++i) {
-      if (bounds[i] == BoxBound::Free) ws.free.push_back(i);
-    }
+    solve_on_free_set(Q, c, bounds, ws);
     const Index f = static_cast<Index>(ws.free.size());
-    if (f > 0) {
-      // The free block's system Q_FF z_F = c_F − Q_FU 1 (the unknowns held at 0 drop out).
-      ws.free_block.resize(f, f);
-      ws.rhs.resize(f);
-      for (Index b = 0; b < f; ++b) {
-        const Index j = ws.free[b];
-        for (Index a = b; a < f; ++a) ws.free_block(a, b) = Q(ws.free[a], j);
-      }
-      for (Index a = 0; a < f; ++a) ws.rhs(a) = c(ws.free[a]);
-      for (Index j = 0; j < k; ++j) {
-        if (bounds[j] != BoxBound::Upper) continue;
-        for (Index a = 0; a < f; ++a) ws.rhs(a) -= Q(ws.free[a], j);
-      }
-      ws.factor.compute(ws.free_block);  // reads the lower triangle only
-      // a pivot below 1e-14 of its diagonal entry is a singular block that rounding made positive
-      bool singular = ws.factor.info() != Eigen::Success;
-      for (Index a = 0; a < f && !singular; ++a) {
-        const double pivot = ws.factor.matrixLLT()(a, a);
-        singular = !(pivot * pivot > 1e-14 * ws.free_block(a, a));
-      }
-      if (singular) {
-        throw NumericalError("bounded least squares: a block of the normal matrix is not positive "
-                             "definite (the targets' marker displacements are linearly dependent; "
-                             "a temporal weight > 0 makes it definite)");
-      }
-      ws.solution = ws.factor.solve(ws.rhs);
-    }
     // Does the free block's solution leave the box? Then step towards it up to the first bound.
     double alpha = 1.0;
     Index blocking = -1;
