@@ -278,26 +278,28 @@ def test_a_cropped_central_face_is_accepted_and_fitted(ict, reference):
 
 
 def test_fit_finds_the_similarity_and_is_equivariant(sources, fits, reference):
+    """The fit runs in the source's own canonical pose: a rotated copy in mm, or the source in
+    metres, gets the same reference points to the bit and a similarity and fitted reference
+    moved with it (before, each copy was fitted in its own frame and ended 1e-3 of the motion
+    away: the robust steps' thresholds rounded differently)."""
     RV, RF = reference
     base, moved = fits["remeshed 0.8x"], fits["rotated 30°, mm"]
     truth = sources["rotated 30°, mm"]
     # source ≈ s R reference + t: the moved fit's similarity is the base one's moved
-    assert moved.scale == pytest.approx(10.0 * base.scale, rel=1e-3)
-    assert np.linalg.norm(moved.rotation - truth.rotation @ base.rotation) < 1e-3
+    assert moved.scale == pytest.approx(10.0 * base.scale, rel=1e-12)
+    assert np.linalg.norm(moved.rotation - truth.rotation @ base.rotation) < 1e-12
     expected_fitted = 10.0 * base.fitted_reference @ truth.rotation.T + truth.translation
-    drift = np.linalg.norm(moved.fitted_reference - expected_fitted, axis=1)
-    assert np.median(drift) < 1e-4 and np.percentile(drift, 99) < 0.05  # mm (the moved source is in mm)
+    assert np.abs(moved.fitted_reference - expected_fitted).max() < 1e-9  # mm
     # the same points on the reference
-    # (measured: 3e-8 mm at most; the bounds leave room for a rounding-level tie broken the
-    # other way on another machine)
-    difference = np.linalg.norm(moved.sample(RV) - base.sample(RV), axis=1) * 10
-    assert np.median(difference) < 1e-4 and np.percentile(difference, 99) < 0.05
-    assert (moved.covered == base.covered).mean() > 0.999
+    np.testing.assert_array_equal(moved.reference_triangles, base.reference_triangles)
+    np.testing.assert_array_equal(moved.barycentric, base.barycentric)
+    np.testing.assert_array_equal(moved.covered, base.covered)
     # and in metres
     metres = bc.fit_correspondence(sources["remeshed 0.8x"].V * 0.01, sources["remeshed 0.8x"].F, RV, RF)
-    assert metres.scale == pytest.approx(0.01 * base.scale, rel=1e-6)
-    difference = np.linalg.norm(metres.sample(RV) - base.sample(RV), axis=1) * 10
-    assert np.median(difference) < 1e-4 and np.percentile(difference, 99) < 0.05
+    assert metres.scale == pytest.approx(0.01 * base.scale, rel=1e-12)
+    np.testing.assert_array_equal(metres.reference_triangles, base.reference_triangles)
+    np.testing.assert_array_equal(metres.barycentric, base.barycentric)
+    assert metres.report["residual_median"] == pytest.approx(0.01 * base.report["residual_median"], rel=1e-9)
 
 
 def test_full_head_fits_the_face_and_leaves_the_other_parts(sources, fits):

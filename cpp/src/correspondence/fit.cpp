@@ -11,6 +11,7 @@
 #include "blendcore/correspondence/coverage.hpp"
 #include "blendcore/correspondence/deformation_graph.hpp"
 #include "blendcore/correspondence/similarity_alignment.hpp"
+#include "correspondence/canonical_pose.hpp"
 #include "blendcore/correspondence/surface_matching.hpp"
 #include "blendcore/correspondence/vertex_fit.hpp"
 #include "blendcore/io/validation.hpp"
@@ -519,9 +520,14 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
                                   const std::vector<int>& source_landmarks,
                                   const std::vector<int>& reference_landmarks,
                                   const FitOptions& options, FitReport* report) {
+  // The fit runs on the source in its own canonical pose (canonical_pose.hpp), so a moved,
+  // rotated or rescaled copy of a source gets the same fit, moved with it.
+  validate_vertices(source_V, "source_V");
+  validate_faces(source_F, source_V.rows(), "source_F");
+  const detail::CanonicalPose canonical = detail::canonical_pose(source_V, source_F);
   FitReport first;
-  Correspondence result =
-      fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks, options, &first);
+  Correspondence result = fit_once(canonical.vertices, source_F, reference_V, reference_F, source_landmarks,
+                                   reference_landmarks, options, &first);
   if (!first.accepted) {
     // A source whose triangles all wind the other way (normals inward) fails every normal
     // test: try it turned out. The correspondence does not depend on the source's winding
@@ -531,8 +537,8 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
     flipped.col(1) = source_F.col(2);
     flipped.col(2) = source_F.col(1);
     FitReport second;
-    Correspondence turned =
-        fit_once(source_V, flipped, reference_V, reference_F, source_landmarks, reference_landmarks, options, &second);
+    Correspondence turned = fit_once(canonical.vertices, flipped, reference_V, reference_F, source_landmarks,
+                                     reference_landmarks, options, &second);
     second.seconds += first.seconds;
     second.iterations += first.iterations;
     if (second.accepted) {
@@ -544,6 +550,19 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
       first.iterations = second.iterations;
     }
   }
+  // Back from the canonical pose: source = P(canonical), canonical ≈ s R reference + t.
+  const Similarity& pose = canonical.pose;
+  const Similarity& fitted = result.similarity();
+  Similarity similarity;
+  similarity.scale = pose.scale * fitted.scale;
+  similarity.rotation = pose.rotation * fitted.rotation;
+  similarity.translation = pose.scale * (pose.rotation * fitted.translation) + pose.translation;
+  first.scale = similarity.scale;
+  first.residual_median *= pose.scale;
+  first.residual_p95 *= pose.scale;
+  result = Correspondence(std::vector<int>(result.reference_triangles()), Vertices(result.barycentric()),
+                          std::vector<std::uint8_t>(result.covered()), similarity,
+                          pose.to_source(result.fitted_reference()), Faces(reference_F));
   if (report) *report = first;
   if (!first.accepted && !options.force) {
     const Index inconsistent = inconsistent_edges(source_F);

@@ -180,6 +180,21 @@ TEST_F(Fit, RecoversTheKnownCorrespondenceAnyPoseAndUnits) {
   EXPECT_LT(worst, 0.05 * motion.scale);
 }
 
+TEST_F(Fit, MovesWithTheSourceExactly) {
+  // The fit runs in the source's own canonical pose: a rotated, rescaled, moved copy gets the
+  // same reference points (to the bit) and a similarity and fitted reference moved with it.
+  const Similarity motion = some_similarity();
+  const Correspondence a = fit_correspondence(source.V, source.F, reference.V, reference.F, {}, {});
+  const Correspondence b = fit_correspondence(motion.to_source(source.V), source.F, reference.V, reference.F, {}, {});
+  EXPECT_EQ(a.reference_triangles(), b.reference_triangles());
+  EXPECT_EQ(a.barycentric(), b.barycentric());
+  EXPECT_EQ(a.covered(), b.covered());
+  EXPECT_NEAR(b.similarity().scale / a.similarity().scale, motion.scale, 1e-12 * motion.scale);
+  EXPECT_LT((b.similarity().rotation - motion.rotation * a.similarity().rotation).norm(), 1e-12);
+  const Vertices moved_fit = motion.to_source(a.fitted_reference());
+  EXPECT_LT((b.fitted_reference() - moved_fit).cwiseAbs().maxCoeff(), 1e-12 * motion.scale * 2.0);
+}
+
 TEST_F(Fit, IsBitIdenticalAcrossRunsAndThreadCounts) {
   FitOptions one, two;
   one.threads = 1;
