@@ -26,23 +26,16 @@ from typing import Dict, List
 
 import numpy as np
 
+from blendcore.animation.weight_curves import ARKIT_NAMES
+
 HERE = Path(__file__).resolve().parent
 FPS = 60
 FRAMES = 240
 MARKERS = 40
 
-#: the 52 ARKit blendshape columns of a Live Link Face CSV, in the app's order
-ARKIT_COLUMNS = [
-    "EyeBlinkLeft", "EyeLookDownLeft", "EyeLookInLeft", "EyeLookOutLeft", "EyeLookUpLeft", "EyeSquintLeft",
-    "EyeWideLeft", "EyeBlinkRight", "EyeLookDownRight", "EyeLookInRight", "EyeLookOutRight", "EyeLookUpRight",
-    "EyeSquintRight", "EyeWideRight", "JawForward", "JawRight", "JawLeft", "JawOpen", "MouthClose", "MouthFunnel",
-    "MouthPucker", "MouthRight", "MouthLeft", "MouthSmileLeft", "MouthSmileRight", "MouthFrownLeft",
-    "MouthFrownRight", "MouthDimpleLeft", "MouthDimpleRight", "MouthStretchLeft", "MouthStretchRight",
-    "MouthRollLower", "MouthRollUpper", "MouthShrugLower", "MouthShrugUpper", "MouthPressLeft", "MouthPressRight",
-    "MouthLowerDownLeft", "MouthLowerDownRight", "MouthUpperUpLeft", "MouthUpperUpRight", "BrowDownLeft",
-    "BrowDownRight", "BrowInnerUp", "BrowOuterUpLeft", "BrowOuterUpRight", "CheekPuff", "CheekSquintLeft",
-    "CheekSquintRight", "NoseSneerLeft", "NoseSneerRight", "TongueOut",
-]
+#: the 52 ARKit blendshape columns of a Live Link Face CSV, in the app's order (the reader's
+#: ARKIT_NAMES, first letter capitalised as the app writes them)
+ARKIT_COLUMNS = [name[0].upper() + name[1:] for name in ARKIT_NAMES]
 ROTATION_COLUMNS = ["HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", "LeftEyePitch", "LeftEyeRoll",
                     "RightEyeYaw", "RightEyePitch", "RightEyeRoll"]
 #: the sample rig's shapes (data/sample/reference) by their ARKit column

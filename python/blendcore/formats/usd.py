@@ -282,12 +282,10 @@ def _read_materials(path: Path, stage, prim, face_count: int):
     return materials, face_materials
 
 
-def read_usd(path: PathLike) -> BlendshapeSet:
-    """Read a rig from a USD file (see the module docstring for what is read).
-    Raises MissingExtraError naming ``blendcore[usd]`` without usd-core, RigFileError naming the
-    file and the problem for unreadable or inconsistent data."""
-    Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
-    path = Path(path)
+def open_stage(path: Path):
+    """The USD stage of ``path``: FileNotFoundError for a missing file, RigFileError naming it
+    for one usd-core cannot open."""
+    _, Tf, Usd, _, _, _ = _pxr()
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
     try:
@@ -296,6 +294,16 @@ def read_usd(path: PathLike) -> BlendshapeSet:
         raise RigFileError(path, f"not a readable USD file ({str(err).strip().splitlines()[-1]})") from None
     if stage is None:
         raise RigFileError(path, "not a readable USD file")
+    return stage
+
+
+def read_usd(path: PathLike) -> BlendshapeSet:
+    """Read a rig from a USD file (see the module docstring for what is read).
+    Raises MissingExtraError naming ``blendcore[usd]`` without usd-core, RigFileError naming the
+    file and the problem for unreadable or inconsistent data."""
+    Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
+    path = Path(path)
+    stage = open_stage(path)
     meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
     if not meshes:
         raise RigFileError(path, "the USD file has no Mesh prim")

@@ -64,18 +64,11 @@ def read_usd_animation(path: PathLike) -> ShapeAnimation:
     with ``blendShapeWeights`` time samples (its ``blendShapes`` names), at the stage's
     ``timeCodesPerSecond``; time samples must fall on consecutive whole frames (as blendcore
     and Blender write them). RigFileError naming the file and the problem otherwise."""
-    from .usd import _pxr
+    from .usd import _pxr, open_stage
 
     Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file")
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as err:
-        raise RigFileError(path, f"not a readable USD file ({str(err).strip().splitlines()[-1]})") from None
-    if stage is None:
-        raise RigFileError(path, "not a readable USD file")
+    stage = open_stage(path)
     for prim in stage.Traverse():
         if not prim.IsA(UsdSkel.Animation):
             continue
