@@ -327,7 +327,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(f"  bounding box    [{lo[0]:.4g}, {lo[1]:.4g}, {lo[2]:.4g}] .. [{hi[0]:.4g}, {hi[1]:.4g}, {hi[2]:.4g}]")
     unit = "not given (centimetres assumed)" if rig.meters_per_unit is None else f"{rig.meters_per_unit:g} m per unit"
     print(f"  units           {unit}")
-    print(f"  UVs             " + ("none" if rig.uvs is None else f"{len(rig.uvs)} values, indexed per polygon corner"))
+    print("  UVs             " + ("none" if rig.uvs is None else f"{len(rig.uvs)} values, indexed per polygon corner"))
     if rig.materials:
         shown = ", ".join(m.name for m in rig.materials[:6]) + (" …" if len(rig.materials) > 6 else "")
         print(f"  materials       {len(rig.materials)}: {shown}")

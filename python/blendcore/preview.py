@@ -23,6 +23,45 @@ VIEWS = {
 }
 
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg")
+
+
+def _pyplot():
+    """matplotlib.pyplot on the headless Agg backend (MissingExtraError naming the extra without it)."""
+    try:
+        import matplotlib
+    except ImportError as err:
+        from .formats.usd import MissingExtraError
+        raise MissingExtraError("previews need matplotlib: pip install 'blendcore[preview]'") from err
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _check_view(view: str) -> None:
+    if view not in VIEWS:
+        raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+
+
+def _image_path(path: PathLike) -> Path:
+    """``path`` as a Path, or a RigFileError when its extension is not an image format."""
+    path = Path(path)
+    if path.suffix.lower() not in IMAGE_SUFFIXES:
+        raise RigFileError(path, f"unknown image extension {path.suffix or '(none)'} (use .png, .jpg, .pdf or .svg)")
+    return path
+
+
+def _save_figure(plt, fig, path: Path) -> None:
+    """Write ``fig`` to ``path`` atomically, in the format its extension names, and close it."""
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format=path.suffix.lower().lstrip(".").replace("jpg", "jpeg"))
+    finally:
+        plt.close(fig)
+
+
 def _project(vertices: np.ndarray, view: str) -> Tuple[np.ndarray, np.ndarray]:
     camera = vertices @ VIEWS[view].T
     return camera[:, :2], camera[:, 2]
@@ -87,18 +126,11 @@ def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[Blendsh
     ``|(rig − rig.neutral) − (compare − compare.neutral)|``: the check for a transferred rig,
     whose identity differs from the reference's.
     """
-    try:
-        import matplotlib
-    except ImportError as err:
-        from .formats.usd import MissingExtraError
-        raise MissingExtraError("previews need matplotlib: pip install 'blendcore[preview]'") from err
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    path = _image_path(path)
+    plt = _pyplot()
     from matplotlib import colors
 
-    if view not in VIEWS:
-        raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    _check_view(view)
     names = _pick(rig, shapes, max_shapes)
     tri = np.asarray(rig.triangles)
     columns: List[Tuple[str, np.ndarray, Optional[np.ndarray]]] = [("neutral", rig.neutral, None)]
@@ -140,15 +172,7 @@ def render_preview(path: PathLike, rig: BlendshapeSet, compare: Optional[Blendsh
         bar.set_label("difference of displacements (mesh units)" if displacement
                       else "per-vertex distance (mesh units)", fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    if path.suffix.lower() not in (".png", ".jpg", ".jpeg", ".pdf", ".svg"):
-        plt.close(fig)
-        raise RigFileError(path, f"unknown image extension {path.suffix or '(none)'} (use .png, .jpg, .pdf or .svg)")
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=path.suffix.lower().lstrip(".").replace("jpg", "jpeg"))
-    finally:
-        plt.close(fig)
+    _save_figure(plt, fig, path)
     return [name for name, _, _ in columns]
 
 
@@ -166,18 +190,11 @@ def render_fit_preview(path: PathLike, source: BlendshapeSet, correspondence, vi
     reference does not cover in blue), the fitted reference drawn over the source and coloured
     by its distance to the source surface, and the same from the side. Returns
     ``{"median": …, "p95": …, "max": …}`` of those distances (source units)."""
-    try:
-        import matplotlib
-    except ImportError as err:
-        from .formats.usd import MissingExtraError
-        raise MissingExtraError("previews need matplotlib: pip install 'blendcore[preview]'") from err
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    path = _image_path(path)
+    plt = _pyplot()
     from matplotlib import colors
 
-    if view not in VIEWS:
-        raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    _check_view(view)
     fitted = np.asarray(correspondence.fitted_reference, dtype=np.float64)
     faces = np.asarray(correspondence.reference_faces, dtype=np.int64)
     covered = np.asarray(correspondence.covered, dtype=bool)
@@ -206,20 +223,12 @@ def render_fit_preview(path: PathLike, source: BlendshapeSet, correspondence, vi
     bar = fig.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), cax=fig.add_subplot(grid[0, 3]))
     bar.set_label(f"distance to the {label} surface ({unit})", fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    if path.suffix.lower() not in (".png", ".jpg", ".jpeg", ".pdf", ".svg"):
-        plt.close(fig)
-        raise RigFileError(path, f"unknown image extension {path.suffix or '(none)'} (use .png, .jpg, .pdf or .svg)")
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=path.suffix.lower().lstrip(".").replace("jpg", "jpeg"))
-    finally:
-        plt.close(fig)
+    _save_figure(plt, fig, path)
     return stats
 
 
 # --- animation --------------------------------------------------------------------------
-ANIMATION_SUFFIXES = (".png", ".jpg", ".jpeg", ".pdf", ".svg", ".gif", ".mp4")
+ANIMATION_SUFFIXES = IMAGE_SUFFIXES + (".gif", ".mp4")
 
 
 def animation_frame_positions(rig: BlendshapeSet, animation, rows: Sequence[int]) -> np.ndarray:
@@ -249,22 +258,14 @@ def write_animation_preview(rig: BlendshapeSet, animation, path: PathLike, frame
     ValueError for a frame outside the animation, an animated name the rig lacks, or another
     extension. A frame costs about 0.2 s to draw on the 9,409-vertex ICT face (2-core machine):
     a 240-frame GIF takes under a minute."""
-    try:
-        import matplotlib
-    except ImportError as err:
-        from .formats.usd import MissingExtraError
-        raise MissingExtraError("previews need matplotlib: pip install 'blendcore[preview]'") from err
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in ANIMATION_SUFFIXES:
         raise RigFileError(path, f"unknown extension {suffix or '(none)'} for an animation preview (use .png for "
                                  "a contact sheet, .gif or .mp4 for a movie)")
-    if view not in VIEWS:
-        raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
+    _check_view(view)
     movie = suffix in (".gif", ".mp4")
     if suffix == ".mp4":
         from matplotlib import animation as mpl_animation
@@ -298,11 +299,7 @@ def write_animation_preview(rig: BlendshapeSet, animation, path: PathLike, frame
         for i in range(len(rows)):
             _draw(fig.add_subplot(lines, cols, i + 1), positions[i], tri, view, title=title(i))
         fig.tight_layout()
-        try:
-            with atomic_path(path) as tmp:
-                fig.savefig(tmp, format=suffix.lstrip(".").replace("jpg", "jpeg"))
-        finally:
-            plt.close(fig)
+        _save_figure(plt, fig, path)
         return numbers
 
     from matplotlib import animation as mpl_animation

@@ -42,6 +42,7 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ._timeline import FrameTimeline, positive_number, unique_names, whole_frame
 from ._csv_table import MotionFileError, check_frame_numbers, check_span, parse_float, read_rows, trim_trailing
 
 PathLike = Union[str, Path]
@@ -62,7 +63,7 @@ class MarkerGap:
 
 
 @dataclass(frozen=True, eq=False)
-class MarkerTake:
+class MarkerTake(FrameTimeline):
     """Marker positions over time.
 
     Attributes:
@@ -83,16 +84,13 @@ class MarkerTake:
     source_format: str = "array"
 
     def __post_init__(self) -> None:
-        names = tuple(str(n) for n in self.names)
+        names = unique_names(self.names)
         positions = np.array(self.positions, dtype=np.float64, copy=True)
         if positions.ndim != 3 or positions.shape[0] < 1 or positions.shape[2] != 3 or positions.shape[1] != len(names):
             raise ValueError(f"positions must have shape (T, m, 3) with T >= 1 and m = {len(names)} (the names), "
                              f"got {positions.shape}")
         if not names:
             raise ValueError("names: a marker take needs at least one marker")
-        if len(set(names)) != len(names):
-            repeated = sorted({n for n in names if names.count(n) > 1})
-            raise ValueError(f"names must be unique, repeated: {', '.join(repeated)}")
         if np.isinf(positions).any():
             raise ValueError("positions must be finite or NaN (missing), found inf")
         partial = np.isnan(positions).any(axis=2) & ~np.isnan(positions).all(axis=2)
@@ -100,20 +98,13 @@ class MarkerTake:
             t, m = (int(x) for x in np.argwhere(partial)[0])
             raise ValueError(f"positions: marker {names[m]!r} at frame row {t} has some coordinates NaN and some not "
                              "(a missing marker is NaN in all three)")
-        for what, value in (("fps", self.fps), ("meters_per_unit", self.meters_per_unit)):
-            try:
-                number = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"{what} must be a number > 0, got {value!r}") from None
-            if not (np.isfinite(number) and number > 0):
-                raise ValueError(f"{what} must be a finite number > 0, got {value!r}")
-            object.__setattr__(self, what, number)
-        if isinstance(self.start_frame, bool) or not float(self.start_frame).is_integer():
-            raise ValueError(f"start_frame must be an integer, got {self.start_frame!r}")
+        for what in ("fps", "meters_per_unit"):
+            object.__setattr__(self, what, positive_number(getattr(self, what), what))
+        start_frame = whole_frame(self.start_frame)
         positions.setflags(write=False)
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "positions", positions)
-        object.__setattr__(self, "start_frame", int(self.start_frame))
+        object.__setattr__(self, "start_frame", start_frame)
 
     @property
     def frame_count(self) -> int:
@@ -122,16 +113,6 @@ class MarkerTake:
     @property
     def marker_count(self) -> int:
         return int(self.positions.shape[1])
-
-    @property
-    def frames(self) -> np.ndarray:
-        """int64 ``(T,)`` frame numbers."""
-        return self.start_frame + np.arange(self.frame_count, dtype=np.int64)
-
-    @property
-    def times(self) -> np.ndarray:
-        """float64 ``(T,)`` seconds, ``frame / fps``."""
-        return self.frames / self.fps
 
     @property
     def missing(self) -> np.ndarray:

@@ -15,9 +15,11 @@ from typing import Sequence, Tuple
 
 import numpy as np
 
+from ._timeline import FrameTimeline, positive_number, unique_names, whole_frame
+
 
 @dataclass(frozen=True, eq=False)
-class ShapeAnimation:
+class ShapeAnimation(FrameTimeline):
     """Weights ``(T, k)`` of the shapes ``names`` at ``fps`` frames per second, the first row at
     frame ``start_frame``. Validated at construction (ValueError naming the argument); the
     weights array is stored read-only.
@@ -43,27 +45,16 @@ class ShapeAnimation:
             row, col = (int(x) for x in bad[0])
             raise ValueError(f"weights must be finite, got {weights[row, col]} at frame row {row}, shape column {col} "
                              f"({bad.shape[0]} non-finite values in all)")
-        if isinstance(self.names, str):
-            raise ValueError("names must be a sequence of shape names, not one string")
-        names = tuple(str(n) for n in self.names)
+        names = unique_names(self.names)
         if len(names) != weights.shape[1]:
             raise ValueError(f"names has {len(names)} entries for {weights.shape[1]} weight columns")
-        if len(set(names)) != len(names):
-            repeated = sorted({n for n in names if names.count(n) > 1})
-            raise ValueError(f"names must be unique, repeated: {', '.join(repeated)}")
-        try:
-            fps = float(self.fps)
-        except (TypeError, ValueError):
-            raise ValueError(f"fps must be a number > 0, got {self.fps!r}") from None
-        if not (np.isfinite(fps) and fps > 0):
-            raise ValueError(f"fps must be a finite number > 0, got {self.fps!r}")
-        if isinstance(self.start_frame, bool) or not float(self.start_frame).is_integer():
-            raise ValueError(f"start_frame must be an integer, got {self.start_frame!r}")
+        fps = positive_number(self.fps, "fps")
+        start_frame = whole_frame(self.start_frame)
         weights.setflags(write=False)
         object.__setattr__(self, "weights", weights)
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "fps", fps)
-        object.__setattr__(self, "start_frame", int(self.start_frame))
+        object.__setattr__(self, "start_frame", start_frame)
 
     # -- views --------------------------------------------------------------------------
     @property
@@ -75,29 +66,6 @@ class ShapeAnimation:
     def shape_count(self) -> int:
         """k, the number of animated shapes (columns)."""
         return int(self.weights.shape[1])
-
-    @property
-    def frames(self) -> np.ndarray:
-        """int64 ``(T,)``: the frame numbers ``start_frame … start_frame + T - 1``."""
-        return self.start_frame + np.arange(self.frame_count, dtype=np.int64)
-
-    @property
-    def times(self) -> np.ndarray:
-        """float64 ``(T,)``: the time of every frame in seconds, ``frame / fps``."""
-        return self.frames / self.fps
-
-    @property
-    def end_frame(self) -> int:
-        """The frame number of the last row."""
-        return self.start_frame + self.frame_count - 1
-
-    @property
-    def duration(self) -> float:
-        """Seconds from the first frame to the last, ``(T - 1) / fps`` (0 for one frame)."""
-        return (self.frame_count - 1) / self.fps
-
-    def __len__(self) -> int:
-        return self.frame_count
 
     def curve(self, name: str) -> np.ndarray:
         """The weights ``(T,)`` of the shape ``name`` (KeyError if it is not animated)."""
