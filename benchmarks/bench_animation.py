@@ -14,7 +14,8 @@ translation within ±10 cm.
 1. weights, markers on the rig's own face, 1 mm noise, 60 markers: RMS and max error.
 2. a performer of another identity (ICT identity modes 0, 2, 5 at 1.5, −1.2, 1.0; the model's
    expression deltas on that face), deng2006 with 20 and 40 key poses (the all-zero pose plus
-   frames of the take with their weights; scored on the other frames), least-squares beside it.
+   frames of the take with their weights; scored on the other frames), least-squares beside it,
+   on the rig's markers and against the performer's neutral (``performer_neutral``).
 3. the same take with and without head motion: RMS change of the weights.
 4. frames per second, 53 shapes and 60 markers, 2 threads and 1, against lsq_linear (bvls) per
    frame on the same frames' right-hand sides (without the rigid fit, the solver's cost alone).
@@ -155,6 +156,14 @@ def main() -> int:
         rows.append((f"other identity, deng2006, {K} key poses ({deng.pca_components} PCA components): RMS",
                      f"{d_rms:.4f}", "≤ 0.05", d_rms <= 0.05))
     rows.append(("  … least-squares on the same take (the rig's markers, not the performer's)", f"{ls_rms:.4f}", "(reported)", None))
+    # least-squares read against the performer's neutral (`blendcore animate
+    # --performer-neutral-frame N[:M]`): no key poses; one noisy frame, or the mean of a held
+    # neutral of 60 frames (half a second at 120 Hz)
+    held = markers_of(performer, performer + (targets - neutral), idx, np.zeros((60, k)), noise=NOISE, seed=11).mean(axis=0)
+    performer_one = bc.MarkerRetargeter(neutral, targets, idx, performer_neutral=zero[0])
+    performer_ls = bc.MarkerRetargeter(neutral, targets, idx, performer_neutral=held)
+    rows.append(("  … least-squares against the performer's neutral (no key poses): one noisy frame / a 60-frame hold",
+                 f"{rms(performer_one.solve(P), W):.4f} / {rms(performer_ls.solve(P), W):.4f}", "(reported)", None))
     # the same on a take that uses 12 shapes (what key poses can cover)
     Wsub = smooth_weights(T, k, seed=9, shapes=SUBSET)
     Psub = markers_of(performer, performer + (targets - neutral), idx, Wsub, R, shift, noise=NOISE, seed=10)
@@ -166,6 +175,8 @@ def main() -> int:
         d_rms = rms(deng.solve(Psub)[test], Wsub[test])
         rows.append((f"  … a take of 12 shapes (speech-like), deng2006, {K} key poses: RMS", f"{d_rms:.4f}", "≤ 0.05", d_rms <= 0.05))
     rows.append(("  … least-squares on the 12-shape take", f"{rms(solver.solve(Psub), Wsub):.4f}", "(reported)", None))
+    rows.append(("  … least-squares against the performer's neutral (60-frame hold), 12-shape take",
+                 f"{rms(performer_ls.solve(Psub), Wsub):.4f}", "(reported)", None))
 
     # 4. speed
     Ws = smooth_weights(speed_frames, k, seed=7)

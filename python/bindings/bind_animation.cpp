@@ -128,6 +128,7 @@ void bind_animation(py::module_& m) {
       .def_property_readonly("regularizer_scale", &MarkerRetargeter::regularizer_scale)
       .def_property_readonly("temporal_weight", &MarkerRetargeter::temporal_weight)
       .def_property_readonly("sparsity_weight", &MarkerRetargeter::sparsity_weight)
+      .def_property_readonly("performer_scale", &MarkerRetargeter::performer_scale)
       .def_property_readonly("ridge", &MarkerRetargeter::ridge)
       .def_property_readonly("pca_components", &MarkerRetargeter::pca_components)
       .def_property_readonly("kernel_width", &MarkerRetargeter::kernel_width)

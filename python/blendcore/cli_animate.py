@@ -29,6 +29,20 @@ def _cli():
     return cli
 
 
+def _frame_range(text: str) -> Tuple[int, int]:
+    """'N' or 'N:M' (N <= M), whole frame numbers: the argument type of --performer-neutral-frame."""
+    parts = text.split(":")
+    try:
+        if len(parts) not in (1, 2):
+            raise ValueError
+        first, last = int(parts[0]), int(parts[-1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a frame number N or a range N:M, got {text!r}") from None
+    if last < first:
+        raise argparse.ArgumentTypeError(f"the range {text!r} ends before it starts")
+    return first, last
+
+
 def _non_negative(text: str) -> float:
     try:
         value = float(text)
@@ -154,13 +168,23 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
             raise cli.CliError(f"{args.key_poses}: key frame numbers run {int(curves.frames[0])}..{int(curves.frames[-1])}, "
                                f"outside the take's frames")
         key_poses = (frames[index], key_weights)
-        if args.performer_neutral_frame is not None:
-            i = args.performer_neutral_frame - int(take.start_frame)
-            if not 0 <= i < len(frames):
-                raise cli.CliError(f"--performer-neutral-frame {args.performer_neutral_frame}: not a frame of {args.markers}")
-            performer_neutral = frames[i]
     elif args.key_poses is not None:
         raise cli.CliError("--key-poses: an option of --method deng2006")
+    if args.performer_neutral_frame is not None:
+        first, last = args.performer_neutral_frame
+        what = f"--performer-neutral-frame {first}" + ("" if last == first else f":{last}")
+        rows = np.arange(first, last + 1) - int(take.start_frame)
+        if rows[0] < 0 or rows[-1] >= len(frames):
+            raise cli.CliError(f"{what}: not a frame of {args.markers} (its frames are {int(take.start_frame)}.."
+                               f"{int(take.start_frame) + len(frames) - 1})")
+        held = frames[rows]
+        seen = ~np.isnan(held[:, :, 0])
+        if not seen.any(axis=0).all():
+            lost = [str(i) for i in np.flatnonzero(~seen.any(axis=0))[:8]]
+            raise cli.CliError(f"{what}: marker(s) {', '.join(lost)} (in the file's order) are missing in every "
+                               "frame of the neutral; it needs every marker")
+        # the mean over the frames where each marker is present: a longer hold averages the noise
+        performer_neutral = np.nansum(held, axis=0) / seen.sum(axis=0)[:, None]
     regularizers = {}
     if args.method == "least-squares":
         regularizers = {"temporal": args.temporal, "sparsity": args.sparsity}
@@ -184,6 +208,9 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
              f"{np.percentile(residual, 95):.3g} mm, max {residual.max():.3g} mm",
              f"  head motion removed: up to {angles.max():.1f} deg, {moved.max():.1f} mm",
              f"  missing markers: {int((missing > 0).sum())} frame(s) with any, at most {int(missing.max())} in a frame"]
+    if performer_neutral is not None and args.method == "least-squares":
+        lines.append(f"  read against the performer's neutral ({what}): the rig is {retargeter.performer_scale:.3g} "
+                     "times the performer's size")
     if unused:
         lines.append(f"  markers in the file with no rig vertex (not used): {', '.join(unused)}")
     lines += [f"  {line}" for line in take.missing_report()]
@@ -214,7 +241,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
         raise cli.CliError(f"--preview {args.preview}: write {', '.join(PREVIEW_SUFFIXES)}")
     if args.weights is not None:
         for flag, given in (("--marker-vertices", args.marker_vertices), ("--key-poses", args.key_poses),
-                            ("--marker-units", args.marker_units)):
+                            ("--marker-units", args.marker_units),
+                            ("--performer-neutral-frame", args.performer_neutral_frame)):
             if given is not None:
                 raise cli.CliError(f"{flag}: an option of --markers, not of --weights")
     if args.markers is not None and args.clip:
@@ -303,15 +331,20 @@ def add_parsers(sub, formats: str) -> None:
                    help="--markers: the rig vertex under each marker, 'NAME INDEX' lines (matched to the file's "
                         "marker names) or one 'INDEX' a line in the file's marker order")
     p.add_argument("--method", choices=["least-squares", "deng2006"], default="least-squares",
-                   help="--markers: least-squares (default; markers on a face shaped like the rig: bounded least "
-                        "squares on the rig's own marker motion) or deng2006 (a performer whose face differs: "
+                   help="--markers: least-squares (default; bounded least squares on the rig's own marker motion, "
+                        "for markers on the rig's face, or on another performer's with --performer-neutral-frame) "
+                        "or deng2006 (a performer whose face differs: "
                         "PCA + RBF regression learned from --key-poses, Deng et al. 2006)")
     p.add_argument("--key-poses", type=Path, metavar="CSV",
                    help="deng2006: a plain weight CSV whose frame column names frames of the take and whose "
                         "shape columns give the rig weights each shows (20-40 poses; include a neutral frame "
                         "with every weight 0, or give --performer-neutral-frame)")
-    p.add_argument("--performer-neutral-frame", type=int, metavar="N",
-                   help="deng2006: the take's frame where the performer holds a neutral face")
+    p.add_argument("--performer-neutral-frame", type=_frame_range, metavar="N[:M]",
+                   help="the take's frame (or frames N to M, averaged: a held neutral averages the marker "
+                        "noise) where the performer holds a neutral face. least-squares: for a performer whose "
+                        "face is not the rig's, the take is read against it (the rig's marker motion carried "
+                        "onto the performer's size and pose); deng2006: default the key pose whose weights "
+                        "are all 0")
     p.add_argument("--temporal", type=_non_negative, metavar="X",
                    help="least-squares: the pull towards the previous frame's weights, relative to the rig's "
                         "marker motion (default 0.003; 0.03 for noisy capture, which lags fast shapes)")

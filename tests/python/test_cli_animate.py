@@ -148,7 +148,8 @@ def test_deng2006_for_a_performer_of_another_face(tmp_path, rig, ict):
     """A performer whose face is another ICT identity (the rig's markers' rest positions are off
     by millimetres), markers in a Vicon CSV; 24 key poses (every 10th frame, the first neutral)
     in a plain weight CSV. deng2006 recovers the weights of the other frames; least-squares, which
-    reads the performer's different face as motion, does worse."""
+    reads the performer's different face as motion, does worse, unless it is given the
+    performer's neutral frame."""
     from blendcore.cli_animate import read_marker_vertices
 
     names, vertices = read_marker_vertices(MARKER_VERTICES)
@@ -163,16 +164,30 @@ def test_deng2006_for_a_performer_of_another_face(tmp_path, rig, ict):
     key_csv = tmp_path / "keys.csv"
     key_csv.write_text("frame," + ",".join(rig.names) + "\n" + "".join(
         f"{f + 1}," + ",".join(f"{w:.6f}" for w in weights[f]) + "\n" for f in keys))  # Vicon frames count from 1
+    assert np.abs(weights[0]).max() == 0.0  # frame 1 of the take is the performer's neutral
     errors = {}
-    for method in ("deng2006", "least-squares"):
-        out = tmp_path / f"{method}.glb"
-        extra = ["--key-poses", key_csv] if method == "deng2006" else []
-        result = run("animate", REFERENCE, "--markers", take, "--marker-vertices", MARKER_VERTICES,
-                     "--method", method, *extra, "-o", out)
+    runs = {"deng2006": ["--method", "deng2006", "--key-poses", key_csv], "least-squares": [],
+            "least-squares, performer's neutral": ["--performer-neutral-frame", "1"]}
+    for label, extra in runs.items():
+        out = tmp_path / f"{len(errors)}.glb"
+        result = run("animate", REFERENCE, "--markers", take, "--marker-vertices", MARKER_VERTICES, *extra, "-o", out)
         assert result.returncode == 0, result.stderr
         solved = bc.read_animation(out).weights
         others = np.setdiff1d(np.arange(240), keys)
-        errors[method] = float(np.sqrt(np.mean((solved[others] - weights[others]) ** 2)))
+        errors[label] = float(np.sqrt(np.mean((solved[others] - weights[others]) ** 2)))
     assert errors["deng2006"] < 0.05 and errors["deng2006"] < 0.5 * errors["least-squares"], errors
+    # read against the performer's own neutral frame, least squares needs no key poses
+    # (measured 0.012 against 0.022; what is left is the regularizers' bias on a clean take)
+    assert errors["least-squares, performer's neutral"] < 0.02, errors
+    assert errors["least-squares, performer's neutral"] < 0.65 * errors["least-squares"], errors
+    assert_input_error(run("animate", REFERENCE, "--markers", take, "--marker-vertices", MARKER_VERTICES,
+                           "--performer-neutral-frame", "999", "-o", tmp_path / "x.glb"), "not a frame of")
+    held = run("animate", REFERENCE, "--markers", take, "--marker-vertices", MARKER_VERTICES,
+               "--performer-neutral-frame", "1:1", "-o", tmp_path / "held.glb")
+    assert held.returncode == 0 and "read against the performer's neutral (--performer-neutral-frame 1)" in held.stdout
+    np.testing.assert_array_equal(bc.read_animation(tmp_path / "held.glb").weights, solved)  # 1:1 is frame 1
+    bad = run("animate", REFERENCE, "--markers", take, "--marker-vertices", MARKER_VERTICES,
+              "--performer-neutral-frame", "5:2", "-o", tmp_path / "x.glb")
+    assert bad.returncode == 2 and "ends before it starts" in bad.stderr
     assert_input_error(run("animate", REFERENCE, "--markers", take, "--marker-vertices", MARKER_VERTICES,
                            "--method", "deng2006", "-o", tmp_path / "x.glb"), "--key-poses")

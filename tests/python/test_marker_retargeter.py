@@ -203,6 +203,37 @@ def test_deng2006_on_a_performer_of_another_identity(ict, rig, markers):
     assert rms(explicit.solve(Y)[test], W[test]) <= 1.2 * errors[40]
 
 
+def test_least_squares_on_a_performer_of_another_identity_size_and_pose(ict, rig, markers):
+    """A performer with another ICT identity, 1.15 times the size, turned 40 degrees: the ICT
+    model's expression deltas on their face, carried by the same similarity. Read against the
+    performer's own neutral (performer_neutral), least squares recovers the weights about as
+    well as on the rig's own face; against the rig's markers it does not."""
+    neutral, _, targets = rig
+    face = ict.identity({0: 1.5, 2: -1.2, 5: 1.0})[:FACE_VERTICES]
+    Q = Rotation.from_euler("xyz", [10.0, 40.0, -5.0], degrees=True).as_matrix()
+    c, t = 1.15, np.array([3.0, -20.0, 8.0])
+    performer = c * face @ Q.T + t
+    performer_targets = c * (face + (targets - neutral)) @ Q.T + t
+    T = 400
+    W = smooth_weights(T, len(targets), seed=24)
+    R, shift = head_motion(T, seed=25)
+    X = markers_of(performer, performer_targets, markers, W, R, shift, noise=0.1, seed=26)
+    own = bc.MarkerRetargeter(neutral, targets, markers).solve(markers_of(neutral, targets, markers, W, R, shift,
+                                                                       noise=0.1 / c, seed=26))
+    solver = bc.MarkerRetargeter(neutral, targets, markers, performer_neutral=performer[markers])
+    assert solver.performer_scale == pytest.approx(1 / c, rel=0.1)  # the identity is 6 % larger too
+    np.testing.assert_array_equal(solver.rest_markers, performer[markers])
+    out = solver.solve_detailed(X)
+    assert out.weights.min() >= 0.0 and out.weights.max() <= 1.0
+    # measured 0.14 against 0.13 on the rig's own face (the noise is the same relative to the face)
+    assert rms(out.weights, W) <= 1.25 * rms(own, W)
+    assert rms(bc.MarkerRetargeter(neutral, targets, markers).solve(X), W) > 2 * rms(out.weights, W)
+    # the head motion reported is the performer's, relative to their neutral
+    assert np.abs(out.head_rotation - R).max() < 0.02
+    with pytest.raises(ValueError, match=r"performer_neutral must have shape \(60, 3\)"):
+        bc.MarkerRetargeter(neutral, targets, markers, performer_neutral=performer[markers[:59]])
+
+
 def test_marker_layout(rig):
     neutral, faces, targets = rig
     layout = bc.propose_marker_layout(neutral, faces, targets, 60)

@@ -39,6 +39,16 @@ void check_weight_option(double value, const char* name) {
   }
 }
 
+/// The performer's neutral markers (m, 3), checked: shape and finite values.
+RowMatrixXd checked_performer_neutral(const RowMatrixXd& performer_neutral, Index m) {
+  if (performer_neutral.rows() != m || performer_neutral.cols() != 3) {
+    throw std::invalid_argument("performer_neutral must have shape (" + std::to_string(m) + ", 3), got " +
+                                shape_string(performer_neutral.rows(), performer_neutral.cols()));
+  }
+  validate_vertices(performer_neutral, "performer_neutral");
+  return performer_neutral;
+}
+
 }  // namespace
 
 struct MarkerRetargeter::Impl {
@@ -64,6 +74,7 @@ struct MarkerRetargeter::Impl {
   // deng2006
   std::optional<CrossMapping> mapping;
   Index key_poses = 0;
+  double performer_scale = 1.0;  // least-squares with a performer's neutral: c of rig ≈ c·R0·p + t0
 
   /// One frame's rigid motion, onto `rest`; the stable markers' presence was checked.
   RigidMotion rigid_fit(const Eigen::Ref<const RowMatrixXd>& frames, Index t) const {
@@ -396,15 +407,28 @@ MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef
     if (options.key_frames.size() > 0 || options.key_weights.size() > 0) {
       throw std::invalid_argument("key_poses are used by method \"deng2006\" only, not by \"least-squares\"");
     }
-    if (options.performer_neutral.size() > 0) {
-      throw std::invalid_argument("performer_neutral is used by method \"deng2006\" only, not by \"least-squares\"");
-    }
+    // A performer whose face is not the rig's: the rest is the performer's neutral, and the rig's
+    // marker displacements are carried into the performer's frame and size by the similarity
+    // that best takes the performer's neutral markers onto the rig's (Umeyama: rig ≈ c·R0·p + t0),
+    // so a displacement d on the rig reads as R0ᵀ d / c on the performer.
+    Eigen::Matrix3d to_rest = Eigen::Matrix3d::Identity();
     impl->rest = rig_markers;
+    if (options.performer_neutral.size() > 0) {
+      impl->rest = checked_performer_neutral(options.performer_neutral, m);
+      const Eigen::Matrix4d similarity = Eigen::umeyama(impl->rest.transpose(), rig_markers.transpose(), true);
+      const double c = similarity.block<3, 1>(0, 0).norm();
+      if (!(std::isfinite(c) && c > 0.0) || !similarity.allFinite()) {
+        throw std::invalid_argument("performer_neutral: the markers are degenerate (all in one point or on one "
+                                    "line), no similarity takes them onto the rig's markers");
+      }
+      to_rest = similarity.block<3, 3>(0, 0).transpose() / (c * c);  // (c·R0)ᵀ / c² = R0ᵀ / c
+      impl->performer_scale = c;
+    }
     impl->A.resize(3 * m, target_count);
     for (Index j = 0; j < target_count; ++j) {
       for (Index i = 0; i < m; ++i) {
         const Index v = marker_vertices[static_cast<size_t>(i)];
-        impl->A.block<3, 1>(3 * i, j) = (targets.row(j * n + v) - neutral.row(v)).transpose();
+        impl->A.block<3, 1>(3 * i, j) = to_rest * (targets.row(j * n + v) - neutral.row(v)).transpose();
       }
     }
     const Eigen::MatrixXd gram = impl->A.transpose() * impl->A;
@@ -465,12 +489,7 @@ MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef
     }
     RowMatrixXd performer;
     if (options.performer_neutral.size() > 0) {
-      if (options.performer_neutral.rows() != m || options.performer_neutral.cols() != 3) {
-        throw std::invalid_argument("performer_neutral must have shape (" + std::to_string(m) + ", 3), got " +
-                                    shape_string(options.performer_neutral.rows(), options.performer_neutral.cols()));
-      }
-      validate_vertices(options.performer_neutral, "performer_neutral");
-      performer = options.performer_neutral;
+      performer = checked_performer_neutral(options.performer_neutral, m);
     } else {
       Index zero = -1;
       for (Index j = 0; j < K && zero < 0; ++j) {
@@ -563,5 +582,6 @@ Index MarkerRetargeter::pca_components() const { return impl_->mapping ? impl_->
 double MarkerRetargeter::kernel_width() const { return impl_->mapping ? impl_->mapping->kernel_width() : 0.0; }
 Index MarkerRetargeter::key_pose_count() const { return impl_->key_poses; }
 const RowMatrixXd& MarkerRetargeter::rest_markers() const { return impl_->rest; }
+double MarkerRetargeter::performer_scale() const { return impl_->performer_scale; }
 
 }  // namespace blendcore

@@ -68,8 +68,11 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
     neutral (n, 3) and targets (k, n, 3), full positions, k ≥ 1; marker_vertices (m,), m ≥ 4,
     distinct vertex indices (the vertex each marker sits on, in marker order); key_poses
     ``(frames (K, m, 3), weights (K, k))`` with K ≥ 2 and weights in [0, 1], for deng2006 only;
-    performer_neutral (m, 3), deng2006's performer neutral (default: the key pose whose weights
-    are all zero); stable_markers, indices into the markers (≥ 3; default: the least-moving
+    performer_neutral (m, 3), the performer's markers at rest — deng2006: default the key pose
+    whose weights are all zero; least-squares: for a performer whose face is not the rig's, the
+    frames are read against it and the rig's marker motion is carried onto it by the similarity
+    from it to the rig's markers (``performer_scale`` is that similarity's scale; without it the
+    markers are taken to sit on the rig's own face); stable_markers, indices into the markers (≥ 3; default: the least-moving
     quarter, at least 4); temporal, sparsity ≥ 0 (least-squares, relative to trace(AᵀA)/k);
     min_markers, the fewest markers a frame may have present (default ⌈m/2⌉). Keyword-only:
     rigid_refinements (1), variance_kept (0.999), ridge (1e-6), reject_outliers (False: when True,

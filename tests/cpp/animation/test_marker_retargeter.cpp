@@ -267,6 +267,39 @@ TEST(MarkerRetargeter, Deng2006OnAPerformerOfAnotherShape) {
   EXPECT_LT(std::sqrt((filled - truth).squaredNorm() / static_cast<double>(truth.size())), 0.02);
 }
 
+TEST(MarkerRetargeter, LeastSquaresReadsAPerformerAgainstTheirOwnNeutral) {
+  // The performer is the rig 1.3 times the size, turned and moved: their expressions are the rig's
+  // carried by that similarity. Against their own neutral, least squares recovers the weights
+  // exactly; against the rig's markers it cannot (the rigid fit has no scale).
+  const Rig rig;
+  const Index m = static_cast<Index>(rig.markers.size());
+  const double c = 1.3;
+  const Eigen::Matrix3d Q = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1.0, -0.4, 0.3).normalized()).toRotationMatrix();
+  const Eigen::Vector3d shift(4.0, -1.0, 2.5);
+  const Take take(rig, 120, true);
+  RowMatrixXd performer_frames(take.frames.rows(), 3);
+  for (Index r = 0; r < take.frames.rows(); ++r) {
+    performer_frames.row(r) = (c * Q * take.frames.row(r).transpose() + shift).transpose();
+  }
+  MarkerRetargeterOptions o = exact();
+  o.performer_neutral = rig.frame(Eigen::VectorXd::Zero(rig.k), Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+  for (Index i = 0; i < m; ++i) o.performer_neutral.row(i) = (c * Q * o.performer_neutral.row(i).transpose() + shift).transpose();
+  const MarkerRetargeter solver(rig.neutral, rig.targets, rig.k, rig.markers, o);
+  EXPECT_NEAR(solver.performer_scale(), 1.0 / c, 1e-12);
+  EXPECT_EQ((solver.rest_markers() - o.performer_neutral).cwiseAbs().maxCoeff(), 0.0);
+  const MarkerSolution out = solver.solve_detailed(performer_frames, take.T, 2);
+  EXPECT_LT((out.weights - take.weights).cwiseAbs().maxCoeff(), 1e-8);
+  EXPECT_LT(out.residual.maxCoeff(), 1e-8);
+  const MarkerRetargeter rig_rest(rig.neutral, rig.targets, rig.k, rig.markers, exact());
+  EXPECT_GT((rig_rest.solve(performer_frames, take.T, 2) - take.weights).cwiseAbs().maxCoeff(), 0.1);
+  // degenerate neutrals are refused
+  MarkerRetargeterOptions bad = exact();
+  bad.performer_neutral = RowMatrixXd::Zero(m, 3);
+  expect_invalid([&] { MarkerRetargeter(rig.neutral, rig.targets, rig.k, rig.markers, bad); }, "performer_neutral: the markers are degenerate");
+  bad.performer_neutral = RowMatrixXd::Zero(m - 1, 3);
+  expect_invalid([&] { MarkerRetargeter(rig.neutral, rig.targets, rig.k, rig.markers, bad); }, "performer_neutral must have shape (40, 3)");
+}
+
 TEST(MarkerRetargeter, BadInputNamesTheArgument) {
   const Rig rig;
   const Index n = rig.neutral.rows();

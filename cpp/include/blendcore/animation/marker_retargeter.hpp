@@ -7,15 +7,21 @@
 //
 // Every frame first has the head's rigid motion removed: the robust rigid fit
 // (rigid_head_motion.hpp) of its stable markers onto their rest positions (the rig's marker
-// vertices for least-squares, the performer's neutral for deng2006) gives R, t, and the frame
-// is brought into the rest frame by x ↦ Rᵀ(x − t). Stable markers are given by index or chosen
+// vertices, or the performer's neutral where one is given; deng2006 always has one) gives R, t,
+// and the frame is brought into the rest frame by x ↦ Rᵀ(x − t). Stable markers are given by index or chosen
 // as the least-moving quarter over the rig's targets (stable_markers.hpp).
 //
 // Method "least-squares" (the markers sit on a face shaped like the rig): the columns of
 // A (3m by k) are the targets' displacements at the marker vertices, b the frame's
 // displacement from the rig's marker positions, and each frame minimizes
 //     ‖A w − b‖² + λ_t ‖w − w_prev‖² + λ_s Σ_i w_i,   0 ≤ w ≤ 1,
-// (bounded_least_squares.hpp; missing markers drop their rows of A and b). λ_t = temporal · s
+// (bounded_least_squares.hpp; missing markers drop their rows of A and b). With a
+// `performer_neutral` (the performer's markers at rest, their face not the rig's) the rest
+// positions are the performer's and the rig's marker displacements are carried onto the
+// performer by the similarity that best takes the performer's neutral onto the rig's markers
+// (Umeyama, rig ≈ c·R0·p + t0): column j's marker i is R0ᵀ d_ij / c. A performer's expression
+// is then read as the rig's expression that moves the same markers the same way, relative to
+// the face's size and pose, with no key poses needed. λ_t = temporal · s
 // and λ_s = sparsity · s with s = trace(AᵀA) / k, the mean squared length of a target's marker
 // displacements, so the options mean the same in any unit and for any marker count. λ_t pulls
 // towards the previous frame (none at a take's first frame), λ_s is an L1 penalty (weights are
@@ -95,7 +101,8 @@ struct MarkerRetargeterOptions {
   /// their rig weights (K by k, in [0, 1]).
   RowMatrixXd key_frames;
   RowMatrixXd key_weights;
-  /// deng2006: the performer's neutral markers (m by 3); empty: the all-zero key pose.
+  /// The performer's neutral markers (m by 3). deng2006: empty means the all-zero key pose.
+  /// least-squares: empty means the markers sit on the rig's own face (the rest is the rig's).
   RowMatrixXd performer_neutral;
   CrossMappingOptions cross_mapping;
   RigidFitOptions rigid;
@@ -156,6 +163,9 @@ class MarkerRetargeter {
   /// The marker positions the rigid fit is onto: the rig's (least-squares) or the performer's
   /// neutral (deng2006), (m, 3).
   const RowMatrixXd& rest_markers() const;
+  /// least-squares with a performer_neutral: c of the similarity rig ≈ c·R0·performer + t0 (the
+  /// rig's size over the performer's); 1 otherwise.
+  double performer_scale() const;
 
  private:
   struct Impl;
