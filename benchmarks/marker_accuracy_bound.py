@@ -19,9 +19,10 @@ marker vertices; noise Gaussian, σ per coordinate). Two bounds on the weights' 
   [0, 1] and the weights' zero baseline are nonlinear knowledge that can beat it somewhat (the
   solver's sparsity term and bounds).
 
-Layouts: ``bc.propose_marker_layout(…, 60)`` (what the benchmark uses) and a greedy Bayesian
-A-optimal one (each marker the vertex off the boundary that most lowers
-``trace((AᵀA/σ² + I/v)⁻¹)``, v the weights' variance; ~2 minutes on 2 cores; ``--no-optimal`` skips
+Layouts: ``bc.propose_marker_layout(…, 60)`` (what the benchmark uses: 10 stable anchors, then a
+Bayesian A-optimal design 8 mm apart) and, for reference, the unconstrained greedy design (every
+marker the vertex off the boundary that most lowers ``trace((AᵀA/σ² + I/v)⁻¹)``, v the takes'
+weight variance; no anchors, no spacing; ~2 minutes in numpy on 2 cores; ``--no-optimal`` skips
 it). Noise 1 mm per coordinate is the issue's; the others show how the bound scales.
 
     python benchmarks/marker_accuracy_bound.py              # prints the table
@@ -107,7 +108,7 @@ def main() -> int:
         unique, counts = np.unique(edges, axis=0, return_counts=True)
         boundary = np.unique(unique[counts == 1])
         candidates = np.setdiff1d(np.arange(n), boundary)
-        layouts["greedy Bayesian A-optimal"] = greedy_bayes_a_optimal(deltas, candidates, 60, bench.NOISE, variance)
+        layouts["greedy Bayesian A-optimal, no anchors or spacing"] = greedy_bayes_a_optimal(deltas, candidates, 60, bench.NOISE, variance)
 
     lines = ["# The information bound of marker solving (issue 14)", "",
              "`python benchmarks/marker_accuracy_bound.py` (the method is in its docstring).", ""]

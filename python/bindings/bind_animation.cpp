@@ -140,7 +140,11 @@ void bind_animation(py::module_& m) {
 
   m.def(
       "_propose_marker_layout",
-      [](const py::handle& neutral, const py::handle& faces, const py::handle& targets, int count) {
+      [](const py::handle& neutral, const py::handle& faces, const py::handle& targets, int count, double noise,
+         double spacing) {
+        MarkerLayoutOptions options;
+        options.noise = noise;
+        options.spacing = spacing;
         const VerticesView n = as_vertices(neutral, "neutral");
         const RowMatrixXi f = as_faces(faces, "faces");
         Index k = 0;
@@ -148,12 +152,13 @@ void bind_animation(py::module_& m) {
         std::vector<int> out;
         {
           py::gil_scoped_release release;
-          out = propose_marker_layout(n.map, f, t.map, k, count);
+          out = propose_marker_layout(n.map, f, t.map, k, count, options);
         }
         return indices_to_numpy(out);
       },
       py::arg("neutral"), py::arg("faces"), py::arg("targets"), py::arg("count") = 60,
-      "_propose_marker_layout(neutral, faces, targets, count=60) -> (count,) vertex indices");
+      py::arg("noise") = MarkerLayoutOptions{}.noise, py::arg("spacing") = MarkerLayoutOptions{}.spacing,
+      "_propose_marker_layout(neutral, faces, targets, count=60, noise=0.1, spacing=0.8) -> (count,) vertex indices");
 }
 
 }  // namespace blendcore::python

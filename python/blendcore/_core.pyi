@@ -375,5 +375,5 @@ class _MarkerRetargeterBase:
     def rest_markers(self) -> npt.NDArray[np.float64]: ...
 
 def _propose_marker_layout(neutral: _Array, faces: _Array, targets: _Array,
-                           count: int = 60) -> npt.NDArray[np.int64]:
+                           count: int = 60, noise: float = 0.1, spacing: float = 0.8) -> npt.NDArray[np.int64]:
     """(count,) marker vertex indices (see blendcore.propose_marker_layout)."""

@@ -53,6 +53,13 @@ def _non_negative(text: str) -> float:
     return value
 
 
+def _positive(text: str) -> float:
+    value = _non_negative(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
+    return value
+
+
 def read_marker_vertices(path: Path) -> Tuple[Optional[List[str]], np.ndarray]:
     """A marker-vertex file: one marker a line, ``INDEX`` or ``NAME INDEX`` (what ``blendcore
     markers`` writes); ``#`` starts a comment. Returns (names or None, indices (m,) int64).
@@ -295,7 +302,13 @@ def cmd_markers(args: argparse.Namespace) -> int:
     rig = _rig_for_animation(args)
     if args.count > rig.vertex_count:
         raise cli.CliError(f"--count {args.count}: the rig {args.rig} has only {rig.vertex_count} vertices")
-    vertices = np.asarray(bc.propose_marker_layout(rig.neutral, rig.triangles, rig.targets, count=args.count))
+    per_mm = 0.001 / float(rig.meters_per_unit)  # rig units in a millimetre
+    try:
+        vertices = np.asarray(bc.propose_marker_layout(rig.neutral, rig.triangles, rig.targets, count=args.count,
+                                                       noise=args.noise * per_mm, spacing=args.spacing * per_mm))
+    except ValueError as err:
+        raise cli.CliError(f"{args.rig}: {err} (--noise {args.noise:g} mm, --spacing {args.spacing:g} mm: "
+                           f"{args.noise * per_mm:g} and {args.spacing * per_mm:g} in the rig's units)") from None
     width = len(str(len(vertices)))
     lines = [f"# blendcore markers: {len(vertices)} marker vertices on {Path(args.rig).name} "
              f"({rig.vertex_count} vertices); NAME VERTEX, one marker a line",
@@ -372,6 +385,10 @@ def add_parsers(sub, formats: str) -> None:
                                    "`blendcore animate`.")
     p.add_argument("rig", type=Path, metavar="RIG", help=f"the rig ({formats})")
     p.add_argument("--count", type=int, default=60, metavar="N", help="how many markers (default 60)")
+    p.add_argument("--noise", type=_positive, default=1.0, metavar="MM",
+                   help="the capture's noise per coordinate, in mm, that the layout is designed for (default 1)")
+    p.add_argument("--spacing", type=_non_negative, default=8.0, metavar="MM",
+                   help="the least distance between two moving markers, in mm (default 8)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="FILE", help="where to write the layout")
     p.add_argument("--units", choices=list(cli.UNITS), default="cm",
                    help="the rig's unit when its format does not say (OBJ; default cm)")

@@ -112,6 +112,14 @@ def test_markers_proposes_a_layout(tmp_path, rig):
     np.testing.assert_array_equal(
         vertices, bc.propose_marker_layout(rig.neutral, rig.triangles, rig.targets, count=30))
     assert_input_error(run("markers", REFERENCE, "--count", 2, "-o", out), "--count 2")
+    # --noise and --spacing are millimetres, whatever the rig's unit (the sample rig is in cm)
+    wide = run("markers", REFERENCE, "--count", 30, "--noise", 2, "--spacing", 15, "-o", tmp_path / "wide.txt")
+    assert wide.returncode == 0, wide.stderr
+    np.testing.assert_array_equal(read_marker_vertices(tmp_path / "wide.txt")[1], bc.propose_marker_layout(
+        rig.neutral, rig.triangles, rig.targets, count=30, noise=0.2, spacing=1.5))
+    assert_input_error(run("markers", REFERENCE, "--count", 30, "--spacing", 80, "-o", tmp_path / "x.txt"),
+                       "markers fit", "--spacing 80 mm")
+    assert not (tmp_path / "x.txt").exists()
 
 
 def test_markers_solved_back_to_the_curves(tmp_path, rig):

@@ -248,6 +248,17 @@ def test_marker_layout(rig):
     inside = np.array([v for v in np.unique(faces) if v not in boundary])
     assert motion[stable].max() <= np.quantile(motion[inside], 0.1) + 1e-12
     assert np.median(motion[layout[10:]]) > 2 * np.median(motion[np.unique(faces)])
+    # the moving markers keep 8 mm (0.8 cm, the rig's unit) from every other marker
+    gaps = np.linalg.norm(neutral[layout[10:]][:, None] - neutral[layout][None], axis=2)
+    gaps[:, 10:][np.eye(50, dtype=bool)] = np.inf
+    assert gaps.min() >= 0.8
+    # a rig in millimetres gets the same layout when told so; a spacing nothing fits is refused
+    mm = bc.propose_marker_layout(10 * neutral, faces, 10 * targets, 60, meters_per_unit=0.001)
+    np.testing.assert_array_equal(mm, layout)
+    with pytest.raises(ValueError, match=r"markers fit 30 apart \(spacing\)"):
+        bc.propose_marker_layout(neutral, faces, targets, 60, spacing=30.0)
+    with pytest.raises(ValueError, match="noise must be a finite length > 0"):
+        bc.propose_marker_layout(neutral, faces, targets, 60, noise=0.0)
     # the automatic stable markers of the retargeter are low-motion ones too
     solver = bc.MarkerRetargeter(neutral, targets, layout)
     assert len(solver.stable_markers) == 15

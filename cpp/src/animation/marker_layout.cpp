@@ -1,9 +1,13 @@
 #include "blendcore/animation/marker_layout.hpp"
 
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <numeric>
 #include <stdexcept>
+#include <sstream>
 #include <string>
 
 #include "blendcore/geometry/boundary_loops.hpp"
@@ -39,7 +43,8 @@ void farthest_points(const VerticesRef& V, const std::vector<int>& pool, int cou
 }  // namespace
 
 std::vector<int> propose_marker_layout(const VerticesRef& neutral, const FacesRef& faces,
-                                       const VerticesRef& targets, Index target_count, int count) {
+                                       const VerticesRef& targets, Index target_count, int count,
+                                       const MarkerLayoutOptions& options) {
   validate_vertices(neutral, "neutral");
   const Index n = neutral.rows();
   validate_faces(faces, n, "faces");
@@ -52,6 +57,17 @@ std::vector<int> propose_marker_layout(const VerticesRef& neutral, const FacesRe
   for (Index j = 0; j < target_count; ++j) {
     const std::string name = "targets[" + std::to_string(j) + "]";
     validate_vertices(targets.middleRows(j * n, n), name.c_str());
+  }
+  if (!(std::isfinite(options.noise) && options.noise > 0.0)) {
+    std::ostringstream out;
+    out << "noise must be a finite length > 0 (the capture's noise per coordinate, in the rig's units), got "
+        << options.noise;
+    throw std::invalid_argument(out.str());
+  }
+  if (!(std::isfinite(options.spacing) && options.spacing >= 0.0)) {
+    std::ostringstream out;
+    out << "spacing must be a finite length >= 0 (in the rig's units), got " << options.spacing;
+    throw std::invalid_argument(out.str());
   }
   if (count < 5) {
     throw std::invalid_argument("count must be at least 5 (4 stable markers and one more), got " + std::to_string(count));
@@ -71,21 +87,14 @@ std::vector<int> propose_marker_layout(const VerticesRef& neutral, const FacesRe
     throw std::invalid_argument("count = " + std::to_string(count) + " is more than the " +
                                 std::to_string(candidates.size()) + " vertices off the mesh's boundary");
   }
-  // motion: the largest displacement over the targets; relative: the largest over the targets
-  // of the displacement divided by that target's own largest (1 where some target moves most)
-  std::vector<double> motion(static_cast<size_t>(n), 0.0), relative(static_cast<size_t>(n), 0.0);
-  std::vector<double> length(static_cast<size_t>(n));
+  // motion: a vertex's largest displacement over the targets
+  std::vector<double> motion(static_cast<size_t>(n), 0.0);
   double largest = 0.0;
   for (Index j = 0; j < target_count; ++j) {
-    double peak = 0.0;
     for (int v : candidates) {
-      length[static_cast<size_t>(v)] = (targets.row(j * n + v) - neutral.row(v)).norm();
-      peak = std::max(peak, length[static_cast<size_t>(v)]);
-    }
-    largest = std::max(largest, peak);
-    for (int v : candidates) {
-      motion[static_cast<size_t>(v)] = std::max(motion[static_cast<size_t>(v)], length[static_cast<size_t>(v)]);
-      if (peak > 0.0) relative[static_cast<size_t>(v)] = std::max(relative[static_cast<size_t>(v)], length[static_cast<size_t>(v)] / peak);
+      const double length = (targets.row(j * n + v) - neutral.row(v)).norm();
+      motion[static_cast<size_t>(v)] = std::max(motion[static_cast<size_t>(v)], length);
+      largest = std::max(largest, length);
     }
   }
   if (!(largest > 0.0)) {
@@ -105,32 +114,52 @@ std::vector<int> propose_marker_layout(const VerticesRef& neutral, const FacesRe
   // the least-moving candidate first (its score is the only finite one), then spread
   farthest_points(neutral, pool, 1, [&](int v) { return v == least ? 1.0 : 0.0; }, chosen, nearest);
   farthest_points(neutral, pool, stable - 1, [](int) { return 1.0; }, chosen, nearest);
-  // 4a. every target seen: a target none of whose markers moves by half its own largest
-  // displacement gets a marker at its most-moving candidate (in target order, while any are left)
-  const auto moved = [&](Index j, int v) { return (targets.row(j * n + v) - neutral.row(v)).norm(); };
-  for (Index j = 0; j < target_count && static_cast<int>(chosen.size()) < count; ++j) {
-    double peak = 0.0;
-    int at = -1;
-    for (int v : candidates) {
-      const double d = moved(j, v);
-      if (d > peak) peak = d, at = v;
+  // 4. the moving markers, one at a time: the candidate at least `spacing` from every marker so
+  // far whose three rows most lower trace((AᵀA/σ² + I/v)⁻¹), the summed posterior variance of
+  // the weights (A: the targets' displacements at the chosen markers). By Woodbury, adding a
+  // vertex with rows G (3 × k, divided by σ) to the precision P lowers the trace by
+  // trace(G C² Gᵀ (I + G C Gᵀ)⁻¹) with C = P⁻¹; all candidates' G C are one product.
+  const double sigma = options.noise;
+  const Index k = target_count;
+  const Index N = static_cast<Index>(candidates.size());
+  Eigen::MatrixXd G(3 * N, k);  // the candidates' rows, over σ
+  for (Index c = 0; c < N; ++c) {
+    const int v = candidates[static_cast<size_t>(c)];
+    for (Index j = 0; j < k; ++j) G.block<3, 1>(3 * c, j) = (targets.row(j * n + v) - neutral.row(v)).transpose() / sigma;
+  }
+  Eigen::MatrixXd precision = Eigen::MatrixXd::Identity(k, k) / kPriorWeightVariance;
+  const auto add_rows = [&](const Eigen::MatrixXd& rows) { precision.noalias() += rows.transpose() * rows; };
+  for (int v : chosen) {
+    Eigen::MatrixXd rows(3, k);
+    for (Index j = 0; j < k; ++j) rows.col(j) = (targets.row(j * n + v) - neutral.row(v)).transpose() / sigma;
+    add_rows(rows);
+  }
+  while (static_cast<int>(chosen.size()) < count) {
+    const Eigen::LLT<Eigen::MatrixXd> factor(precision);
+    const Eigen::MatrixXd C = factor.solve(Eigen::MatrixXd::Identity(k, k));
+    const Eigen::MatrixXd GC = G * C;  // (3N, k)
+    Index best = -1;
+    double best_gain = -1.0;
+    for (Index c = 0; c < N; ++c) {
+      if (nearest[static_cast<size_t>(candidates[static_cast<size_t>(c)])] < options.spacing) continue;
+      const auto gc = GC.middleRows<3>(3 * c);
+      const Eigen::Matrix3d S = Eigen::Matrix3d::Identity() + gc * G.middleRows<3>(3 * c).transpose();
+      const double gain = (gc * gc.transpose()).cwiseProduct(S.inverse()).sum();
+      if (gain > best_gain) best_gain = gain, best = c;
     }
-    if (at < 0) continue;
-    bool seen = false;
-    for (int v : chosen) seen |= moved(j, v) >= 0.5 * peak;
-    if (seen || nearest[static_cast<size_t>(at)] == 0.0) continue;
+    if (best < 0) {
+      std::ostringstream out;
+      out << "count = " << count << ": only " << chosen.size() << " markers fit " << options.spacing
+          << " apart (spacing) on the vertices off the mesh's boundary; lower spacing or count";
+      throw std::invalid_argument(out.str());
+    }
+    const int at = candidates[static_cast<size_t>(best)];
     chosen.push_back(at);
-    for (Index v = 0; v < neutral.rows(); ++v) {
+    add_rows(G.middleRows(3 * best, 3));
+    for (Index v = 0; v < n; ++v) {
       nearest[static_cast<size_t>(v)] = std::min(nearest[static_cast<size_t>(v)], (neutral.row(v) - neutral.row(at)).norm());
     }
     nearest[static_cast<size_t>(at)] = 0.0;
-  }
-  // 4b. the moving markers
-  farthest_points(neutral, candidates, count - static_cast<int>(chosen.size()),
-                  [&](int v) { return relative[static_cast<size_t>(v)]; }, chosen, nearest);
-  if (static_cast<int>(chosen.size()) < count) {
-    throw std::invalid_argument("count = " + std::to_string(count) + ": only " + std::to_string(chosen.size()) +
-                                " vertices move (or are stable) enough to take a marker");
   }
   return chosen;
 }

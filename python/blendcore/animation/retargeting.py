@@ -111,20 +111,32 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
         return MarkerSolution(**self._solve(frames, threads))
 
 
-def propose_marker_layout(neutral: Any, faces: Any, targets: Any, count: int = 60) -> npt.NDArray[np.int64]:
-    """``count`` marker vertices on a rig, spread over its moving regions, with stable anchors.
+def propose_marker_layout(neutral: Any, faces: Any, targets: Any, count: int = 60, *,
+                          meters_per_unit: float = 0.01, noise: Optional[float] = None,
+                          spacing: Optional[float] = None) -> npt.NDArray[np.int64]:
+    """``count`` marker vertices on a rig: stable anchors, then the markers that tell its
+    blendshapes apart best.
 
     neutral (n, 3), faces (f, 3) triangles, targets (k, n, 3) full positions; count ≥ 5. The rule
     (deterministic, straight-line distances on the neutral): candidates are the vertices off the
     mesh's boundary; ``max(4, count // 6)`` stable markers are spread by farthest-point sampling
     over the least-moving tenth of them (a vertex's motion: its largest displacement over the
-    targets), from the least-moving one; then, in target order, a marker at the most-moving
-    candidate of every target that no marker so far sees moving by half its largest displacement;
-    the rest by farthest-point sampling where a vertex's score is its distance to the markers so
-    far times its relative motion (the largest over the targets of its displacement divided by
-    that target's own largest).
+    targets), from the least-moving one; then, one at a time, the candidate at least ``spacing``
+    from every marker so far that most lowers the weights' summed posterior variance
+    ``trace((AᵀA/σ² + I/v)⁻¹)`` (Bayesian A-optimal design: A the targets' displacements at the
+    markers, σ = ``noise`` per coordinate, v = 1/30 the weights' prior variance).
+    ``noise`` and ``spacing`` are in the rig's units; by default 1 mm and 8 mm in the unit
+    ``meters_per_unit`` says (centimetres unless told).
     Returns (count,) int64 vertex indices, the stable markers first.
     """
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
         raise ValueError(f"count must be an integer, got {count!r}")
-    return _core._propose_marker_layout(neutral, faces, targets, int(count))
+    try:
+        unit = float(meters_per_unit)
+    except (TypeError, ValueError):
+        raise ValueError(f"meters_per_unit must be a number > 0, got {meters_per_unit!r}") from None
+    if not (np.isfinite(unit) and unit > 0):
+        raise ValueError(f"meters_per_unit must be a finite number > 0, got {meters_per_unit!r}")
+    noise = 0.001 / unit if noise is None else float(noise)
+    spacing = 0.008 / unit if spacing is None else float(spacing)
+    return _core._propose_marker_layout(neutral, faces, targets, int(count), noise, spacing)
