@@ -78,6 +78,9 @@ def manifest_text(project: dict, wheels: list) -> str:
         'copyright = ["2026 blendcore developers"]\n'
         'platforms = ["linux-x64"]\n'
         f"wheels = [\n{wheel_lines}]\n"
+        "\n[permissions]\n"
+        '# Animate Shape Keys from a Take reads the file the user picks\n'
+        'files = "Read motion takes (CSV, glTF, USD) onto shape keys"\n'
     )
 
 

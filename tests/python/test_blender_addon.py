@@ -140,6 +140,7 @@ def assert_keys_match(target, names, expected, size) -> None:
 # --- registration --------------------------------------------------------------------------
 def test_register_adds_the_operator_panel_and_menu_entry(registered):
     assert hasattr(bpy.types, "BLENDCORE_OT_transfer_shape_keys")
+    assert hasattr(bpy.types, "BLENDCORE_OT_animate_shape_keys")
     assert hasattr(bpy.types, "BLENDCORE_PT_shape_key_transfer")
     assert bpy.ops.blendcore.transfer_shape_keys.idname() == "BLENDCORE_OT_transfer_shape_keys"
     draw_functions = bpy.types.MESH_MT_shape_key_context_menu._dyn_ui_initialize()
@@ -329,6 +330,94 @@ def test_bad_selections_are_reported_and_cancelled(scene, make_bad):
     assert key_names(target) is None  # nothing written
 
 
+# --- animating shape keys from a take ------------------------------------------------------
+LIVE_LINK = SAMPLE / "motion" / "live_link_face.csv"
+
+
+@pytest.fixture
+def rig_object(registered, rigs):
+    """The sample rig (a Basis and five keys) as the active object of a fresh scene."""
+    clear_scene()
+    obj = make_mesh_object("rig", rigs[0])
+    select(obj)
+    yield obj
+    clear_scene()
+    for action in list(bpy.data.actions):
+        bpy.data.actions.remove(action)
+
+
+def assert_keys_play(obj, animation, first_frame: int = 1) -> None:
+    """Every animated key holds the take's weight at three frames, and halfway between two frames
+    the linear interpolation."""
+    scene = bpy.context.scene
+    blocks = obj.data.shape_keys.key_blocks
+    moved = 0.0
+    for i in (0, animation.frame_count // 3, animation.frame_count - 1):
+        scene.frame_set(first_frame + i)
+        for name in animation.names:
+            assert blocks[name].value == pytest.approx(animation.curve(name)[i], abs=1e-6), (name, i)
+            moved = max(moved, abs(animation.curve(name)[i]))
+    assert moved > 0.1  # the take really moves at the frames looked at
+    i = animation.frame_count // 3
+    scene.frame_set(first_frame + i, subframe=0.5)
+    for name in animation.names:
+        halfway = 0.5 * (animation.curve(name)[i] + animation.curve(name)[i + 1])
+        assert blocks[name].value == pytest.approx(halfway, abs=1e-6), name
+
+
+def test_animate_shape_keys_from_a_live_link_take(rig_object):
+    assert bpy.ops.blendcore.animate_shape_keys(filepath=str(LIVE_LINK), first_frame=11) == {"FINISHED"}
+    animation, report = bc.read_weight_curves(LIVE_LINK).match(KEYS)
+    assert sorted(report.matched) == sorted(KEYS) and not report.unanimated_shapes
+    scene = bpy.context.scene
+    assert scene.render.fps / scene.render.fps_base == pytest.approx(animation.fps)  # 60 fps, not Blender's 24
+    assert (scene.frame_start, scene.frame_end) == (11, 10 + animation.frame_count)
+    action = rig_object.data.shape_keys.animation_data.action
+    assert action.name == "rig live_link_face"
+    assert sorted(c.data_path for c in action.fcurves) == sorted(f'key_blocks["{n}"].value' for n in KEYS)
+    assert_keys_play(rig_object, animation.select(KEYS), first_frame=11)
+
+
+def test_animate_shape_keys_from_a_blendcore_animation_file(rig_object, rigs, tmp_path):
+    """What `blendcore animate` writes (a .glb with a weights channel) plays the same; a shape of
+    the file the object lacks is reported, the rest still plays."""
+    animation, _ = bc.read_weight_curves(LIVE_LINK).match(KEYS)
+    path = tmp_path / "take.glb"
+    bc.write_blendshapes(path, rigs[0], animation=animation)
+    bpy.context.scene.render.fps = 24
+    rig_object.shape_key_remove(rig_object.data.shape_keys.key_blocks["mouthSmile_L"])
+    assert bpy.ops.blendcore.animate_shape_keys(filepath=str(path)) == {"FINISHED"}
+    assert bpy.context.scene.render.fps == 60
+    assert_keys_play(rig_object, animation.select(KEYS[:4]))
+
+
+@pytest.mark.parametrize("make_bad, message", [
+    (lambda obj, tmp: (obj.shape_key_clear(), LIVE_LINK)[1], "no shape keys besides its Basis"),
+    (lambda obj, tmp: tmp / "missing.csv", "no such file"),
+    (lambda obj, tmp: (tmp / "take.txt", (tmp / "take.txt").write_text("x"))[0], "not a take blendcore reads"),
+    (lambda obj, tmp: (tmp / "hot.csv", (tmp / "hot.csv").write_text("frame,jawOpen\n0,0.5\n1,1.5\n"))[0],
+     "outside [0, 1]"),
+    (lambda obj, tmp: (tmp / "other.csv", (tmp / "other.csv").write_text("frame,tongueOut\n0,0.5\n1,0.6\n"))[0],
+     "tongueOut"),
+])
+def test_bad_takes_are_reported_and_change_nothing(rig_object, tmp_path, make_bad, message):
+    path = make_bad(rig_object, tmp_path)
+    with pytest.raises(RuntimeError) as caught:
+        bpy.ops.blendcore.animate_shape_keys(filepath=str(path))
+    text = str(caught.value)
+    assert text.startswith("Error: ") and message in text and "Traceback" not in text, text
+    keys = rig_object.data.shape_keys
+    assert keys is None or keys.animation_data is None or keys.animation_data.action is None
+
+
+def test_out_of_range_weights_play_clipped_when_asked(rig_object, tmp_path):
+    path = tmp_path / "hot.csv"
+    path.write_text("frame,jawOpen\n0,0.5\n1,1.5\n2,0.25\n")
+    assert bpy.ops.blendcore.animate_shape_keys(filepath=str(path), clip=True) == {"FINISHED"}
+    bpy.context.scene.frame_set(2)
+    assert rig_object.data.shape_keys.key_blocks["jawOpen"].value == pytest.approx(1.0)
+
+
 def cropped(rig: bc.BlendshapeSet, drop: int = 200):
     """The rig's neutral without its last ``drop`` polygons and the vertices only they used:
     another topology. Returns (mesh, the kept vertices' indices in ``rig``)."""
@@ -500,6 +589,7 @@ def test_the_extension_zip_holds_a_valid_manifest_and_every_wheel(extension_zip)
     assert manifest["version"] == project["version"] and manifest["type"] == "add-on"
     assert manifest["blender_version_min"] == "4.2.0" and manifest["license"] == ["SPDX:MIT"]
     assert manifest["platforms"] == ["linux-x64"]
+    assert "Read motion takes" in manifest["permissions"]["files"]  # the animate operator reads a file
     wheels = [Path(w).name for w in manifest["wheels"]]
     assert sorted("wheels/" + w for w in wheels) == sorted(n for n in names if n.endswith(".whl"))
     projects = {w.split("-")[0].lower() for w in wheels}

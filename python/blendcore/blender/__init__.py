@@ -1,4 +1,5 @@
-"""blendcore's Blender add-on: ``bpy.ops.blendcore.transfer_shape_keys``.
+"""blendcore's Blender add-on: ``bpy.ops.blendcore.transfer_shape_keys`` and
+``bpy.ops.blendcore.animate_shape_keys``.
 
 Transfers the shape keys of a reference mesh onto another mesh with blendcore, following
 Blender's own convention (as ``object.shape_key_transfer``): select the reference (which has a
@@ -6,6 +7,9 @@ Basis and shape keys), then the target last, so it is the active object, and run
 "Transfer Shape Keys (blendcore)" from the Shape Keys panel's specials menu or the 3D
 Viewport's sidebar (tab blendcore). See :mod:`blendcore.blender.operator` for the options and
 how spaces, transforms and modifiers are handled, and docs/user_guide.md ("Blender add-on").
+"Animate Shape Keys from a Take (blendcore)", in the same places, keys the active mesh's shape
+keys from an ARKit weight-curve CSV (Live Link Face) or a blendcore animation file, and sets the
+scene's frame rate and range to the take's (:mod:`blendcore.blender.animate_operator`).
 
 Use it from Python (``import blendcore.blender; blendcore.blender.register()``), or install the
 extension zip that ``scripts/build_blender_extension.py`` builds (Blender 4.2+: Preferences >
@@ -17,10 +21,11 @@ from __future__ import annotations
 
 import bpy
 
+from .animate_operator import BLENDCORE_OT_animate_shape_keys
 from .operator import BLENDCORE_OT_transfer_shape_keys
 from .ui import BLENDCORE_PT_shape_key_transfer, draw_menu_entry
 
-CLASSES = (BLENDCORE_OT_transfer_shape_keys, BLENDCORE_PT_shape_key_transfer)
+CLASSES = (BLENDCORE_OT_transfer_shape_keys, BLENDCORE_OT_animate_shape_keys, BLENDCORE_PT_shape_key_transfer)
 
 
 def register() -> None:

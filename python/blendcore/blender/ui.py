@@ -1,4 +1,4 @@
-"""Where the operator appears in Blender's interface: the Shape Keys panel's specials menu
+"""Where the operators appear in Blender's interface: the Shape Keys panel's specials menu
 (the ``v`` menu beside the shape key list, ``MESH_MT_shape_key_context_menu``), and a small
 panel in the 3D Viewport's sidebar (N), tab "blendcore", that names the target and the
 reference of the current selection."""
@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import bpy
 
+from .animate_operator import BLENDCORE_OT_animate_shape_keys
 from .operator import BLENDCORE_OT_transfer_shape_keys
 
 
@@ -14,6 +15,7 @@ def draw_menu_entry(menu, context) -> None:
     """Appended to ``MESH_MT_shape_key_context_menu``."""
     menu.layout.separator()
     menu.layout.operator(BLENDCORE_OT_transfer_shape_keys.bl_idname, icon="SHAPEKEY_DATA")
+    menu.layout.operator(BLENDCORE_OT_animate_shape_keys.bl_idname, icon="ACTION")
 
 
 class BLENDCORE_PT_shape_key_transfer(bpy.types.Panel):
@@ -35,3 +37,4 @@ class BLENDCORE_PT_shape_key_transfer(bpy.types.Panel):
         column.label(text=f"Reference: {others[0].name if len(others) == 1 else '(select one more mesh)'}",
                      icon="SHAPEKEY_DATA")
         layout.operator(BLENDCORE_OT_transfer_shape_keys.bl_idname, text="Transfer Shape Keys")
+        layout.operator(BLENDCORE_OT_animate_shape_keys.bl_idname, text="Animate from a Take", icon="ACTION")
