@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import _core
+from ._timeline import positive_number
 
 __all__ = ["MarkerRetargeter", "MarkerSolution", "propose_marker_layout"]
 
@@ -131,12 +132,7 @@ def propose_marker_layout(neutral: Any, faces: Any, targets: Any, count: int = 6
     """
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
         raise ValueError(f"count must be an integer, got {count!r}")
-    try:
-        unit = float(meters_per_unit)
-    except (TypeError, ValueError):
-        raise ValueError(f"meters_per_unit must be a number > 0, got {meters_per_unit!r}") from None
-    if not (np.isfinite(unit) and unit > 0):
-        raise ValueError(f"meters_per_unit must be a finite number > 0, got {meters_per_unit!r}")
+    unit = positive_number(meters_per_unit, "meters_per_unit")
     noise = 0.001 / unit if noise is None else float(noise)
     spacing = 0.008 / unit if spacing is None else float(spacing)
     return _core._propose_marker_layout(neutral, faces, targets, int(count), noise, spacing)

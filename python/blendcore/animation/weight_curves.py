@@ -52,6 +52,7 @@ from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ._csv_table import MotionFileError, check_frame_numbers, check_span, parse_float, read_rows, trim_trailing
+from ._timeline import positive_number
 from .shape_animation import ShapeAnimation
 
 PathLike = Union[str, Path]
@@ -283,12 +284,7 @@ def read_weight_curves(path: PathLike, clip: bool = False, fps: Optional[float] 
     file, MotionFileError (a ValueError) naming the line and column for anything else."""
     path = Path(path)
     if fps is not None:
-        try:
-            fps = float(fps)
-        except (TypeError, ValueError):
-            raise ValueError(f"fps must be a number > 0, got {fps!r}") from None
-        if not (np.isfinite(fps) and fps > 0):
-            raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
+        fps = positive_number(fps, "fps")
     rows = read_rows(path, "weight-curve CSV")
     header_line, header = rows[0]
     header = trim_trailing(header, 1)
