@@ -90,6 +90,7 @@ add_library(blendcore
   cpp/src/animation/stable_markers.cpp
   cpp/src/animation/cross_mapping.cpp
   cpp/src/animation/marker_retargeter.cpp
+  cpp/src/animation/symmetric_smoothing.cpp
   cpp/src/animation/marker_layout.cpp
 )
 add_library(blendcore::blendcore ALIAS blendcore)

@@ -18,6 +18,10 @@ translation within ±10 cm.
 3. the same take with and without head motion: RMS change of the weights.
 4. frames per second, 53 shapes and 60 markers, 2 threads and 1, against lsq_linear (bvls) per
    frame on the same frames' right-hand sides (without the rigid fit, the solver's cost alone).
+5. smoothing: the causal pull (towards the previous frame) against the symmetric smoother (the
+   take as one problem), RMS / max at the defaults and a grid of (temporal, sparsity) on the
+   1 mm take, the 0.58 mm take (1 mm as the 3-D RMS) and the clean take; the symmetric
+   smoother's chunks against one whole-take solve; frames/s of both.
 
     python benchmarks/bench_animation.py            # writes benchmarks/results/animation.md
     python benchmarks/bench_animation.py --quick    # shorter takes, no file
@@ -197,6 +201,36 @@ def main() -> int:
     rows.append(("ratio blendcore 2 threads / scipy", f"{rates[2] / scipy_rate:,.0f}×", "", None))
     rows.append(("ratio blendcore 1 thread / scipy", f"{rates[1] / scipy_rate:,.0f}×", "", None))
 
+    # 5. smoothing: causal against symmetric, on three takes of the same weights
+    takes = {"1 mm": X, "0.58 mm": markers_of(neutral, targets, idx, W, noise=NOISE / np.sqrt(3), seed=2),
+             "clean": markers_of(neutral, targets, idx, W, noise=0.0, seed=2)}
+    grid = [("causal", 0.003, 0.0003), ("causal", 0.03, 0.003), ("symmetric", 0.003, 0.0003),
+            ("symmetric", 0.03, 0.003), ("symmetric", 0.1, 0.001), ("symmetric", 0.1, 0.003),
+            ("symmetric", 0.3, 0.003), ("symmetric", 0.3, 0.01), ("symmetric", 1.0, 0.003)]
+    smoothing_rows = []
+    for smoothing, temporal, sparsity in grid:
+        s = bc.MarkerRetargeter(neutral, targets, idx, temporal=temporal, sparsity=sparsity, smoothing=smoothing)
+        cells = []
+        for Xn in takes.values():
+            wn = s.solve(Xn)
+            cells.append(f"{rms(wn, W):.4f} / {np.abs(wn - W).max():.3f}")
+        smoothing_rows.append((smoothing, temporal, sparsity, cells))
+    sym = bc.MarkerRetargeter(neutral, targets, idx, temporal=0.3, sparsity=0.003, smoothing="symmetric")
+    sym_whole = bc.MarkerRetargeter(neutral, targets, idx, temporal=0.3, sparsity=0.003, smoothing="symmetric",
+                                    chunk_frames=0)
+    chunked, whole = sym.solve(X), sym_whole.solve(X)
+    chunk_gap = (rms(chunked, whole), float(np.abs(chunked - whole).max()), rms(whole, W))
+    sym_rates = {}
+    for threads in (2, 1):
+        best = np.inf
+        for _ in range(2):
+            t0 = time.perf_counter()
+            sym.solve(Xs, threads=threads)
+            best = min(best, time.perf_counter() - t0)
+        sym_rates[threads] = speed_frames / best
+    rows.append(("frames/s, symmetric smoothing (0.3 / 0.003), 2 threads", f"{sym_rates[2]:,.0f}", "(reported)", None))
+    rows.append(("frames/s, symmetric smoothing, 1 thread", f"{sym_rates[1]:,.0f}", "(reported)", None))
+
     lines = [
         "# Marker solving (issue 14)",
         "",
@@ -212,6 +246,25 @@ def main() -> int:
     ]
     for name, value, target, met in rows:
         lines.append(f"| {name} | {value} | {target} | {'' if met is None else ('yes' if met else 'NO')} |")
+    lines += [
+        "",
+        "## Smoothing: causal against symmetric",
+        "",
+        f"The take of section 1 ({T} frames, the same weights) with 1 mm noise per coordinate, 0.58 mm (1 mm as "
+        "the 3-D RMS) and none: RMS / max error of the weights. causal: each frame pulled towards the previous "
+        "one; symmetric: the take as one problem, neighbouring frames pulled towards each other (chunks of 256 "
+        "frames, 32 frames of overlap on both sides).",
+        "",
+        "| smoothing | temporal | sparsity | 1 mm | 0.58 mm | clean |",
+        "|---|---|---|---|---|---|",
+    ]
+    for smoothing, temporal, sparsity, cells in smoothing_rows:
+        lines.append(f"| {smoothing} | {temporal:g} | {sparsity:g} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"Chunks against one whole-take solve (symmetric, 0.3 / 0.003, 1 mm take): RMS difference "
+        f"{chunk_gap[0]:.1e}, max {chunk_gap[1]:.1e} (the whole-take solve's own error: RMS {chunk_gap[2]:.4f}).",
+    ]
     text = "\n".join(lines) + "\n"
     print(text)
     if not args.quick:

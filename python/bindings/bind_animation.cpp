@@ -37,9 +37,12 @@ void bind_animation(py::module_& m) {
                       const std::string& method, const py::object& key_frames, const py::object& key_weights,
                       const py::object& performer_neutral, const py::object& stable_markers, double temporal,
                       double sparsity, const py::object& min_markers, int rigid_refinements,
-                      double variance_kept, double ridge, bool reject_outliers) {
+                      double variance_kept, double ridge, bool reject_outliers, const std::string& smoothing,
+                      Index chunk_frames) {
             MarkerRetargeterOptions options;
             options.method = retarget_method_from_string(method);
+            options.smoothing = smoothing_from_string(smoothing);
+            options.chunk_frames = chunk_frames;
             options.temporal = temporal;
             options.sparsity = sparsity;
             options.rigid_refinements = rigid_refinements;
@@ -81,7 +84,9 @@ void bind_animation(py::module_& m) {
           py::arg("rigid_refinements") = MarkerRetargeterOptions{}.rigid_refinements,
           py::arg("variance_kept") = CrossMappingOptions{}.variance_kept,
           py::arg("ridge") = CrossMappingOptions{}.ridge,
-          py::arg("reject_outliers") = MarkerRetargeterOptions{}.reject_outliers)
+          py::arg("reject_outliers") = MarkerRetargeterOptions{}.reject_outliers,
+          py::arg("smoothing") = to_string(MarkerRetargeterOptions{}.smoothing),
+          py::arg("chunk_frames") = MarkerRetargeterOptions{}.chunk_frames)
       .def(
           "_solve",
           [](const MarkerRetargeter& self, const py::handle& frames, int threads) {
@@ -118,6 +123,8 @@ void bind_animation(py::module_& m) {
           "_solve(frames (T, m, 3), threads=0) -> dict of weights, head_rotation, head_translation, "
           "residual, missing, rejected")
       .def_property_readonly("method", [](const MarkerRetargeter& self) { return to_string(self.method()); })
+      .def_property_readonly("smoothing", [](const MarkerRetargeter& self) { return to_string(self.smoothing()); })
+      .def_property_readonly("chunk_frames", &MarkerRetargeter::chunk_frames)
       .def_property_readonly("marker_count", &MarkerRetargeter::marker_count)
       .def_property_readonly("target_count", &MarkerRetargeter::target_count)
       .def_property_readonly("marker_vertices",

@@ -163,9 +163,9 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
         raise cli.CliError("--key-poses: an option of --method deng2006")
     regularizers = {}
     if args.method == "least-squares":
-        regularizers = {"temporal": args.temporal, "sparsity": args.sparsity}
-    elif args.temporal is not None or args.sparsity is not None:
-        raise cli.CliError("--temporal, --sparsity: options of --method least-squares")
+        regularizers = {"temporal": args.temporal, "sparsity": args.sparsity, "smoothing": args.smoothing}
+    elif args.temporal is not None or args.sparsity is not None or args.smoothing is not None:
+        raise cli.CliError("--temporal, --sparsity, --smoothing: options of --method least-squares")
     retargeter = bc.MarkerRetargeter(rig.neutral, rig.targets, vertices, method=args.method, key_poses=key_poses,
                                      performer_neutral=performer_neutral,
                                      **{k: v for k, v in regularizers.items() if v is not None})
@@ -178,7 +178,8 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
     moved = np.linalg.norm(np.asarray(solved.head_translation) - np.asarray(solved.head_translation)[:1], axis=1) * mm
     missing = np.asarray(solved.missing)
     animation = ShapeAnimation(np.asarray(solved.weights), tuple(rig.names), fps, int(take.start_frame))
-    lines = [f"  markers: {frames.shape[1]} of {args.markers} on rig vertices ({args.method}); solved "
+    method = args.method if args.method != "least-squares" else f"least-squares, {retargeter.smoothing} smoothing"
+    lines = [f"  markers: {frames.shape[1]} of {args.markers} on rig vertices ({method}); solved "
              f"{len(frames)} frames in {seconds:.3f} s ({len(frames) / max(seconds, 1e-9):,.0f} frames/s)",
              f"  marker fit residual (RMS per frame): median {np.median(residual):.3g} mm, 95th percentile "
              f"{np.percentile(residual, 95):.3g} mm, max {residual.max():.3g} mm",
@@ -318,6 +319,10 @@ def add_parsers(sub, formats: str) -> None:
     p.add_argument("--sparsity", type=_non_negative, metavar="X",
                    help="least-squares: the L1 weight that keeps shapes the markers barely see at 0 "
                         "(default 0.0003; 0.003 for noisy capture)")
+    p.add_argument("--smoothing", choices=["causal", "symmetric"], default=None,
+                   help="least-squares: the temporal term pulls each frame towards the previous one (causal, "
+                        "default) or neighbouring frames towards each other over the whole take (symmetric: no "
+                        "lag, for noisy capture, e.g. with --temporal 0.3 --sparsity 0.003; slower)")
     p.add_argument("--marker-units", choices=list(cli.UNITS), default=None,
                    help="--markers: the unit of a marker file that does not say (plain CSV; Vicon and OptiTrack "
                         "files say it)")

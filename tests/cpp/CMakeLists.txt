@@ -22,6 +22,7 @@ set(BLENDCORE_CPP_TESTS
   animation/test_rigid_head_motion
   animation/test_marker_retargeter
   animation/test_marker_layout
+  animation/test_symmetric_smoothing
   test_robustness
   test_concurrency
 )

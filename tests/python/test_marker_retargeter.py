@@ -314,3 +314,130 @@ def test_outlier_markers_are_dropped(rig, markers):
     plain = bc.MarkerRetargeter(neutral, targets, markers).solve_detailed(Y)  # reject_outliers=False
     assert np.all(plain.rejected == 0)
     assert rms(out.weights, W) < 0.7 * rms(plain.weights, W)
+
+
+# --- smoothing="symmetric": the take as one problem, Σ_t ‖A_t w_t − b_t‖² + λ_t Σ ‖w_t − w_{t−1}‖²
+# + λ_s Σ w, 0 ≤ w ≤ 1, at the head motion the solver reports.
+
+def _take_problem(neutral, targets, markers, X, out):
+    """Per frame: the present rows of A and b = Rᵀ(x − t) − rest at the reported head motion."""
+    base = neutral[markers]
+    A = (targets[:, markers] - base).reshape(len(targets), -1).T  # (3m, k)
+    blocks = []
+    for t in range(len(X)):
+        b = ((X[t] - out.head_translation[t]) @ out.head_rotation[t] - base).ravel()
+        rows = np.repeat(~np.isnan(X[t]).any(axis=1), 3)
+        blocks.append((A[rows], b[rows]))
+    return blocks
+
+
+def _objective(blocks, lam_t, lam_s, W):
+    data = sum(float(np.sum((At @ w - b) ** 2)) for (At, b), w in zip(blocks, W))
+    return data + lam_t * float(np.sum(np.diff(W, axis=0) ** 2)) + lam_s * float(W.sum())
+
+
+def _gradient(blocks, lam_t, lam_s, W):
+    G = np.stack([2.0 * At.T @ (At @ w - b) for (At, b), w in zip(blocks, W)]) + lam_s
+    D = np.diff(W, axis=0)
+    G[1:] += 2.0 * lam_t * D
+    G[:-1] -= 2.0 * lam_t * D
+    return G
+
+
+def _symmetric_take(rig, markers, T, seed):
+    neutral, _, targets = rig
+    W = smooth_weights(T, len(targets), seed=seed)
+    R, shift = head_motion(T, seed=seed + 1)
+    X = markers_of(neutral, targets, markers, W, R, shift, noise=0.1, seed=seed + 2)
+    X[3, [2, 30, 41]] = np.nan  # missing markers drop their rows of A_t
+    X[7, 11] = np.nan
+    return W, X
+
+
+def test_symmetric_matches_scipy_lsq_linear_on_the_stacked_system(rig, markers):
+    import scipy.sparse as sp
+
+    neutral, _, targets = rig
+    k, T = len(targets), 14
+    _, X = _symmetric_take(rig, markers, T, seed=31)
+    solver = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.0, smoothing="symmetric")
+    assert solver.smoothing == "symmetric"
+    out = solver.solve_detailed(X)
+    blocks = _take_problem(neutral, targets, markers, X, out)
+    # [blockdiag(A_t); √λ_t D ⊗ I] w = [b; 0], with D the (T−1, T) first difference
+    D = sp.diags([-np.ones(T - 1), np.ones(T - 1)], [0, 1], shape=(T - 1, T))
+    M = sp.vstack([sp.block_diag([At for At, _ in blocks]), np.sqrt(solver.temporal_weight) * sp.kron(D, sp.eye(k))])
+    rhs = np.concatenate([b for _, b in blocks] + [np.zeros((T - 1) * k)])
+    reference = lsq_linear(M.toarray(), rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-15, max_iter=10000)
+    assert reference.status > 0
+    np.testing.assert_allclose(out.weights, reference.x.reshape(T, k), atol=1e-7)
+    assert (out.weights == 0.0).any() and ((out.weights > 0.0) & (out.weights < 1.0)).any()
+    # the residual reported is the smoothed weights' own
+    At, b = blocks[3]
+    assert out.residual[3] == pytest.approx(np.linalg.norm(At @ out.weights[3] - b) / np.sqrt(57), rel=1e-9)
+    assert list(out.missing[[3, 7, 8]]) == [3, 1, 0]
+    # and the causal solve of the same take is another answer
+    causal = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.0).solve(X)
+    assert np.abs(causal - out.weights).max() > 1e-3
+
+
+def test_symmetric_with_sparsity_against_l_bfgs_b(rig, markers):
+    from scipy.optimize import minimize
+
+    neutral, _, targets = rig
+    k, T = len(targets), 40
+    _, X = _symmetric_take(rig, markers, T, seed=41)
+    solver = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.003, smoothing="symmetric")
+    out = solver.solve_detailed(X)
+    blocks = _take_problem(neutral, targets, markers, X, out)
+    lam_t, lam_s = solver.temporal_weight, solver.sparsity_weight
+    W = out.weights
+    # KKT at the answer: the gradient vanishes where 0 < w < 1 and points out of the box at a bound
+    G = _gradient(blocks, lam_t, lam_s, W)
+    scale = 1.0 + np.abs(G).max()
+    inside = (W > 0) & (W < 1)
+    assert inside.any() and (W == 0).any()
+    assert np.abs(G[inside]).max() <= 1e-8 * scale
+    assert G[W == 0].min() >= -1e-8 * scale and (G[W == 1].max() if (W == 1).any() else 0.0) <= 1e-8 * scale
+    # the independent reference: L-BFGS-B over all T·k weights, from the causal solution
+    start = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.003).solve(X)
+    result = minimize(lambda v: _objective(blocks, lam_t, lam_s, v.reshape(T, k)), start.ravel(),
+                      jac=lambda v: _gradient(blocks, lam_t, lam_s, v.reshape(T, k)).ravel(), method="L-BFGS-B",
+                      bounds=[(0.0, 1.0)] * (T * k), options={"maxiter": 20000, "ftol": 1e-16, "gtol": 1e-11, "maxcor": 50})
+    ours, theirs = _objective(blocks, lam_t, lam_s, W), float(result.fun)
+    assert ours <= theirs * (1.0 + 1e-12)
+    assert theirs - ours <= 1e-7 * ours  # L-BFGS-B came close: the two minimize the same function
+    assert np.abs(result.x.reshape(T, k) - W).max() < 2e-3
+    assert _objective(blocks, lam_t, lam_s, start) > ours * (1.0 + 1e-4)  # the causal answer is not it
+
+
+def test_symmetric_is_bit_identical_across_threads_and_close_to_one_chunk(rig, markers):
+    neutral, _, targets = rig
+    T = 700
+    W, X = _symmetric_take(rig, markers, T, seed=51)
+    solver = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.003, smoothing="symmetric")
+    one = solver.solve(X, threads=1)
+    assert np.array_equal(one, solver.solve(X, threads=2))
+    assert np.array_equal(one, solver.solve(X, threads=3))
+    whole = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.003, smoothing="symmetric",
+                                chunk_frames=0)
+    assert whole.chunk_frames == 0
+    assert rms(one, whole.solve(X)) < 1e-3
+    # and at 1 mm noise it is nearer the truth than the causal pull at the defaults
+    assert rms(one, W) < rms(bc.MarkerRetargeter(neutral, targets, markers).solve(X), W)
+
+
+def test_symmetric_bad_input(rig, markers):
+    neutral, _, targets = rig
+    with pytest.raises(ValueError, match='smoothing must be "causal" or "symmetric", got "forward"'):
+        bc.MarkerRetargeter(neutral, targets, markers, smoothing="forward")
+    with pytest.raises(ValueError, match="smoothing must be"):
+        bc.MarkerRetargeter(neutral, targets, markers, smoothing=1)
+    frames = np.zeros((3, 60, 3)) + neutral[markers]
+    with pytest.raises(ValueError, match='smoothing "symmetric" is an option of method "least-squares"'):
+        bc.MarkerRetargeter(neutral, targets, markers, method="deng2006", smoothing="symmetric",
+                            key_poses=(frames, np.zeros((3, 53))))
+    with pytest.raises(ValueError, match="chunk_frames must be >= 0"):
+        bc.MarkerRetargeter(neutral, targets, markers, chunk_frames=-2)
+    with pytest.raises(ValueError, match="chunk_frames must be an integer"):
+        bc.MarkerRetargeter(neutral, targets, markers, chunk_frames=2.5)

@@ -58,3 +58,4 @@
 #include "blendcore/animation/marker_retargeter.hpp"
 #include "blendcore/animation/rigid_head_motion.hpp"
 #include "blendcore/animation/stable_markers.hpp"
+#include "blendcore/animation/symmetric_smoothing.hpp"

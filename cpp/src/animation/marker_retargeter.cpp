@@ -10,6 +10,7 @@
 
 #include "blendcore/animation/bounded_least_squares.hpp"
 #include "blendcore/animation/stable_markers.hpp"
+#include "blendcore/animation/symmetric_smoothing.hpp"
 #include "blendcore/io/validation.hpp"
 #include "utilities/parallel.hpp"
 
@@ -23,6 +24,16 @@ RetargetMethod retarget_method_from_string(const std::string& name) {
 
 std::string to_string(RetargetMethod method) {
   return method == RetargetMethod::LeastSquares ? "least-squares" : "deng2006";
+}
+
+Smoothing smoothing_from_string(const std::string& name) {
+  if (name == "causal") return Smoothing::Causal;
+  if (name == "symmetric") return Smoothing::Symmetric;
+  throw std::invalid_argument("smoothing must be \"causal\" or \"symmetric\", got \"" + name + "\"");
+}
+
+std::string to_string(Smoothing smoothing) {
+  return smoothing == Smoothing::Causal ? "causal" : "symmetric";
 }
 
 namespace {
@@ -41,8 +52,18 @@ void check_weight_option(double value, const char* name) {
 
 }  // namespace
 
+/// What the per-frame pass leaves for the symmetric smoother, frames [begin, end) of a range.
+struct FrameRecords {
+  Eigen::MatrixXd d;                  // (3m, N): the frame in the rest frame minus the rest markers
+  Eigen::MatrixXd w;                  // (k, N): the per-frame (causal) weights
+  std::vector<BoxBound> bounds;       // (k·N): their partition
+  std::vector<std::uint8_t> present;  // (m·N): markers used (present and not rejected)
+};
+
 struct MarkerRetargeter::Impl {
   RetargetMethod method = RetargetMethod::LeastSquares;
+  Smoothing smoothing = Smoothing::Causal;
+  Index chunk = kChunkFrames;   // frames a chunk (the whole take when 0)
   Index m = 0, k = 0;
   std::vector<int> markers;
   std::vector<int> stable;
@@ -74,9 +95,43 @@ struct MarkerRetargeter::Impl {
   }
 
   void check_frames(const Eigen::Ref<const RowMatrixXd>& frames, Index T) const;
+  /// Frames [first, end) solved one after the other (causal); rows t − offset of `out` get
+  /// frames [begin, end), and `records` (when given) what the smoother needs of them.
   void solve_range(const Eigen::Ref<const RowMatrixXd>& frames, Index first, Index begin, Index end,
-                   MarkerSolution& out, bool detailed) const;
+                   MarkerSolution& out, Index offset, FrameRecords* records) const;
+  /// The symmetric smoother over frames [begin, end) of a take of T frames (with kSmoothingOverlap
+  /// frames each side whose results are dropped): rows [begin, end) of `out`.
+  void solve_symmetric(const Eigen::Ref<const RowMatrixXd>& frames, Index T, Index begin, Index end,
+                       MarkerSolution& out) const;
+  /// `base` (AᵀA + ridge, + λ_t I for the causal term) over the markers `present` marks (m):
+  /// `base` itself when all are, else `own` (downdated by the missing rows, or rebuilt from the
+  /// present ones when fewer are present than missing).
+  const Eigen::MatrixXd& normal_of(const std::uint8_t* present, const Eigen::MatrixXd& base,
+                                   Eigen::MatrixXd& own) const;
 };
+
+const Eigen::MatrixXd& MarkerRetargeter::Impl::normal_of(const std::uint8_t* present, const Eigen::MatrixXd& base,
+                                                        Eigen::MatrixXd& own) const {
+  Index absent = 0;
+  for (Index i = 0; i < m; ++i) absent += !present[i];
+  if (absent == 0) return base;
+  if (absent <= m - absent) {  // downdate by the missing rows
+    own = base;
+    for (Index i = 0; i < m; ++i) {
+      if (present[i]) continue;
+      const auto rows = A.middleRows(3 * i, 3);
+      own.noalias() -= rows.transpose() * rows;
+    }
+  } else {  // fewer present than missing: build it from the present rows
+    own = base - A.transpose() * A;
+    for (Index i = 0; i < m; ++i) {
+      if (!present[i]) continue;
+      const auto rows = A.middleRows(3 * i, 3);
+      own.noalias() += rows.transpose() * rows;
+    }
+  }
+  return own;
+}
 
 void MarkerRetargeter::Impl::check_frames(const Eigen::Ref<const RowMatrixXd>& frames, Index T) const {
   for (Index t = 0; t < T; ++t) {
@@ -121,8 +176,8 @@ Eigen::Matrix3d cross_matrix(const Eigen::Vector3d& u) {
 }  // namespace
 
 void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& frames, Index first,
-                                         Index begin, Index end, MarkerSolution& out,
-                                         bool detailed) const {
+                                         Index begin, Index end, MarkerSolution& out, Index offset,
+                                         FrameRecords* records) const {
   // Frames [first, begin) are the warm-up: solved for their temporal term and warm start only.
   const Index unknowns = k + 6;  // the weights, then the head's update (ω, τ)
   Eigen::VectorXd w = Eigen::VectorXd::Zero(k), previous = Eigen::VectorXd::Zero(k);
@@ -147,24 +202,8 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
     const Eigen::MatrixXd* system = has_previous ? &normal_temporal : &normal;
     const auto build_system = [&]() {
       system = has_previous ? &normal_temporal : &normal;
-      const Index absent = m - present_count;
-      if (method != RetargetMethod::LeastSquares || absent == 0) return;
-      if (absent <= present_count) {  // downdate by the missing rows
-        Q = *system;
-        for (Index i = 0; i < m; ++i) {
-          if (present[static_cast<size_t>(i)]) continue;
-          const auto rows = A.middleRows(3 * i, 3);
-          Q.noalias() -= rows.transpose() * rows;
-        }
-      } else {  // fewer present than missing: build it from the present rows
-        Q = *system - A.transpose() * A;
-        for (Index i = 0; i < m; ++i) {
-          if (!present[static_cast<size_t>(i)]) continue;
-          const auto rows = A.middleRows(3 * i, 3);
-          Q.noalias() += rows.transpose() * rows;
-        }
-      }
-      system = &Q;
+      if (method != RetargetMethod::LeastSquares || present_count == m) return;
+      system = &normal_of(present.data(), *system, Q);
     };
     build_system();
     Index rejected = 0;
@@ -279,6 +318,13 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
       predicted.noalias() = A * w;
       previous = w;
       if (t < begin) continue;
+      if (records) {
+        const Index r = t - begin;
+        records->d.col(r) = d;
+        records->w.col(r) = w;
+        std::copy(bounds.begin(), bounds.end(), records->bounds.begin() + r * k);
+        std::copy(present.begin(), present.end(), records->present.begin() + r * m);
+      }
       residual.noalias() = predicted - d;
       double sum = 0.0;
       for (Index i = 0; i < m; ++i) {
@@ -291,16 +337,67 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
       w = mapping->weights(coefficients);
     }
     if (t < begin) continue;
-    out.weights.row(t) = w.transpose();
-    if (detailed) {
-      for (int r = 0; r < 3; ++r) {
-        for (int col = 0; col < 3; ++col) out.head_rotation(t, 3 * r + col) = motion.rotation(r, col);
-      }
-      out.head_translation.row(t) = motion.translation.transpose();
-      out.residual(t) = fit_residual;
-      out.missing(t) = static_cast<int>(missing);
-      out.rejected(t) = static_cast<int>(rejected);
+    const Index row = t - offset;
+    out.weights.row(row) = w.transpose();
+    for (int r = 0; r < 3; ++r) {
+      for (int col = 0; col < 3; ++col) out.head_rotation(row, 3 * r + col) = motion.rotation(r, col);
     }
+    out.head_translation.row(row) = motion.translation.transpose();
+    out.residual(row) = fit_residual;
+    out.missing(row) = static_cast<int>(missing);
+    out.rejected(row) = static_cast<int>(rejected);
+  }
+}
+
+void MarkerRetargeter::Impl::solve_symmetric(const Eigen::Ref<const RowMatrixXd>& frames, Index T, Index begin,
+                                             Index end, MarkerSolution& out) const {
+  // The head's motion and each frame's rows: the causal per-frame pass over the chunk and its
+  // overlap on both sides (itself after its warm-up), whose weights and partitions are also the
+  // smoother's warm start.
+  const Index lo = std::max<Index>(0, begin - kSmoothingOverlap), hi = std::min(T, end + kSmoothingOverlap);
+  const Index first = std::max<Index>(0, lo - kWarmupFrames), N = hi - lo;
+  MarkerSolution local;
+  local.weights.resize(N, k);
+  local.head_rotation.resize(N, 9);
+  local.head_translation.resize(N, 3);
+  local.residual.resize(N);
+  local.missing.resize(N);
+  local.rejected.resize(N);
+  FrameRecords records;
+  records.d.resize(3 * m, N);
+  records.w.resize(k, N);
+  records.bounds.resize(static_cast<size_t>(k * N));
+  records.present.resize(static_cast<size_t>(m * N));
+  solve_range(frames, first, lo, hi, local, lo, &records);
+  // The take's problem at that fixed motion: G_t = A_tᵀA_t + ridge (frame t's present rows),
+  // c_t = A_tᵀ d_t − λ_s / 2 (d_t is 0 at the rows dropped), λ = λ_t.
+  std::vector<Eigen::MatrixXd> own(static_cast<size_t>(N));
+  std::vector<const Eigen::MatrixXd*> G(static_cast<size_t>(N));
+  for (Index t = 0; t < N; ++t) {
+    G[static_cast<size_t>(t)] = &normal_of(records.present.data() + t * m, normal, own[static_cast<size_t>(t)]);
+  }
+  Eigen::MatrixXd c = A.transpose() * records.d;
+  c.array().colwise() -= 0.5 * sparsity_j.array();
+  Eigen::MatrixXd w;
+  SmoothingWorkspace workspace;
+  solve_smoothing_qp(G, c, temporal, w, records.bounds, workspace);
+  Eigen::VectorXd residual(3 * m);
+  for (Index t = begin; t < end; ++t) {
+    const Index r = t - lo;
+    out.weights.row(t) = w.col(r).transpose();
+    out.head_rotation.row(t) = local.head_rotation.row(r);
+    out.head_translation.row(t) = local.head_translation.row(r);
+    out.missing(t) = local.missing(r);
+    out.rejected(t) = local.rejected(r);
+    residual.noalias() = A * w.col(r) - records.d.col(r);
+    double sum = 0.0;
+    Index used = 0;
+    for (Index i = 0; i < m; ++i) {
+      if (!records.present[static_cast<size_t>(r * m + i)]) continue;
+      sum += residual.segment<3>(3 * i).squaredNorm();
+      ++used;
+    }
+    out.residual(t) = std::sqrt(sum / static_cast<double>(used));
   }
 }
 
@@ -345,6 +442,16 @@ MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef
   check_weight_option(options.temporal, "temporal");
   check_weight_option(options.sparsity, "sparsity");
   impl->method = options.method;
+  impl->smoothing = options.smoothing;
+  if (options.smoothing == Smoothing::Symmetric && options.method != RetargetMethod::LeastSquares) {
+    throw std::invalid_argument("smoothing \"symmetric\" is an option of method \"least-squares\" (deng2006 "
+                                "maps each frame on its own)");
+  }
+  if (options.chunk_frames < 0) {
+    throw std::invalid_argument("chunk_frames must be >= 0 (0: the whole take as one chunk), got " +
+                                std::to_string(options.chunk_frames));
+  }
+  impl->chunk = options.chunk_frames;
   impl->m = m;
   impl->k = target_count;
   impl->markers = marker_vertices;
@@ -534,12 +641,16 @@ MarkerSolution MarkerRetargeter::solve_detailed(const Eigen::Ref<const RowMatrix
   out.residual.resize(frame_count);
   out.missing.resize(frame_count);
   out.rejected.resize(frame_count);
-  const Index chunks = (frame_count + kChunkFrames - 1) / kChunkFrames;
+  const Index size = s.chunk > 0 ? s.chunk : std::max<Index>(1, frame_count);
+  const Index chunks = (frame_count + size - 1) / size;
   detail::parallel_tasks(chunks, detail::resolve_thread_count(threads), [&](Index chunk, int) {
-    const Index begin = chunk * kChunkFrames;
-    const Index end = std::min(frame_count, begin + kChunkFrames);
-    const Index first = std::max<Index>(0, begin - kWarmupFrames);
-    s.solve_range(frames, first, begin, end, out, true);
+    const Index begin = chunk * size;
+    const Index end = std::min(frame_count, begin + size);
+    if (s.smoothing == Smoothing::Symmetric) {
+      s.solve_symmetric(frames, frame_count, begin, end, out);
+    } else {
+      s.solve_range(frames, std::max<Index>(0, begin - kWarmupFrames), begin, end, out, 0, nullptr);
+    }
   });
   return out;
 }
@@ -550,6 +661,8 @@ RowMatrixXd MarkerRetargeter::solve(const Eigen::Ref<const RowMatrixXd>& frames,
 }
 
 RetargetMethod MarkerRetargeter::method() const { return impl_->method; }
+Smoothing MarkerRetargeter::smoothing() const { return impl_->smoothing; }
+Index MarkerRetargeter::chunk_frames() const { return impl_->chunk; }
 Index MarkerRetargeter::marker_count() const { return impl_->m; }
 Index MarkerRetargeter::target_count() const { return impl_->k; }
 const std::vector<int>& MarkerRetargeter::marker_vertices() const { return impl_->markers; }

@@ -6,7 +6,12 @@ positions ``(T, m, 3)`` (NaN where a marker is missing) into weights ``(T, k)`` 
 - ``method="least-squares"`` — markers on a face shaped like the rig: per frame, bounded least
   squares on the rig's own marker displacements, ``‖A w − b‖² + λ_t ‖w − w_prev‖² + λ_s Σ w``,
   ``0 ≤ w ≤ 1``, with ``λ_t = temporal · s`` and ``λ_s = sparsity · s``, ``s = trace(AᵀA) / k``
-  (so the options mean the same in any unit). Missing markers drop their rows.
+  (so the options mean the same in any unit). Missing markers drop their rows. With
+  ``smoothing="symmetric"`` the temporal term is symmetric instead and the take is one problem,
+  ``Σ_t ‖A_t w_t − b_t‖² + λ_t Σ_{t≥1} ‖w_t − w_{t−1}‖² + λ_s Σ_t Σ_i w_{t,i}``, ``0 ≤ w ≤ 1``,
+  with ``A_t, b_t`` each frame's present rows at the head motion of the causal pass, solved
+  exactly (block principal pivoting with a block-tridiagonal Cholesky factorization), in chunks
+  of ``chunk_frames`` frames with 32 frames of overlap on both sides.
 - ``method="deng2006"`` — Deng et al. 2006's cross-mapping, for a performer whose face is not
   the rig's: the performer's marker displacements (from the performer's neutral) are reduced by
   PCA (the components explaining ``variance_kept`` = 99.9 % of the key poses' variance) and
@@ -72,17 +77,22 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
     are all zero); stable_markers, indices into the markers (≥ 3; default: the least-moving
     quarter, at least 4); temporal, sparsity ≥ 0 (least-squares, relative to trace(AᵀA)/k);
     min_markers, the fewest markers a frame may have present (default ⌈m/2⌉). Keyword-only:
-    rigid_refinements (1), variance_kept (0.999), ridge (1e-6), reject_outliers (False: when True,
+    smoothing (least-squares: ``"causal"``, the default, pulls each frame towards the previous one;
+    ``"symmetric"`` solves the take at once with the pull between neighbouring frames, at the head
+    motion of the causal pass — see the module docstring), rigid_refinements (1), variance_kept
+    (0.999), ridge (1e-6), reject_outliers (False: when True,
     least-squares drops markers whose residual exceeds 5 × the MAD scale of the frame's residuals
-    and solves the frame again — for takes with mislabelled markers). Bad input: ValueError naming the
-    argument. Immutable; ``solve`` may run from several threads (the GIL is released).
+    and solves the frame again — for takes with mislabelled markers), chunk_frames (256: the take
+    is solved in chunks of that many frames, in parallel; 0: as one chunk). Bad input: ValueError
+    naming the argument. Immutable; ``solve`` may run from several threads (the GIL is released).
     """
 
     def __init__(self, neutral: Any, targets: Any, marker_vertices: Any, method: str = "least-squares",
                  key_poses: Optional[Tuple[Any, Any]] = None, performer_neutral: Any = None,
                  stable_markers: Any = None, temporal: float = 0.003, sparsity: float = 0.0003,
-                 min_markers: Optional[int] = None, *, rigid_refinements: int = 1,
-                 variance_kept: float = 0.999, ridge: float = 1e-6, reject_outliers: bool = False) -> None:
+                 min_markers: Optional[int] = None, *, smoothing: str = "causal", rigid_refinements: int = 1,
+                 variance_kept: float = 0.999, ridge: float = 1e-6, reject_outliers: bool = False,
+                 chunk_frames: int = 256) -> None:
         key_frames = key_weights = None
         if key_poses is not None:
             if not isinstance(key_poses, (tuple, list)) or len(key_poses) != 2:
@@ -90,10 +100,14 @@ class MarkerRetargeter(_core._MarkerRetargeterBase):
             key_frames, key_weights = key_poses
         if min_markers is not None and (isinstance(min_markers, bool) or not isinstance(min_markers, (int, np.integer))):
             raise ValueError(f"min_markers must be an integer, got {min_markers!r}")
+        if not isinstance(smoothing, str):
+            raise ValueError(f"smoothing must be \"causal\" or \"symmetric\", got {smoothing!r}")
+        if isinstance(chunk_frames, bool) or not isinstance(chunk_frames, (int, np.integer)):
+            raise ValueError(f"chunk_frames must be an integer, got {chunk_frames!r}")
         super().__init__(neutral, targets, marker_vertices, method, key_frames, key_weights, performer_neutral,
                          stable_markers, float(temporal), float(sparsity),
                          None if min_markers is None else int(min_markers), int(rigid_refinements),
-                         float(variance_kept), float(ridge), bool(reject_outliers))
+                         float(variance_kept), float(ridge), bool(reject_outliers), smoothing, int(chunk_frames))
 
     def solve(self, frames: Any, threads: int = 0) -> npt.NDArray[np.float64]:
         """(T, m, 3) marker positions (NaN: missing) -> (T, k) weights in [0, 1].

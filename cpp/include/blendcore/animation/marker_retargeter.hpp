@@ -23,6 +23,17 @@
 // singular (eigenvalue ratio below 1e-10: targets the markers cannot tell apart) is a ridge of
 // 1e-10 times its largest eigenvalue added, so every frame stays a definite problem.
 //
+// Smoothing (least-squares): `smoothing` Causal (the default) is the per-frame solve above, the
+// pull towards the previous frame. Symmetric solves the take as one problem,
+//     Σ_t ‖A_t w_t − b_t‖² + λ_t Σ_{t≥1} ‖w_t − w_{t−1}‖² + λ_s Σ_t Σ_i w_{t,i},   0 ≤ w ≤ 1,
+// (A_t, b_t: frame t's present rows) with no lag: a frame is pulled towards both neighbours. The
+// head's motion is not re-estimated: it is the causal per-frame pass's (stable-marker fit, the
+// Gauss–Newton refinement, outlier rejection), which fixes b_t; then the weights are smoothed at
+// that fixed motion. The solve is exact (symmetric_smoothing.hpp: block principal pivoting over
+// every weight of a chunk, a block-tridiagonal Cholesky factorization of the free ones, warm-
+// started from the causal pass's partition; KKT to 1e-10 relative). Reported: the causal pass's
+// head motion, the smoothed weights and their residual.
+//
 // Method "deng2006" (Deng et al. 2006, for a performer whose face is not the rig's): the frame's
 // displacement from the performer's neutral is reduced by PCA and mapped to weights by RBF
 // regression learned from key poses (cross_mapping.hpp has the kernel and the solve); the
@@ -55,12 +66,15 @@
 // needs at least 3 of its stable markers; a frame with fewer is an std::invalid_argument naming
 // the frame and the counts, raised before any solving.
 //
-// Determinism: the take is cut into fixed chunks of kChunkFrames frames, each solved
-// sequentially after re-solving the kWarmupFrames frames before it (whose results are dropped)
-// to set up the temporal term and the warm start. Chunks run in parallel; as they do not depend
-// on the thread count, results are bit-identical for every `threads`. (Beyond a chunk's
-// warm-up the temporal term's influence has decayed; at a chunk's start it differs from one
-// long sequential solve by that remainder.)
+// Determinism: the take is cut into fixed chunks of `chunk_frames` frames (kChunkFrames = 256 by
+// default; 0: one chunk), each solved sequentially after re-solving the kWarmupFrames frames
+// before it (whose results are dropped) to set up the temporal term and the warm start. The
+// symmetric smoother solves a chunk with kSmoothingOverlap frames more on both sides (their
+// per-frame pass after its own warm-up), whose results are dropped too. Chunks run in parallel;
+// as they do not depend on the thread count, results are bit-identical for every `threads`.
+// (Beyond the warm-up or the overlap the temporal term's influence has decayed; at a chunk's
+// edge a result differs from one whole-take solve by that remainder, measured in
+// docs/animation.md.)
 #pragma once
 
 #include <Eigen/Core>
@@ -81,8 +95,21 @@ enum class RetargetMethod { LeastSquares, Deng2006 };
 RetargetMethod retarget_method_from_string(const std::string& name);
 std::string to_string(RetargetMethod method);
 
+/// least-squares' temporal term: towards the previous frame, frame by frame (Causal), or between
+/// neighbouring frames over the whole take at once (Symmetric; see above).
+enum class Smoothing { Causal, Symmetric };
+
+/// "causal" or "symmetric"; std::invalid_argument naming `smoothing` otherwise.
+Smoothing smoothing_from_string(const std::string& name);
+std::string to_string(Smoothing smoothing);
+
 struct MarkerRetargeterOptions {
   RetargetMethod method = RetargetMethod::LeastSquares;
+  /// least-squares: the temporal term's form; Symmetric with deng2006 is an std::invalid_argument.
+  Smoothing smoothing = Smoothing::Causal;
+  /// Frames a chunk (chunks run in parallel; results depend on this, never on the thread
+  /// count), ≥ 0; 0: the whole take as one chunk (one thread).
+  Index chunk_frames = 256;
   /// least-squares: λ_t / s, the pull towards the previous frame's weights, ≥ 0.
   double temporal = 0.003;
   /// least-squares: λ_s / s, the L1 weight on the weights, ≥ 0.
@@ -122,6 +149,7 @@ class MarkerRetargeter {
  public:
   static constexpr Index kChunkFrames = 256;
   static constexpr Index kWarmupFrames = 32;
+  static constexpr Index kSmoothingOverlap = 64;
 
   /// neutral (n, 3); targets (k·n, 3) with k = target_count ≥ 1; marker_vertices (m ≥ 4)
   /// distinct indices in [0, n). Everything is checked (std::invalid_argument naming it).
@@ -139,6 +167,8 @@ class MarkerRetargeter {
                                 int threads = 0) const;
 
   RetargetMethod method() const;
+  Smoothing smoothing() const;
+  Index chunk_frames() const;
   Index marker_count() const;
   Index target_count() const;
   const std::vector<int>& marker_vertices() const;
