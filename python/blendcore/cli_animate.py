@@ -140,6 +140,11 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
     scale = float(take.meters_per_unit) / float(rig.meters_per_unit)
     frames = positions * scale
     fps = args.fps or take.fps
+    regularizers = {}
+    if args.method == "least-squares":
+        regularizers = {"temporal": args.temporal, "sparsity": args.sparsity, "smoothing": args.smoothing}
+    elif args.temporal is not None or args.sparsity is not None or args.smoothing is not None:
+        raise cli.CliError("--temporal, --sparsity, --smoothing: options of --method least-squares")
     key_poses = None
     performer_neutral = None
     if args.method == "deng2006":
@@ -161,11 +166,6 @@ def _solve_markers(args: argparse.Namespace, rig) -> Tuple[object, List[str]]:
             performer_neutral = frames[i]
     elif args.key_poses is not None:
         raise cli.CliError("--key-poses: an option of --method deng2006")
-    regularizers = {}
-    if args.method == "least-squares":
-        regularizers = {"temporal": args.temporal, "sparsity": args.sparsity, "smoothing": args.smoothing}
-    elif args.temporal is not None or args.sparsity is not None or args.smoothing is not None:
-        raise cli.CliError("--temporal, --sparsity, --smoothing: options of --method least-squares")
     retargeter = bc.MarkerRetargeter(rig.neutral, rig.targets, vertices, method=args.method, key_poses=key_poses,
                                      performer_neutral=performer_neutral,
                                      **{k: v for k, v in regularizers.items() if v is not None})

@@ -128,6 +128,23 @@ def test_markers_solved_back_to_the_curves(tmp_path, rig):
     assert np.sqrt(np.mean(error ** 2)) < 0.03 and np.abs(error).max() < 0.15
 
 
+def test_markers_solved_with_symmetric_smoothing(tmp_path, rig):
+    """--smoothing symmetric (at the default temporal and sparsity) on the sample take: the
+    weights as close to the curves as the causal solve's (the blinks still close to within 0.15),
+    and the option refused with deng2006."""
+    out = tmp_path / "symmetric.glb"
+    result = run("animate", REFERENCE, "--markers", VICON, "--marker-vertices", MARKER_VERTICES,
+                 "--smoothing", "symmetric", "-o", out)
+    assert result.returncode == 0, result.stderr
+    assert "least-squares, symmetric smoothing" in result.stdout
+    solved = bc.read_animation(out).weights
+    error = solved - known_weights(rig)
+    assert np.sqrt(np.mean(error ** 2)) < 0.03 and np.abs(error).max() < 0.15
+    assert_input_error(run("animate", REFERENCE, "--markers", VICON, "--marker-vertices", MARKER_VERTICES,
+                           "--method", "deng2006", "--key-poses", VICON, "--smoothing", "symmetric",
+                           "-o", tmp_path / "x.glb"), "--smoothing")
+
+
 def test_marker_vertices_must_name_markers_of_the_take(tmp_path):
     layout = tmp_path / "layout.txt"
     layout.write_text("M01 10\nM02 20\nNOSE 30\n")
