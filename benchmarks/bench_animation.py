@@ -205,8 +205,9 @@ def main() -> int:
     takes = {"1 mm": X, "0.58 mm": markers_of(neutral, targets, idx, W, noise=NOISE / np.sqrt(3), seed=2),
              "clean": markers_of(neutral, targets, idx, W, noise=0.0, seed=2)}
     grid = [("causal", 0.003, 0.0003), ("causal", 0.03, 0.003), ("symmetric", 0.003, 0.0003),
-            ("symmetric", 0.03, 0.003), ("symmetric", 0.1, 0.001), ("symmetric", 0.1, 0.003),
-            ("symmetric", 0.3, 0.003), ("symmetric", 0.3, 0.01), ("symmetric", 1.0, 0.003)]
+            ("symmetric", 0.01, 0.0003), ("symmetric", 0.03, 0.0003), ("symmetric", 0.03, 0.003),
+            ("symmetric", 0.1, 0.0003), ("symmetric", 0.1, 0.001), ("symmetric", 0.3, 0.001),
+            ("symmetric", 0.3, 0.003), ("symmetric", 1.0, 0.003)]
     smoothing_rows = []
     for smoothing, temporal, sparsity in grid:
         s = bc.MarkerRetargeter(neutral, targets, idx, temporal=temporal, sparsity=sparsity, smoothing=smoothing)
@@ -215,21 +216,22 @@ def main() -> int:
             wn = s.solve(Xn)
             cells.append(f"{rms(wn, W):.4f} / {np.abs(wn - W).max():.3f}")
         smoothing_rows.append((smoothing, temporal, sparsity, cells))
-    sym = bc.MarkerRetargeter(neutral, targets, idx, temporal=0.3, sparsity=0.003, smoothing="symmetric")
-    sym_whole = bc.MarkerRetargeter(neutral, targets, idx, temporal=0.3, sparsity=0.003, smoothing="symmetric",
+    # the setting recommended for noisy capture (the best of the grid at 1 mm), and the defaults
+    sym = bc.MarkerRetargeter(neutral, targets, idx, temporal=0.3, sparsity=0.001, smoothing="symmetric")
+    sym_whole = bc.MarkerRetargeter(neutral, targets, idx, temporal=0.3, sparsity=0.001, smoothing="symmetric",
                                     chunk_frames=0)
     chunked, whole = sym.solve(X), sym_whole.solve(X)
     chunk_gap = (rms(chunked, whole), float(np.abs(chunked - whole).max()), rms(whole, W))
-    sym_rates = {}
-    for threads in (2, 1):
-        best = np.inf
-        for _ in range(2):
-            t0 = time.perf_counter()
-            sym.solve(Xs, threads=threads)
-            best = min(best, time.perf_counter() - t0)
-        sym_rates[threads] = speed_frames / best
-    rows.append(("frames/s, symmetric smoothing (0.3 / 0.003), 2 threads", f"{sym_rates[2]:,.0f}", "(reported)", None))
-    rows.append(("frames/s, symmetric smoothing, 1 thread", f"{sym_rates[1]:,.0f}", "(reported)", None))
+    sym_default = bc.MarkerRetargeter(neutral, targets, idx, smoothing="symmetric")
+    for label, s in (("defaults (0.003 / 0.0003)", sym_default), ("0.3 / 0.001", sym)):
+        for threads in (2, 1):
+            best = np.inf
+            for _ in range(2):
+                t0 = time.perf_counter()
+                s.solve(Xs, threads=threads)
+                best = min(best, time.perf_counter() - t0)
+            rows.append((f"frames/s, symmetric smoothing at {label}, {threads} thread{'s' if threads > 1 else ''}",
+                         f"{speed_frames / best:,.0f}", "(reported)", None))
 
     lines = [
         "# Marker solving (issue 14)",
@@ -253,7 +255,7 @@ def main() -> int:
         f"The take of section 1 ({T} frames, the same weights) with 1 mm noise per coordinate, 0.58 mm (1 mm as "
         "the 3-D RMS) and none: RMS / max error of the weights. causal: each frame pulled towards the previous "
         "one; symmetric: the take as one problem, neighbouring frames pulled towards each other (chunks of 256 "
-        "frames, 32 frames of overlap on both sides).",
+        "frames, 64 frames of overlap on both sides).",
         "",
         "| smoothing | temporal | sparsity | 1 mm | 0.58 mm | clean |",
         "|---|---|---|---|---|---|",
@@ -262,7 +264,7 @@ def main() -> int:
         lines.append(f"| {smoothing} | {temporal:g} | {sparsity:g} | " + " | ".join(cells) + " |")
     lines += [
         "",
-        f"Chunks against one whole-take solve (symmetric, 0.3 / 0.003, 1 mm take): RMS difference "
+        f"Chunks against one whole-take solve (symmetric, 0.3 / 0.001, 1 mm take): RMS difference "
         f"{chunk_gap[0]:.1e}, max {chunk_gap[1]:.1e} (the whole-take solve's own error: RMS {chunk_gap[2]:.4f}).",
     ]
     text = "\n".join(lines) + "\n"

@@ -322,7 +322,8 @@ def add_parsers(sub, formats: str) -> None:
     p.add_argument("--smoothing", choices=["causal", "symmetric"], default=None,
                    help="least-squares: the temporal term pulls each frame towards the previous one (causal, "
                         "default) or neighbouring frames towards each other over the whole take (symmetric: no "
-                        "lag, for noisy capture, e.g. with --temporal 0.3 --sparsity 0.003; slower)")
+                        "lag, more accurate, about a third of the speed; for noisy capture with --temporal 0.3 "
+                        "--sparsity 0.001, which flattens fast blinks)")
     p.add_argument("--marker-units", choices=list(cli.UNITS), default=None,
                    help="--markers: the unit of a marker file that does not say (plain CSV; Vicon and OptiTrack "
                         "files say it)")

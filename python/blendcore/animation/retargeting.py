@@ -11,7 +11,7 @@ positions ``(T, m, 3)`` (NaN where a marker is missing) into weights ``(T, k)`` 
   ``Σ_t ‖A_t w_t − b_t‖² + λ_t Σ_{t≥1} ‖w_t − w_{t−1}‖² + λ_s Σ_t Σ_i w_{t,i}``, ``0 ≤ w ≤ 1``,
   with ``A_t, b_t`` each frame's present rows at the head motion of the causal pass, solved
   exactly (block principal pivoting with a block-tridiagonal Cholesky factorization), in chunks
-  of ``chunk_frames`` frames with 32 frames of overlap on both sides.
+  of ``chunk_frames`` frames with 64 frames of overlap on both sides.
 - ``method="deng2006"`` — Deng et al. 2006's cross-mapping, for a performer whose face is not
   the rig's: the performer's marker displacements (from the performer's neutral) are reduced by
   PCA (the components explaining ``variance_kept`` = 99.9 % of the key poses' variance) and

@@ -149,6 +149,8 @@ class MarkerRetargeter {
  public:
   static constexpr Index kChunkFrames = 256;
   static constexpr Index kWarmupFrames = 32;
+  /// Symmetric smoothing: frames solved on each side of a chunk and dropped. 64: on ICT's rig at
+  /// temporal 0.3 a chunked take is 4.6e-4 RMS from one whole-take solve (32: 1.1e-3).
   static constexpr Index kSmoothingOverlap = 64;
 
   /// neutral (n, 3); targets (k·n, 3) with k = target_count ≥ 1; marker_vertices (m ≥ 4)
