@@ -108,9 +108,10 @@ struct MarkerRetargeterOptions {
   /// least-squares: the temporal term's form; Symmetric with deng2006 is an std::invalid_argument.
   Smoothing smoothing = Smoothing::Causal;
   /// Frames a chunk (chunks run in parallel; results depend on this, never on the thread
-  /// count), ≥ 0; 0: the whole take as one chunk (one thread).
+  /// count), ≥ 0; 0: the whole take as one chunk (one thread). 256 = kChunkFrames.
   Index chunk_frames = 256;
-  /// least-squares: λ_t / s, the pull towards the previous frame's weights, ≥ 0.
+  /// least-squares: λ_t / s, the pull towards the previous frame's weights (symmetric: between
+  /// neighbouring frames), ≥ 0.
   double temporal = 0.003;
   /// least-squares: λ_s / s, the L1 weight on the weights, ≥ 0.
   double sparsity = 0.0003;
