@@ -91,6 +91,16 @@ def rms(a, b) -> float:
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
+def frames_per_second(solver, X, threads: int, repeats: int = 2) -> float:
+    """The best of `repeats` timed solves of the take X."""
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        solver.solve(X, threads=threads)
+        best = min(best, time.perf_counter() - t0)
+    return len(X) / best
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="shorter takes; print only")
@@ -181,12 +191,7 @@ def main() -> int:
     speed_stable.solve(Xs, threads=2)
     stable_rate = speed_frames / (time.perf_counter() - t0)
     for threads in (2, 1):
-        best = np.inf
-        for _ in range(2):
-            t0 = time.perf_counter()
-            solver.solve(Xs, threads=threads)
-            best = min(best, time.perf_counter() - t0)
-        rates[threads] = speed_frames / best
+        rates[threads] = frames_per_second(solver, Xs, threads)
     base = neutral[idx]
     A = (targets[:, idx] - base).reshape(k, -1).T
     B = (Xs[:scipy_frames] - base).reshape(scipy_frames, -1)
@@ -225,13 +230,8 @@ def main() -> int:
     sym_default = bc.MarkerRetargeter(neutral, targets, idx, smoothing="symmetric")
     for label, s in (("defaults (0.003 / 0.0003)", sym_default), ("0.3 / 0.001", sym)):
         for threads in (2, 1):
-            best = np.inf
-            for _ in range(2):
-                t0 = time.perf_counter()
-                s.solve(Xs, threads=threads)
-                best = min(best, time.perf_counter() - t0)
             rows.append((f"frames/s, symmetric smoothing at {label}, {threads} thread{'s' if threads > 1 else ''}",
-                         f"{speed_frames / best:,.0f}", "(reported)", None))
+                         f"{frames_per_second(s, Xs, threads):,.0f}", "(reported)", None))
 
     lines = [
         "# Marker solving (issue 14)",

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <random>
 
+#include "animation/marker_test_rig.hpp"
 #include "expect_invalid.hpp"
 #include "test_meshes.hpp"
 
@@ -20,6 +21,7 @@ namespace blendcore {
 namespace {
 
 using test_support::expect_invalid;
+using test_support::Rig;
 
 /// The chain problem's Hessian H (kN by kN) and the dense box-QP minimizer, an independent path.
 Eigen::MatrixXd dense_hessian(const std::vector<const Eigen::MatrixXd*>& G, Index k, double lambda) {
@@ -143,47 +145,9 @@ TEST(SymmetricSmoothing, WithoutCouplingEachFrameIsItsOwnBoxQp) {
 
 // --- MarkerRetargeter, smoothing = Symmetric -------------------------------------------------
 
-/// A small rig (as in test_marker_retargeter.cpp): a wavy grid with 6 smooth-bump targets and
-/// 40 markers over it.
-struct Rig {
-  Vertices neutral, targets;
-  Index k = 6;
-  std::vector<int> markers;
-  Rig() {
-    const test_meshes::Mesh grid = test_meshes::grid(12, 12, 10.0, 10.0, 0.5);
-    neutral = grid.V;
-    const Index n = neutral.rows();
-    targets.resize(k * n, 3);
-    for (Index j = 0; j < k; ++j) {
-      const Eigen::RowVector3d centre(2.0 + 1.2 * j, 3.0 + (j % 3) * 2.0, 0.0);
-      const Eigen::RowVector3d direction = Eigen::RowVector3d(std::cos(j), std::sin(j), 1.0).normalized();
-      for (Index v = 0; v < n; ++v) {
-        Eigen::RowVector3d p = neutral.row(v);
-        p(2) = 0.0;
-        const double falloff = std::pow(std::max(0.0, 1.0 - (p - centre).squaredNorm() / 4.84), 2);
-        targets.row(j * n + v) = neutral.row(v) + 1.5 * falloff * direction;
-      }
-    }
-    for (int i = 0; i < 40; ++i) markers.push_back((i * 37) % static_cast<int>(n));
-  }
-  Index m() const { return static_cast<Index>(markers.size()); }
-  /// (3m, k): the targets' displacements at the markers.
-  Eigen::MatrixXd displacements() const {
-    const Index n = neutral.rows();
-    Eigen::MatrixXd A(3 * m(), k);
-    for (Index j = 0; j < k; ++j) {
-      for (Index i = 0; i < m(); ++i) {
-        const Index v = markers[static_cast<size_t>(i)];
-        A.block<3, 1>(3 * i, j) = (targets.row(j * n + v) - neutral.row(v)).transpose();
-      }
-    }
-    return A;
-  }
-};
-
 /// T frames of weights with fast pulses (0 most of the time, up to 1), head motion and noise.
 RowMatrixXd make_take(const Rig& rig, Index T, double noise, unsigned seed, RowMatrixXd* truth = nullptr) {
-  const Index m = rig.m(), n = rig.neutral.rows();
+  const Index m = rig.m();
   const Eigen::MatrixXd A = rig.displacements();
   std::mt19937 rng(seed);
   std::normal_distribution<double> gauss(0.0, noise);
@@ -202,7 +166,6 @@ RowMatrixXd make_take(const Rig& rig, Index T, double noise, unsigned seed, RowM
       for (int a = 0; a < 3; ++a) frames(t * m + i, a) += noise > 0.0 ? gauss(rng) : 0.0;
     }
   }
-  (void)n;
   if (truth) *truth = W;
   return frames;
 }
