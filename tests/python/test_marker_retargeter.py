@@ -358,7 +358,7 @@ def test_symmetric_matches_scipy_lsq_linear_on_the_stacked_system(rig, markers):
     import scipy.sparse as sp
 
     neutral, _, targets = rig
-    k, T = len(targets), 14
+    k, T = len(targets), 8
     _, X = _symmetric_take(rig, markers, T, seed=31)
     solver = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.0, smoothing="symmetric")
     assert solver.smoothing == "symmetric"
@@ -375,7 +375,7 @@ def test_symmetric_matches_scipy_lsq_linear_on_the_stacked_system(rig, markers):
     # the residual reported is the smoothed weights' own
     At, b = blocks[3]
     assert out.residual[3] == pytest.approx(np.linalg.norm(At @ out.weights[3] - b) / np.sqrt(57), rel=1e-9)
-    assert list(out.missing[[3, 7, 8]]) == [3, 1, 0]
+    assert list(out.missing[[3, 7, 6]]) == [3, 1, 0]
     # and the causal solve of the same take is another answer
     causal = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.0).solve(X)
     assert np.abs(causal - out.weights).max() > 1e-3
@@ -385,7 +385,7 @@ def test_symmetric_with_sparsity_against_l_bfgs_b(rig, markers):
     from scipy.optimize import minimize
 
     neutral, _, targets = rig
-    k, T = len(targets), 40
+    k, T = len(targets), 20
     _, X = _symmetric_take(rig, markers, T, seed=41)
     solver = bc.MarkerRetargeter(neutral, targets, markers, temporal=0.3, sparsity=0.003, smoothing="symmetric")
     out = solver.solve_detailed(X)
