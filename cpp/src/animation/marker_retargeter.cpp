@@ -518,7 +518,7 @@ MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef
     // marker displacements are carried into the performer's frame and size by the similarity
     // that best takes the performer's neutral markers onto the rig's (Umeyama: rig ≈ c·R0·p + t0),
     // so a displacement d on the rig reads as R0ᵀ d / c on the performer.
-    Eigen::Matrix3d to_rest = Eigen::Matrix3d::Identity();
+    Eigen::Matrix3d onto_performer = Eigen::Matrix3d::Identity();
     impl->rest = rig_markers;
     if (options.performer_neutral.size() > 0) {
       impl->rest = checked_performer_neutral(options.performer_neutral, m);
@@ -528,14 +528,14 @@ MarkerRetargeter::MarkerRetargeter(const VerticesRef& neutral, const VerticesRef
         throw std::invalid_argument("performer_neutral: the markers are degenerate (all in one point or on one "
                                     "line), no similarity takes them onto the rig's markers");
       }
-      to_rest = similarity.block<3, 3>(0, 0).transpose() / (c * c);  // (c·R0)ᵀ / c² = R0ᵀ / c
+      onto_performer = similarity.block<3, 3>(0, 0).transpose() / (c * c);  // (c·R0)ᵀ / c² = R0ᵀ / c
       impl->performer_scale = c;
     }
     impl->A.resize(3 * m, target_count);
     for (Index j = 0; j < target_count; ++j) {
       for (Index i = 0; i < m; ++i) {
         const Index v = marker_vertices[static_cast<size_t>(i)];
-        impl->A.block<3, 1>(3 * i, j) = to_rest * (targets.row(j * n + v) - neutral.row(v)).transpose();
+        impl->A.block<3, 1>(3 * i, j) = onto_performer * (targets.row(j * n + v) - neutral.row(v)).transpose();
       }
     }
     const Eigen::MatrixXd gram = impl->A.transpose() * impl->A;
