@@ -79,6 +79,7 @@ add_library(blendcore
   cpp/src/correspondence/surface_matching.cpp
   cpp/src/correspondence/similarity_alignment.cpp
   cpp/src/correspondence/deformation_graph.cpp
+  cpp/src/correspondence/step_extrapolation.cpp
   cpp/src/correspondence/vertex_fit.cpp
   cpp/src/correspondence/coverage.cpp
   cpp/src/correspondence/canonical_pose.cpp

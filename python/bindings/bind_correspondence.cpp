@@ -178,7 +178,8 @@ void bind_correspondence(py::module_& m) {
       [](const py::handle& source_V, const py::handle& source_F, const py::handle& reference_V,
          const py::handle& reference_F, const py::object& source_landmarks,
          const py::object& reference_landmarks, int node_count, std::vector<double> graph_smoothness,
-         double rigidity_ratio, int graph_iterations, double settled_motion, double graph_min_sigma,
+         double rigidity_ratio, int graph_iterations, double settled_motion, double graph_extrapolation,
+         double graph_min_sigma,
          int graph_samples,
          std::vector<double> vertex_stiffness,
          int vertex_iterations, double point_to_point, double min_normal_cosine,
@@ -206,6 +207,7 @@ void bind_correspondence(py::module_& m) {
         o.graph_samples = graph_samples;
         o.graph_min_sigma = graph_min_sigma;
         o.settled_motion = settled_motion;
+        o.graph_extrapolation = graph_extrapolation;
         o.vertex_stiffness = std::move(vertex_stiffness);
         o.vertex_iterations = vertex_iterations;
         o.point_to_point = point_to_point;
@@ -241,6 +243,7 @@ void bind_correspondence(py::module_& m) {
       py::arg("rigidity_ratio") = defaults.rigidity_ratio,
       py::arg("graph_iterations") = defaults.graph_iterations,
       py::arg("settled_motion") = defaults.settled_motion,
+      py::arg("graph_extrapolation") = defaults.graph_extrapolation,
       py::arg("graph_min_sigma") = defaults.graph_min_sigma,
       py::arg("graph_samples") = defaults.graph_samples,
       py::arg("vertex_stiffness") = defaults.vertex_stiffness,

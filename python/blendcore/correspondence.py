@@ -168,7 +168,8 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
     vertex indices, pair k = (source_landmarks[k], reference_landmarks[k]), used as soft
     constraints (and, from 3 pairs, for the initial similarity). ``**options``: the fields of
     the C++ FitOptions (cpp/include/blendcore/correspondence/fit.hpp): node_count,
-    graph_smoothness, rigidity_ratio, graph_iterations, settled_motion, graph_min_sigma, graph_samples,
+    graph_smoothness, rigidity_ratio, graph_iterations, settled_motion, graph_extrapolation, graph_min_sigma,
+    graph_samples,
     vertex_stiffness, vertex_iterations, point_to_point, min_normal_cosine, landmark_weight,
     match_rims, rim_weight, reverse_share, reverse_samples, coverage_factor,
     min_coverage_distance, min_component_coverage, force, max_alignment_score,

@@ -260,6 +260,16 @@ DeformationGraphSolver::DeformationGraphSolver(DeformationGraph graph, const Ver
   }
 }
 
+void DeformationGraphSolver::extend_last_step(double factor) {
+  if (A_before_.size() != A_.size()) return;  // no step yet
+  for (size_t j = 0; j < A_.size(); ++j) {
+    const Eigen::Matrix3d dA = A_[j] - A_before_[j];
+    const Eigen::Vector3d dt = t_[j] - t_before_[j];
+    A_[j] += factor * dA;
+    t_[j] += factor * dt;
+  }
+}
+
 int DeformationGraphSolver::slot_of(int j, int k) const {
   const auto it = std::lower_bound(slot_keys_.begin(), slot_keys_.end(), std::make_pair(j, k));
   if (it == slot_keys_.end() || *it != std::make_pair(j, k)) {
@@ -290,6 +300,8 @@ void DeformationGraphSolver::step(const Vertices& targets, const std::vector<dou
                                   const Vertices& landmark_positions, double landmark_weight) {
   const Index N = graph_.nodes.rows();
   const Index n = V_.rows();
+  A_before_ = A_;
+  t_before_ = t_;
   // 4x4 blocks per node pair (j <= k) in the fixed slots, and the right-hand sides (4N by 3).
   std::vector<Eigen::Matrix4d> blocks(slot_keys_.size(), Eigen::Matrix4d::Zero());
   Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(4 * N, 3);

@@ -12,6 +12,7 @@
 #include "blendcore/correspondence/deformation_graph.hpp"
 #include "blendcore/correspondence/similarity_alignment.hpp"
 #include "correspondence/canonical_pose.hpp"
+#include "correspondence/step_extrapolation.hpp"
 #include "blendcore/correspondence/surface_matching.hpp"
 #include "blendcore/correspondence/vertex_fit.hpp"
 #include "blendcore/io/validation.hpp"
@@ -95,6 +96,10 @@ void accept_rim_matches(std::vector<SurfaceMatch>& matches, const std::vector<st
     if (reference_rim[i] && matches[i].boundary && matches[i].normal_compatible) matches[i].valid = true;
   }
 }
+
+/// How aligned two successive graph steps must be (cosine) for the iteration to be extrapolated
+/// along them: 0.9 (about 25°) is a level creeping one way, not turning or oscillating.
+constexpr double kExtrapolationCosine = 0.9;
 
 /// The floor of the Welsch scale of rim-to-rim matches in the graph stage (relative to h).
 constexpr double kRimMinSigma = 0.5;
@@ -241,6 +246,9 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   if (options.graph_iterations < 0 || options.vertex_iterations < 0) {
     throw std::invalid_argument("graph_iterations and vertex_iterations must be >= 0");
   }
+  if (!(options.graph_extrapolation >= 0.0) || !std::isfinite(options.graph_extrapolation)) {
+    throw std::invalid_argument("graph_extrapolation must be finite and >= 0");
+  }
   if (!(options.point_to_point >= 0.0 && options.point_to_point <= 1.0)) {
     throw std::invalid_argument("point_to_point must be in [0, 1]");
   }
@@ -326,8 +334,10 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   Vertices X = reference_V;
   {
     DeformationGraphSolver graph(build_deformation_graph(reference_V, reference_F, options.node_count), reference_V);
+    detail::StepExtrapolation accelerate(kExtrapolationCosine, options.graph_extrapolation);
     for (size_t level = 0; level < options.graph_smoothness.size(); ++level) {
       const double smooth = options.graph_smoothness[level];
+      accelerate.reset();
       // Welsch scale: generous at first, tighter as the fit settles.
       const double sigma_factor = level == 0 ? 3.0 : 2.0;
       for (int it = 0; it < options.graph_iterations; ++it, ++r.iterations) {
@@ -348,7 +358,14 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
                             options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w, 2);
         graph.step(targets, w, smooth, options.rigidity_ratio * smooth, lm_ref, lm_pos, options.landmark_weight);
         Vertices next = graph.deformed();
-        const double moved = (next - X).rowwise().norm().maxCoeff();
+        const Vertices step = next - X;
+        const double moved = step.rowwise().norm().maxCoeff();
+        // a level creeping along the surface: go on along its steps (step_extrapolation.hpp)
+        const double further = accelerate.factor(step);
+        if (further > 0.0) {
+          graph.extend_last_step(further);
+          next = graph.deformed();
+        }
         X = std::move(next);
         // the level has settled: on to a softer one
         if (it >= 1 && moved < options.settled_motion * h) {

@@ -63,6 +63,11 @@ class DeformationGraphSolver {
             double rigid_weight, const std::vector<int>& landmark_vertices,
             const Vertices& landmark_positions, double landmark_weight);
 
+  /// Moves the state a further factor times its last step: (A, t) ← (A, t) + factor · ((A, t)
+  /// − (A, t) before the last step()). The deformed positions are linear in (A, t), so they
+  /// move by factor times their last step too (step_extrapolation: accelerated ICP).
+  void extend_last_step(double factor);
+
   const DeformationGraph& graph() const { return graph_; }
   /// A_j (3 by 3) of every node.
   const std::vector<Eigen::Matrix3d>& affine() const { return A_; }
@@ -79,6 +84,8 @@ class DeformationGraphSolver {
   Vertices V_;
   std::vector<Eigen::Matrix3d> A_;
   std::vector<Eigen::Vector3d> t_;
+  std::vector<Eigen::Matrix3d> A_before_;  // the state before the last step()
+  std::vector<Eigen::Vector3d> t_before_;
   std::vector<std::pair<int, int>> slot_keys_;            // sorted (j, k), j ≤ k
   std::vector<std::array<int, 16>> vertex_slots_;         // n: slot of pair (s, q) at 4 s + q
   std::vector<std::array<int, 3>> edge_slots_;            // per directed edge: (j, j), (k, k), (min, max)

@@ -49,6 +49,10 @@ struct FitOptions {
   int graph_iterations = 8;
   /// A graph level ends early once no vertex moved more than settled_motion · h in a step.
   double settled_motion = 0.02;
+  /// The graph stage's steps are extrapolated while they keep pointing the same way (an
+  /// accelerated ICP: a smooth region sliding into place moves a shrinking fraction of the way
+  /// each step): by up to this many times the step (0: never). See step_extrapolation.hpp.
+  double graph_extrapolation = 10.0;
   /// Floor of the graph stage's Welsch scale σ (relative to h; σ = max(2 · median distance,
   /// graph_min_sigma · h)). Once most of the face has settled the median is small, and a
   /// region that differs more than the rest (the nose of a face further from the reference)
