@@ -53,6 +53,10 @@ add_executable(test_huge_pages utilities/test_huge_pages.cpp)
 target_include_directories(test_huge_pages PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_link_libraries(test_huge_pages PRIVATE blendcore_test_meshes GTest::gtest_main)
 gtest_discover_tests(test_huge_pages DISCOVERY_TIMEOUT 60)
+add_executable(test_step_extrapolation correspondence/test_step_extrapolation.cpp)
+target_include_directories(test_step_extrapolation PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
+target_link_libraries(test_step_extrapolation PRIVATE blendcore_test_meshes GTest::gtest_main)
+gtest_discover_tests(test_step_extrapolation DISCOVERY_TIMEOUT 60)
 # Whether the library was configured with METIS: the test checks metis_available() agrees.
 target_compile_definitions(test_fill_ordering PRIVATE
   BLENDCORE_TEST_WITH_METIS=$<BOOL:${BLENDCORE_WITH_METIS}>)

@@ -211,8 +211,12 @@ def test_fit_recovers_the_ict_correspondence(name, sources, fits, reference):
 # on identity modes 0-19; its RMS distance from the reference neutral is 6.3 mm against 3.5 mm
 # for identity_A). Before the graph stage's robust scale had a floor, its nose tip was weighed
 # out as an outlier once the rest had settled: 2.54 / 6.4 mm overall, 2.60 / 4.8 mm (mean / p95)
-# on the central face; now 2.15 / 6.6 and 1.74 / 3.8. (The p95 overall is the neck, a smooth
-# cylinder where the fit slides along the surface; see docs/evaluation.md.)
+# on the central face; then 2.21 / 7.1 and 1.69 / 3.65. The graph stage's steps stopped short
+# of where they were going: the jaw line and cheeks, smooth surfaces that slide into place a
+# shrinking fraction of the way each step, stayed where the alignment left them. With the steps
+# extrapolated (graph_extrapolation): 1.98 / 7.0 and 1.30 / 2.84, and the cropped face below
+# 2.36 / 4.63 -> 1.63 / 3.50 mm. (The p95 overall is the neck, a smooth cylinder where the fit
+# slides along the surface; see docs/evaluation.md.)
 
 
 def _identity_b(ict) -> np.ndarray:
@@ -246,11 +250,11 @@ def test_fit_holds_on_a_face_further_from_the_reference(identity_b_2x, reference
     corr = bc.fit_correspondence(s.V, s.F, RV, RF)
     assert corr.report["accepted"]
     e = cs.correspondence_error(corr, s, RV, RF)
-    assert e["mean_mm"] <= 2.35 and e["covered_fraction"] >= 0.99, e
+    assert e["mean_mm"] <= 2.2 and e["covered_fraction"] >= 0.99, e
     # the central face (eyes, nose, mouth, cheeks): where the transfer matters
     central = _central(s.truth_on(RV, RF), RV) & corr.covered
     error = e["error_mm"][central]
-    assert error.mean() <= 2.1 and np.percentile(error, 95) <= 4.3, (error.mean(), np.percentile(error, 95))
+    assert error.mean() <= 1.5 and np.percentile(error, 95) <= 3.3, (error.mean(), np.percentile(error, 95))
     # the nose tip region, the part the old fit left 3-6 mm off: the fitted reference's
     # vertices within 1.5 cm of the reference's nose tip against the identity's own vertices
     # (same topology as the reference: vertex i of the fit should land on identity vertex i)
@@ -263,7 +267,8 @@ def test_fit_holds_on_a_face_further_from_the_reference(identity_b_2x, reference
 def test_a_cropped_central_face_is_accepted_and_fitted(ict, reference):
     """identity_B cropped to the central 55 % (no ears, neck or scalp), rotated, in mm, shuffled:
     accepted without force (it was refused for a deformation measured over the whole
-    reference), within the stated error."""
+    reference), within the stated error (2.36 / 4.63 mm before the graph stage's steps were
+    extrapolated, 1.63 / 3.50 after)."""
     RV, RF = reference
     base = cs.identity_source(_identity_b(ict), RF, 1.0, name="identity_B 1x")
     inside = _central(base.truth_on(RV, RF), RV, of_points=True)
@@ -274,7 +279,7 @@ def test_a_cropped_central_face_is_accepted_and_fitted(ict, reference):
     corr = bc.fit_correspondence(moved.V, moved.F, RV, RF)
     assert corr.report["accepted"] and corr.report["deformation"] < 0.1
     e = cs.correspondence_error(corr, moved, RV, RF)
-    assert e["mean_mm"] <= 2.6 and e["p95_mm"] <= 5.5 and e["covered_fraction"] >= 0.97, e
+    assert e["mean_mm"] <= 2.0 and e["p95_mm"] <= 4.2 and e["covered_fraction"] >= 0.97, e
 
 
 def test_fit_finds_the_similarity_and_is_equivariant(sources, fits, reference):
@@ -442,6 +447,9 @@ def test_bad_meshes_and_options_are_named(reference):
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="graph_min_sigma"):
             bc.fit_correspondence(V, F, RV, RF, graph_min_sigma=bad)
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="graph_extrapolation"):
+            bc.fit_correspondence(V, F, RV, RF, graph_extrapolation=bad)
     with pytest.raises(TypeError):
         bc.fit_correspondence(V, F, RV, RF, no_such_option=1)
 

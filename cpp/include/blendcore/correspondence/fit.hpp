@@ -6,7 +6,9 @@
 //      every proper sign/permutation choice, each refined by a scaled trimmed ICP (or from
 //      landmark pairs when given);
 //   2. deformation_graph.hpp: a coarse non-rigid fit, an embedded deformation graph of a few
-//      hundred nodes (Sumner et al. 2007), stiffness annealed from high to low;
+//      hundred nodes (Sumner et al. 2007), stiffness annealed from high to low, each level's
+//      steps extrapolated while they keep pointing the same way (an accelerated ICP, Besl &
+//      McKay 1992; step_extrapolation.hpp in cpp/src);
 //   3. vertex_fit.hpp: a per-vertex fit with a displacement membrane, stiffness annealed
 //      (Amberg et al. 2007);
 //   both with robust matching (surface_matching.hpp: closest points onto the source, Welsch
