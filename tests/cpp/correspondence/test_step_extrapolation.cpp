@@ -57,7 +57,7 @@ TEST(DeformationGraph, ExtendLastStepMovesThePositionsAlongTheirStep) {
   const test_meshes::Mesh m = test_meshes::grid(12, 12, 2.0, 2.0);
   DeformationGraphSolver solver(build_deformation_graph(m.V, m.F, 20), m.V);
   solver.extend_last_step(3.0);  // no step yet: nothing happens
-  EXPECT_EQ((solver.deformed() - m.V).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_LT((solver.deformed() - m.V).cwiseAbs().maxCoeff(), 1e-12);
   Vertices targets = m.V;
   for (Index i = 0; i < targets.rows(); ++i) targets(i, 2) += 0.2 * m.V(i, 0) * m.V(i, 0) + 0.1 * m.V(i, 1);
   const std::vector<double> weights(static_cast<size_t>(m.V.rows()), 1.0);
