@@ -6,7 +6,9 @@
 //      every proper sign/permutation choice, each refined by a scaled trimmed ICP (or from
 //      landmark pairs when given);
 //   2. deformation_graph.hpp: a coarse non-rigid fit, an embedded deformation graph of a few
-//      hundred nodes (Sumner et al. 2007), stiffness annealed from high to low;
+//      hundred nodes (Sumner et al. 2007), stiffness annealed from high to low, each level's
+//      steps extrapolated while they keep pointing the same way (an accelerated ICP, Besl &
+//      McKay 1992; step_extrapolation.hpp in cpp/src);
 //   3. vertex_fit.hpp: a per-vertex fit with a displacement membrane, stiffness annealed
 //      (Amberg et al. 2007);
 //   both with robust matching (surface_matching.hpp: closest points onto the source, Welsch
@@ -49,6 +51,10 @@ struct FitOptions {
   int graph_iterations = 8;
   /// A graph level ends early once no vertex moved more than settled_motion · h in a step.
   double settled_motion = 0.02;
+  /// The graph stage's steps are extrapolated while they keep pointing the same way (an
+  /// accelerated ICP: a smooth region sliding into place moves a shrinking fraction of the way
+  /// each step): by up to this many times the step (0: never). See step_extrapolation.hpp.
+  double graph_extrapolation = 10.0;
   /// Floor of the graph stage's Welsch scale σ (relative to h; σ = max(2 · median distance,
   /// graph_min_sigma · h)). Once most of the face has settled the median is small, and a
   /// region that differs more than the rest (the nose of a face further from the reference)
