@@ -16,7 +16,7 @@ namespace {
 /// A pivot below 1e-14 of its diagonal entry is a singular block that rounding made positive:
 /// NumericalError.
 void solve_on_free_set(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::VectorXd>& c,
-                       const std::vector<BoxBound>& bounds, BoxQpWorkspace& ws) {
+                       const std::vector<BoxBound>& bounds, BoxQpWorkspace& ws, bool reuse_leading = false) {
   const Index k = c.size();
   ws.free.clear();
   for (Index i = 0; i < k; ++i) {
@@ -24,17 +24,28 @@ void solve_on_free_set(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::
   }
   const Index f = static_cast<Index>(ws.free.size());
   if (f == 0) return;
-  ws.free_block.resize(f, f);
   ws.rhs.resize(f);
-  for (Index b = 0; b < f; ++b) {
-    const Index j = ws.free[b];
-    for (Index a = b; a < f; ++a) ws.free_block(a, b) = Q(ws.free[a], j);
-  }
   for (Index a = 0; a < f; ++a) ws.rhs(a) = c(ws.free[a]);
   for (Index j = 0; j < k; ++j) {
     if (bounds[j] != BoxBound::Upper) continue;
     for (Index a = 0; a < f; ++a) ws.rhs(a) -= Q(ws.free[a], j);
   }
+  const bool leading = reuse_leading && ws.factored_free.size() > ws.free.size() &&
+                       std::equal(ws.free.begin(), ws.free.end(), ws.factored_free.begin()) &&
+                       std::all_of(ws.factored_free.begin() + static_cast<std::ptrdiff_t>(f),
+                                   ws.factored_free.end(), [k](Index i) { return i >= k; });
+  if (leading) {  // the factor's leading f by f block is the Cholesky factor of this free block
+    const auto L = ws.factor.matrixLLT().topLeftCorner(f, f);
+    ws.solution = L.triangularView<Eigen::Lower>().solve(ws.rhs);
+    L.transpose().triangularView<Eigen::Upper>().solveInPlace(ws.solution);
+    return;
+  }
+  ws.free_block.resize(f, f);
+  for (Index b = 0; b < f; ++b) {
+    const Index j = ws.free[b];
+    for (Index a = b; a < f; ++a) ws.free_block(a, b) = Q(ws.free[a], j);
+  }
+  ws.factored_free = ws.free;
   ws.factor.compute(ws.free_block);  // reads the lower triangle only
   bool singular = ws.factor.info() != Eigen::Success;
   for (Index a = 0; a < f && !singular; ++a) {
@@ -51,9 +62,10 @@ void solve_on_free_set(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::
 
 /// Q_FF z_F = c_F − Q_FU 1 on the free set of `bounds`, z held at 0 / 1 elsewhere: `z` (k).
 void solve_free_block(const Eigen::Ref<const Eigen::MatrixXd>& Q, const Eigen::Ref<const Eigen::VectorXd>& c,
-                      const std::vector<BoxBound>& bounds, BoxQpWorkspace& ws, Eigen::VectorXd& z) {
+                      const std::vector<BoxBound>& bounds, BoxQpWorkspace& ws, Eigen::VectorXd& z,
+                      bool reuse_leading = false) {
   const Index k = c.size();
-  solve_on_free_set(Q, c, bounds, ws);
+  solve_on_free_set(Q, c, bounds, ws, reuse_leading);
   for (Index i = 0; i < k; ++i) z(i) = bounds[i] == BoxBound::Upper ? 1.0 : 0.0;
   for (size_t a = 0; a < ws.free.size(); ++a) z(ws.free[a]) = ws.solution(static_cast<Index>(a));
 }
@@ -66,6 +78,8 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
   const Index k = c.size();
   if (bounded < 0 || bounded > k) bounded = k;
   for (Index i = bounded; i < k; ++i) bounds[i] = BoxBound::Free;
+  bool reuse_leading = ws.leading_block_of_last;  // the first free-block solve only
+  ws.leading_block_of_last = false;
   const double gradient_tolerance =
       1e-12 * (1.0 + c.cwiseAbs().maxCoeff() + Q.diagonal().cwiseAbs().maxCoeff());
   // Fast path: block principal pivoting (Júdice & Pires 1994; Kim & Park 2011 for NNLS). From the
@@ -83,7 +97,8 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
     int tries = 3;
     std::vector<Index> wrong;
     for (int step = 1; step <= 50; ++step) {
-      solve_free_block(Q, c, partition, ws, z);
+      solve_free_block(Q, c, partition, ws, z, reuse_leading);
+      reuse_leading = false;
       wrong.clear();
       for (Index i = 0; i < bounded; ++i) {
         if (partition[i] == BoxBound::Free) {

@@ -296,6 +296,9 @@ void MarkerRetargeter::Impl::solve_range(const Eigen::Ref<const RowMatrixXd>& fr
         c.noalias() = A.transpose() * d;
         if (has_previous) c += temporal_j.cwiseProduct(previous);
         c -= 0.5 * sparsity_j;
+        // *system is the weights' block of the joint system just solved: its factor's leading
+        // block serves the first free-block solve when the free weights are the same
+        workspace.leading_block_of_last = refinements > 0;
         solve_unit_box_qp(*system, c, w, bounds, workspace);
         if (pass == 1 || !reject_outliers) break;
         // Markers the fit cannot explain (mislabelled, or knocked off the face): a residual above

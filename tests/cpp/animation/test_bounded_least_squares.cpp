@@ -121,6 +121,43 @@ TEST(BoundedLeastSquares, AnyWarmStartEndsAtTheSameBits) {
   }
 }
 
+TEST(BoundedLeastSquares, TheLeadingBlockOfTheLastFactorServesTheWeightsAlone) {
+  // A joint problem (k bounded unknowns, 3 unbounded after them), then the bounded ones alone
+  // with the joint matrix's leading block and another right-hand side: told so, the solve takes
+  // the joint factor's leading block, and agrees with a fresh workspace to rounding.
+  std::mt19937 rng(19);
+  std::normal_distribution<double> normal;
+  const int k = 8, extra = 3;
+  int reused_agree = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    Eigen::MatrixXd A(40, k + extra);
+    for (int i = 0; i < A.size(); ++i) A.data()[i] = normal(rng);
+    const Eigen::MatrixXd J = A.transpose() * A;
+    Eigen::VectorXd b(40);
+    for (int i = 0; i < 40; ++i) b(i) = 1.5 * normal(rng);
+    Eigen::VectorXd z = Eigen::VectorXd::Zero(k + extra);
+    std::vector<BoxBound> joint(k + extra, BoxBound::Lower);
+    BoxQpWorkspace workspace;
+    solve_unit_box_qp(J, A.transpose() * b, z, joint, workspace, k);
+    // the weights alone, a slightly moved right-hand side (as after the head's step)
+    const Eigen::MatrixXd Q = J.topLeftCorner(k, k);
+    Eigen::VectorXd c = A.leftCols(k).transpose() * b;
+    for (int i = 0; i < k; ++i) c(i) += 0.01 * normal(rng);
+    Eigen::VectorXd w = z.head(k), fresh_w = z.head(k);
+    std::vector<BoxBound> bounds(joint.begin(), joint.begin() + k), fresh_bounds = bounds;
+    workspace.leading_block_of_last = true;
+    solve_unit_box_qp(Q, c, w, bounds, workspace);
+    EXPECT_FALSE(workspace.leading_block_of_last);  // cleared by the solve
+    BoxQpWorkspace fresh;
+    solve_unit_box_qp(Q, c, fresh_w, fresh_bounds, fresh);
+    EXPECT_EQ(bounds, fresh_bounds) << "trial " << trial;
+    EXPECT_LT((w - fresh_w).cwiseAbs().maxCoeff(), 1e-12) << "trial " << trial;
+    EXPECT_LT((w - brute_force(Q, c)).cwiseAbs().maxCoeff(), 1e-10) << "trial " << trial;
+    reused_agree += bounds == std::vector<BoxBound>(joint.begin(), joint.begin() + k);
+  }
+  EXPECT_GT(reused_agree, 10);  // most trials took the reused factor's path (same free set)
+}
+
 TEST(BoundedLeastSquares, DependentColumnsAreANumericalError) {
   Eigen::MatrixXd A(5, 2);
   A.col(0) << 1, 2, 3, 4, 5;

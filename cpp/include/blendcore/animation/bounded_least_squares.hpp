@@ -18,7 +18,7 @@
 // feasible point: a step that leaves the box stops at the first bound, the held unknowns whose
 // gradients point inward are freed, until none does. Either way the answer is the last
 // free-block solve, so it does not depend on the start (the warm start from the previous
-// frame's partition only makes it come sooner). k ≈ 50: the free block is refactorized each
+// frame's partition only makes it come sooner; with `leading_block_of_last`, to rounding). k ≈ 50: the free block is refactorized each
 // step (k³/3 flops, microseconds), no updates.
 #pragma once
 
@@ -40,6 +40,15 @@ struct BoxQpWorkspace {
   Eigen::LLT<Eigen::MatrixXd> factor;
   Eigen::VectorXd rhs, solution, gradient;
   std::vector<Index> free;
+  /// The free set `factor` was computed for (the unknowns of its rows, in order).
+  std::vector<Index> factored_free;
+  /// Set by the caller when the next solve's Q is the leading principal block of the matrix the
+  /// last solve factorized, the later unknowns dropped (MarkerRetargeter: the weights alone after
+  /// the joint head-and-weights solve). A first free set equal to the factored one without its
+  /// unknowns beyond Q's size then takes the factor's leading block (a Cholesky factor's leading
+  /// block is the factor of the leading block) instead of a new factorization. Cleared by the
+  /// next solve.
+  bool leading_block_of_last = false;
 };
 
 /// Solves the box QP above. On entry `w` (k) is a feasible start (0 ≤ w ≤ 1) and `bounds` (k)
