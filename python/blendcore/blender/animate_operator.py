@@ -105,7 +105,7 @@ class BLENDCORE_OT_animate_shape_keys(bpy.types.Operator):
         if not path.is_file():
             raise Refusal(f"{path}: no such file")
         animation, unmatched, undriven = read_take(path, names, self.clip)
-        keyframe_shape_keys(obj, animation, animation.names, self.first_frame, action_name=f"{obj.name} {path.stem}")
+        keyframe_shape_keys(obj, animation, self.first_frame, action_name=f"{obj.name} {path.stem}")
         last = self.first_frame + animation.frame_count - 1
         if self.set_scene_timing:
             set_scene_timing(context.scene, animation.fps, self.first_frame, last)

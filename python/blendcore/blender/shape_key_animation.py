@@ -11,8 +11,6 @@ action's slot when the action is assigned after its F-curves exist, which is the
 
 from __future__ import annotations
 
-from typing import Sequence
-
 import bpy
 import numpy as np
 
@@ -26,14 +24,14 @@ def set_scene_timing(scene, fps: float, first_frame: int, last_frame: int) -> No
     scene.frame_end = int(last_frame)
 
 
-def keyframe_shape_keys(obj, animation, names: Sequence[str], first_frame: int = 1, action_name: str = "") -> "bpy.types.Action":
-    """Write the weights of ``animation`` for the shape keys ``names`` (shape keys of ``obj``, each
-    an animated name of ``animation``) as a new action on ``obj``'s shape keys; returns it."""
+def keyframe_shape_keys(obj, animation, first_frame: int = 1, action_name: str = "") -> "bpy.types.Action":
+    """Write every curve of ``animation`` (each named after a shape key of ``obj``) as a new
+    action on ``obj``'s shape keys; returns it."""
     key = obj.data.shape_keys
     action = bpy.data.actions.new(action_name or f"{obj.name} blendcore take")
     frames = first_frame + np.arange(animation.frame_count, dtype=np.float64)
     interpolation = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
-    for name in names:
+    for name in animation.names:
         curve = action.fcurves.new(data_path=f'key_blocks["{bpy.utils.escape_identifier(name)}"].value')
         points = curve.keyframe_points
         points.add(animation.frame_count)
