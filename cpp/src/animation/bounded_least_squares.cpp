@@ -6,6 +6,7 @@
 #include <string>
 
 #include "blendcore/errors.hpp"
+#include "animation/principal_pivoting_exchange.hpp"
 #include "blendcore/io/validation.hpp"
 
 namespace blendcore {
@@ -93,8 +94,7 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
     std::vector<BoxBound> partition = bounds;
     Eigen::VectorXd& z = ws.gradient;
     z.resize(k);
-    Index best = k + 1;
-    int tries = 3;
+    PrincipalPivotingExchange exchange(k);
     std::vector<Index> wrong;
     for (int step = 1; step <= 50; ++step) {
       solve_free_block(Q, c, partition, ws, z, reuse_leading);
@@ -117,16 +117,7 @@ int solve_unit_box_qp(const Eigen::Ref<const Eigen::MatrixXd>& Q,
         if (partition[i] != BoxBound::Free) partition[i] = BoxBound::Free;
         else partition[i] = z(i) < 0.0 ? BoxBound::Lower : BoxBound::Upper;
       };
-      if (static_cast<Index>(wrong.size()) < best) {
-        best = static_cast<Index>(wrong.size());
-        tries = 3;
-        for (Index i : wrong) flip(i);
-      } else if (tries > 0) {
-        --tries;
-        for (Index i : wrong) flip(i);
-      } else {
-        flip(wrong.back());
-      }
+      exchange.exchange(wrong, flip);
     }
     // did not settle (it may only in degenerate cases): the primal active set below, which ends
   }

@@ -5,12 +5,12 @@
 #include <cmath>
 #include <string>
 
+#include "animation/principal_pivoting_exchange.hpp"
 #include "blendcore/errors.hpp"
 
 namespace blendcore {
 namespace {
 
-constexpr int kFullExchangeTries = 3;
 constexpr double kGradientTolerance = 1e-10;
 /// A pivot of L_t below this share of its diagonal entry of S_t (squared) is a singular block
 /// that rounding made positive (as in bounded_least_squares.cpp).
@@ -150,8 +150,7 @@ SmoothingReport solve_smoothing_qp(const std::vector<const Eigen::MatrixXd*>& G,
   ws.solved.clear();  // the factors left from another problem are not this one's
   std::vector<BoxBound>& partition = ws.partition;
   partition = bounds;
-  Index best = k * N + 1;
-  int tries = kFullExchangeTries;
+  PrincipalPivotingExchange exchange(k * N);
   std::vector<Index> wrong;
   const long max_steps = 50 + 20 * static_cast<long>(k) * static_cast<long>(N);
   for (long step = 1; step <= max_steps; ++step) {
@@ -192,16 +191,7 @@ SmoothingReport solve_smoothing_qp(const std::vector<const Eigen::MatrixXd*>& G,
       if (b != BoxBound::Free) b = BoxBound::Free;
       else b = z(u % k, u / k) < 0.0 ? BoxBound::Lower : BoxBound::Upper;
     };
-    if (static_cast<Index>(wrong.size()) < best) {
-      best = static_cast<Index>(wrong.size());
-      tries = kFullExchangeTries;
-      for (Index u : wrong) flip(u);
-    } else if (tries > 0) {
-      --tries;
-      for (Index u : wrong) flip(u);
-    } else {
-      flip(wrong.back());
-    }
+    exchange.exchange(wrong, flip);
   }
   throw NumericalError("symmetric smoothing: the block-principal-pivoting steps did not end after " +
                        std::to_string(max_steps) + " steps");
