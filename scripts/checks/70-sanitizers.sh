@@ -18,7 +18,10 @@ jobs=$(nproc)
 # BLENDCORE_SANITIZERS=address or =thread runs one half (default: both).
 which=${BLENDCORE_SANITIZERS:-address,thread}
 root=${BLENDCORE_SANITIZER_BUILD_ROOT:-build}
-common="-O1 -g -fno-omit-frame-pointer"
+# -g1: line tables and function names, all that the sanitizers' stack traces print; full -g
+# (variables, types) made the ASan build 2.6x slower to compile (marker_retargeter.cpp alone
+# 163 s against 63 s) and nothing here reads it.
+common="-O1 -g1 -fno-omit-frame-pointer"
 
 if [[ $which == *address* ]]; then
   echo "sanitizers: ASan + UBSan build of the library and the C++ tests ($root/asan)"
