@@ -82,24 +82,27 @@ def short_reason(exc: BaseException, limit: int = 240) -> str:
 
 def fit_in_subprocess(V: np.ndarray, F: np.ndarray, rig, timeout: float = 600.0) -> Dict[str, float]:
     """Time bc.fit_correspondence in a fresh process and report its peak memory: {"seconds",
-    "peak_mb" (the process's peak resident set over its resident set just before the fit),
+    "peak_mb" (the process's peak resident set, VmHWM, over its resident set just before the fit;
+    not getrusage's ru_maxrss, which Linux carries over exec from the forking parent, so it read
+    the evaluation process's own 1.4 GB),
     "refused" (the reason when the fit refused the source; it is then timed with force=True)}."""
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "meshes.npz"
         np.savez(path, V=V, F=F, RV=rig.neutral, RF=rig.F)
         code = (
-            "import json, resource, sys, time, numpy as np, blendcore as bc\n"
+            "import json, sys, time, numpy as np, blendcore as bc\n"
             "z = np.load(sys.argv[1]); V, F, RV, RF = z['V'], z['F'], z['RV'], z['RF']\n"
-            "def rss():\n"
-            "    return int(open('/proc/self/statm').read().split()[1]) * resource.getpagesize() / 2**20\n"
-            "before = rss(); t = time.perf_counter()\n"
+            "def status_mb(key):\n"
+            "    for line in open('/proc/self/status'):\n"
+            "        if line.startswith(key): return int(line.split()[1]) / 1024\n"
+            "before = status_mb('VmRSS:'); t = time.perf_counter()\n"
             "try:\n"
             "    bc.fit_correspondence(V, F, RV, RF); refused = ''\n"
             "except ValueError as e:\n"
             "    refused = str(e).split(':')[1][:80]; t = time.perf_counter()\n"
             "    bc.fit_correspondence(V, F, RV, RF, force=True)\n"
             "s = time.perf_counter() - t\n"
-            "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024\n"
+            "peak = status_mb('VmHWM:')\n"
             "print(json.dumps({'seconds': s, 'peak_mb': peak - before, 'refused': refused}))\n")
         out = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True,
                              timeout=timeout, check=False, env=dict(os.environ))
