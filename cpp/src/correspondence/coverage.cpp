@@ -7,10 +7,10 @@ namespace blendcore {
 
 SourceProjection project_onto_fitted(const VerticesRef& fitted, const FacesRef& reference_F,
                                      const VerticesRef& source_points, const VerticesRef& source_normals,
-                                     const CoverageOptions& options) {
+                                     const CoverageOptions& options, const std::vector<Index>& hints) {
   const MatchSurface surface(fitted, reference_F);
   const auto matches =
-      surface.match_all(source_points, source_normals, options.min_normal_cosine, options.threads);
+      surface.match_all(source_points, source_normals, options.min_normal_cosine, options.threads, hints);
   const Index n = source_points.rows();
   SourceProjection out;
   out.triangles.resize(static_cast<size_t>(n));

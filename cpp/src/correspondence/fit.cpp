@@ -67,15 +67,28 @@ void make_targets(const Vertices& X, const std::vector<SurfaceMatch>& matches, d
   }
 }
 
-/// match_all for the rows `rows` of X only; the other rows get an invalid match.
+/// The triangles of earlier matches, as hints for the next matches of the same points (they
+/// only speed the search up: MatchSurface::match).
+std::vector<Index> faces_of(const std::vector<SurfaceMatch>& matches) {
+  std::vector<Index> faces(matches.size());
+  for (size_t i = 0; i < matches.size(); ++i) faces[i] = matches[i].face;
+  return faces;
+}
+
+/// match_all for the rows `rows` of X only; the other rows get an invalid match. previous:
+/// the last matches of X's rows (their triangles are the hints), or empty.
 std::vector<SurfaceMatch> match_rows(const MatchSurface& surface, const Vertices& X, const Vertices& N,
-                                     const std::vector<Index>& rows, double cosine, int threads) {
+                                     const std::vector<Index>& rows, double cosine, int threads,
+                                     const std::vector<SurfaceMatch>& previous) {
   Vertices P(static_cast<Index>(rows.size()), 3), Q(static_cast<Index>(rows.size()), 3);
+  std::vector<Index> hints;
+  if (!previous.empty()) hints.resize(rows.size());
   for (size_t k = 0; k < rows.size(); ++k) {
     P.row(static_cast<Index>(k)) = X.row(rows[k]);
     Q.row(static_cast<Index>(k)) = N.row(rows[k]);
+    if (!previous.empty()) hints[k] = previous[static_cast<size_t>(rows[k])].face;
   }
-  const std::vector<SurfaceMatch> some = surface.match_all(P, Q, cosine, threads);
+  const std::vector<SurfaceMatch> some = surface.match_all(P, Q, cosine, threads, hints);
   std::vector<SurfaceMatch> out(static_cast<size_t>(X.rows()));
   for (auto& m : out) {
     m.point = Eigen::Vector3d::Zero();
@@ -117,25 +130,28 @@ void weight_rim_matches(const std::vector<SurfaceMatch>& matches, double rim_wei
 /// source's boundary (rim to rim). Each corner v_k is given the target x_k + (p − q) with
 /// weight ω b_k; the targets are merged into the per-vertex forward targets (a weighted mean,
 /// the same least-squares problem), so the systems' patterns do not change.
-void add_reverse_targets(const Vertices& X, const FacesRef& reference_F, MatchSurface& reference,
+void add_reverse_targets(const Vertices& X, const Vertices& XN, const FacesRef& reference_F, MatchSurface& reference,
                          const Vertices& S,
                          const Vertices& source_normals, const std::vector<Index>& samples,
                          const std::vector<std::uint8_t>& source_rim, double cosine, double share,
                          double rim_weight,
                          double min_sigma, int threads, Vertices& targets, std::vector<double>& weights,
-                         Index stride = 1) {
+                         std::vector<Index>& hints, Index stride = 1) {
   if (samples.empty() || !(share > 0.0)) return;
-  reference.refit(X);
+  reference.refit(X, XN);  // XN: X's vertex normals
   std::vector<Index> used;
   for (size_t k = 0; k < samples.size(); ++k) {
     if (static_cast<Index>(k) % stride == 0 || source_rim[static_cast<size_t>(samples[k])]) used.push_back(samples[k]);
   }
   Vertices P(static_cast<Index>(used.size()), 3), N(static_cast<Index>(used.size()), 3);
+  std::vector<Index> used_hints(used.size());
   for (size_t k = 0; k < used.size(); ++k) {
     P.row(static_cast<Index>(k)) = S.row(used[k]);
     N.row(static_cast<Index>(k)) = source_normals.row(used[k]);
+    used_hints[k] = hints[static_cast<size_t>(used[k])];
   }
-  std::vector<SurfaceMatch> matches = reference.match_all(P, N, cosine, threads);
+  std::vector<SurfaceMatch> matches = reference.match_all(P, N, cosine, threads, used_hints);
+  for (size_t k = 0; k < used.size(); ++k) hints[static_cast<size_t>(used[k])] = matches[k].face;
   for (size_t k = 0; k < matches.size(); ++k) {
     auto& m = matches[k];
     m.valid = m.normal_compatible && (!m.boundary || source_rim[static_cast<size_t>(used[k])]);
@@ -303,16 +319,20 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
 
   // Everything below in the reference frame.
   const Vertices S = sim.to_reference(source_V);
-  const MatchSurface target(S, source_F);
+  const MatchSurface target(S, source_F, source.boundary_edges());
   std::vector<int> lm_ref = reference_landmarks;
   Vertices lm_pos(static_cast<Index>(source_landmarks.size()), 3);
   for (size_t k = 0; k < source_landmarks.size(); ++k) lm_pos.row(static_cast<Index>(k)) = S.row(source_landmarks[k]);
 
-  const std::vector<std::uint8_t> rim = boundary_vertex_flags(reference_F, reference_V.rows());
   // The reference as it deforms, for the source → reference matches (its tree refitted).
   MatchSurface moving(reference_V, reference_F);
-  const std::vector<std::uint8_t> source_rim = boundary_vertex_flags(source_F, source_V.rows());
+  const std::vector<std::uint8_t> rim = boundary_vertex_flags(reference_F, moving.boundary_edges(), reference_V.rows());
+  const std::vector<std::uint8_t> source_rim =
+      boundary_vertex_flags(source_F, source.boundary_edges(), source_V.rows());
   std::vector<Index> source_samples;
+  // The last reverse match of every sampled source vertex (its reference triangle): the hint
+  // of its next match.
+  std::vector<Index> reverse_hints(static_cast<size_t>(source_V.rows()), -1);
   {
     const Index n = source_V.rows();
     const Index k = std::min<Index>(n, std::max(options.reverse_samples, 0));
@@ -342,7 +362,8 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
       const double sigma_factor = level == 0 ? 3.0 : 2.0;
       for (int it = 0; it < options.graph_iterations; ++it, ++r.iterations) {
         const Vertices N = vertex_normals(X, reference_F);
-        matches = match_rows(target, X, N, graph_rows, level == 0 && it == 0 ? std::min(cosine, 0.0) : cosine, threads);
+        matches = match_rows(target, X, N, graph_rows, level == 0 && it == 0 ? std::min(cosine, 0.0) : cosine, threads,
+                             matches);
         if (options.match_rims) accept_rim_matches(matches, rim);
         std::vector<double> w = robust_weights(matches, sigma_factor, options.graph_min_sigma * h, 3.0);
         // Rim-to-rim matches keep the tight scale: a far rim match is the reference's rim
@@ -354,8 +375,9 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
         }
         weight_rim_matches(matches, options.rim_weight, w);
         make_targets(X, matches, options.point_to_point, targets);
-        add_reverse_targets(X, reference_F, moving, S, target.normals(), source_samples, source_rim, cosine,
-                            options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w, 2);
+        add_reverse_targets(X, N, reference_F, moving, S, target.normals(), source_samples, source_rim, cosine,
+                            options.reverse_share, options.rim_weight, 2.0 * h, threads, targets, w, reverse_hints,
+                            2);
         graph.step(targets, w, smooth, options.rigidity_ratio * smooth, lm_ref, lm_pos, options.landmark_weight);
         Vertices next = graph.deformed();
         const Vertices step = next - X;
@@ -381,20 +403,20 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
     for (double stiffness : options.vertex_stiffness) {
       for (int it = 0; it < options.vertex_iterations; ++it, ++r.iterations) {
         const Vertices N = vertex_normals(X, reference_F);
-        matches = target.match_all(X, N, cosine, threads);
+        matches = target.match_all(X, N, cosine, threads, faces_of(matches));
         if (options.match_rims) accept_rim_matches(matches, rim);
         std::vector<double> w = robust_weights(matches, 2.0, 0.1 * h, 3.0);
         weight_rim_matches(matches, options.rim_weight, w);
         make_targets(X, matches, options.point_to_point, targets);
-        add_reverse_targets(X, reference_F, moving, S, target.normals(), source_samples, source_rim, cosine,
-                            options.reverse_share, options.rim_weight, 1.0 * h, threads, targets, w);
+        add_reverse_targets(X, N, reference_F, moving, S, target.normals(), source_samples, source_rim, cosine,
+                            options.reverse_share, options.rim_weight, 1.0 * h, threads, targets, w, reverse_hints);
         X = fine.step(targets, w, stiffness, lm_ref, lm_pos, options.landmark_weight);
       }
     }
   }
   // Residuals of the final fit.
   const Vertices XN = vertex_normals(X, reference_F);
-  matches = target.match_all(X, XN, cosine, threads);
+  matches = target.match_all(X, XN, cosine, threads, faces_of(matches));
   std::vector<double> residual;
   for (const auto& m : matches) {
     if (m.valid) residual.push_back(m.distance);
@@ -443,7 +465,8 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   cover.boundary_distance = std::max(p95, 0.1 * h);
   cover.min_normal_cosine = cosine;
   cover.threads = threads;
-  SourceProjection projection = project_onto_fitted(X, reference_F, S, target.normals(), cover);
+  // the sampled source vertices' last reverse matches (onto X a step ago) as hints
+  SourceProjection projection = project_onto_fitted(X, reference_F, S, target.normals(), cover, reverse_hints);
   const Index n = source_V.rows();
   Index covered = 0;
   for (auto c : projection.covered) covered += c;

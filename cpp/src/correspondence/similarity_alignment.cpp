@@ -8,9 +8,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cmath>
+#include <limits>
 #include <numeric>
 #include <stdexcept>
+
+#include "utilities/parallel.hpp"
 
 namespace blendcore {
 namespace {
@@ -56,10 +58,10 @@ struct Evaluation {
 
 /// The ranking residual of a similarity on the samples.
 Evaluation evaluate(const Similarity& sim, const Sampled& ref, const MatchSurface& source,
-                    double radius, double min_cosine, int threads) {
+                    double radius, double min_cosine, int threads, const std::vector<Index>& hints) {
   const Vertices P = sim.to_source(ref.points);
   const Vertices N = ref.normals * sim.rotation.transpose();
-  const auto matches = source.match_all(P, N, min_cosine, threads);
+  const auto matches = source.match_all(P, N, min_cosine, threads, hints);
   Evaluation e;
   std::vector<double> valid;
   double total = 0.0;
@@ -82,9 +84,12 @@ Evaluation evaluate(const Similarity& sim, const Sampled& ref, const MatchSurfac
   return e;
 }
 
-/// `iterations` steps of scaled trimmed ICP from `sim`; returns the steps taken.
+/// `iterations` steps of scaled trimmed ICP from `sim`; returns the steps taken. hints: the
+/// samples' last matched triangles (empty at first), kept up to date: each step's matches
+/// start from the last step's (MatchSurface::match; they only speed the search up).
 int refine(Similarity& sim, const Sampled& ref, const MatchSurface& source, int iterations,
-           double trim, double min_cosine, int threads, double min_scale, double max_scale) {
+           double trim, double min_cosine, int threads, double min_scale, double max_scale,
+           std::vector<Index>& hints) {
   const Index n = ref.points.rows();
   int steps = 0;
   for (int it = 0; it < iterations; ++it, ++steps) {
@@ -92,7 +97,9 @@ int refine(Similarity& sim, const Sampled& ref, const MatchSurface& source, int 
     const Vertices N = ref.normals * sim.rotation.transpose();
     // Early steps accept any orientation that is not opposite; later ones the given cosine.
     const double cosine = it < iterations / 2 ? -1.0 : min_cosine;
-    const auto matches = source.match_all(P, N, cosine, threads);
+    const auto matches = source.match_all(P, N, cosine, threads, hints);
+    hints.resize(matches.size());
+    for (size_t i = 0; i < matches.size(); ++i) hints[i] = matches[i].face;
     std::vector<double> d;
     for (const auto& m : matches) {
       if (m.valid) d.push_back(m.distance);
@@ -284,25 +291,48 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
                                           spread_samples(reference_V.rows(), options.coarse_samples));
   const Sampled fine = sample_reference(reference_V, ref_normals,
                                         spread_samples(reference_V.rows(), options.fine_samples));
+  // The candidates are refined independently, one a thread (each writes its own slots; the
+  // queries inside on one thread: a coarse round's 150 samples are a single chunk anyway), and
+  // ranked afterwards in their own order: the result does not depend on the thread count.
+  const int threads = detail::resolve_thread_count(options.threads);
+  std::vector<int> coarse_steps(candidates.size(), 0);
+  std::vector<double> coarse_score(candidates.size(), 0.0);
+  detail::parallel_tasks(static_cast<Index>(candidates.size()), threads, [&](Index c, int) {
+    std::vector<Index> hints;
+    coarse_steps[static_cast<size_t>(c)] =
+        refine(candidates[static_cast<size_t>(c)], coarse, source, options.coarse_iterations, options.trim,
+               options.min_normal_cosine, 1, min_scale, max_scale, hints);
+    coarse_score[static_cast<size_t>(c)] =
+        evaluate(candidates[static_cast<size_t>(c)], coarse, source, radius, options.min_normal_cosine, 1, hints)
+            .score;
+  });
   std::vector<std::pair<double, int>> ranked;
   for (size_t c = 0; c < candidates.size(); ++c) {
-    result.iterations += refine(candidates[c], coarse, source, options.coarse_iterations, options.trim,
-                                options.min_normal_cosine, options.threads, min_scale, max_scale);
-    const Evaluation e = evaluate(candidates[c], coarse, source, radius, options.min_normal_cosine,
-                                  options.threads);
-    ranked.emplace_back(e.score, static_cast<int>(c));
+    result.iterations += coarse_steps[c];
+    ranked.emplace_back(coarse_score[c], static_cast<int>(c));
   }
   std::sort(ranked.begin(), ranked.end());  // ties: the lower index (deterministic)
   double best_score = std::numeric_limits<double>::infinity();
   const int fine_count = std::min<int>(options.fine_candidates, static_cast<int>(ranked.size()));
-  for (int k = 0; k < fine_count; ++k) {
+  // The fine round's few candidates likewise, each on its share of the threads.
+  const int inner = std::max(1, threads / std::max(fine_count, 1));
+  std::vector<Similarity> refined(static_cast<size_t>(std::max(fine_count, 0)));
+  std::vector<int> fine_steps(refined.size(), 0);
+  std::vector<Evaluation> fine_evaluation(refined.size());
+  detail::parallel_tasks(fine_count, threads, [&](Index k, int) {
     Similarity s = candidates[static_cast<size_t>(ranked[static_cast<size_t>(k)].second)];
-    result.iterations += refine(s, fine, source, options.fine_iterations, options.trim,
-                                options.min_normal_cosine, options.threads, min_scale, max_scale);
-    const Evaluation e = evaluate(s, fine, source, radius, options.min_normal_cosine, options.threads);
+    std::vector<Index> hints;
+    fine_steps[static_cast<size_t>(k)] = refine(s, fine, source, options.fine_iterations, options.trim,
+                                                options.min_normal_cosine, inner, min_scale, max_scale, hints);
+    fine_evaluation[static_cast<size_t>(k)] = evaluate(s, fine, source, radius, options.min_normal_cosine, inner, hints);
+    refined[static_cast<size_t>(k)] = s;
+  });
+  for (int k = 0; k < fine_count; ++k) {
+    result.iterations += fine_steps[static_cast<size_t>(k)];
+    const Evaluation& e = fine_evaluation[static_cast<size_t>(k)];
     if (e.score < best_score) {
       best_score = e.score;
-      result.similarity = s;
+      result.similarity = refined[static_cast<size_t>(k)];
       result.score = e.score;
       result.median_residual = e.median;
       result.matched_fraction = e.matched;

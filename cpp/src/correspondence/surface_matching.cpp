@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <tuple>
 #include <utility>
 
@@ -76,7 +77,13 @@ Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor> boundary_edge_fl
 }
 
 std::vector<std::uint8_t> boundary_vertex_flags(const FacesRef& F, Index vertex_count) {
-  const auto edges = boundary_edge_flags(F, vertex_count);
+  return boundary_vertex_flags(F, boundary_edge_flags(F, vertex_count), vertex_count);
+}
+
+std::vector<std::uint8_t> boundary_vertex_flags(
+    const FacesRef& F, const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor>& edges,
+    Index vertex_count) {
+  if (edges.rows() != F.rows()) throw std::invalid_argument("edge_flags must have one row per face");
   std::vector<std::uint8_t> out(static_cast<size_t>(vertex_count), 0);
   for (Index f = 0; f < F.rows(); ++f) {
     for (int k = 0; k < 3; ++k) {
@@ -125,10 +132,20 @@ void MatchSurface::refit(const VerticesRef& V) {
   normals_ = vertex_normals(V_, F_);
 }
 
+void MatchSurface::refit(const VerticesRef& V, const VerticesRef& N) {
+  if (N.rows() != V.rows() || N.cols() != 3) {
+    throw std::invalid_argument("N must have shape " + shape_string(V.rows(), 3) + ", got " +
+                                shape_string(N.rows(), N.cols()));
+  }
+  tree_.refit(V);
+  V_ = V;
+  normals_ = N;
+}
+
 SurfaceMatch MatchSurface::match(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p,
-                                 double min_cosine) const {
+                                 double min_cosine, Index hint) const {
   const bool use_normal = n_p.squaredNorm() > 0.5 && min_cosine > -1.0;
-  const SurfacePoint s = use_normal ? tree_.closest_point(p, n_p, min_cosine) : tree_.closest_point(p);
+  const SurfacePoint s = use_normal ? tree_.closest_point(p, n_p, min_cosine, hint) : tree_.closest_point(p, hint);
   SurfaceMatch m;
   m.point = s.point;
   m.face = s.face;
@@ -145,7 +162,12 @@ SurfaceMatch MatchSurface::match(const Eigen::Vector3d& p, const Eigen::Vector3d
 }
 
 std::vector<SurfaceMatch> MatchSurface::match_all(const VerticesRef& P, const VerticesRef& N,
-                                                  double min_cosine, int threads) const {
+                                                  double min_cosine, int threads,
+                                                  const std::vector<Index>& hints) const {
+  if (!hints.empty() && static_cast<Index>(hints.size()) != P.rows()) {
+    throw std::invalid_argument("hints must be empty or have one entry per row of P (" +
+                                std::to_string(P.rows()) + "), got " + std::to_string(hints.size()));
+  }
   std::vector<SurfaceMatch> out(static_cast<size_t>(P.rows()));
   constexpr Index kChunk = 256;
   const Index chunks = (P.rows() + kChunk - 1) / kChunk;
@@ -153,7 +175,8 @@ std::vector<SurfaceMatch> MatchSurface::match_all(const VerticesRef& P, const Ve
     const Index end = std::min(P.rows(), (c + 1) * kChunk);
     for (Index i = c * kChunk; i < end; ++i) {
       out[static_cast<size_t>(i)] =
-          match(P.row(i).transpose(), N.row(i).transpose(), min_cosine);
+          match(P.row(i).transpose(), N.row(i).transpose(), min_cosine,
+                hints.empty() ? Index(-1) : hints[static_cast<size_t>(i)]);
     }
   });
   return out;

@@ -45,8 +45,11 @@ constexpr int kLeafSize = 4;
 
 }  // namespace
 
-SurfacePoint closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
-                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+namespace {
+
+/// closest_point_on_triangle's body, inlined into the tree's descent.
+inline SurfacePoint closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                        const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
   const Eigen::Vector3d ab = b - a;
   const Eigen::Vector3d ac = c - a;
   const double longest =
@@ -103,6 +106,26 @@ SurfacePoint closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Ve
   return make_point(p, a, b, c, 1.0 - v - w, v, w);
 }
 
+/// Whether some unit normal in the box [lo, hi] (componentwise) can pass the filter
+/// n · direction >= min_cosine: the box's largest n · direction, with a margin far above its
+/// rounding (a node is skipped only when every triangle in it surely fails).
+inline bool normals_may_pass(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                             const Eigen::Vector3d& direction, double min_cosine) {
+  double most = 0.0;
+  for (int k = 0; k < 3; ++k) most += std::max(lo(k) * direction(k), hi(k) * direction(k));
+  return most >= min_cosine - 1e-9;
+}
+
+/// Stack entries of the descent; the tree's depth is checked against it when built.
+constexpr int kMaxStack = 96;
+
+}  // namespace
+
+SurfacePoint closest_point_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                       const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  return closest_on_triangle(p, a, b, c);
+}
+
 TriangleTree::TriangleTree(const VerticesRef& V, const FacesRef& F) {
   validate_vertices(V, "V");
   validate_faces(F, V.rows(), "F");
@@ -129,6 +152,50 @@ TriangleTree::TriangleTree(const VerticesRef& V, const FacesRef& F) {
   build(0, m);
   centroids_.clear();
   centroids_.shrink_to_fit();
+  // Children come after their parent in nodes_: depths in one forward pass.
+  std::vector<int> depth(nodes_.size(), 0);
+  for (size_t k = 0; k < nodes_.size(); ++k) {
+    const Node& node = nodes_[k];
+    if (node.left < 0) continue;
+    depth[static_cast<size_t>(node.left)] = depth[static_cast<size_t>(node.right)] = depth[k] + 1;
+  }
+  depth_ = depth.empty() ? 0 : *std::max_element(depth.begin(), depth.end());
+  // A median split halves every range, so the depth is about log2(m / 4): never near the limit.
+  if (depth_ + 2 > kMaxStack) throw std::logic_error("TriangleTree: the tree is deeper than its descent's stack");
+  pack();
+  bound_normals();
+}
+
+void TriangleTree::pack() {
+  packed_.resize(order_.size());
+  for (size_t i = 0; i < order_.size(); ++i) {
+    const int f = order_[i];
+    Packed& t = packed_[i];
+    t.a = V_.row(F_(f, 0)).transpose();
+    t.b = V_.row(F_(f, 1)).transpose();
+    t.c = V_.row(F_(f, 2)).transpose();
+    t.normal = normals_[static_cast<size_t>(f)];
+  }
+}
+
+void TriangleTree::bound_normals() {
+  // Children come after their parent in nodes_ (build numbers a node before its subtrees).
+  for (size_t k = nodes_.size(); k-- > 0;) {
+    Node& node = nodes_[k];
+    if (node.left < 0) {
+      node.nlo.setConstant(std::numeric_limits<double>::infinity());
+      node.nhi.setConstant(-std::numeric_limits<double>::infinity());
+      for (int i = node.begin; i < node.end; ++i) {
+        node.nlo = node.nlo.cwiseMin(packed_[static_cast<size_t>(i)].normal);
+        node.nhi = node.nhi.cwiseMax(packed_[static_cast<size_t>(i)].normal);
+      }
+    } else {
+      const Node& l = nodes_[static_cast<size_t>(node.left)];
+      const Node& r = nodes_[static_cast<size_t>(node.right)];
+      node.nlo = l.nlo.cwiseMin(r.nlo);
+      node.nhi = l.nhi.cwiseMax(r.nhi);
+    }
+  }
 }
 
 void TriangleTree::refit(const VerticesRef& V) {
@@ -167,6 +234,8 @@ void TriangleTree::refit(const VerticesRef& V) {
       node.hi = l.hi.cwiseMax(r.hi);
     }
   }
+  pack();
+  bound_normals();
 }
 
 int TriangleTree::build(int begin, int end) {
@@ -206,51 +275,87 @@ int TriangleTree::build(int begin, int end) {
   return index;
 }
 
-void TriangleTree::descend(int index, const Eigen::Vector3d& p, SurfacePoint& best,
-                           const Eigen::Vector3d* direction, double min_cosine) const {
-  const Node& node = nodes_[static_cast<size_t>(index)];
-  if (node.left < 0) {
-    for (int i = node.begin; i < node.end; ++i) {
-      const int f = order_[static_cast<size_t>(i)];
-      if (direction != nullptr && normals_[static_cast<size_t>(f)].dot(*direction) < min_cosine) {
-        continue;
-      }
-      SurfacePoint candidate = closest_point_on_triangle(
-          p, V_.row(F_(f, 0)).transpose(), V_.row(F_(f, 1)).transpose(),
-          V_.row(F_(f, 2)).transpose());
-      if (candidate.squared_distance < best.squared_distance) {
-        candidate.face = f;
-        best = candidate;
-      }
-    }
-    return;
-  }
-  const Node& left = nodes_[static_cast<size_t>(node.left)];
-  const Node& right = nodes_[static_cast<size_t>(node.right)];
-  const double d_left = box_squared_distance(p, left.lo, left.hi);
-  const double d_right = box_squared_distance(p, right.lo, right.hi);
-  const bool left_first = d_left <= d_right;
-  const int near_child = left_first ? node.left : node.right;
-  const int far_child = left_first ? node.right : node.left;
-  const double d_near = left_first ? d_left : d_right;
-  const double d_far = left_first ? d_right : d_left;
-  if (d_near < best.squared_distance) descend(near_child, p, best, direction, min_cosine);
-  if (d_far < best.squared_distance) descend(far_child, p, best, direction, min_cosine);
-}
-
-SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p) const {
+SurfacePoint TriangleTree::search(const Eigen::Vector3d& p, const Eigen::Vector3d* direction,
+                                  double min_cosine, Index hint) const {
+  // Depth first, the nearer child first, a box opened only while it may hold a nearer point
+  // than the best so far: the answer is the first triangle in this order at the least
+  // distance. A hint's distance `bound` stands in for "the best so far" until a triangle is
+  // found (a box within it is opened, a triangle within it taken), which keeps that answer.
   SurfacePoint best;
   best.squared_distance = std::numeric_limits<double>::infinity();
-  descend(0, p, best, nullptr, 0.0);
+  double bound = std::numeric_limits<double>::infinity();
+  if (hint >= 0 && hint < F_.rows() &&
+      !(direction != nullptr && normals_[static_cast<size_t>(hint)].dot(*direction) < min_cosine)) {
+    bound = closest_on_triangle(p, V_.row(F_(hint, 0)).transpose(), V_.row(F_(hint, 1)).transpose(),
+                                V_.row(F_(hint, 2)).transpose())
+                .squared_distance;
+  }
+  bool found = false;
+  struct Entry {
+    int node;
+    double distance;  // squared distance of the node's box
+  };
+  Entry stack[kMaxStack];
+  int top = 0;
+  stack[top++] = {0, -std::numeric_limits<double>::infinity()};
+  while (top > 0) {
+    const Entry entry = stack[--top];
+    if (!(found ? entry.distance < best.squared_distance : entry.distance <= bound)) continue;
+    const Node& node = nodes_[static_cast<size_t>(entry.node)];
+    if (node.left < 0) {
+      for (int i = node.begin; i < node.end; ++i) {
+        const Packed& t = packed_[static_cast<size_t>(i)];
+        if (direction != nullptr && t.normal.dot(*direction) < min_cosine) continue;
+        SurfacePoint candidate = closest_on_triangle(p, t.a, t.b, t.c);
+        if (found ? candidate.squared_distance < best.squared_distance : candidate.squared_distance <= bound) {
+          candidate.face = order_[static_cast<size_t>(i)];
+          best = candidate;
+          found = true;
+        }
+      }
+      continue;
+    }
+    const Node& left = nodes_[static_cast<size_t>(node.left)];
+    const Node& right = nodes_[static_cast<size_t>(node.right)];
+    const double d_left = box_squared_distance(p, left.lo, left.hi);
+    const double d_right = box_squared_distance(p, right.lo, right.hi);
+    const bool left_first = d_left <= d_right;
+    // a child none of whose triangles can pass the normal filter holds no answer
+    const bool left_open = direction == nullptr || normals_may_pass(left.nlo, left.nhi, *direction, min_cosine);
+    const bool right_open = direction == nullptr || normals_may_pass(right.nlo, right.nhi, *direction, min_cosine);
+    // the far child is pushed first, so the near one (and its subtree) is searched first
+    if (left_first) {
+      if (right_open) stack[top++] = {node.right, d_right};
+      if (left_open) stack[top++] = {node.left, d_left};
+    } else {
+      if (left_open) stack[top++] = {node.left, d_left};
+      if (right_open) stack[top++] = {node.right, d_right};
+    }
+  }
+  if (!found && bound < std::numeric_limits<double>::infinity()) {
+    // the hint's own triangle not reached (its box and its distance differing by a rounding):
+    // the search without it, as it would have run
+    return search(p, direction, min_cosine, -1);
+  }
   return best;
+}
+
+SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p) const { return search(p, nullptr, 0.0, -1); }
+
+SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p, Index hint) const {
+  return search(p, nullptr, 0.0, hint);
 }
 
 SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
                                          double min_cosine) const {
-  SurfacePoint best;
-  best.squared_distance = std::numeric_limits<double>::infinity();
-  descend(0, p, best, &direction, min_cosine);
-  return best.face >= 0 ? best : closest_point(p);
+  return closest_point(p, direction, min_cosine, -1);
+}
+
+SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
+                                         double min_cosine, Index hint) const {
+  const SurfacePoint best = search(p, &direction, min_cosine, hint);
+  // no triangle passes the filter: the plain closest point
+  return best.face >= 0 ? best : search(p, nullptr, 0.0, hint);
 }
 
 std::vector<SurfacePoint> TriangleTree::closest_points(const VerticesRef& P) const {

@@ -98,6 +98,40 @@ TEST(SurfaceMatching, ARefittedTreeAnswersAsANewOne) {
   expect_invalid([&] { refitted.refit(b.V.topRows(5)); }, "V must have shape");
 }
 
+TEST(SurfaceMatching, HintsAndGivenNormalsChangeNoMatch) {
+  const test_meshes::Mesh a = patch(14, 14, 0.0);
+  const test_meshes::Mesh b = patch(14, 14, 0.7);
+  const MatchSurface surface(a.V, a.F);
+  Vertices P(300, 3), N(300, 3);
+  for (Index k = 0; k < P.rows(); ++k) {
+    P.row(k) << std::sin(k * 1.3) * 1.2, std::cos(k * 0.7) * 1.2, std::sin(k * 0.3);
+    N.row(k) = Eigen::RowVector3d(std::sin(k * 0.9), std::cos(k * 1.1), 1.5).normalized();
+  }
+  const auto plain = surface.match_all(P, N, 0.5, 1);
+  std::vector<Index> hints(static_cast<size_t>(P.rows()));
+  for (size_t k = 0; k < hints.size(); ++k) hints[k] = k % 3 == 0 ? plain[k].face : static_cast<Index>((k * 7) % a.F.rows());
+  const auto hinted = surface.match_all(P, N, 0.5, 2, hints);
+  for (size_t k = 0; k < plain.size(); ++k) {
+    EXPECT_EQ(hinted[k].face, plain[k].face);
+    EXPECT_EQ(hinted[k].barycentric, plain[k].barycentric);
+    EXPECT_EQ(hinted[k].distance, plain[k].distance);
+    EXPECT_EQ(hinted[k].valid, plain[k].valid);
+  }
+  expect_invalid([&] { surface.match_all(P, N, 0.5, 1, std::vector<Index>(3, 0)); }, "hints must be empty");
+  // refit with the normals given answers as refit computing them
+  MatchSurface x(a.V, a.F), y(a.V, a.F);
+  x.refit(b.V);
+  y.refit(b.V, vertex_normals(b.V, b.F));
+  const auto mx = x.match_all(P, N, 0.5, 1), my = y.match_all(P, N, 0.5, 1);
+  for (size_t k = 0; k < mx.size(); ++k) {
+    EXPECT_EQ(mx[k].face, my[k].face);
+    EXPECT_EQ(mx[k].normal, my[k].normal);
+  }
+  expect_invalid([&] { y.refit(b.V, b.V.topRows(4)); }, "N must have shape");
+  EXPECT_EQ(boundary_vertex_flags(a.F, boundary_edge_flags(a.F, a.V.rows()), a.V.rows()),
+            boundary_vertex_flags(a.F, a.V.rows()));
+}
+
 TEST(SimilarityAlignment, UmeyamaRecoversASimilarity) {
   const test_meshes::Mesh p = patch(6, 6, 0.0);
   const Similarity truth = some_similarity();

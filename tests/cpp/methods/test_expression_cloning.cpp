@@ -142,6 +142,38 @@ TEST(ClosestPoint, NormalFilteredQueryMatchesBruteForce) {
   EXPECT_GT(filtered_differs, 10);  // the filter did change answers
 }
 
+TEST(ClosestPoint, AHintNeverChangesTheAnswer) {
+  // A hint only bounds the search: the answer is the same triangle with the same coordinates,
+  // bit for bit, whatever the hint (near, far, rejected by the filter, out of range). Points
+  // above grid vertices are ties between the triangles around the vertex: the first in the
+  // descent's order must win with a hint too.
+  const auto mesh = test_meshes::grid(9, 11, 2.0, 1.5, 0.3);
+  const TriangleTree tree(mesh.V, mesh.F);
+  std::mt19937 rng(17);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  std::uniform_real_distribution<double> x(-0.5, 2.5), y(-0.5, 2.0), z(-1.0, 1.0);
+  std::uniform_int_distribution<Index> face(0, mesh.F.rows() - 1);
+  auto same = [](const SurfacePoint& a, const SurfacePoint& b) {
+    return a.face == b.face && a.barycentric == b.barycentric && a.point == b.point &&
+           a.squared_distance == b.squared_distance;
+  };
+  int compared = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    Eigen::Vector3d p(x(rng), y(rng), z(rng));
+    if (trial % 4 == 0) p = mesh.V.row(face(rng) % mesh.V.rows()).transpose() + Eigen::Vector3d(0, 0, 0.5);
+    const Eigen::Vector3d direction = Eigen::Vector3d(normal(rng), normal(rng), normal(rng) + 1.0).normalized();
+    const SurfacePoint plain = tree.closest_point(p);
+    const SurfacePoint filtered = tree.closest_point(p, direction, 0.7);
+    std::vector<Index> hints = {plain.face, filtered.face, face(rng), face(rng), -1, mesh.F.rows() + 5};
+    for (Index h : hints) {
+      EXPECT_TRUE(same(tree.closest_point(p, h), plain)) << "trial " << trial << " hint " << h;
+      EXPECT_TRUE(same(tree.closest_point(p, direction, 0.7, h), filtered)) << "trial " << trial << " hint " << h;
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 2400);
+}
+
 TEST(ClosestPoint, VerticesProjectOntoThemselves) {
   const auto mesh = test_meshes::grid(6, 5, 1.0, 1.0, 0.3);
   const auto points = closest_points(mesh.V, mesh.F, mesh.V);

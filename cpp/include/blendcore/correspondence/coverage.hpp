@@ -35,9 +35,11 @@ struct SourceProjection {
 };
 
 /// Projects source_points (n by 3, with unit normals source_normals, the reference frame) onto
-/// the fitted reference (fitted n_r by 3, reference_F).
+/// the fitted reference (fitted n_r by 3, reference_F). hints: empty, or a reference triangle
+/// (or −1) per source point that its projection is probably near (they only speed the search
+/// up; the result is the same).
 SourceProjection project_onto_fitted(const VerticesRef& fitted, const FacesRef& reference_F,
                                      const VerticesRef& source_points, const VerticesRef& source_normals,
-                                     const CoverageOptions& options);
+                                     const CoverageOptions& options, const std::vector<Index>& hints = {});
 
 }  // namespace blendcore

@@ -41,6 +41,10 @@ Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor> boundary_edge_fl
 
 /// 1 for every vertex on a boundary edge, 0 otherwise (vertex_count entries).
 std::vector<std::uint8_t> boundary_vertex_flags(const FacesRef& F, Index vertex_count);
+/// The same from F's boundary_edge_flags, already known.
+std::vector<std::uint8_t> boundary_vertex_flags(
+    const FacesRef& F, const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor>& edge_flags,
+    Index vertex_count);
 
 /// Whether a closest point (face f, barycentric w) lies on the boundary of the mesh: on a
 /// boundary edge (the opposite coordinate is exactly 0, as closest_point_on_triangle reports
@@ -73,20 +77,30 @@ class MatchSurface {
 
   /// The same triangles at new positions V (a deforming mesh): normals and the tree refitted.
   void refit(const VerticesRef& V);
+  /// The same with V's vertex_normals already computed (N, n by 3).
+  void refit(const VerticesRef& V, const VerticesRef& N);
 
   /// The match of point p (unit normal n_p; a zero normal disables the normal test) among
   /// triangles whose normal makes at most acos(min_cosine) with n_p (min_cosine ≤ −1: the
   /// plain closest point, no normal test, the fastest query).
-  SurfaceMatch match(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p, double min_cosine) const;
+  /// `hint`: a triangle the match is probably near (the previous match of a point that moved
+  /// a little), or −1; it only speeds the search up, the match is the same
+  /// (TriangleTree::closest_point).
+  SurfaceMatch match(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p, double min_cosine,
+                     Index hint = -1) const;
 
   /// match() for every row of P with the normals N (same shape), on up to `threads` threads
-  /// (0: all cores); the result does not depend on the thread count.
+  /// (0: all cores); the result does not depend on the thread count. hints: empty, or one
+  /// triangle (or −1) per row of P.
   std::vector<SurfaceMatch> match_all(const VerticesRef& P, const VerticesRef& N, double min_cosine,
-                                      int threads) const;
+                                      int threads, const std::vector<Index>& hints = {}) const;
 
   const Vertices& vertices() const { return V_; }
   const Faces& faces() const { return F_; }
   const Vertices& normals() const { return normals_; }
+  const Eigen::Matrix<std::uint8_t, Eigen::Dynamic, 3, Eigen::RowMajor>& boundary_edges() const {
+    return boundary_edges_;
+  }
 
  private:
   Vertices V_;

@@ -10,6 +10,15 @@
 // first, pruning boxes farther away than the best point found so far: O(log m) for points
 // near the surface. The tree is immutable after construction; queries are const and safe to
 // run from several threads at once.
+//
+// Speed-ups that never change an answer (the same triangle, the same coordinates, bit for bit):
+//   * a hint, a triangle the answer is probably near (the previous answer of a point that
+//     moved a little): its distance bounds the descent from the start, so far fewer boxes are
+//     opened; the descent still returns the first triangle in its order at the least distance,
+//     exactly what it returns without the hint;
+//   * for a normal-filtered query, every node also bounds its triangles' normals (a box of
+//     their components): a node none of whose triangles can pass the filter is not opened
+//     (it could contribute nothing), with a margin far above rounding.
 #pragma once
 
 #include <vector>
@@ -53,6 +62,13 @@ class TriangleTree {
   /// closest point is returned.
   SurfacePoint closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
                              double min_cosine) const;
+  /// The same two queries with a hint: `hint` is a triangle index (or −1, no hint) whose
+  /// distance bounds the search from the start (a triangle the filter rejects is ignored as a
+  /// hint). The answer is exactly the one without the hint, only found sooner when the hint
+  /// is near it.
+  SurfacePoint closest_point(const Eigen::Vector3d& p, Index hint) const;
+  SurfacePoint closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
+                             double min_cosine, Index hint) const;
   /// closest_point() for every row of P (q by 3).
   std::vector<SurfacePoint> closest_points(const VerticesRef& P) const;
 
@@ -67,15 +83,23 @@ class TriangleTree {
 
  private:
   struct Node {
-    Eigen::Vector3d lo, hi;  // bounding box of the node's triangles
-    int left = -1;           // child nodes (-1 in a leaf)
+    Eigen::Vector3d lo, hi;    // bounding box of the node's triangles
+    Eigen::Vector3d nlo = Eigen::Vector3d::Zero(), nhi = Eigen::Vector3d::Zero();  // box of their unit normals
+    int left = -1;             // child nodes (-1 in a leaf)
     int right = -1;
     int begin = 0;  // leaf: faces order_[begin, end)
     int end = 0;
   };
+  /// A triangle's corners and unit normal, stored in the leaves' order (order_) so that a
+  /// leaf reads one contiguous block.
+  struct Packed {
+    Eigen::Vector3d a, b, c, normal;
+  };
   int build(int begin, int end);
-  void descend(int node, const Eigen::Vector3d& p, SurfacePoint& best,
-               const Eigen::Vector3d* direction, double min_cosine) const;
+  void pack();
+  void bound_normals();
+  SurfacePoint search(const Eigen::Vector3d& p, const Eigen::Vector3d* direction, double min_cosine,
+                      Index hint) const;
 
   Vertices V_;
   Faces F_;
@@ -83,6 +107,8 @@ class TriangleTree {
   std::vector<Node> nodes_;
   std::vector<Eigen::Vector3d> centroids_;  // used only while building
   std::vector<Eigen::Vector3d> normals_;    // unit face normals (zero if degenerate)
+  std::vector<Packed> packed_;              // packed_[i]: face order_[i]
+  int depth_ = 0;                           // levels below the root (the descent's stack)
 };
 
 /// One-off form: closest points of the rows of P (q by 3) on the mesh (V, F). Builds a
