@@ -28,7 +28,8 @@
 // listed in the report).
 //
 // Deterministic: the result is bit-identical across runs and thread counts (threads only
-// split the closest-point queries, each written to its own slot).
+// split the closest-point queries and the alignment's candidates, each written to its own
+// slot; every query's hint, its last match, changes only how fast it is answered).
 #pragma once
 
 #include <string>

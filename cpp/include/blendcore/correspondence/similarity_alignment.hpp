@@ -47,7 +47,7 @@ struct AlignmentOptions {
   /// Largest/second variance below which the ±45° candidates are added.
   double round_ratio = 1.3;
   double min_normal_cosine = 0.3;
-  int threads = 0;               ///< 0: all cores (results do not depend on it)
+  int threads = 0;               ///< 0: all cores (the candidates are refined one a thread; results do not depend on it)
 };
 
 struct AlignmentResult {
