@@ -162,20 +162,7 @@ TriangleTree::TriangleTree(const VerticesRef& V, const FacesRef& F) {
   depth_ = depth.empty() ? 0 : *std::max_element(depth.begin(), depth.end());
   // A median split halves every range, so the depth is about log2(m / 4): never near the limit.
   if (depth_ + 2 > kMaxStack) throw std::logic_error("TriangleTree: the tree is deeper than its descent's stack");
-  pack();
   bound_normals();
-}
-
-void TriangleTree::pack() {
-  packed_.resize(order_.size());
-  for (size_t i = 0; i < order_.size(); ++i) {
-    const int f = order_[i];
-    Packed& t = packed_[i];
-    t.a = V_.row(F_(f, 0)).transpose();
-    t.b = V_.row(F_(f, 1)).transpose();
-    t.c = V_.row(F_(f, 2)).transpose();
-    t.normal = normals_[static_cast<size_t>(f)];
-  }
 }
 
 void TriangleTree::bound_normals() {
@@ -186,8 +173,9 @@ void TriangleTree::bound_normals() {
       node.nlo.setConstant(std::numeric_limits<double>::infinity());
       node.nhi.setConstant(-std::numeric_limits<double>::infinity());
       for (int i = node.begin; i < node.end; ++i) {
-        node.nlo = node.nlo.cwiseMin(packed_[static_cast<size_t>(i)].normal);
-        node.nhi = node.nhi.cwiseMax(packed_[static_cast<size_t>(i)].normal);
+        const Eigen::Vector3d& normal = normals_[static_cast<size_t>(order_[static_cast<size_t>(i)])];
+        node.nlo = node.nlo.cwiseMin(normal);
+        node.nhi = node.nhi.cwiseMax(normal);
       }
     } else {
       const Node& l = nodes_[static_cast<size_t>(node.left)];
@@ -234,7 +222,6 @@ void TriangleTree::refit(const VerticesRef& V) {
       node.hi = l.hi.cwiseMax(r.hi);
     }
   }
-  pack();
   bound_normals();
 }
 
@@ -304,11 +291,12 @@ SurfacePoint TriangleTree::search(const Eigen::Vector3d& p, const Eigen::Vector3
     const Node& node = nodes_[static_cast<size_t>(entry.node)];
     if (node.left < 0) {
       for (int i = node.begin; i < node.end; ++i) {
-        const Packed& t = packed_[static_cast<size_t>(i)];
-        if (direction != nullptr && t.normal.dot(*direction) < min_cosine) continue;
-        SurfacePoint candidate = closest_on_triangle(p, t.a, t.b, t.c);
+        const int f = order_[static_cast<size_t>(i)];
+        if (direction != nullptr && normals_[static_cast<size_t>(f)].dot(*direction) < min_cosine) continue;
+        SurfacePoint candidate = closest_on_triangle(p, V_.row(F_(f, 0)).transpose(), V_.row(F_(f, 1)).transpose(),
+                                                     V_.row(F_(f, 2)).transpose());
         if (found ? candidate.squared_distance < best.squared_distance : candidate.squared_distance <= bound) {
-          candidate.face = order_[static_cast<size_t>(i)];
+          candidate.face = f;
           best = candidate;
           found = true;
         }

@@ -90,13 +90,7 @@ class TriangleTree {
     int begin = 0;  // leaf: faces order_[begin, end)
     int end = 0;
   };
-  /// A triangle's corners and unit normal, stored in the leaves' order (order_) so that a
-  /// leaf reads one contiguous block.
-  struct Packed {
-    Eigen::Vector3d a, b, c, normal;
-  };
   int build(int begin, int end);
-  void pack();
   void bound_normals();
   SurfacePoint search(const Eigen::Vector3d& p, const Eigen::Vector3d* direction, double min_cosine,
                       Index hint) const;
@@ -107,7 +101,6 @@ class TriangleTree {
   std::vector<Node> nodes_;
   std::vector<Eigen::Vector3d> centroids_;  // used only while building
   std::vector<Eigen::Vector3d> normals_;    // unit face normals (zero if degenerate)
-  std::vector<Packed> packed_;              // packed_[i]: face order_[i]
   int depth_ = 0;                           // levels below the root (the descent's stack)
 };
 
