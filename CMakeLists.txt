@@ -78,6 +78,8 @@ add_library(blendcore
   cpp/src/correspondence/correspondence.cpp
   cpp/src/correspondence/surface_matching.cpp
   cpp/src/correspondence/similarity_alignment.cpp
+  cpp/src/correspondence/symmetry_plane.cpp
+  cpp/src/correspondence/profile_start.cpp
   cpp/src/correspondence/deformation_graph.cpp
   cpp/src/correspondence/step_extrapolation.cpp
   cpp/src/correspondence/vertex_fit.cpp

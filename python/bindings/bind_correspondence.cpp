@@ -187,7 +187,7 @@ void bind_correspondence(py::module_& m) {
          double coverage_factor, double min_coverage_distance, double min_component_coverage,
          bool force,
          double max_alignment_score, double min_matched_fraction, double max_residual_p95,
-         double max_flipped_fraction, double max_deformation, int threads) {
+         double max_flipped_fraction, double max_deformation, int profile_starts, int threads) {
         const VerticesView s = as_vertices(source_V, "source_V");
         const RowMatrixXi sf = as_faces(source_F, "source_F");
         const VerticesView r = as_vertices(reference_V, "reference_V");
@@ -226,6 +226,8 @@ void bind_correspondence(py::module_& m) {
         o.max_residual_p95 = max_residual_p95;
         o.max_flipped_fraction = max_flipped_fraction;
         o.max_deformation = max_deformation;
+        if (profile_starts < 0) throw std::invalid_argument("profile_starts must be >= 0 (0: none)");
+        o.profile_starts = profile_starts;
         o.threads = threads;
         FitReport report;
         std::unique_ptr<Correspondence> c;
@@ -264,6 +266,7 @@ void bind_correspondence(py::module_& m) {
       py::arg("max_residual_p95") = defaults.max_residual_p95,
       py::arg("max_flipped_fraction") = defaults.max_flipped_fraction,
       py::arg("max_deformation") = defaults.max_deformation,
+      py::arg("profile_starts") = defaults.profile_starts,
       py::arg("threads") = defaults.threads,
       "fit_correspondence(...) -> (Correspondence, report dict): see blendcore.fit_correspondence.");
 }

@@ -173,7 +173,7 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
     vertex_stiffness, vertex_iterations, point_to_point, min_normal_cosine, landmark_weight,
     match_rims, rim_weight, reverse_share, reverse_samples, coverage_factor,
     min_coverage_distance, min_component_coverage, force, max_alignment_score,
-    min_matched_fraction, max_residual_p95, max_flipped_fraction, max_deformation, threads.
+    min_matched_fraction, max_residual_p95, max_flipped_fraction, max_deformation, profile_starts, threads.
 
     Returns a :class:`Correspondence` whose ``report`` holds residual_median and residual_p95
     (source units), covered_fraction, flipped_triangles, seconds, iterations, alignment_score,

@@ -10,7 +10,9 @@
 
 #include "blendcore/correspondence/coverage.hpp"
 #include "blendcore/correspondence/deformation_graph.hpp"
+#include "blendcore/correspondence/profile_start.hpp"
 #include "blendcore/correspondence/similarity_alignment.hpp"
+#include "blendcore/correspondence/symmetry_plane.hpp"
 #include "correspondence/canonical_pose.hpp"
 #include "correspondence/step_extrapolation.hpp"
 #include "blendcore/correspondence/surface_matching.hpp"
@@ -309,8 +311,24 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
       throw std::invalid_argument(std::string("source_landmarks / reference_landmarks: ") + e.what());
     }
   }
-  const AlignmentResult aligned =
-      align_similarity(reference_V, reference_F, source, source_moments, align, use_landmarks ? &initial : nullptr);
+  // Without landmarks, besides the principal-axis candidates (which assume the source is shaped
+  // like the reference, a face region), placements of the face found from the source's own
+  // geometry: its mirror plane and midline profile (profile_start.hpp), for heads and bodies.
+  std::vector<Similarity> starts;
+  if (!use_landmarks && options.profile_starts > 0) {
+    SymmetryOptions symmetry;
+    symmetry.threads = threads;
+    const SymmetryPlane source_plane = find_symmetry_plane(source_V, source_F, symmetry);
+    const SymmetryPlane reference_plane = find_symmetry_plane(reference_V, reference_F, symmetry);
+    ProfileStartOptions profile;
+    profile.count = options.profile_starts;
+    profile.threads = threads;
+    starts = profile_start_candidates(reference_V, reference_F, reference_plane, source_V, source_F, source_plane,
+                                      profile);
+  }
+  align.fine_candidates = options.alignment_fine_candidates;
+  const AlignmentResult aligned = align_similarity(reference_V, reference_F, source, source_moments, align,
+                                                   use_landmarks ? &initial : nullptr, starts);
   const Similarity& sim = aligned.similarity;
 
   r.iterations += aligned.iterations;
@@ -417,11 +435,32 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   // Residuals of the final fit.
   const Vertices XN = vertex_normals(X, reference_F);
   matches = target.match_all(X, XN, cosine, threads, faces_of(matches));
+  // The residual figures leave out the reference vertices that hang past the source's rim (a
+  // source narrower than the reference, a face mask): their closest point is an ordinary point
+  // near the rim, nearer the rim than the vertex is to it. They are no part of the overlap.
   std::vector<double> residual;
-  for (const auto& m : matches) {
-    if (m.valid) residual.push_back(m.distance);
+  {
+    std::vector<Eigen::Vector3d> rim_points;
+    for (Index v = 0; v < S.rows(); ++v) {
+      if (source_rim[static_cast<size_t>(v)]) rim_points.push_back(S.row(v).transpose());
+    }
+    for (const auto& m : matches) {
+      if (!m.valid) continue;
+      bool past_rim = false;
+      if (m.distance > 0.5 * h) {
+        for (const auto& q : rim_points) {
+          if ((q - m.point).norm() < m.distance) {
+            past_rim = true;
+            break;
+          }
+        }
+      }
+      if (!past_rim) residual.push_back(m.distance);
+    }
   }
-  r.matched_fraction = static_cast<double>(residual.size()) / static_cast<double>(X.rows());
+  Index valid_matches = 0;
+  for (const auto& m : matches) valid_matches += m.valid ? 1 : 0;
+  r.matched_fraction = static_cast<double>(valid_matches) / static_cast<double>(X.rows());
   const double median = quantile(residual, 0.5);
   const double p95 = quantile(residual, 0.95);
   r.residual_median = median * sim.scale;

@@ -246,7 +246,8 @@ Similarity similarity_from_points(const VerticesRef& from, const VerticesRef& to
 
 AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef& reference_F,
                                  const MatchSurface& source, const MeshMoments& source_moments,
-                                 const AlignmentOptions& options, const Similarity* initial) {
+                                 const AlignmentOptions& options, const Similarity* initial,
+                                 const std::vector<Similarity>& starts) {
   const MeshMoments ref = mesh_moments(reference_V, reference_F);
   const Vertices ref_normals = vertex_normals(reference_V, reference_F);
   const double radius = ref.rms_radius;
@@ -285,6 +286,13 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
     }
   }
 
+  // every candidate's scale range: the principal-axis ones around the radius ratio, the
+  // further starts around their own
+  std::vector<std::pair<double, double>> scale_bounds(candidates.size(), {min_scale, max_scale});
+  for (const Similarity& s : starts) {
+    candidates.push_back(s);
+    scale_bounds.emplace_back(s.scale / options.start_scale_range, s.scale * options.start_scale_range);
+  }
   AlignmentResult result;
   result.candidates = static_cast<int>(candidates.size());
   const Sampled coarse = sample_reference(reference_V, ref_normals,
@@ -301,7 +309,8 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
     std::vector<Index> hints;
     coarse_steps[static_cast<size_t>(c)] =
         refine(candidates[static_cast<size_t>(c)], coarse, source, options.coarse_iterations, options.trim,
-               options.min_normal_cosine, 1, min_scale, max_scale, hints);
+               options.min_normal_cosine, 1, scale_bounds[static_cast<size_t>(c)].first,
+               scale_bounds[static_cast<size_t>(c)].second, hints);
     coarse_score[static_cast<size_t>(c)] =
         evaluate(candidates[static_cast<size_t>(c)], coarse, source, radius, options.min_normal_cosine, 1, hints)
             .score;
@@ -320,10 +329,12 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
   std::vector<int> fine_steps(refined.size(), 0);
   std::vector<Evaluation> fine_evaluation(refined.size());
   detail::parallel_tasks(fine_count, threads, [&](Index k, int) {
-    Similarity s = candidates[static_cast<size_t>(ranked[static_cast<size_t>(k)].second)];
+    const size_t c = static_cast<size_t>(ranked[static_cast<size_t>(k)].second);
+    Similarity s = candidates[c];
     std::vector<Index> hints;
     fine_steps[static_cast<size_t>(k)] = refine(s, fine, source, options.fine_iterations, options.trim,
-                                                options.min_normal_cosine, inner, min_scale, max_scale, hints);
+                                                options.min_normal_cosine, inner, scale_bounds[c].first,
+                                                scale_bounds[c].second, hints);
     fine_evaluation[static_cast<size_t>(k)] = evaluate(s, fine, source, radius, options.min_normal_cosine, inner, hints);
     refined[static_cast<size_t>(k)] = s;
   });

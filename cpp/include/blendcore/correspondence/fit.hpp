@@ -3,8 +3,10 @@
 // no input beyond the two meshes.
 //
 //   1. similarity_alignment.hpp: scale, rotation and translation, from the principal axes with
-//      every proper sign/permutation choice, each refined by a scaled trimmed ICP (or from
-//      landmark pairs when given);
+//      every proper sign/permutation choice and from the placements of the face that the
+//      source's own mirror plane and midline profile give (symmetry_plane.hpp,
+//      profile_start.hpp: a head or a body, whose axes are not a face region's), each refined
+//      by a scaled trimmed ICP (or from landmark pairs when given);
 //   2. deformation_graph.hpp: a coarse non-rigid fit, an embedded deformation graph of a few
 //      hundred nodes (Sumner et al. 2007), stiffness annealed from high to low, each level's
 //      steps extrapolated while they keep pointing the same way (an accelerated ICP, Besl &
@@ -41,6 +43,12 @@
 namespace blendcore {
 
 struct FitOptions {
+  /// Starting placements of the face found from the source's own mirror plane and midline
+  /// profile (profile_start.hpp), ranked with the principal-axis ones (0: none; not used with
+  /// landmarks).
+  int profile_starts = 24;
+  /// How many of the alignment's best coarse candidates are refined further.
+  int alignment_fine_candidates = 4;
   /// Deformation graph nodes (farthest-point samples of the reference).
   int node_count = 200;
   /// Graph stage: smoothness weights per level (Sumner's E_reg, relative to the data term)

@@ -44,6 +44,8 @@ struct AlignmentOptions {
   /// The scale stays within this factor of its start (the ratio of the RMS radii, or the
   /// landmarks' similarity), so that the reference cannot shrink onto a small part.
   double scale_range = 3.0;
+  /// The same for the further starts, around each one's own scale.
+  double start_scale_range = 1.5;
   /// Largest/second variance below which the ±45° candidates are added.
   double round_ratio = 1.3;
   double min_normal_cosine = 0.3;
@@ -79,10 +81,13 @@ MeshMoments mesh_moments(const VerticesRef& V, const FacesRef& F);
 Similarity similarity_from_points(const VerticesRef& from, const VerticesRef& to);
 
 /// Aligns (reference_V, reference_F) onto `source` (see the header comment). `initial`, when
-/// given, replaces the 24 principal-axis candidates by itself.
+/// given, replaces the 24 principal-axis candidates by itself. `starts`: further candidates
+/// (profile_start.hpp: placements of the face found from the source's own geometry), ranked
+/// with the others; each one's scale stays within start_scale_range of its own.
 AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef& reference_F,
                                  const MatchSurface& source, const MeshMoments& source_moments,
                                  const AlignmentOptions& options,
-                                 const Similarity* initial = nullptr);
+                                 const Similarity* initial = nullptr,
+                                 const std::vector<Similarity>& starts = {});
 
 }  // namespace blendcore
