@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any, Dict, Optional, Union
+from typing import Any, Dict, Mapping, Optional, Union
 
 import numpy as np
 
@@ -151,8 +151,8 @@ def load_correspondence(path: PathLike) -> Correspondence:
 
 
 def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference_F: Any,
-                       source_landmarks: Any = None, reference_landmarks: Any = None,
-                       **options: Any) -> Correspondence:
+                       source_landmarks: Any = None, reference_landmarks: Any = None, *,
+                       landmarks: Optional[Mapping[str, int]] = None, **options: Any) -> Correspondence:
     """Fit the reference neutral (reference_V (n_r, 3), reference_F (m_r, 3)) onto a source mesh
     of any topology, pose and units (source_V (n, 3), source_F (m, 3)); no input beyond the two
     meshes is needed.
@@ -166,7 +166,18 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
 
     ``source_landmarks`` / ``reference_landmarks``: optional equal-length integer lists of
     vertex indices, pair k = (source_landmarks[k], reference_landmarks[k]), used as soft
-    constraints (and, from 3 pairs, for the initial similarity). ``**options``: the fields of
+    constraints (and, from 3 pairs, for the initial similarity).
+
+    ``landmarks``: the same by name, the fallback for a face the fit alone gets wrong (a
+    stylized one): ``{"nose_tip": 1234, "chin": 56, ...}``, the source's vertex for any 3 or more
+    of :data:`blendcore.named_landmarks.LANDMARK_NAMES` (eye corners, nose tip, mouth corners,
+    chin; right and left the character's own). The reference's vertices for those names are the
+    shipped ICT-FaceKit ones when the reference is ICT's face region (9,409 vertices, any unit
+    or pose); for another reference pass ``reference_landmarks`` as a dict of the same names.
+    ValueError for an unknown name (listing the valid ones), an index out of range (naming the
+    landmark), fewer than 3 names, or ``landmarks`` together with ``source_landmarks``.
+
+    ``**options``: the fields of
     the C++ FitOptions (cpp/include/blendcore/correspondence/fit.hpp): node_count,
     graph_smoothness, rigidity_ratio, graph_iterations, settled_motion, graph_extrapolation, graph_min_sigma,
     graph_samples,
@@ -186,6 +197,20 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
     fit-quality figures, unless ``force=True``. The result is bit-identical across runs and
     thread counts.
     """
+    if landmarks is not None:
+        from .named_landmarks import landmark_pairs
+
+        if source_landmarks is not None:
+            raise ValueError("landmarks (by name) and source_landmarks (indices) both given: give one")
+        if reference_landmarks is not None and not isinstance(reference_landmarks, Mapping):
+            raise ValueError("reference_landmarks must be a dict {name: vertex index} when landmarks names the "
+                             f"source's, got {type(reference_landmarks).__name__}")
+        source_landmarks, reference_landmarks = landmark_pairs(
+            landmarks, len(np.asarray(source_V)), reference_V, reference_landmarks)
+    elif isinstance(reference_landmarks, Mapping) or isinstance(source_landmarks, Mapping):
+        raise ValueError("landmarks by name go in landmarks={name: source vertex} (with reference_landmarks="
+                         "{name: reference vertex} for a reference other than ICT's); source_landmarks and "
+                         "reference_landmarks alone are index lists")
     core, report = _core._fit_correspondence(source_V, source_F, reference_V, reference_F,
                                             source_landmarks, reference_landmarks, **options)
     return Correspondence._from_core(core, report)
