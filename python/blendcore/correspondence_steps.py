@@ -2,9 +2,10 @@
 with progress lines and a one-paragraph quality report, or load a saved one and check that it
 belongs to this source and this reference.
 
-Units: the fit's residuals are in the source's units; the report also gives them in millimetres
-with the unit guessed from the source's size (:func:`blendcore.contact_shapes.guess_unit_mm`),
-and says so.
+Units: the fit's residuals are in the source's units; the report also gives them in millimetres,
+with the source's unit as its file or ``--units`` says, or else as the fit's similarity scale
+implies it (:func:`blendcore.units.unit_from_scale`: a face is about the reference's size), and
+says which.
 """
 
 from __future__ import annotations
@@ -18,10 +19,8 @@ from typing import Any, Callable, Optional, TextIO
 
 import numpy as np
 
-from .contact_shapes import guess_unit_mm
 from .rig import BlendshapeSet
-
-UNIT_NAMES = {1.0: "millimetres", 10.0: "centimetres", 100.0: "decimetres", 1000.0: "metres"}
+from .units import FoundUnit, describe_unit, unit_from_scale
 
 
 class CorrespondenceError(ValueError):
@@ -43,25 +42,36 @@ def _figure(report: dict, key: str) -> float:
         return float("nan")
 
 
-def describe_fit(corr: Any, source_V: np.ndarray) -> str:
-    """Two lines on a fit's quality: residual median and 95th percentile in source units and in
-    mm (unit guessed from the source's size), the covered fraction, flipped triangles, the
-    similarity's scale, the seconds it took."""
+def source_unit(corr: Any, reference_meters_per_unit: Optional[float], given: Optional[FoundUnit] = None) -> FoundUnit:
+    """The source's unit: ``given`` (its file's, or ``--units``) when there is one, else the one
+    the fit's similarity scale implies (:func:`blendcore.units.unit_from_scale`), the reference
+    taken as centimetres (ICT-FaceKit's) when its unit is unknown."""
+    if given is not None:
+        return given
+    return unit_from_scale(float(corr.scale), reference_meters_per_unit or 0.01)
+
+
+def describe_fit(corr: Any, source_V: np.ndarray, unit: Optional[FoundUnit] = None,
+                 reference_meters_per_unit: Optional[float] = None) -> str:
+    """A few lines on a fit's quality: residual median and 95th percentile in source units and in
+    mm, the source's unit (``unit``, else from the fit's scale: :func:`source_unit`), the covered
+    fraction, flipped triangles, the similarity's scale, the seconds it took."""
     report = dict(getattr(corr, "report", {}) or {})
-    unit = guess_unit_mm(source_V)
+    found = source_unit(corr, reference_meters_per_unit, unit)
+    mm = found.meters_per_unit * 1e3
     median, p95 = _figure(report, "residual_median"), _figure(report, "residual_p95")
     covered = _figure(report, "covered_fraction")
     if not np.isfinite(covered):
         covered = float(np.mean(np.asarray(corr.covered, dtype=bool)))
     flipped = report.get("flipped_triangles", "?")
     seconds = _figure(report, "seconds")
-    unit_name = UNIT_NAMES.get(unit, f"units of {unit:g} mm")
     lines = [f"  fit quality: residual median {median:.3g}, 95th percentile {p95:.3g} (source units; "
-             f"{median * unit:.2g} / {p95 * unit:.2g} mm taking the source as {unit_name}, from its size)",
+             f"{median * mm:.2g} / {p95 * mm:.2g} mm in {describe_unit(found.meters_per_unit)})",
              f"  {covered:.1%} of the source covered by the reference, {flipped} flipped triangle"
              f"{'' if flipped == 1 else 's'}, "
              f"scale {float(corr.scale):.4g} source units per reference unit"
-             + (f", {seconds:.2f} s" if np.isfinite(seconds) else "")]
+             + (f", {seconds:.2f} s" if np.isfinite(seconds) else ""),
+             f"  source unit: {found.sentence()}"]
     fitted, left = report.get("fitted_components"), report.get("left_components")
     if isinstance(fitted, (list, tuple)) and isinstance(left, (list, tuple)) and left:
         components = report.get("components") or []
