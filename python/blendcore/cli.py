@@ -8,6 +8,7 @@ the file and the problem (a Python traceback only with ``--debug``).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import subprocess
@@ -42,6 +43,16 @@ def _positive(text: str) -> float:
     return value
 
 
+def _units(text: str) -> float:
+    """``--units``: metres per unit from a unit name or a number (:func:`blendcore.units.parse_units`)."""
+    from .units import parse_units
+
+    try:
+        return parse_units(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err).replace("--units: ", "")) from None
+
+
 def _read_indices(path: Path) -> np.ndarray:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
@@ -49,26 +60,69 @@ def _read_indices(path: Path) -> np.ndarray:
     try:
         return np.array([int(t) for t in text.split() if not t.startswith("#")], dtype=np.int64)
     except ValueError:
-        raise CliError(f"{path}: landmark files hold whitespace- or comma-separated vertex indices") from None
+        raise CliError(f"{path}: landmark files hold whitespace- or comma-separated vertex indices, or "
+                       "'name index' lines of named landmarks") from None
 
 
-def _landmarks(args: argparse.Namespace):
-    """(source indices or None, reference indices or None) from --landmarks FILE (one list for
-    both meshes) or --landmarks SRC_FILE:REF_FILE, and --source-landmarks / --reference-landmarks."""
+def _read_landmark_file(path: Path) -> Union[np.ndarray, Dict[str, int]]:
+    """A landmark file: bare vertex indices (an array), or ``name index`` lines (a dict of named
+    landmarks, :mod:`blendcore.named_landmarks`), told apart by their content."""
+    from .named_landmarks import looks_named, parse_landmarks
+
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file")
+    text = path.read_text()
+    if looks_named(text):
+        try:
+            return parse_landmarks(text, where=str(path))
+        except ValueError as err:
+            raise CliError(str(err)) from None
+    return _read_indices(path)
+
+
+def _landmarks(args: argparse.Namespace, source_vertex_count: Optional[int] = None, reference_V=None):
+    """(source indices or None, reference indices or None) from --landmarks and
+    --source-landmarks / --reference-landmarks.
+
+    --landmarks takes named landmarks inline (``nose_tip=4857,chin=966``: the source's vertices;
+    the reference's are the shipped ICT ones when the reference is ICT's face), a FILE (bare
+    indices for both meshes, or ``name index`` lines naming the source's), or SRC_FILE:REF_FILE.
+    Each file may hold bare indices or named lines; named ones are paired by name."""
+    from .named_landmarks import landmark_pairs, parse_landmarks
+
     source = reference = None
-    if args.landmarks is not None:
-        text = str(args.landmarks)
-        if ":" in text and not Path(text).is_file():
+    text = None if args.landmarks is None else str(args.landmarks)
+    if text is not None:
+        if "=" in text and not Path(text).is_file():
+            try:
+                source = parse_landmarks(text, where="--landmarks")
+            except ValueError as err:
+                raise CliError(str(err)) from None
+        elif ":" in text and not Path(text).is_file():
             first, second = text.split(":", 1)
-            source, reference = _read_indices(Path(first)), _read_indices(Path(second))
+            source, reference = _read_landmark_file(Path(first)), _read_landmark_file(Path(second))
         else:
-            source = reference = _read_indices(Path(text))
+            source = _read_landmark_file(Path(text))
+            reference = None if isinstance(source, dict) else source
     if getattr(args, "source_landmarks", None) is not None:
-        source = _read_indices(args.source_landmarks)
+        source = _read_landmark_file(args.source_landmarks)
     if getattr(args, "reference_landmarks", None) is not None:
-        reference = _read_indices(args.reference_landmarks)
+        reference = _read_landmark_file(args.reference_landmarks)
     if reference is not None and source is None:
         raise CliError("--reference-landmarks needs --source-landmarks (or --landmarks SRC_FILE:REF_FILE)")
+    named = [isinstance(x, dict) for x in (source, reference) if x is not None]
+    if any(named):
+        if not all(named):
+            raise CliError("landmarks: one side is named (name index lines) and the other is bare indices; "
+                           "name both or neither")
+        if reference_V is None or source_vertex_count is None:  # pragma: no cover (callers pass both)
+            raise CliError("named landmarks need the meshes")
+        try:
+            return landmark_pairs(source, source_vertex_count, reference_V, reference)
+        except ValueError as err:
+            hint = (" (give the reference's with --reference-landmarks FILE of 'name index' lines)"
+                    if "reference_landmarks:" in str(err) and reference is None else "")
+            raise CliError(f"{str(err)}{hint}") from None
     return source, reference
 
 
@@ -107,13 +161,17 @@ def _cmd_correspond(args: argparse.Namespace) -> int:
         raise CliError(f"{args.output}: a correspondence is saved as .npz")
     reference = read_blendshapes(args.reference_rig, neutral=args.neutral)
     source = _read_source(args.source_mesh)
-    source_landmarks, reference_landmarks = _landmarks(args)
+    source_landmarks, reference_landmarks = _landmarks(args, source.vertex_count, reference.neutral)
     try:
         corr = steps.fit(reference, source, source_landmarks, reference_landmarks, force=args.force,
                          label=str(args.source_mesh))
     except steps.CorrespondenceError as err:
         raise CliError(f"{args.source_mesh}: {err}") from err
-    print(steps.describe_fit(corr, source.neutral))
+    from .units import FoundUnit, unit_from_size
+
+    reference_unit = reference.meters_per_unit or unit_from_size(reference.neutral).meters_per_unit
+    given = None if source.meters_per_unit is None else FoundUnit(source.meters_per_unit, "file")
+    print(steps.describe_fit(corr, source.neutral, given, reference_unit))
     args.output.parent.mkdir(parents=True, exist_ok=True)
     corr.save(args.output)
     print(f"wrote {args.output} (reuse it: blendcore transfer REFERENCE_RIG SOURCE --correspondence {args.output})")
@@ -121,7 +179,8 @@ def _cmd_correspond(args: argparse.Namespace) -> int:
 
 
 # --- transfer ----------------------------------------------------------------------------
-#: ``--units``: metres per unit of the inputs whose format does not say.
+#: ``animate``'s ``--units`` choices: metres per unit of the inputs whose format does not say.
+#: (``transfer --units`` takes any unit: :mod:`blendcore.units`.)
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 
@@ -148,16 +207,34 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     whole_rig = read_blendshapes(args.reference_rig, neutral=args.neutral)
     source = _read_source(args.source_mesh)
     read_time = time.perf_counter() - start
-    # Units: a file that says (glTF: metres, USD: metersPerUnit) keeps its unit, the others
-    # (OBJ, PLY …) are in --units. The reference is brought to the source's unit, so the two
-    # meshes the methods compare are in one unit, and the new rig is in the source's. (The whole
-    # rig is converted: its contact shapes are used beside the selected targets.)
-    assumed = UNITS[args.units]
-    source_unit = source.meters_per_unit
-    if source.meters_per_unit is None:
-        source = source._replace(meters_per_unit=assumed)
-    reference_unit = whole_rig.meters_per_unit
-    whole_rig = whole_rig._replace(meters_per_unit=reference_unit or assumed).in_units(source.meters_per_unit)
+    # Units: a file that says (glTF: metres, USD: metersPerUnit) keeps its unit. A source whose
+    # file does not (OBJ, PLY …) is in --units, or else in the unit the correspondence fit's scale
+    # implies (a face is about the reference's size: units.unit_from_scale), or, for a method with
+    # no correspondence, the one its size implies. A reference whose file does not say is in
+    # --reference-units or the unit its size implies (ICT-FaceKit: cm). The reference is brought to
+    # the source's unit when that is known before the transfer, so the meshes the methods compare
+    # are in one unit; when it is found by the fit, the reference stays in its own and the fit's
+    # similarity relates the two. The new rig is in the source's unit. (The whole rig is converted:
+    # its contact shapes are used beside the selected targets.)
+    from .units import FoundUnit, describe_unit, unit_from_size
+
+    method = available[args.method]
+    if whole_rig.meters_per_unit is not None:
+        reference_unit = FoundUnit(whole_rig.meters_per_unit, "file")
+    elif args.reference_units is not None:
+        reference_unit = FoundUnit(args.reference_units, "--units", option="--reference-units")
+    else:
+        reference_unit = dataclasses.replace(unit_from_size(whole_rig.neutral), option="--reference-units")
+    source_found: Optional[FoundUnit] = None
+    if source.meters_per_unit is not None:
+        source_found = FoundUnit(source.meters_per_unit, "file")
+    elif args.units is not None:
+        source_found = FoundUnit(args.units, "--units")
+    elif not method.uses_correspondence:
+        source_found = unit_from_size(source.neutral)
+    # until the fit says, the source is taken in the reference's unit (nothing is converted)
+    source = source._replace(meters_per_unit=(source_found or reference_unit).meters_per_unit)
+    whole_rig = whole_rig._replace(meters_per_unit=reference_unit.meters_per_unit).in_units(source.meters_per_unit)
     try:
         reference = whole_rig.select(args.shapes) if args.shapes is not None else whole_rig
     except KeyError as err:  # --shapes names a target the rig does not have
@@ -165,7 +242,6 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     if len(reference) == 0:
         raise CliError(f"{args.reference_rig}: the reference rig has no blendshapes")
 
-    method = available[args.method]
     paper_only = [flag for flag, given in (("--lam", args.lam is not None), ("--weighting", args.weighting is not None),
                                            ("--ordering", args.ordering is not None), ("--absolute", args.absolute))
                   if given]
@@ -179,7 +255,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     args.ordering = args.ordering or "auto"
     options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute,
                                        ordering=args.ordering)
-    options.source_landmarks, options.reference_landmarks = _landmarks(args)
+    options.source_landmarks, options.reference_landmarks = _landmarks(args, source.vertex_count, reference.neutral)
     fit_time = 0.0
     how = ""
     if args.correspondence is not None and not method.uses_correspondence:
@@ -205,7 +281,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
                                                    options.reference_landmarks, force=args.force,
                                                    label=str(args.source_mesh))
                 fit_time = time.perf_counter() - start
-                print(steps.describe_fit(options.correspondence, source.neutral), file=sys.stderr)
+                print(steps.describe_fit(options.correspondence, source.neutral, source_found,
+                                         reference_unit.meters_per_unit), file=sys.stderr)
                 how = ", correspondence fitted"
                 if args.save_correspondence is not None:
                     options.correspondence.save(args.save_correspondence)
@@ -213,6 +290,12 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
                           f"--correspondence)", file=sys.stderr)
         except steps.CorrespondenceError as err:
             raise CliError(f"{args.source_mesh}: {err}") from err
+    if source_found is None:  # the correspondence's scale says the source's unit
+        if options.correspondence is not None:
+            source_found = steps.source_unit(options.correspondence, reference_unit.meters_per_unit)
+        else:  # the reference's topology, pose and size: its unit too
+            source_found = FoundUnit(reference_unit.meters_per_unit, "reference")
+        source = source._replace(meters_per_unit=source_found.meters_per_unit)
     contact_names: List[str] = []
     if args.method == "contact-aware":
         contact_names = _contact_shapes(args, whole_rig)
@@ -220,7 +303,9 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
             options.contact_shapes = whole_rig.select(contact_names).targets
     if args.source_keys is not None:
         keys = read_blendshapes(args.source_keys)
-        keys = keys._replace(meters_per_unit=keys.meters_per_unit or assumed).in_units(source.meters_per_unit)
+        # keys sculpted for the source are in its unit unless their file says otherwise
+        keys = keys._replace(meters_per_unit=keys.meters_per_unit or source.meters_per_unit).in_units(
+            source.meters_per_unit)
         common = [n for n in keys.names if n in reference.names]
         if not common:
             raise CliError(f"{args.source_keys}: no key shape is named like a reference target")
@@ -290,15 +375,23 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         print(f"  contact shapes ({origin}): {', '.join(contact_names) if contact_names else 'none'}")
     if fit_time:
         print(f"  correspondence fit {fit_time:.2f} s")
-    def unit(mpu: Optional[float]) -> str:
-        name = next((k for k, v in UNITS.items() if np.isclose(v, mpu or assumed)), f"{mpu or assumed:g} m")
-        return name if mpu is not None else f"{name} (--units)"
-    print(f"  units: source {unit(source_unit)}, reference {unit(reference_unit)}"
-          + (f", brought to {unit(source.meters_per_unit)}" if (reference_unit or assumed) != source.meters_per_unit
-             else ""))
+    line = f"  units: source {source_found.sentence()}, reference {reference_unit.sentence()}"
+    if not np.isclose(reference_unit.meters_per_unit, source_found.meters_per_unit, rtol=1e-12) and \
+            np.isclose(whole_rig.meters_per_unit, source_found.meters_per_unit, rtol=1e-12):
+        line += f", brought to {describe_unit(source_found.meters_per_unit)}"
+    print(line)
     print(f"  set-up {setup_time:.3f} s; transfer {transfer_time / k * 1e3:.2f} ms per shape "
           f"({transfer_time:.3f} s in all); reading {read_time:.3f} s, writing {write_time:.3f} s")
     return EXIT_OK
+
+
+def _size_unit(V) -> str:
+    from .units import describe_unit, unit_from_size
+
+    try:
+        return describe_unit(unit_from_size(V).meters_per_unit)
+    except ValueError:
+        return "no unit"
 
 
 # --- info --------------------------------------------------------------------------------
@@ -325,7 +418,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(f"  boundary loops  {info.boundary_loops} ({info.boundary_edges} boundary edges)")
     lo, hi = info.bounding_box_min, info.bounding_box_max
     print(f"  bounding box    [{lo[0]:.4g}, {lo[1]:.4g}, {lo[2]:.4g}] .. [{hi[0]:.4g}, {hi[1]:.4g}, {hi[2]:.4g}]")
-    unit = "not given (centimetres assumed)" if rig.meters_per_unit is None else f"{rig.meters_per_unit:g} m per unit"
+    unit = (f"not given (its size suggests {_size_unit(rig.neutral)}; transfer takes it from the fit or --units)"
+            if rig.meters_per_unit is None else f"{rig.meters_per_unit:g} m per unit")
     print(f"  units           {unit}")
     print("  UVs             " + ("none" if rig.uvs is None else f"{len(rig.uvs)} values, indexed per polygon corner"))
     if rig.materials:
@@ -477,10 +571,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--source-keys", type=Path, metavar="RIG", help="example-based: key shapes sculpted for the source")
     p.add_argument("--sparse", choices=["auto", "on", "off"], default="auto",
                    help="glTF output: sparse morph-target accessors (default auto: when smaller)")
-    p.add_argument("--units", choices=list(UNITS), default="cm",
-                   help="the unit of inputs whose format does not say (OBJ, PLY, OFF, STL; default cm, as "
-                        "ICT-FaceKit). glTF inputs are metres, USD ones say it (metersPerUnit). The reference is "
-                        "scaled to the source's unit, the new rig is in the source's unit (glTF output: in metres)")
+    p.add_argument("--units", type=_units, default=None, metavar="UNIT",
+                   help="the source's unit when its file does not say (OBJ, PLY, OFF, STL): um (or µm), mm, cm, dm, "
+                        "m, in, ft, or any positive number of METRES PER UNIT (1e-6 for micrometres, 0.0254 for "
+                        "inches). Default: the unit the correspondence fit's scale implies (a face is about the "
+                        "reference's size; the report says which and why), or, for a method with no "
+                        "correspondence, the one its size implies. glTF inputs are metres, USD ones say it "
+                        "(metersPerUnit). The new rig is in the source's unit (glTF output: in metres)")
+    p.add_argument("--reference-units", type=_units, default=None, metavar="UNIT",
+                   help="the reference rig's unit when its file does not say, as --units (default: the one its "
+                        "size implies; ICT-FaceKit's is cm)")
     p.add_argument("--batch", type=int, default=8, metavar="K", help="blendshapes solved together (default 8)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is "
                                                               "not a terminal)")
