@@ -216,7 +216,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     # are in one unit; when it is found by the fit, the reference stays in its own and the fit's
     # similarity relates the two. The new rig is in the source's unit. (The whole rig is converted:
     # its contact shapes are used beside the selected targets.)
-    from .units import FoundUnit, describe_unit, unit_from_size
+    from .units import FoundUnit, describe_unit, unit_from_scale, unit_from_size
 
     method = available[args.method]
     if whole_rig.meters_per_unit is not None:
@@ -232,6 +232,12 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         source_found = FoundUnit(args.units, "--units")
     elif not method.uses_correspondence:
         source_found = unit_from_size(source.neutral)
+    elif args.correspondence is None and registry.same_topology(source, whole_rig):
+        # the reference's mesh: the similarity between the two neutrals says the unit (and the
+        # reference is then converted, so a source of the reference's size and pose is transferred
+        # directly, not through a correspondence)
+        source_found = unit_from_scale(steps.similarity(whole_rig.neutral, source.neutral)[0],
+                                       reference_unit.meters_per_unit, origin="similarity")
     # until the fit says, the source is taken in the reference's unit (nothing is converted)
     source = source._replace(meters_per_unit=(source_found or reference_unit).meters_per_unit)
     whole_rig = whole_rig._replace(meters_per_unit=reference_unit.meters_per_unit).in_units(source.meters_per_unit)

@@ -99,7 +99,7 @@ def _figure(value: float) -> str:
 @dataclass(frozen=True)
 class FoundUnit:
     """A source's unit and where it came from: ``meters_per_unit``; ``origin`` one of
-    ``"file"``, ``"--units"``, ``"fit"``, ``"size"``, ``"reference"``; ``evidence`` the
+    ``"file"``, ``"--units"``, ``"fit"``, ``"similarity"``, ``"size"``, ``"reference"``; ``evidence`` the
     figure it was read from (the fit's scale in source units per reference unit, or the
     bounding-box diagonal in source units); ``reference`` the reference's metres per unit;
     ``option`` the command-line option that overrides it."""
@@ -118,22 +118,26 @@ class FoundUnit:
             return f"{name} (the file says)"
         if self.origin == "--units":
             return f"{name} ({self.option})"
+        per = unit_name(self.reference, words=False) or f"{self.reference:g} m"
+        if self.origin == "similarity":
+            return (f"{name} (from its similarity to the reference, {_figure(self.evidence)} units per {per}; "
+                    f"{self.option} to override)")
         if self.origin == "fit":
-            per = unit_name(self.reference, words=False) or f"{self.reference:g} m"
             return f"{name} (from the fit's scale {_figure(self.evidence)} units per {per}; {self.option} to override)"
         if self.origin == "size":
             return f"{name} (from its size, {_figure(self.evidence)} units across; {self.option} to override)"
         return f"{name} (the reference's: the source has its size and pose; {self.option} to override)"
 
 
-def unit_from_scale(scale: float, reference_meters_per_unit: float) -> FoundUnit:
+def unit_from_scale(scale: float, reference_meters_per_unit: float, origin: str = "fit") -> FoundUnit:
     """The source's unit from a fit's similarity ``scale`` (source units per reference unit),
     taking the source face to be about the reference's size: the reference's unit / scale,
-    snapped (:func:`snap`)."""
+    snapped (:func:`snap`). ``origin``: ``"fit"`` (a correspondence fit's scale) or
+    ``"similarity"`` (the least-squares similarity between two meshes of one topology)."""
     if not (math.isfinite(scale) and scale > 0):
         raise ValueError(f"scale must be a positive number, got {scale!r}")
     unit, _ = snap(reference_meters_per_unit / scale)
-    return FoundUnit(unit, "fit", float(scale), float(reference_meters_per_unit))
+    return FoundUnit(unit, origin, float(scale), float(reference_meters_per_unit))
 
 
 def unit_from_size(V: np.ndarray) -> FoundUnit:

@@ -1,6 +1,7 @@
-"""Units: glTF is metres, USD says its unit, OBJ does not (centimetres assumed, `--units` to
-change). `blendcore transfer` brings the reference to the source's unit and writes the new rig
-in the source's unit, which glTF stores as metres."""
+"""Units: glTF is metres, USD says its unit, OBJ does not (`--units` says it, else the
+correspondence fit's scale or, with no correspondence, the mesh's size). `blendcore transfer`
+brings the reference to the source's unit and writes the new rig in the source's unit, which glTF
+stores as metres."""
 
 import numpy as np
 import pygltflib
@@ -30,7 +31,10 @@ def transfer(tmp_path, capsys, reference, output, *options):
 def test_obj_input_is_centimetres_and_glb_output_metres(tmp_path, capsys):
     source = bc.read_blendshapes(SAMPLE / "source_face.obj")
     out = transfer(tmp_path, capsys, SAMPLE / "reference", tmp_path / "cm.glb")
-    assert "units: source cm (--units), reference cm (--units)" in out
+    # the sample face has the rig's topology: its unit from the similarity between the two neutrals;
+    # the reference's from its size
+    assert "units: source centimetres (from its similarity to the reference, 0.8642 units per cm; --units " in out
+    assert "reference centimetres (from its size, 37.9 units across; --reference-units to override)" in out
     positions, g = glb_positions(tmp_path / "cm.glb")
     np.testing.assert_array_equal(positions, (source.neutral * 0.01).astype(np.float32))  # a 25 cm wide face
     assert 0.1 < np.ptp(positions[:, 0]) < 0.3
@@ -48,7 +52,9 @@ def test_reference_in_metres_is_brought_to_the_source_unit(tmp_path, capsys):
     bc.write_blendshapes(tmp_path / "ref_m.glb", reference.in_units(1.0))  # a rig in metres
     assert bc.read_blendshapes(tmp_path / "ref_m.glb").meters_per_unit == 1.0
     out = transfer(tmp_path, capsys, tmp_path / "ref_m.glb", tmp_path / "from_m")
-    assert "units: source cm (--units), reference m, brought to cm" in out
+    # the source's unit from the similarity between the two neutrals (scale 86: cm against m; a smaller face)
+    assert "units: source centimetres (from its similarity to the reference, 86.42" in out
+    assert "units per m; --units to override), reference metres (the file says), brought to centimetres" in out
     transfer(tmp_path, capsys, SAMPLE / "reference", tmp_path / "from_cm")
     from_m, from_cm = bc.read_blendshapes(tmp_path / "from_m"), bc.read_blendshapes(tmp_path / "from_cm")
     assert from_m.names == from_cm.names

@@ -18,11 +18,12 @@ they refuse with a ValueError naming the vertex counts.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Callable, List, Optional, Sequence
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
 from .. import methods as registry
+from ..named_landmarks import LANDMARK_NAMES, is_ict_reference, landmark_pairs
 from ..rig import BlendshapeSet
 
 #: ``progress(done, total)``: called after every batch of keys (and with done = 0 first).
@@ -55,11 +56,14 @@ class KeyTransferSettings:
         options: the registry's :class:`~blendcore.methods.TransferOptions` (λ, weighting,
             ordering, absolute, landmarks, extra keyword arguments).
         batch: keys solved together between two progress updates (>= 1).
+        fit_landmarks: ``(target indices, reference indices)`` for the correspondence fit
+            (:func:`named_landmark_pairs`), or None for the automatic fit alone.
     """
 
     method: str = registry.DEFAULT_METHOD
     options: registry.TransferOptions = field(default_factory=registry.TransferOptions)
     batch: int = 8
+    fit_landmarks: Optional[Tuple[np.ndarray, np.ndarray]] = None
 
 
 def needs_correspondence(method: str, target: BlendshapeSet, reference: BlendshapeSet) -> bool:
@@ -105,7 +109,7 @@ def transfer_keys(target: BlendshapeSet, reference: BlendshapeSet, settings: Key
         options = replace(options, contact_shapes=reference.targets[chosen])
     correspondence = None
     if needs_correspondence(settings.method, source, reference):
-        correspondence = _fit_correspondence(settings.method, source, reference)
+        correspondence = _fit_correspondence(settings.method, source, reference, settings.fit_landmarks)
         options = replace(options, correspondence=correspondence)
         # build_transfer would refuse the different topologies; the correspondence bridges them.
         transfer = methods[settings.method].build(source, reference, options)
@@ -126,7 +130,8 @@ def transfer_keys(target: BlendshapeSet, reference: BlendshapeSet, settings: Key
     return KeyTransferResult(list(reference.names), positions, correspondence)
 
 
-def _fit_correspondence(method: str, source: BlendshapeSet, reference: BlendshapeSet) -> object:
+def _fit_correspondence(method: str, source: BlendshapeSet, reference: BlendshapeSet,
+                        landmarks: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> object:
     import blendcore
 
     fit = getattr(blendcore, "fit_correspondence", None)
@@ -134,6 +139,9 @@ def _fit_correspondence(method: str, source: BlendshapeSet, reference: Blendshap
         raise ValueError(f"method {method} needs the target and the reference to share one topology (target "
                          f"{source.vertex_count} vertices, reference {reference.vertex_count}); this blendcore "
                          "has no fit_correspondence to bridge different topologies: use structure-aware")
+    if landmarks is not None:
+        return fit(source.neutral, source.triangles, reference.neutral, reference.triangles,
+                   source_landmarks=landmarks[0], reference_landmarks=landmarks[1])
     return fit(source.neutral, source.triangles, reference.neutral, reference.triangles)
 
 
@@ -154,3 +162,60 @@ def landmark_indices(target_group: Sequence[int], reference_group: Optional[Sequ
         raise ValueError("a landmark vertex index lies outside its mesh (the reference has no group of that name "
                          "and fewer vertices than the target)")
     return src, ref
+
+
+# --- named landmarks (blendcore.named_landmarks) from vertex groups or a selection ---------
+def landmarks_from_groups(groups: Mapping[str, Sequence[int]], positions: np.ndarray,
+                          mesh: str = "the target") -> Dict[str, int]:
+    """Named landmarks from vertex groups: ``groups`` maps each landmark name the object has a
+    vertex group for to that group's vertex indices; ``positions`` (n, 3) are the mesh's. A
+    group of one vertex gives that vertex; a group of several (a small painted patch) gives
+    the vertex nearest to their centroid. Raises ValueError naming an empty group."""
+    V = np.asarray(positions, dtype=np.float64)
+    out: Dict[str, int] = {}
+    for name in LANDMARK_NAMES:
+        if name not in groups:
+            continue
+        members = np.unique(np.asarray(groups[name], dtype=np.int64))
+        if members.size == 0:
+            raise ValueError(f"the vertex group {name!r} of {mesh} holds no vertex: assign the landmark's vertex "
+                             "to it (or delete the group)")
+        if members.size == 1:
+            out[name] = int(members[0])
+        else:
+            centre = V[members].mean(axis=0)
+            out[name] = int(members[np.argmin(np.linalg.norm(V[members] - centre, axis=1))])
+    return out
+
+
+def landmarks_from_selection(history: Sequence[int], mesh: str = "the target") -> Dict[str, int]:
+    """Named landmarks from vertices selected one by one: ``history`` is the vertex indices in
+    the order they were selected (Blender's select history), which must be all eight, in the
+    order of :data:`~blendcore.named_landmarks.LANDMARK_NAMES` (the face read on screen, front
+    view: right eye outer and inner corner, left eye inner and outer, nose tip, right and left
+    mouth corner, chin; right and left the character's own). Raises ValueError otherwise."""
+    order = ", ".join(LANDMARK_NAMES)
+    indices = [int(i) for i in history]
+    if len(indices) != len(LANDMARK_NAMES):
+        raise ValueError(f"named landmarks from the selection need the {len(LANDMARK_NAMES)} vertices selected one "
+                         f"by one on {mesh}, in this order: {order}; {len(indices)} "
+                         f"{'is' if len(indices) == 1 else 'are'} in its selection history (or give vertex groups "
+                         "named by these names, any 3 or more)")
+    if len(set(indices)) != len(indices):
+        raise ValueError(f"the selection history of {mesh} holds a vertex twice")
+    return dict(zip(LANDMARK_NAMES, indices))
+
+
+def named_landmark_pairs(target: Mapping[str, int], target_count: int, reference_V: np.ndarray,
+                         reference: Optional[Mapping[str, int]]) -> Tuple[np.ndarray, np.ndarray]:
+    """``(target indices, reference indices)`` for the fit from named landmarks: the
+    reference's are ``reference`` (its own vertex groups) or, when it has none and is ICT's face
+    (:func:`~blendcore.named_landmarks.is_ict_reference`), the shipped ICT ones. Raises
+    ValueError (naming the landmark or what is missing) otherwise."""
+    if not reference and is_ict_reference(reference_V):
+        reference = None
+    elif not reference:
+        raise ValueError(f"the reference ({len(reference_V)} vertices) is not ICT-FaceKit's face, whose landmarks "
+                         f"blendcore knows: give it vertex groups named like the target's "
+                         f"({', '.join(n for n in LANDMARK_NAMES if n in target)})")
+    return landmark_pairs(target, target_count, reference_V, reference)

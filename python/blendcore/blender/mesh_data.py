@@ -111,6 +111,30 @@ def vertex_group_indices(obj, name: str) -> Optional[np.ndarray]:
     return np.asarray(members, dtype=np.int64)
 
 
+def vertex_groups_named(obj, names) -> Dict[str, np.ndarray]:
+    """``{name: ascending vertex indices}`` for each of ``names`` that ``obj`` has a vertex group
+    of (vertices with any weight above 0)."""
+    out: Dict[str, np.ndarray] = {}
+    for name in names:
+        members = vertex_group_indices(obj, name)
+        if members is not None:
+            out[name] = members
+    return out
+
+
+def selection_history(obj) -> List[int]:
+    """The indices of ``obj``'s vertices in the order they were selected (Blender's select
+    history, kept in the mesh when Edit Mode is left); edges and faces in it are skipped."""
+    import bmesh
+
+    bm = bmesh.new()
+    try:
+        bm.from_mesh(obj.data)
+        return [element.index for element in bm.select_history if isinstance(element, bmesh.types.BMVert)]
+    finally:
+        bm.free()
+
+
 def write_shape_keys(obj, names: List[str], positions: np.ndarray, relative_to: Dict[str, Optional[str]],
                      replace_existing: bool, like: Optional[object] = None) -> List[str]:
     """Write one shape key per name onto the mesh object ``obj`` (a Basis is added first when it

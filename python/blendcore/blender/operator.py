@@ -19,6 +19,16 @@ Spaces, transforms, modifiers:
   always in the target's object space.
 * A key relative to another key (not the Basis) stays relative to that key's transferred copy.
 
+Named landmarks (``use_landmarks``, for the correspondence fit when the topologies differ; see
+:mod:`blendcore.named_landmarks`): the target's vertex groups named ``eye_outer_right``,
+``eye_inner_right``, ``eye_inner_left``, ``eye_outer_left``, ``nose_tip``,
+``mouth_corner_right``, ``mouth_corner_left``, ``chin`` (any 3 or more; right and left the
+character's own), one vertex each (a group of several vertices takes the one nearest to their
+centroid); or, when the target has none of those groups, its vertices selected one by one in Edit
+Mode (Blender's select history, kept when Edit Mode is left), all eight, in that order. The
+reference's are its own vertex groups of the same names or, without them, ICT-FaceKit's shipped
+ones when the reference is ICT's face region.
+
 Errors (nothing selected, a reference without keys, a non-mesh, a method that cannot work on
 these meshes, a bad mesh) are reported as Blender reports (``self.report({'ERROR'}, …)``) and
 the operator returns ``{'CANCELLED'}`` leaving the target unchanged: never a traceback.
@@ -34,7 +44,9 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from .. import methods as registry
 from . import mesh_data
-from .key_transfer import KeyTransferSettings, landmark_indices, transfer_keys
+from ..named_landmarks import LANDMARK_NAMES
+from .key_transfer import (KeyTransferSettings, landmark_indices, landmarks_from_groups, landmarks_from_selection,
+                           named_landmark_pairs, transfer_keys)
 
 
 def method_identifier(name: str) -> str:
@@ -94,6 +106,14 @@ class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
                                    description="Expression cloning: vertex group of landmarks on the target (and "
                                                "on the reference, paired in index order; if the reference has no "
                                                "such group, the same vertex indices)")
+    use_landmarks: BoolProperty(name="Named Landmarks", default=False,
+                                description="Guide the correspondence fit (another topology) with named landmarks "
+                                            "on the target: its vertex groups named " + ", ".join(LANDMARK_NAMES) +
+                                            " (any 3 or more, one vertex each; a group of several takes the one "
+                                            "nearest their centre), or, with none of those groups, its 8 vertices "
+                                            "selected one by one in Edit Mode in that order. Right and left are the "
+                                            "character's own. The reference's are ICT-FaceKit's when it is that "
+                                            "face, else its vertex groups of the same names")
     replace_existing: BoolProperty(name="Replace Existing", default=True,
                                    description="Overwrite a target key of the same name (otherwise a new key "
                                                "named name.001 is added)")
@@ -115,6 +135,8 @@ class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
             layout.prop(self, "absolute")
         if name == "expression-cloning":
             layout.prop(self, "landmark_group")
+        if name in ("delta", "deformation", "contact-aware"):
+            layout.prop(self, "use_landmarks")
         layout.prop(self, "space")
         layout.prop(self, "replace_existing")
 
@@ -183,7 +205,28 @@ class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
                               "named like reference keys; it has none")
             options.extra["source_keys"] = target_rig.select(examples).targets
             options.extra["reference_keys"] = reference_rig.select(examples).targets
-        return KeyTransferSettings(method=name, options=options, batch=self.batch)
+        fit_landmarks = self._named_landmarks(target, reference, reference_rig, target_rig) if self.use_landmarks \
+            else None
+        return KeyTransferSettings(method=name, options=options, batch=self.batch, fit_landmarks=fit_landmarks)
+
+    @staticmethod
+    def _named_landmarks(target, reference, reference_rig, target_rig):
+        """(target indices, reference indices) of the named landmarks: the target's vertex groups
+        of those names, else its selection history; the reference's groups, else ICT's own."""
+        groups = mesh_data.vertex_groups_named(target, LANDMARK_NAMES)
+        if groups:
+            named = landmarks_from_groups(groups, target_rig.neutral, f"the target {target.name!r}")
+        else:
+            history = mesh_data.selection_history(target)
+            if not history:
+                raise Refusal(f"named landmarks: the target {target.name!r} has no vertex group named "
+                              f"{', '.join(LANDMARK_NAMES)} and no vertices selected one by one in Edit Mode "
+                              "(select its 8 landmark vertices in that order, or make the groups)")
+            named = landmarks_from_selection(history, f"the target {target.name!r}")
+        reference_groups = mesh_data.vertex_groups_named(reference, LANDMARK_NAMES)
+        reference_named = (landmarks_from_groups(reference_groups, reference_rig.neutral,
+                                                 f"the reference {reference.name!r}") if reference_groups else None)
+        return named_landmark_pairs(named, target_rig.vertex_count, reference_rig.neutral, reference_named)
 
     def _run(self, context, wm):
         target, reference = self._selection(context)
@@ -206,6 +249,8 @@ class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
                                              mesh_data.relative_key_names(reference), self.replace_existing,
                                              like=reference)
         via = " through a fitted correspondence" if result.correspondence is not None else ""
+        if via and settings.fit_landmarks is not None:
+            via += f" with {len(settings.fit_landmarks[0])} named landmarks"
         self.report({"INFO"}, f"blendcore: {len(written)} shape key{'s' if len(written) != 1 else ''} from "
                               f"{reference.name!r} onto {target.name!r} ({settings.method}{via}) in "
                               f"{time.perf_counter() - started:.2f} s")
