@@ -651,11 +651,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _correspondence_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--landmarks", metavar="FILE|SRC_FILE:REF_FILE",
-                   help="landmark vertex indices (whitespace- or comma-separated): one file for both meshes, "
-                        "or SRC_FILE:REF_FILE; optional for the correspondence fit, needed by expression-cloning")
-    p.add_argument("--source-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the source")
-    p.add_argument("--reference-landmarks", type=Path, metavar="FILE", help="landmark vertex indices on the reference")
+    p.add_argument("--landmarks", metavar="NAME=INDEX,…|FILE|SRC_FILE:REF_FILE",
+                   help="landmarks for the correspondence fit (optional; a fallback for faces the fit alone gets "
+                        "wrong, stylized ones) and for expression-cloning. By name, the source's vertices: "
+                        "nose_tip=4857,chin=966,… (any 3 or more of eye_outer_right, eye_inner_right, "
+                        "eye_inner_left, eye_outer_left, nose_tip, mouth_corner_right, mouth_corner_left, chin; "
+                        "right and left the character's own), or a FILE of 'name index' lines; the reference's "
+                        "are ICT-FaceKit's own when the reference is its face, else give --reference-landmarks "
+                        "FILE of 'name index' lines. Or bare vertex indices (whitespace- or comma-separated): one "
+                        "FILE for both meshes, or SRC_FILE:REF_FILE")
+    p.add_argument("--source-landmarks", type=Path, metavar="FILE",
+                   help="landmarks on the source: vertex indices, or 'name index' lines")
+    p.add_argument("--reference-landmarks", type=Path, metavar="FILE",
+                   help="landmarks on the reference: vertex indices, or 'name index' lines")
     p.add_argument("--force", action="store_true", help="accept a correspondence fit that measures poor")
 
 

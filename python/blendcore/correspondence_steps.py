@@ -86,12 +86,15 @@ def describe_fit(corr: Any, source_V: np.ndarray, unit: Optional[FoundUnit] = No
 
 
 def fit(reference: BlendshapeSet, source: BlendshapeSet, source_landmarks: Optional[np.ndarray] = None,
-        reference_landmarks: Optional[np.ndarray] = None, force: bool = False, stream: TextIO = sys.stderr,
+        reference_landmarks: Optional[np.ndarray] = None, force: bool = False, stream: Optional[TextIO] = None,
         label: str = "source") -> Any:
     """``bc.fit_correspondence`` of the reference neutral onto the source neutral, with progress
     lines on ``stream``. Raises CorrespondenceError with the fit's reason (and its figures) when
-    the fit fails or is poor and ``force`` is off."""
+    the fit fails or is poor and ``force`` is off. ``stream``: None for the sys.stderr of the call
+    (not of the import: a test's captured stream, a redirected one)."""
     import blendcore as bc
+
+    stream = sys.stderr if stream is None else stream
 
     if not hasattr(bc, "fit_correspondence"):
         raise CorrespondenceError("this build of blendcore has no fit_correspondence: the source's topology "
