@@ -103,6 +103,12 @@ from .correspondence import Correspondence, fit_correspondence, load_corresponde
 
 __all__ += ["Correspondence", "fit_correspondence", "load_correspondence"]
 
+# Named landmarks (named_landmarks.py): the eight points any face has (eye corners, nose tip, mouth
+# corners, chin) that fit_correspondence(landmarks={name: vertex}) takes, with ICT-FaceKit's shipped.
+from .named_landmarks import LANDMARK_NAMES
+
+__all__ += ["LANDMARK_NAMES"]
+
 # Animation in files (issue 14): motion files in (Live Link Face / plain weight CSVs, Vicon /
 # OptiTrack / plain marker CSVs, C3D) and blendshape animation out (glTF weights, USD
 # SkelAnimation) through write_blendshapes(..., animation=); previews of an animation.

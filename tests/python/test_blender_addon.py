@@ -499,6 +499,156 @@ def test_a_degenerate_target_is_reported_not_raised(scene, rigs):
     assert key_names(target) is None
 
 
+# --- named landmarks ---------------------------------------------------------------------
+def test_landmarks_from_groups_take_one_vertex_or_the_one_nearest_the_centre():
+    from blendcore.blender.key_transfer import landmarks_from_groups
+
+    V = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0.9, 0.1, 0], [5, 5, 5]], dtype=float)
+    got = landmarks_from_groups({"chin": [4], "nose_tip": [0, 1, 2, 3], "other": [1]}, V)
+    assert got == {"nose_tip": 1, "chin": 4}  # the set's order; names outside the set are not groups of it
+    with pytest.raises(ValueError, match=r"the vertex group 'chin' of the target holds no vertex"):
+        landmarks_from_groups({"chin": []}, V)
+
+
+def test_landmarks_from_the_selection_need_all_eight_in_order():
+    from blendcore.blender.key_transfer import landmarks_from_selection
+
+    assert landmarks_from_selection(range(10, 18)) == dict(zip(bc.LANDMARK_NAMES, range(10, 18)))
+    with pytest.raises(ValueError, match=r"need the 8 vertices selected one by one on the target, in this order: "
+                                         r"eye_outer_right, eye_inner_right, .*, chin; 3 are in its selection"):
+        landmarks_from_selection([1, 2, 3])
+    with pytest.raises(ValueError, match="holds a vertex twice"):
+        landmarks_from_selection([1, 2, 3, 4, 5, 6, 7, 1])
+
+
+@pytest.fixture
+def new_head_scene(registered, rigs):
+    """The sample rig as the reference, the sample head of another topology as the target, with
+    the head's named landmarks (from its Multi-PIE ones); bc.fit_correspondence spied on."""
+    clear_scene()
+    reference_rig, _ = rigs
+    head = bc.read_blendshapes(SAMPLE / "new_head.obj")
+    head = bc.BlendshapeSet(f32(head.neutral), head.face_counts, head.face_indices)
+    reference = make_mesh_object("reference", reference_rig)
+    target = make_mesh_object("head", head)
+    select(target, reference)
+    named = bc.named_landmarks.from_multi_pie(np.array((SAMPLE / "new_head_landmarks.txt").read_text().split(),
+                                                       dtype=np.int64))
+    yield reference, target, head, named
+    clear_scene()
+
+
+@pytest.fixture
+def fit_calls(monkeypatch):
+    real = bc.fit_correspondence
+    calls = []
+
+    def spy(*args, **kwargs):
+        calls.append(kwargs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(bc, "fit_correspondence", spy)
+    return calls
+
+
+def test_named_landmarks_from_vertex_groups_guide_the_fit(new_head_scene, fit_calls):
+    reference, target, head, named = new_head_scene
+    for name in ("nose_tip", "chin", "mouth_corner_left", "eye_outer_right"):
+        target.vertex_groups.new(name=name).add([named[name]], 1.0, "REPLACE")
+    # a painted patch: the vertex nearest to the centre of the patch is the landmark
+    ring = np.argsort(np.linalg.norm(head.neutral - head.neutral[named["eye_outer_left"]], axis=1))[:7]
+    target.vertex_groups.new(name="eye_outer_left").add(ring.tolist(), 1.0, "REPLACE")
+    centre = head.neutral[ring].mean(axis=0)
+    patch_vertex = int(ring[np.argmin(np.linalg.norm(head.neutral[ring] - centre, axis=1))])
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA", use_landmarks=True) == {"FINISHED"}
+    (kwargs,) = fit_calls
+    ict = bc.named_landmarks.ict_reference_landmarks()
+    order = ["eye_outer_right", "eye_outer_left", "nose_tip", "mouth_corner_left", "chin"]
+    expected = {**named, "eye_outer_left": patch_vertex}
+    assert kwargs["source_landmarks"].tolist() == [expected[n] for n in order]
+    assert kwargs["reference_landmarks"].tolist() == [ict[n] for n in order]  # the reference is ICT's face
+    assert key_names(target) == ["Basis", *KEYS]
+    # without the option the groups are not read
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA") == {"FINISHED"}
+    assert "source_landmarks" not in fit_calls[-1]
+
+
+def test_named_landmarks_from_vertices_selected_in_order(new_head_scene, fit_calls):
+    import bmesh
+
+    reference, target, head, named = new_head_scene
+    bpy.context.view_layer.objects.active = target
+    bpy.ops.object.mode_set(mode="EDIT")
+    bm = bmesh.from_edit_mesh(target.data)
+    bm.verts.ensure_lookup_table()
+    for v in bm.verts:
+        v.select = False
+    for name in bc.LANDMARK_NAMES:  # clicked one by one, in the documented order
+        bm.verts[named[name]].select = True
+        bm.select_history.add(bm.verts[named[name]])
+    bmesh.update_edit_mesh(target.data)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    select(target, reference)
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA", use_landmarks=True) == {"FINISHED"}
+    (kwargs,) = fit_calls
+    assert kwargs["source_landmarks"].tolist() == [named[n] for n in bc.LANDMARK_NAMES]
+    # the fitted reference's landmark vertices sit on the head's (the fit the operator ran)
+    corr = bc.fit_correspondence(head.neutral, head.triangles, reference_positions(reference), REFERENCE_F[0],
+                                 **kwargs)
+    ict = bc.named_landmarks.ict_reference_landmarks()
+    miss = [np.linalg.norm(corr.fitted_reference[ict[n]] - head.neutral[named[n]]) for n in bc.LANDMARK_NAMES]
+    assert max(miss) < 0.1, miss  # 1 mm
+
+
+def reference_positions(obj):
+    return key_positions(obj, "Basis")
+
+
+REFERENCE_F = [bc.read_blendshapes(SAMPLE / "reference").triangles]
+
+
+def test_named_landmarks_that_are_missing_or_bad_are_reported(new_head_scene, fit_calls):
+    reference, target, head, named = new_head_scene
+    with pytest.raises(RuntimeError, match=r"^Error: named landmarks: the target 'head' has no vertex group named "
+                                           r"eye_outer_right, .* and no vertices selected one by one"):
+        bpy.ops.blendcore.transfer_shape_keys(method="DELTA", use_landmarks=True)
+    target.vertex_groups.new(name="nose_tip").add([named["nose_tip"]], 1.0, "REPLACE")
+    target.vertex_groups.new(name="chin").add([named["chin"]], 1.0, "REPLACE")
+    with pytest.raises(RuntimeError, match=r"^Error: blendcore: landmarks: 2 landmarks given, at least 3"):
+        bpy.ops.blendcore.transfer_shape_keys(method="DELTA", use_landmarks=True)
+    target.vertex_groups.new(name="mouth_corner_left")
+    with pytest.raises(RuntimeError, match=r"the vertex group 'mouth_corner_left' of the target 'head' holds no "
+                                           r"vertex"):
+        bpy.ops.blendcore.transfer_shape_keys(method="DELTA", use_landmarks=True)
+    assert key_names(target) is None and not fit_calls
+
+
+def test_a_reference_other_than_ict_needs_its_own_landmark_groups(new_head_scene, rigs, fit_calls):
+    reference, target, head, named = new_head_scene
+    reference_rig, _ = rigs
+    for name in ("nose_tip", "chin", "mouth_corner_left"):
+        target.vertex_groups.new(name=name).add([named[name]], 1.0, "REPLACE")
+    # another reference: the sample rig with its vertices in another order (ICT's indices mean nothing there)
+    order = np.random.default_rng(1).permutation(reference_rig.vertex_count)   # new vertex k is old order[k]
+    new_index = np.argsort(order)
+    shuffled = bc.BlendshapeSet(reference_rig.neutral[order], reference_rig.face_counts,
+                                new_index[reference_rig.face_indices], reference_rig.names,
+                                reference_rig.targets[:, order])
+    stranger = make_mesh_object("stranger", shuffled)
+    select(target, stranger)
+    with pytest.raises(RuntimeError, match=r"the reference \(9409 vertices\) is not ICT-FaceKit's face.*vertex "
+                                           r"groups named like the target's \(nose_tip, mouth_corner_left, chin\)"):
+        bpy.ops.blendcore.transfer_shape_keys(method="DELTA", use_landmarks=True)
+    ict = bc.named_landmarks.ict_reference_landmarks()
+    for name in ("nose_tip", "chin", "mouth_corner_left"):
+        stranger.vertex_groups.new(name=name).add([int(new_index[ict[name]])], 1.0, "REPLACE")
+    assert bpy.ops.blendcore.transfer_shape_keys(method="DELTA", use_landmarks=True) == {"FINISHED"}
+    (kwargs,) = fit_calls
+    names = ["nose_tip", "mouth_corner_left", "chin"]
+    assert kwargs["source_landmarks"].tolist() == [named[n] for n in names]
+    assert kwargs["reference_landmarks"].tolist() == [int(new_index[ict[n]]) for n in names]
+
+
 # --- the extension zip in a stock Blender --------------------------------------------------
 BLENDER_EXT = Path(bpy.utils.system_resource("SCRIPTS")) / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
 
