@@ -173,7 +173,7 @@ def _cmd_correspond(args: argparse.Namespace) -> int:
     given = None if source.meters_per_unit is None else FoundUnit(source.meters_per_unit, "file")
     print(steps.describe_fit(corr, source.neutral, given, reference_unit))
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    corr.save(args.output)
+    steps.with_reference_unit(corr, reference_unit).save(args.output)
     print(f"wrote {args.output} (reuse it: blendcore transfer REFERENCE_RIG SOURCE --correspondence {args.output})")
     return EXIT_OK
 
@@ -270,7 +270,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     if method.uses_correspondence:
         try:
             if args.correspondence is not None:
-                options.correspondence = steps.load(args.correspondence, source, reference)
+                options.correspondence = steps.load(args.correspondence, source, reference,
+                                                    whole_rig.meters_per_unit)
                 how = f", correspondence {args.correspondence}"
             elif registry.same_topology(source, reference):
                 options.correspondence = steps.same_topology_correspondence(source, reference)
@@ -291,7 +292,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
                                          reference_unit.meters_per_unit), file=sys.stderr)
                 how = ", correspondence fitted"
                 if args.save_correspondence is not None:
-                    options.correspondence.save(args.save_correspondence)
+                    steps.with_reference_unit(options.correspondence, whole_rig.meters_per_unit).save(
+                        args.save_correspondence)
                     print(f"  saved the correspondence to {args.save_correspondence} (reuse it with "
                           f"--correspondence)", file=sys.stderr)
         except steps.CorrespondenceError as err:

@@ -129,9 +129,29 @@ def fit(reference: BlendshapeSet, source: BlendshapeSet, source_landmarks: Optio
     return corr
 
 
-def load(path: Path, source: BlendshapeSet, reference: BlendshapeSet) -> Any:
+#: The report key under which the command line records the reference's unit at fit time.
+REFERENCE_UNIT_KEY = "reference_meters_per_unit"
+
+
+def with_reference_unit(corr: Any, reference_meters_per_unit: float) -> Any:
+    """A copy of ``corr`` whose report records the unit the reference was in when it was fitted
+    (its ``scale`` is in source units per that unit), so that :func:`load` can rescale it for a
+    reference brought to another unit."""
+    import blendcore as bc
+
+    report = dict(corr.report)
+    report[REFERENCE_UNIT_KEY] = float(reference_meters_per_unit)
+    return bc.Correspondence(corr.reference_triangles, corr.barycentric, corr.covered, corr.scale, corr.rotation,
+                             corr.translation, corr.fitted_reference, corr.reference_faces, report=report)
+
+
+def load(path: Path, source: BlendshapeSet, reference: BlendshapeSet,
+         reference_meters_per_unit: Optional[float] = None) -> Any:
     """A saved correspondence (``bc.load_correspondence``), checked against the source's and the
-    reference's vertex counts (CorrespondenceError naming the file otherwise)."""
+    reference's vertex counts (CorrespondenceError naming the file otherwise). When it records
+    the reference's unit at fit time (:func:`with_reference_unit`) and ``reference_meters_per_unit``
+    (the unit the reference is in now) differs, its scale is converted: source units per reference
+    unit now."""
     import blendcore as bc
 
     if not Path(path).is_file():
@@ -143,6 +163,14 @@ def load(path: Path, source: BlendshapeSet, reference: BlendshapeSet) -> Any:
         raise CorrespondenceError(f"{path}: the correspondence maps {n} source vertices onto {n_r} reference "
                                   f"vertices, but the source has {source.vertex_count} and the reference "
                                   f"{reference.vertex_count} (was it fitted for these meshes?)")
+    then = corr.report.get(REFERENCE_UNIT_KEY)
+    if reference_meters_per_unit is not None and isinstance(then, (int, float)) and then > 0 and \
+            not math.isclose(then, reference_meters_per_unit, rel_tol=1e-12):
+        # source ≈ s·R·ref_then + t and ref_then = ref_now · (now / then)
+        scale = float(corr.scale) * reference_meters_per_unit / then
+        report = {**corr.report, REFERENCE_UNIT_KEY: float(reference_meters_per_unit)}
+        corr = bc.Correspondence(corr.reference_triangles, corr.barycentric, corr.covered, scale, corr.rotation,
+                                 corr.translation, corr.fitted_reference, corr.reference_faces, report=report)
     return corr
 
 

@@ -210,3 +210,22 @@ def test_info_says_the_size_suggests_a_unit(capsys, heads):
     assert code == 0 and "not given (its size suggests micrometres" in out
     code, out, _ = cli(capsys, "info", heads["um"], "--json")
     assert json.loads(out)["meters_per_unit"] is None
+
+
+def test_a_saved_correspondence_is_reused_whatever_the_units_given(capsys, heads, tmp_path):
+    """A correspondence records the reference's unit when it was fitted, so reusing it with a
+    reference brought to another unit (--units mm here brings the cm rig to mm) converts its scale:
+    the rig is the one of the run that takes the unit from the fit."""
+    code, _, err = cli(capsys, "correspond", REFERENCE, heads["mm"], "-o", tmp_path / "c.npz")
+    assert code == 0, err
+    assert bc.load_correspondence(tmp_path / "c.npz").report["reference_meters_per_unit"] == 0.01
+    rigs = {}
+    for name, extra in (("found", []), ("given", ["--units", "mm"])):
+        code, out, err = cli(capsys, "transfer", REFERENCE, heads["mm"], "-o", tmp_path / f"{name}.glb",
+                             "--correspondence", tmp_path / "c.npz", "--method", "delta", *extra)
+        assert code == 0, err
+        rigs[name] = bc.read_blendshapes(tmp_path / f"{name}.glb")
+    assert rigs["found"].meters_per_unit == rigs["given"].meters_per_unit == 0.001
+    motion = np.abs(rigs["found"].deltas).max()
+    assert motion > 1.0  # millimetre-sized motion
+    np.testing.assert_allclose(rigs["given"].targets, rigs["found"].targets, rtol=0, atol=1e-4 * motion)
