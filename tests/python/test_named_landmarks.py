@@ -203,3 +203,46 @@ def test_fit_correspondence_refuses_mixed_or_bad_landmarks(reference, head, head
     assert corr.report["residual_p95"] < 0.01
     with pytest.raises(ValueError, match=r"reference_landmarks: the reference \(7911 vertices\) is not"):
         bc.fit_correspondence(head.neutral, head.triangles, head.neutral, head.triangles, landmarks=head_landmarks)
+
+
+def stylized(V, named):
+    """A cartoon of the head: 40 % wider, 15 % shorter, the nose pushed 1.5 cm out."""
+    V = V.copy()
+    d = np.linalg.norm(V - V[named["nose_tip"]], axis=1)
+    V[:, 2] += 1.5 * np.exp(-(d / 1.5) ** 2)
+    V[:, 0] *= 1.4
+    V[:, 1] *= 0.85
+    return V
+
+
+def test_named_landmarks_fit_a_stylized_face_when_forced(reference, head, head_landmarks):
+    """Measured: the cartoon is fitted well (the named points within 1 mm, p95 residual under 1 mm)
+    once the quality gates are passed by force."""
+    V = stylized(head.neutral, head_landmarks)
+    corr = bc.fit_correspondence(V, head.triangles, reference.neutral, reference.triangles,
+                                 landmarks=head_landmarks, force=True)
+    ict = nl.ict_reference_landmarks()
+    miss = [np.linalg.norm(corr.fitted_reference[ict[n]] - V[head_landmarks[n]]) for n in nl.LANDMARK_NAMES]
+    assert max(miss) < 0.1 and corr.report["residual_p95"] < 0.1, (miss, corr.report["residual_p95"])
+
+
+@pytest.mark.xfail(strict=True, reason="issue 20, the C++ fit's part: with landmarks given, the deformation gate "
+                                       "(max_deformation 0.1 of the reference's radius) still refuses a stylized "
+                                       "face the landmarks fit well (deformation 0.22 here)")
+def test_named_landmarks_fit_a_stylized_face_without_force(reference, head, head_landmarks):
+    V = stylized(head.neutral, head_landmarks)
+    bc.fit_correspondence(V, head.triangles, reference.neutral, reference.triangles, landmarks=head_landmarks)
+
+
+def test_a_mirrored_face_is_fitted_by_its_anatomy(reference, head, head_landmarks):
+    """A head mirrored front to back (facing -z, as scans come): its right eye is now the vertex that
+    was the left one; the fit finds that alone, and named landmarks that say so agree."""
+    V = head.neutral * [1, 1, -1]
+    F = head.triangles[:, ::-1]
+    swapped = {n: head_landmarks[n.replace("right", "@").replace("left", "right").replace("@", "left")]
+               for n in nl.LANDMARK_NAMES}
+    ict = nl.ict_reference_landmarks()
+    for given in ({}, {"landmarks": swapped}):
+        corr = bc.fit_correspondence(V, F, reference.neutral, reference.triangles, **given)
+        miss = [np.linalg.norm(corr.fitted_reference[ict[n]] - V[swapped[n]]) for n in nl.LANDMARK_NAMES]
+        assert max(miss) < 0.2, (given.keys(), miss)
