@@ -557,13 +557,17 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
           << " %), deformation " << r.deformation << " of the reference's radius (limit "
           << options.max_deformation << ")";
   r.quality = figures.str();
+  // Landmarks vouch for the face: a stylized one (a cartoon 40 % wider, its nose pushed out)
+  // bends the reference further than any real face does, and the gate that tells a sphere or a
+  // plane from a face is then the user's (a sphere has no eye corners to click).
+  const double deformation_limit = options.max_deformation * (use_landmarks ? options.landmark_deformation_factor : 1.0);
   const double flipped_fraction =
       static_cast<double>(r.flipped_triangles) / static_cast<double>(reference_F.rows());
   const bool poor = !(aligned.score <= options.max_alignment_score) ||
                     !(r.matched_fraction >= options.min_matched_fraction) ||
                     !(p95 <= options.max_residual_p95 * h) ||
                     !(flipped_fraction <= options.max_flipped_fraction) ||
-                    !(r.deformation <= options.max_deformation) || covered == 0;
+                    !(r.deformation <= deformation_limit) || covered == 0;
   r.accepted = !poor;
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return Correspondence(std::move(projection.triangles), std::move(projection.barycentric),
@@ -653,7 +657,9 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
     throw std::invalid_argument(
         "source_V: the reference could not be fitted onto this source (it does not look like the "
         "reference's surface, or too little of it is there): " + first.quality +
-        ". Pass force=True to accept the fit anyway, or give landmarks." + orientation);
+        (source_landmarks.empty() ? ". Pass force=True to accept the fit anyway, or give landmarks."
+                                  : ". Pass force=True to accept the fit anyway, or check the landmarks.") +
+        orientation);
   }
   return result;
 }

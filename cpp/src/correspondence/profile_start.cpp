@@ -110,7 +110,10 @@ struct Placement {
   double angle = 0.0;
   int mirror = 1;            // +1: the reference's in-plane coordinates as they are, −1: v mirrored
   Eigen::Vector2d translation = Eigen::Vector2d::Zero();
+  std::int64_t order = 0;    // in the search (ties)
 };
+
+constexpr size_t kKeptPerScale = 200;  // placements of one scale kept for the final ranking
 
 Eigen::Matrix2d in_plane(double angle, int mirror) {
   Eigen::Matrix2d Q;
@@ -235,8 +238,17 @@ std::vector<Similarity> profile_start_candidates(const VerticesRef& reference_V,
         }
       }
     }
-    std::vector<Placement>& out = found[static_cast<size_t>(k)];
+    // The best `kKeptPerScale` of this scale in a max-heap. A placement's score is a mean of
+    // non-negative terms, so once its partial sum passes the heap's worst it cannot enter:
+    // stopping there changes nothing that is kept (the pruning is exact).
+    auto worse = [](const Placement& x, const Placement& y) {
+      return x.score < y.score || (x.score == y.score && x.order < y.order);
+    };
+    std::vector<Placement> heap;
     std::vector<Eigen::Vector2d> X(profile.points.size()), XN(profile.points.size());
+    const double unit = 1.0 / (scale * profile_size);
+    const double count = static_cast<double>(X.size());
+    std::int64_t order = 0;
     for (int mirror : {1, -1}) {
       for (int a = 0; a < angles; ++a) {
         const double angle = a * 2.0 * M_PI / angles;
@@ -246,27 +258,36 @@ std::vector<Similarity> profile_start_candidates(const VerticesRef& reference_V,
           XN[i] = Q * profile.normals[i];
         }
         for (const auto& position : positions) {
+          const double bound = heap.size() < kKeptPerScale ? std::numeric_limits<double>::infinity()
+                                                           : heap.front().score * count;
           double total = 0.0;
-          for (size_t i = 0; i < X.size(); ++i) total += grid.distance(X[i] + position, XN[i], cap) / (scale * profile_size);
+          for (size_t i = 0; i < X.size() && total <= bound; ++i) {
+            total += grid.distance(X[i] + position, XN[i], cap) * unit;
+          }
           Placement p;
-          p.score = total / static_cast<double>(X.size());
+          p.score = total / count;
           p.scale = scale;
           p.angle = angle;
           p.mirror = mirror;
           p.translation = position;
-          out.push_back(p);
+          p.order = order++;
+          if (heap.size() < kKeptPerScale) {
+            heap.push_back(p);
+            std::push_heap(heap.begin(), heap.end(), worse);
+          } else if (worse(p, heap.front())) {
+            std::pop_heap(heap.begin(), heap.end(), worse);
+            heap.back() = p;
+            std::push_heap(heap.begin(), heap.end(), worse);
+          }
         }
       }
     }
-    // keep this scale's best few hundred (the ranking below takes the best over all scales)
-    const size_t keep = std::min<size_t>(out.size(), 400);
-    std::partial_sort(out.begin(), out.begin() + static_cast<std::ptrdiff_t>(keep), out.end(),
-                      [](const Placement& x, const Placement& y) { return x.score < y.score; });
-    out.resize(keep);
+    std::sort(heap.begin(), heap.end(), worse);
+    found[static_cast<size_t>(k)] = std::move(heap);
   });
   std::vector<Placement> all;
   for (const auto& f : found) all.insert(all.end(), f.begin(), f.end());
-  std::stable_sort(all.begin(), all.end(), [](const Placement& x, const Placement& y) { return x.score < y.score; });
+  std::stable_sort(all.begin(), all.end(), [](const Placement& x, const Placement& y) { return x.score < y.score; });  // ties: scale order, then search order
   // distinct placements: another rotation (25°), scale (25 %), or position (0.15 of the profile)
   std::vector<Placement> chosen;
   for (const Placement& p : all) {

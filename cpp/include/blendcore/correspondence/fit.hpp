@@ -115,6 +115,10 @@ struct FitOptions {
   double max_residual_p95 = 1.0;
   double max_flipped_fraction = 0.02;
   double max_deformation = 0.1;
+  /// With landmarks (at least 3 pairs) max_deformation is this many times larger: a stylized
+  /// face the landmarks place (a cartoon 40 % wider, 15 % shorter, its nose 1.5 cm out) bends
+  /// the reference 0.22 of its radius.
+  double landmark_deformation_factor = 4.0;
   /// Threads for the closest-point queries (0: all cores). The result does not depend on it.
   int threads = 0;
 };

@@ -6,7 +6,7 @@
 // matched onto the surface (closest normal-compatible point, the reflected normal against the
 // surface's); the plane is scored by the mean truncated distance of the reflections (fraction
 // of the RMS radius, truncated at 0.1; an incompatible or boundary match counts as 0.1).
-// Candidates: the three principal axes and 80 directions spread over the half sphere, each
+// Candidates: the three principal axes and 60 directions spread over the half sphere, each
 // through the area-weighted centroid. The best few are refined by reflective ICP: the pairs
 // (p, q) with q the match of p's reflection give the normal as the principal direction of the
 // p − q and the offset as the mean of n·(p + q)/2, over the best 70 % of the pairs.
@@ -30,10 +30,10 @@ struct SymmetryPlane {
 };
 
 struct SymmetryOptions {
-  int samples = 1500;         ///< surface samples (triangle centroids, spread by area)
-  int direction_count = 80;   ///< candidate normals over the half sphere (plus the 3 principal axes)
-  int refined = 6;            ///< best candidates refined by reflective ICP
-  int iterations = 15;        ///< reflective ICP steps
+  int samples = 1000;         ///< surface samples (triangle centroids, spread by area)
+  int direction_count = 60;   ///< candidate normals over the half sphere (plus the 3 principal axes)
+  int refined = 5;            ///< best candidates refined by reflective ICP
+  int iterations = 12;        ///< reflective ICP steps
   int threads = 0;            ///< 0: all cores (the result does not depend on it)
 };
 
