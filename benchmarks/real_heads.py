@@ -130,20 +130,28 @@ def first_line(err: BaseException, limit: int = 400) -> str:
     return text if len(text) <= limit else text[:limit - 1] + "…"
 
 
+def write_obj(path: Path, V: np.ndarray, F: np.ndarray) -> None:
+    """A plain OBJ (9 significant digits), written as a scanner would: with whatever non-manifold
+    bits the head has (``bc.write_mesh`` refuses those, through OpenMesh)."""
+    with open(path, "w", encoding="ascii") as f:
+        np.savetxt(f, V, fmt="v %.9g %.9g %.9g")
+        np.savetxt(f, np.asarray(F, dtype=np.int64) + 1, fmt="f %d %d %d")
+
+
 def transfer_with_cli(head: realheads.Head, corr, folder: Path):
     """(neutral (n, 3), shapes (5, n, 3) in SHAPES order) of the rig ``blendcore transfer`` (default
     method) writes for ``head``."""
     import blendcore as bc
 
     mesh, corr_path, out = folder / f"{head.name}.obj", folder / f"{head.name}_corr.npz", folder / f"{head.name}_rig"
-    bc.write_mesh(str(mesh), np.ascontiguousarray(head.vertices), np.ascontiguousarray(head.triangles))
+    write_obj(mesh, head.vertices, head.triangles)
     corr.save(corr_path)
     cmd = [sys.executable, "-m", "blendcore.cli", "transfer", str(REFERENCE), str(mesh), "-o", str(out),
            "--correspondence", str(corr_path), "--no-progress"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
-        raise RuntimeError(f"blendcore transfer exited {done.returncode}: "
-                           f"{(done.stderr.strip().splitlines() or [''])[-1]}")
+        last = (done.stderr.strip().splitlines() or [""])[-1].replace(f"{folder}/", "")
+        raise RuntimeError(f"blendcore transfer exited {done.returncode}: {last}")
     rig = bc.read_blendshapes(out)
     if rig.vertex_count != head.vertex_count:
         raise RuntimeError(f"the new rig has {rig.vertex_count} vertices, the head {head.vertex_count}")
@@ -159,15 +167,13 @@ def canonical(head: realheads.Head, X: np.ndarray) -> np.ndarray:
 
 
 def render(head: realheads.Head, neutral: np.ndarray, shapes: np.ndarray, path: Path) -> None:
-    """Front views of the face: neutral and PICTURED, the triangles within 1.6 face sizes of the nose tip."""
+    """Front views of the face: neutral and PICTURED, the triangles within 1.4 face sizes of the nose tip."""
     from blendcore.preview import render_preview
     from blendcore.rig import BlendshapeSet
 
     N = canonical(head, neutral)
-    F = np.asarray(head.triangles)
-    if head.transform is not None and np.linalg.det(head.transform) < 0:
-        F = F[:, ::-1]            # mirrored back: turn the triangles out again for the picture
-    radius = 1.6 * measure.face_size(N, head.lids)
+    F = np.asarray(head.triangles)   # a mirrored head mirrored back has its triangles facing out again
+    radius = 1.4 * measure.face_size(N, head.lids)
     near = np.linalg.norm(N - N[head.nose_tip], axis=1) < radius
     F = F[near[F].all(axis=1)]
     used = np.unique(F)
@@ -176,7 +182,7 @@ def render(head: realheads.Head, neutral: np.ndarray, shapes: np.ndarray, path: 
     targets = np.stack([canonical(head, shapes[SHAPES.index(n)])[used] for n in PICTURED])
     rig = BlendshapeSet.from_triangles(N[used], remap[F], list(PICTURED), targets)
     path.parent.mkdir(parents=True, exist_ok=True)
-    render_preview(path, rig, shapes=list(PICTURED), dpi=80)
+    render_preview(path, rig, shapes=list(PICTURED), dpi=100)
 
 
 def run_head(bc, name: str, ref_V, ref_F, ref: Figures, folder: Path, images: Optional[Path]) -> Row:
@@ -200,7 +206,7 @@ def run_head(bc, name: str, ref_V, ref_F, ref: Figures, folder: Path, images: Op
             row.forced_fit_s = time.perf_counter() - start
     try:
         neutral, shapes = transfer_with_cli(head, corr, folder)
-    except RuntimeError as err:
+    except (RuntimeError, ValueError) as err:
         row.transfer = first_line(err)
         return row
     row.transfer = "ok"
@@ -273,7 +279,9 @@ def write_csv(path: Path, rows: Sequence[Row], ref: Figures) -> None:
               [f"pass_{k}" for k in TARGET_NAMES] + ["reason"]
 
     def values(name, kind, n, mm, fit, fit_s, forced, transfer, g: Optional[Figures], passes, reason):
-        out = [name, kind, n, mm, fit, _f(fit_s, 2), _f(forced, 2), transfer]
+        def seconds(x):
+            return f"{x:.2f}" if np.isfinite(x) else ""
+        out = [name, kind, n, mm, fit, seconds(fit_s), seconds(forced), transfer]
         if g is None:
             out += [""] * (len(columns) - len(out) - len(TARGET_NAMES) - 1) + [""] * len(TARGET_NAMES)
         else:
@@ -335,7 +343,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     with tempfile.TemporaryDirectory(prefix="real_heads_") as tmp:
         for name in names:
             start = time.perf_counter()
-            row = run_head(bc, name, ref_V, ref_F, ref, Path(tmp), None if args.no_images else args.images)
+            try:
+                row = run_head(bc, name, ref_V, ref_F, ref, Path(tmp), None if args.no_images else args.images)
+            except Exception as err:  # one broken head must not hide the others' rows
+                head = realheads.build(name)
+                row = Row(name, head.kind, head.vertex_count, head.mm_per_unit, fit="error",
+                          reason=f"{type(err).__name__}: {first_line(err)}")
             rows.append(row)
             print(f"  {name}: fit {row.fit} ({time.perf_counter() - start:.1f} s in all)", file=sys.stderr, flush=True)
     print_table(rows, ref)

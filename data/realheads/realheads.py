@@ -229,9 +229,9 @@ def _helpers() -> np.ndarray:
     return np.concatenate([groups[g] for g in HELPER_GROUPS])
 
 
-def _head_triangles(V: np.ndarray) -> np.ndarray:
-    """The body's triangles above NECK_CUT_Y (decided on the base mesh, so every character of the
-    same topology is cut the same), the piece with the head."""
+def head_triangles() -> np.ndarray:
+    """The body's triangles (base.obj indices) above NECK_CUT_Y, the piece with the head. Decided
+    on the base mesh, so every character of the same topology is cut the same."""
     base_V, groups = makehuman_base()
     body = groups["body"]
     keep = body[(base_V[body, 1] > NECK_CUT_Y).all(axis=1)]
@@ -253,7 +253,7 @@ def makehuman_head(with_parts: bool = False, V: Optional[np.ndarray] = None, nam
                    kind: str = "makehuman head", description: str = "") -> Head:
     base_V, _ = makehuman_base()
     V = base_V if V is None else V
-    head = _head_triangles(V)
+    head = head_triangles()
     if not with_parts:
         return _makehuman(name, kind, description or "MakeHuman's head: skull, ears, neck, cut above the shoulders",
                           V, head)
@@ -264,10 +264,10 @@ def makehuman_head(with_parts: bool = False, V: Optional[np.ndarray] = None, nam
 
 def makehuman_face_mask() -> Head:
     """The front of the face inside an ellipse around the eyes, nose and mouth: brows to chin,
-    the eyes' outer corners plus about 2 cm; narrower than the reference's face region (which runs
+    the outer lid points plus 1.5 cm; narrower than the reference's face region (which runs
     from ear to ear and up the forehead)."""
     V, groups = makehuman_base()
-    head = _head_triangles(V)
+    head = head_triangles()
     nose = V[MAKEHUMAN_POINTS["nose_tip"]]
     eyes = V[np.array(MAKEHUMAN_POINTS["left"] + MAKEHUMAN_POINTS["right"]).ravel()]
     lips = V[np.array(MAKEHUMAN_POINTS["lips"]).ravel()]
@@ -375,9 +375,9 @@ def loop_subdivide(V: np.ndarray, F: np.ndarray) -> Tuple[np.ndarray, np.ndarray
 def makehuman_dense(steps: int = 3) -> Head:
     """A dense scan or sculpt: MakeHuman's head (with its neck open), Loop-subdivided ``steps`` times
     (the original vertices keep their indices), Gaussian noise of 0.1 mm along each axis, five
-    small holes on the scalp, cheeks and back of the head (about 3 mm across), one triangle duplicated
-    on a boundary edge and hanging from it (a non-manifold edge), and a tiny separate shard of two
-    triangles 2 mm off the skull. Seeded (DENSE_SEED): the same head every time."""
+    small holes (3 mm across) at random places at least 25 mm from every measurement point, one
+    triangle added on an interior edge and hanging from it (the edge then has three triangles), and
+    a tiny separate shard of two triangles 2 mm above the skull. Seeded (DENSE_SEED): the same head every time."""
     head = makehuman_head()
     V, F = head.vertices, head.triangles
     for _ in range(steps):

@@ -122,7 +122,7 @@ def test_macro_characters_are_base_plus_target_on_the_head_topology():
     moved[index] += offsets
     child = realheads.build("mh-african-male-child")
     np.testing.assert_array_equal(child.triangles, head.triangles)
-    used = np.flatnonzero(realheads.compact(base_V, realheads._head_triangles(base_V))[2] >= 0)
+    used = np.flatnonzero(realheads.compact(base_V, realheads.head_triangles())[2] >= 0)
     np.testing.assert_array_equal(child.vertices, moved[used])
     assert not np.allclose(child.vertices, head.vertices)
 
