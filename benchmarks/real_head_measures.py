@@ -55,7 +55,10 @@ def face_size(V: np.ndarray, lids: Dict[str, np.ndarray]) -> float:
 def unique_edges(F: np.ndarray) -> np.ndarray:
     """(e, 2) the mesh's edges, each once, the smaller index first."""
     F = np.asarray(F, dtype=np.int64)
-    return np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1), axis=0)
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    n = int(F.max()) + 1
+    key = np.unique(E[:, 0] * n + E[:, 1])      # one integer per edge: far faster than unique rows
+    return np.stack([key // n, key % n], axis=1)
 
 
 def max_edge_stretch(neutral: np.ndarray, shape: np.ndarray, F: np.ndarray) -> float:
@@ -117,7 +120,8 @@ def roughness(neutral: np.ndarray, shape: np.ndarray, F: np.ndarray, size: float
     m = len(F)
     half = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
     owner = np.tile(np.arange(m), 3)
-    _, edge_id, count = np.unique(half, axis=0, return_inverse=True, return_counts=True)
+    n = int(F.max()) + 1
+    _, edge_id, count = np.unique(half[:, 0] * n + half[:, 1], return_inverse=True, return_counts=True)
     edge_id = edge_id.ravel()
     two = count[edge_id] == 2
     order = np.argsort(edge_id[two], kind="stable")

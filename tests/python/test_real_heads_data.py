@@ -301,3 +301,33 @@ def test_face_size_is_the_distance_between_the_eyes():
     V = np.array([[-3.0, 0, 0], [-3.0, 1, 0], [3.0, 0, 0], [3.0, 1, 0]])
     lids = {"right": np.array([[1, 0]]), "left": np.array([[3, 2]])}
     assert measure.face_size(V, lids) == pytest.approx(6.0)
+
+
+def test_low_poly_keeps_the_measurement_vertices_where_they_were_and_is_deterministic():
+    if not has_pymeshlab():
+        pytest.skip("mh-low-poly needs pymeshlab")
+    head, low = realheads.build("mh-head"), realheads.build("mh-low-poly")
+    for a, b in ((head.lids["left"], low.lids["left"]), (head.lids["right"], low.lids["right"]),
+                 (head.lips, low.lips), (head.nose_tip, low.nose_tip)):
+        np.testing.assert_array_equal(low.vertices[b], head.vertices[a])
+    again = realheads.makehuman_low_poly()
+    np.testing.assert_array_equal(again.vertices, low.vertices)
+    np.testing.assert_array_equal(again.triangles, low.triangles)
+
+
+# --- the benchmark's judgement -----------------------------------------------------------------
+def test_the_reference_meets_its_own_targets_and_a_rig_that_does_not_move_fails_them():
+    import blendcore as bc
+    import real_heads
+
+    ref = real_heads.reference_figures(bc)
+    assert ref.blink["left"] == pytest.approx(0.14, abs=0.01) and ref.blink["right"] == pytest.approx(0.14, abs=0.01)
+    assert ref.nose_mm == pytest.approx(0.5, abs=0.1)
+    assert all(real_heads.judge(ref, ref).values())
+    rig = bc.read_blendshapes(real_heads.REFERENCE)
+    lids, lips, nose = realheads.reference_points()
+    still = real_heads.measure_rig(rig.neutral, np.asarray(rig.triangles), {n: rig.neutral for n in real_heads.SHAPES},
+                                   lids, lips, nose, realheads.REFERENCE_MM_PER_UNIT)
+    verdict = real_heads.judge(still, ref)
+    assert not verdict["blink"] and not verdict["jaw"]
+    assert verdict["nose"] and verdict["flips"] and verdict["rough"]     # nothing moved: nothing wrong there
