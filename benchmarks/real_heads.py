@@ -18,7 +18,8 @@ For every head of the development set (data/realheads/realheads.py), one row:
    jawOpen (mm), the largest edge stretch, flipped triangles, roughness; and the issue's targets as
    pass/fail.
 
-Writes benchmarks/results/real_heads.md and .csv, and front views (neutral, eyeBlink_L, jawOpen) of
+Writes benchmarks/results/real_heads.md and .csv (the CSV also has every shape's figures and the
+used fit's own report: residuals in mm, covered fraction, flipped triangles), and front views (neutral, eyeBlink_L, jawOpen) of
 each new rig's face in docs/images/real_heads/ (``blendcore.preview.render_preview``).
 
     python benchmarks/real_heads.py                    # every head (about 5 minutes on 2 cores)
@@ -84,6 +85,7 @@ class Row:
     fit_s: float = float("nan")
     forced_fit_s: float = float("nan")
     transfer: str = ""             # ok, or the error
+    fit_quality: Dict[str, float] = field(default_factory=dict)   # the used fit's report, residuals in mm
     figures: Optional[Figures] = None
     passes: Dict[str, bool] = field(default_factory=dict)
 
@@ -204,6 +206,13 @@ def run_head(bc, name: str, ref_V, ref_F, ref: Figures, folder: Path, images: Op
             return row
         finally:
             row.forced_fit_s = time.perf_counter() - start
+    report = corr.report
+    for key, scale in (("residual_median", head.mm_per_unit), ("residual_p95", head.mm_per_unit),
+                       ("covered_fraction", 1.0), ("flipped_triangles", 1.0)):
+        try:
+            row.fit_quality[key] = float(report[key]) * scale
+        except (KeyError, TypeError, ValueError):
+            row.fit_quality[key] = float("nan")
     try:
         neutral, shapes = transfer_with_cli(head, corr, folder)
     except (RuntimeError, ValueError) as err:
@@ -276,30 +285,35 @@ def write_csv(path: Path, rows: Sequence[Row], ref: Figures) -> None:
     columns = ["head", "kind", "vertices", "mm_per_unit", "fit", "fit_s", "forced_fit_s", "transfer", "blink_left",
                "blink_right", "jaw_relative", "jaw_relative_over_ref", "jaw_close_mm", "nose_mm"] + \
               [f"{what}_{s}" for what in ("stretch", "flips", "roughness") for s in SHAPES] + \
-              [f"pass_{k}" for k in TARGET_NAMES] + ["reason"]
+              [f"pass_{k}" for k in TARGET_NAMES] + \
+              ["fit_residual_median_mm", "fit_residual_p95_mm", "fit_covered_fraction", "fit_flipped_triangles",
+               "reason"]
+    quality = ("residual_median", "residual_p95", "covered_fraction", "flipped_triangles")
 
-    def values(name, kind, n, mm, fit, fit_s, forced, transfer, g: Optional[Figures], passes, reason):
+    def values(name, kind, n, mm, fit, fit_s, forced, transfer, g: Optional[Figures], passes, fit_quality,
+               reason):
         def seconds(x):
             return f"{x:.2f}" if np.isfinite(x) else ""
         out = [name, kind, n, mm, fit, seconds(fit_s), seconds(forced), transfer]
         if g is None:
-            out += [""] * (len(columns) - len(out) - len(TARGET_NAMES) - 1) + [""] * len(TARGET_NAMES)
+            out += [""] * (len(columns) - len(out) - len(quality) - 1)
         else:
             out += [f"{g.blink['left']:.4f}", f"{g.blink['right']:.4f}", f"{g.jaw_relative:.4f}",
                     f"{g.jaw_relative / ref.jaw_relative:.4f}", f"{g.jaw_close_mm:.3f}", f"{g.nose_mm:.3f}"]
             out += [f"{g.stretch[s]:.4f}" for s in SHAPES] + [str(g.flips[s]) for s in SHAPES] + \
                    [f"{g.roughness[s]:.4f}" for s in SHAPES]
             out += [("pass" if passes[k] else "fail") if passes else "" for k in TARGET_NAMES]
+        out += [f"{fit_quality[k]:.4g}" if np.isfinite(fit_quality.get(k, float("nan"))) else "" for k in quality]
         return out + [reason]
 
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(columns)
         w.writerow(values("reference", "ICT-FaceKit face region", 9409, 10.0, "", float("nan"), float("nan"), "",
-                          ref, {}, ""))
+                          ref, {}, {}, ""))
         for r in rows:
             w.writerow(values(r.head, r.kind, r.vertices, r.unit_mm, r.fit, r.fit_s, r.forced_fit_s, r.transfer,
-                              r.figures, r.passes, r.reason))
+                              r.figures, r.passes, r.fit_quality, r.reason))
 
 
 def print_table(rows: Sequence[Row], ref: Figures) -> None:
