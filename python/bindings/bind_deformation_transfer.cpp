@@ -151,7 +151,7 @@ void bind_deformation_transfer(py::module_& m) {
                      double virtual_weight, double contact_weight, double laplacian_weight,
                      double contact_distance, double min_separation,
                      double min_virtual_quality, const py::object& correspondence,
-                     double falloff_band) {
+                     double falloff_band, bool bridge_openings) {
            const VerticesView s = as_vertices(source_V, "source_V");
            const RowMatrixXi f = as_faces(source_F, "source_F");
            const VerticesView r = as_vertices(reference_neutral, "reference_neutral");
@@ -172,6 +172,7 @@ void bind_deformation_transfer(py::module_& m) {
            options.min_separation = min_separation;
            options.min_virtual_quality = min_virtual_quality;
            options.falloff_band = falloff_band;
+           options.bridge_openings = bridge_openings;
            const Correspondence* through = as_correspondence(correspondence);
            Index count = 0;
            std::optional<VerticesView> shapes;
@@ -192,7 +193,7 @@ void bind_deformation_transfer(py::module_& m) {
          py::arg("contact_weight") = 10.0, py::arg("laplacian_weight") = 0.1,
          py::arg("contact_distance") = 0.0, py::arg("min_separation") = 0.0,
          py::arg("min_virtual_quality") = 0.01, py::arg("correspondence") = py::none(),
-         py::arg("falloff_band") = 0.0);
+         py::arg("falloff_band") = 0.0, py::arg("bridge_openings") = true);
   bind_transfer_methods<ContactAwareTransfer>(ca, doc::method_transfer, doc::method_transfer_many);
   ca.def_property_readonly("openings",
                            [](const ContactAwareTransfer& self) { return loops_to_python(self.openings()); })
@@ -200,6 +201,15 @@ void bind_deformation_transfer(py::module_& m) {
                              [](const ContactAwareTransfer& self) { return Faces(self.virtual_faces()); })
       .def_property_readonly("contacts",
                              [](const ContactAwareTransfer& self) { return contacts_to_python(self.contacts()); })
+      .def_property_readonly("bridged_faces",
+                             [](const ContactAwareTransfer& self) { return self.bridged_faces(); },
+                             "Source triangles bridging a reference opening the source has closed "
+                             "over (they take the reference's virtual triangles' gradients).")
+      .def_property_readonly("closed_openings",
+                             [](const ContactAwareTransfer& self) {
+                               return loops_to_python(self.closed_openings());
+                             },
+                             "The reference's openings (reference vertex loops) the source lacks.")
       .def_property_readonly("virtual_weight",
                              [](const ContactAwareTransfer& self) { return self.options().virtual_weight; })
       .def_property_readonly("contact_weight",

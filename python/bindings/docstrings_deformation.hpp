@@ -50,7 +50,7 @@ transfer(reference_V (n_r, 3)) -> (n, 3); transfer_many(references (k, n_r, 3)) 
 Immutable and thread-safe; the GIL is released while it works.)";
 
 inline constexpr const char* contact_aware_transfer =
-    R"(ContactAwareTransfer(source_V, source_F, reference_neutral, reference_F, openings=None, contact_shapes=None, virtual_weight=1.0, contact_weight=10.0, laplacian_weight=0.1, contact_distance=0.0, min_separation=0.0, min_virtual_quality=0.01, correspondence=None, falloff_band=0.0)
+    R"(ContactAwareTransfer(source_V, source_F, reference_neutral, reference_F, openings=None, contact_shapes=None, virtual_weight=1.0, contact_weight=10.0, laplacian_weight=0.1, contact_distance=0.0, min_separation=0.0, min_virtual_quality=0.01, correspondence=None, falloff_band=0.0, bridge_openings=True)
 
 Saito 2013: deformation transfer (as DeformationTransfer, same translation fix) plus
 - virtual triangles spanning the openings: each opening loop (default: every boundary loop of
@@ -71,9 +71,13 @@ real triangles take the reference triangle under their centroid, the openings ar
 source's own loops and their virtual triangles follow the corresponding reference points,
 contacts are found on the reference (contact_shapes (k, n_r, 3)) and carried onto the source
 through the fitted reference, and motion fades to zero beyond falloff_band of the covered
-region. The matrix is factorized once; transfer / transfer_many as DeformationTransfer.
-Properties: openings, virtual_faces, contacts (vertex, face, barycentric, distance; on the
-source), anchors.)";
+region. A source without the reference's eye or mouth holes (lids or lips joined by
+triangles): with bridge_openings, the reference's own openings that no source opening matches
+are zipped into virtual triangles on the reference, the source triangles across them take
+their gradients (so they collapse as the reference's opening closes) and contacts are carried
+onto the other source triangles only. The matrix is factorized once; transfer / transfer_many
+as DeformationTransfer. Properties: openings, virtual_faces, contacts (vertex, face,
+barycentric, distance; on the source), anchors, bridged_faces, closed_openings.)";
 
 inline constexpr const char* boundary_loops = R"(boundary_loops(F, vertex_count) -> list of int32 arrays
 

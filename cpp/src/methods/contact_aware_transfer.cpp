@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -18,6 +19,15 @@
 
 namespace blendcore {
 
+namespace {
+/// A source vertex that samples the reference on a virtual triangle (corners, barycentric).
+struct InteriorPoint {
+  int vertex;
+  Eigen::Vector3i corners;
+  Eigen::Vector3d barycentric;
+};
+}  // namespace
+
 struct ContactAwareTransfer::Impl {
   Vertices source;
   /// The positions the system is built on: the source, or the source in the reference frame.
@@ -28,8 +38,24 @@ struct ContactAwareTransfer::Impl {
   /// The reference neutral at the source's vertices: the neutral itself for the same
   /// topology, sample(n_r) through a correspondence.
   Vertices sampled_neutral;
-  /// Source triangle -> reference triangle (-1: not covered, Q = I).
+  /// Source triangle -> reference triangle (-1: not covered, Q = I); indices from
+  /// reference_F.rows() on are the bridging virtual triangles (rows of target_F beyond
+  /// reference_F).
   std::vector<int> triangle_map;
+  /// The triangles whose gradients the source's triangles take: reference_F, followed by the
+  /// virtual triangles of the reference's openings the source has closed over (if any).
+  Faces target_F;
+  std::vector<std::vector<int>> closed_openings;  // reference loops the source lacks
+  std::vector<int> bridged;                       // source triangles mapped to those
+  /// Per bridged triangle: 1 where it takes the gradient of its own corners' points on the
+  /// reference (like a virtual triangle of the source's own openings), with that triangle's
+  /// rest frame inverted on the sampled neutral; 0: the reference virtual triangle's gradient.
+  std::vector<std::uint8_t> bridged_own;
+  std::vector<Eigen::Matrix3d> bridged_inverse;
+  /// Uncovered source vertices inside a closed-over opening: they sample the reference on its
+  /// virtual triangle and count as covered.
+  std::vector<InteriorPoint> interior;
+  std::vector<std::uint8_t> covered;  // the correspondence's coverage, plus `interior`
   /// Per source vertex: 1 covered ... 0 far from the covered region.
   Eigen::VectorXd falloff;
   std::vector<int> anchors;
@@ -50,7 +76,14 @@ struct ContactAwareTransfer::Impl {
 
   /// A reference-topology array (n_r by 3) at the source's vertices.
   Vertices at_source(const Vertices& reference_data) const {
-    return through ? through->sample(reference_data) : reference_data;
+    if (!through) return reference_data;
+    Vertices out = through->sample(reference_data);
+    for (const InteriorPoint& p : interior) {
+      out.row(p.vertex) = p.barycentric(0) * reference_data.row(p.corners(0)) +
+                          p.barycentric(1) * reference_data.row(p.corners(1)) +
+                          p.barycentric(2) * reference_data.row(p.corners(2));
+    }
+    return out;
   }
 
   /// (L V)_i / ℓ for every vertex with neighbours, as rows of the Laplacian block.
@@ -104,15 +137,32 @@ namespace {
 /// Contacts whose point is farther than one source edge length from the source surface, on a
 /// triangle holding the vertex itself, or on uncovered vertices are dropped; each source vertex
 /// keeps the reference contact nearest to it. Sorted by source vertex.
+/// Source triangles listed in `excluded` (increasing; the triangles bridging an opening) are
+/// never touched points: a lid's contact lands on the other lid, not on the triangles between.
+/// `points`: the source vertices on the reference (sample of its neutral); `covered`: which
+/// source vertices the reference covers.
 Contacts carry_contacts(const Contacts& on_reference, const Correspondence& correspondence,
-                        const Vertices& reference_neutral, const Vertices& source, const Faces& F,
-                        double edge_length) {
+                        const Vertices& reference_neutral, const Vertices& points,
+                        const std::vector<std::uint8_t>& covered, const Vertices& source,
+                        const Faces& F, double edge_length, const std::vector<int>& excluded) {
   const Vertices& fitted = correspondence.fitted_reference();
   const Faces& RF = correspondence.reference_faces();
-  const Vertices points = correspondence.sample(reference_neutral);  // source vertices on the reference
   const double reference_edge = mean_edge_length(reference_neutral, RF);
-  const TriangleTree tree(source, F);
-  const std::vector<std::uint8_t>& covered = correspondence.covered();
+  // The touchable triangles (all of F unless some are excluded) and their indices in F.
+  std::vector<int> touchable;
+  Faces kept_F;
+  if (!excluded.empty()) {
+    std::vector<std::uint8_t> skip(static_cast<size_t>(F.rows()), 0);
+    for (int f : excluded) skip[static_cast<size_t>(f)] = 1;
+    for (Index f = 0; f < F.rows(); ++f) {
+      if (!skip[static_cast<size_t>(f)]) touchable.push_back(static_cast<int>(f));
+    }
+    kept_F.resize(static_cast<Index>(touchable.size()), 3);
+    for (size_t j = 0; j < touchable.size(); ++j) {
+      kept_F.row(static_cast<Index>(j)) = F.row(touchable[j]);
+    }
+  }
+  const TriangleTree tree(source, excluded.empty() ? F : kept_F);
   std::map<int, std::pair<double, size_t>> best;  // source vertex -> (distance, reference contact)
   for (size_t c = 0; c < on_reference.size(); ++c) {
     const Eigen::RowVector3d a = reference_neutral.row(on_reference.vertex[c]);
@@ -142,7 +192,7 @@ Contacts carry_contacts(const Contacts& on_reference, const Correspondence& corr
     if (normal.norm() > 0.0) normal.normalize();
     const SurfacePoint at_point = tree.closest_point(p_fitted, normal, 0.5);
     if (std::sqrt(at_point.squared_distance) > edge_length) continue;
-    const int face = at_point.face;
+    const int face = excluded.empty() ? at_point.face : touchable[static_cast<size_t>(at_point.face)];
     if (F(face, 0) == i || F(face, 1) == i || F(face, 2) == i) continue;
     if (!covered[static_cast<size_t>(F(face, 0))] || !covered[static_cast<size_t>(F(face, 1))] ||
         !covered[static_cast<size_t>(F(face, 2))]) {
@@ -152,6 +202,114 @@ Contacts carry_contacts(const Contacts& on_reference, const Correspondence& corr
     out.face.push_back(face);
     out.barycentric.push_back(at_point.barycentric);
     out.distance.push_back(on_reference.distance[c]);
+  }
+  return out;
+}
+
+/// The reference's openings (find_openings on the neutral) that no opening of the source
+/// matches: a source opening matches a reference loop when the centroid of its vertices' points
+/// on the reference (`sampled`, n by 3) lies within half the loop's radius of the loop's centroid.
+std::vector<std::vector<int>> find_closed_openings(const Vertices& neutral, const Faces& reference_F,
+                                                   const std::vector<std::vector<int>>& source_openings,
+                                                   const Vertices& sampled) {
+  std::vector<Eigen::RowVector3d> source_centres;
+  for (const auto& loop : source_openings) {
+    Eigen::RowVector3d c = Eigen::RowVector3d::Zero();
+    for (int v : loop) c += sampled.row(v);
+    source_centres.push_back(c / static_cast<double>(loop.size()));
+  }
+  std::vector<std::vector<int>> out;
+  for (const auto& loop : find_openings(neutral, reference_F)) {
+    Eigen::RowVector3d centre = Eigen::RowVector3d::Zero();
+    for (int v : loop) centre += neutral.row(v);
+    centre /= static_cast<double>(loop.size());
+    double radius = 0.0;
+    for (int v : loop) radius = std::max(radius, (neutral.row(v) - centre).norm());
+    bool matched = false;
+    for (const auto& c : source_centres) matched = matched || (c - centre).norm() < 0.5 * radius;
+    if (!matched) out.push_back(loop);
+  }
+  return out;
+}
+
+/// Source triangles bridging a closed-over reference opening, and the virtual triangle each
+/// takes (an index into `bridge_F`): covered triangles whose corners do not share one reference
+/// triangle and whose centroid on the reference (the mean of the corners' points, `sampled`) is
+/// closer to a virtual triangle than to the real surface by a margin of a tenth of the
+/// reference's mean edge (so a lid triangle at the margin, on the real surface, keeps its own).
+std::vector<std::pair<int, int>> bridging_triangles(const Correspondence& correspondence,
+                                                    const Faces& F, const Vertices& sampled,
+                                                    const std::vector<std::uint8_t>& covered,
+                                                    const Vertices& neutral,
+                                                    const Faces& reference_F,
+                                                    const Faces& bridge_F) {
+  std::vector<std::pair<int, int>> out;
+  const TriangleTree real(neutral, reference_F), bridge(neutral, bridge_F);
+  const double margin = 0.1 * mean_edge_length(neutral, reference_F);
+  const std::vector<int>& triangle = correspondence.reference_triangles();
+  for (Index f = 0; f < F.rows(); ++f) {
+    const int a = F(f, 0), b = F(f, 1), c = F(f, 2);
+    if (!covered[static_cast<size_t>(a)] || !covered[static_cast<size_t>(b)] ||
+        !covered[static_cast<size_t>(c)]) {
+      continue;
+    }
+    const int ta = triangle[static_cast<size_t>(a)];
+    if (ta == triangle[static_cast<size_t>(b)] && ta == triangle[static_cast<size_t>(c)]) continue;
+    const Eigen::Vector3d centroid =
+        ((sampled.row(a) + sampled.row(b) + sampled.row(c)) / 3.0).transpose();
+    const SurfacePoint on_bridge = bridge.closest_point(centroid);
+    const double to_real = std::sqrt(real.closest_point(centroid).squared_distance);
+    if (std::sqrt(on_bridge.squared_distance) + margin < to_real) {
+      out.emplace_back(static_cast<int>(f), on_bridge.face);
+    }
+  }
+  return out;
+}
+
+/// The virtual triangles (on the reference) of the closed-over openings, those of quality at
+/// least min_quality on the neutral.
+Faces closed_opening_triangles(const Vertices& neutral,
+                               const std::vector<std::vector<int>>& loops, double min_quality) {
+  std::vector<Eigen::RowVector3i> kept;
+  for (const auto& loop : loops) {
+    const Faces spanned = span_opening(neutral, loop);
+    for (Index t = 0; t < spanned.rows(); ++t) {
+      const auto f = spanned.row(t);
+      if (detail::triangle_quality(neutral.row(f(0)), neutral.row(f(1)), neutral.row(f(2))) >=
+          min_quality) {
+        kept.push_back(f);
+      }
+    }
+  }
+  Faces out(static_cast<Index>(kept.size()), 3);
+  for (size_t t = 0; t < kept.size(); ++t) out.row(static_cast<Index>(t)) = kept[t];
+  return out;
+}
+
+/// Uncovered source vertices that lie in a closed-over opening: on the fitted reference (source
+/// frame), the virtual triangles `bridge_F` are within one mean fitted edge of them and no more
+/// than a quarter edge farther than the real surface (a socket surface deeper behind the lid stays uncovered and
+/// follows through the falloff). The fit leaves the source's lid and lip margins uncovered
+/// where they meet the reference's loops; inside a closed-over opening they are its interior.
+std::vector<InteriorPoint> opening_interior(
+    const Correspondence& correspondence, const VerticesRef& source, const Faces& bridge_F) {
+  std::vector<InteriorPoint> out;
+  const Vertices& fitted = correspondence.fitted_reference();
+  const Faces& RF = correspondence.reference_faces();
+  const TriangleTree real(fitted, RF), bridge(fitted, bridge_F);
+  const double reach = mean_edge_length(fitted, RF);
+  const std::vector<std::uint8_t>& covered = correspondence.covered();
+  for (Index i = 0; i < source.rows(); ++i) {
+    if (covered[static_cast<size_t>(i)]) continue;
+    const Eigen::Vector3d p = source.row(i).transpose();
+    const SurfacePoint on_bridge = bridge.closest_point(p);
+    const double to_bridge = std::sqrt(on_bridge.squared_distance);
+    if (to_bridge > reach) continue;
+    // At the margin the real surface may be a hair closer (the fit puts the source's margin on
+    // the reference's loop): within a quarter edge of it counts as the opening's rim.
+    if (to_bridge > std::sqrt(real.closest_point(p).squared_distance) + 0.25 * reach) continue;
+    out.push_back({static_cast<int>(i), bridge_F.row(on_bridge.face).transpose(),
+                   on_bridge.barycentric});
   }
   return out;
 }
@@ -253,27 +411,8 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
   d.neutral = reference_neutral;
   d.reference_F = reference_F;
   d.options = options;
-  if (correspondence != nullptr) {
-    detail::CorrespondenceMapping mapping =
-        detail::map_through(*correspondence, source_V, source_F, reference_neutral, options.falloff_band);
-    d.through = std::make_shared<const Correspondence>(*correspondence);
-    d.rest = std::move(mapping.source_in_reference);
-    d.triangle_map = std::move(mapping.triangle_map);
-    d.falloff = std::move(mapping.falloff);
-    d.anchors = std::move(mapping.anchors);
-    d.sampled_neutral = d.through->sample(d.neutral);
-  } else {
-    d.rest = d.source;
-    d.triangle_map.resize(static_cast<size_t>(source_F.rows()));
-    std::iota(d.triangle_map.begin(), d.triangle_map.end(), 0);
-    d.falloff = Eigen::VectorXd::Ones(n);
-    d.sampled_neutral = d.neutral;
-  }
-  d.edge_length = mean_edge_length(d.rest, d.F);
-
-  // Openings (the source's own loops) and their virtual triangles.
+  // Openings (the source's own loops), checked.
   d.openings = options.openings ? *options.openings : find_openings(d.source, d.F);
-  std::vector<Eigen::RowVector3i> kept;
   for (size_t o = 0; o < d.openings.size(); ++o) {
     const auto& loop = d.openings[o];
     if (loop.size() < 3) {
@@ -288,6 +427,68 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
                                     std::to_string(n) + ")");
       }
     }
+  }
+
+  if (correspondence != nullptr) {
+    d.through = std::make_shared<const Correspondence>(*correspondence);
+    d.sampled_neutral = d.through->sample(d.neutral);
+    d.covered = d.through->covered();
+    // The reference's openings that the source has closed over (no matching source loop):
+    // their virtual triangles, spanned on the reference, are what the source triangles across
+    // them take, and uncovered source vertices inside them are their interior (see the header).
+    Faces bridge_F(0, 3);
+    if (options.bridge_openings) {
+      d.closed_openings = find_closed_openings(d.neutral, d.reference_F, d.openings, d.sampled_neutral);
+      bridge_F = closed_opening_triangles(d.neutral, d.closed_openings, options.min_virtual_quality);
+    }
+    if (bridge_F.rows() > 0) {
+      d.interior = opening_interior(*d.through, source_V, bridge_F);
+      for (const auto& p : d.interior) d.covered[static_cast<size_t>(p.vertex)] = 1;
+      d.sampled_neutral = d.at_source(d.neutral);
+    }
+    detail::CorrespondenceMapping mapping =
+        detail::map_through(*correspondence, source_V, source_F, reference_neutral,
+                            options.falloff_band, d.interior.empty() ? nullptr : &d.covered);
+    d.rest = std::move(mapping.source_in_reference);
+    d.triangle_map = std::move(mapping.triangle_map);
+    d.falloff = std::move(mapping.falloff);
+    d.anchors = std::move(mapping.anchors);
+    d.target_F = d.reference_F;
+    if (bridge_F.rows() > 0) {
+      const Index m_r = d.reference_F.rows();
+      for (const auto& [f, t] : bridging_triangles(*d.through, d.F, d.sampled_neutral, d.covered,
+                                                   d.neutral, d.reference_F, bridge_F)) {
+        d.triangle_map[static_cast<size_t>(f)] = static_cast<int>(m_r) + t;
+        d.bridged.push_back(f);
+        const Eigen::RowVector3i tri = d.F.row(f);
+        const bool own =
+            detail::triangle_quality(d.sampled_neutral.row(tri(0)), d.sampled_neutral.row(tri(1)),
+                                     d.sampled_neutral.row(tri(2))) >= options.min_virtual_quality;
+        d.bridged_own.push_back(own ? 1 : 0);
+        d.bridged_inverse.push_back(
+            own ? Eigen::Matrix3d(detail::triangle_frame(d.sampled_neutral.row(tri(0)),
+                                                         d.sampled_neutral.row(tri(1)),
+                                                         d.sampled_neutral.row(tri(2)))
+                                      .inverse())
+                : Eigen::Matrix3d::Identity());
+      }
+      d.target_F.resize(m_r + bridge_F.rows(), 3);
+      d.target_F << d.reference_F, bridge_F;
+    }
+  } else {
+    d.rest = d.source;
+    d.triangle_map.resize(static_cast<size_t>(source_F.rows()));
+    std::iota(d.triangle_map.begin(), d.triangle_map.end(), 0);
+    d.falloff = Eigen::VectorXd::Ones(n);
+    d.sampled_neutral = d.neutral;
+    d.target_F = d.reference_F;
+  }
+  d.edge_length = mean_edge_length(d.rest, d.F);
+
+  // Virtual triangles of the source's own openings.
+  std::vector<Eigen::RowVector3i> kept;
+  for (size_t o = 0; o < d.openings.size(); ++o) {
+    const auto& loop = d.openings[o];
     const Faces spanned = span_opening(d.source, loop);
     for (Index t = 0; t < spanned.rows(); ++t) {
       const auto f = spanned.row(t);
@@ -308,8 +509,8 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
   // topology and, through a correspondence, carried onto the source.
   d.contacts = closest_contacts(d.neutral, d.reference_F, contact_shapes, contact_shape_count, options);
   if (d.through) {
-    d.contacts = carry_contacts(d.contacts, *d.through, d.neutral, d.source, d.F,
-                                mean_edge_length(d.source, d.F));
+    d.contacts = carry_contacts(d.contacts, *d.through, d.neutral, d.sampled_neutral, d.covered,
+                                d.source, d.F, mean_edge_length(d.source, d.F), d.bridged);
   }
   for (size_t c = 0; c < d.contacts.size(); ++c) {
     const int i = d.contacts.vertex[c];
@@ -345,7 +546,7 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
   }
 
   // The system: real triangles, virtual triangles, contact rows, Laplacian rows, anchors.
-  d.real_inverse = rest_inverses(d.neutral, d.reference_F);
+  d.real_inverse = rest_inverses(d.neutral, d.target_F);
   d.system.add_triangles(d.rest, d.F, 1.0);
   // A zero weight drops a term entirely: its rows would leave unknowns (fourth vertices)
   // unconstrained or join components that nothing ties together.
@@ -419,8 +620,14 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
     const Vertices r = references.middleRows(k * n_r, n_r);
     // The reference blendshape at the source's vertices (itself for the same topology).
     const Vertices rs = d.at_source(r);
-    detail::fill_triangle_targets(d.real_inverse, d.neutral, d.reference_F, r, d.triangle_map, k,
+    detail::fill_triangle_targets(d.real_inverse, d.neutral, d.target_F, r, d.triangle_map, k,
                                   targets, centroid_shift[static_cast<size_t>(k)]);
+    for (size_t b = 0; b < d.bridged.size(); ++b) {
+      if (!d.bridged_own[b]) continue;
+      const Index f = d.bridged[b];
+      targets.block(3 * f, 3 * k, 3, 3) =
+          detail::deformation_gradient(d.bridged_inverse[b], rs, d.F.row(f)).transpose();
+    }
     for (Index f = 0; f < d.virtual_F.rows(); ++f) {
       const Eigen::RowVector3i tri = d.virtual_F.row(f);
       targets.block(d.virtual_row + 3 * f, 3 * k, 3, 3) =
@@ -463,6 +670,10 @@ const std::vector<std::vector<int>>& ContactAwareTransfer::openings() const {
   return impl_->openings;
 }
 const Faces& ContactAwareTransfer::virtual_faces() const { return impl_->virtual_F; }
+const std::vector<int>& ContactAwareTransfer::bridged_faces() const { return impl_->bridged; }
+const std::vector<std::vector<int>>& ContactAwareTransfer::closed_openings() const {
+  return impl_->closed_openings;
+}
 const Contacts& ContactAwareTransfer::contacts() const { return impl_->contacts; }
 const Correspondence* ContactAwareTransfer::correspondence() const { return impl_->through.get(); }
 const std::vector<int>& ContactAwareTransfer::anchors() const { return impl_->anchors; }

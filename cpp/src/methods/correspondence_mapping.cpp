@@ -40,11 +40,12 @@ double default_falloff_band(const Correspondence& correspondence) {
 
 CorrespondenceMapping map_through(const Correspondence& correspondence, const VerticesRef& source_V,
                                   const FacesRef& source_F, const VerticesRef& reference_neutral,
-                                  double band) {
+                                  double band, const std::vector<std::uint8_t>* covered_override) {
   CorrespondenceMapping out;
   out.band = band > 0.0 ? band : default_falloff_band(correspondence);
   out.source_in_reference = correspondence.similarity().to_reference(source_V);
-  const std::vector<std::uint8_t>& covered = correspondence.covered();
+  const std::vector<std::uint8_t>& covered =
+      covered_override != nullptr ? *covered_override : correspondence.covered();
   out.falloff = coverage_falloff(source_V, source_F, covered, out.band);
   for (Index i = 0; i < out.falloff.size(); ++i) {
     if (out.falloff(i) == 0.0) out.anchors.push_back(static_cast<int>(i));

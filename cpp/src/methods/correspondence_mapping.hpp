@@ -14,6 +14,7 @@
 // vertices does; triangles with an uncovered corner get -1 (keep their shape).
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "blendcore/correspondence/correspondence.hpp"
@@ -39,9 +40,11 @@ void validate_correspondence(const Correspondence& correspondence, Index source_
 double default_falloff_band(const Correspondence& correspondence);
 
 /// Builds the mapping. band <= 0: default_falloff_band. Inputs are validated by the caller.
+/// `covered` (n flags), if not null, replaces the correspondence's own coverage (used by
+/// ContactAwareTransfer to count vertices inside a closed-over opening as covered).
 CorrespondenceMapping map_through(const Correspondence& correspondence, const VerticesRef& source_V,
                                   const FacesRef& source_F, const VerticesRef& reference_neutral,
-                                  double band);
+                                  double band, const std::vector<std::uint8_t>* covered = nullptr);
 
 /// Maps n by 3 points of the reference frame back to the source frame (s R x + t), in place.
 void to_source_in_place(const Correspondence& correspondence, Eigen::Ref<RowMatrixXd> X);

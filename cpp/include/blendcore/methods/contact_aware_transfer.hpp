@@ -37,6 +37,24 @@
 //     (normal-compatible, so a lid maps to the same lid); their targets use sample(r);
 //   * the Laplacian target is L(s + w ⊙ sample(r − n_r)), w the coverage falloff;
 //   * source vertices farther than falloff_band from the covered region are anchored at rest.
+//
+// Sources without holes (issue 20: lids and lips joined by triangles, MediaPipe; lids that run
+// into the socket, MakeHuman). The reference's own openings (find_openings on the reference)
+// are known; those that no opening of the source matches (no source loop whose points on the
+// reference are centred on it) are closed over on the source, so they are zipped into the
+// REFERENCE's virtual triangles (span_opening on the neutral, min_virtual_quality applies):
+//   * a covered source triangle whose corners do not share a reference triangle and whose
+//     centroid on the reference (the mean of its corners' points there) is closer to such a
+//     virtual triangle than to every real one "bridges" the opening: it takes that virtual
+//     triangle's deformation gradient, so it collapses as the reference's opening closes
+//     instead of holding the lids apart with some lid triangle's gradient (or Q = I);
+//   * contacts are carried onto real (non-bridging) source triangles only, so a lid's contact
+//     lands on the other lid, not on the triangles joining the two;
+//   * parts of the source the reference does not cover (the socket behind a lid margin that
+//     folds inward) keep following through the coverage falloff and the Laplacian term.
+// A source that has all the reference's openings is transferred exactly as before (nothing is
+// bridged); bridge_openings = false turns bridging off. bridged_faces() lists the bridging
+// source triangles.
 #pragma once
 
 #include <memory>
@@ -64,6 +82,9 @@ struct ContactAwareOptions {
   /// Through a correspondence only: the distance (source units) over which motion fades to zero
   /// beyond the covered region; 0 picks a tenth of the fitted reference's bounding-box diagonal.
   double falloff_band = 0.0;
+  /// Through a correspondence only: bridge the reference's openings that the source has closed
+  /// over (see above). Has no effect where the source has every opening the reference has.
+  bool bridge_openings = true;
 };
 
 class ContactAwareTransfer {
@@ -102,6 +123,11 @@ class ContactAwareTransfer {
   const std::vector<std::vector<int>>& openings() const;
   /// The virtual triangles kept (k by 3).
   const Faces& virtual_faces() const;
+  /// Through a correspondence: the source triangles that bridge a reference opening the source
+  /// has closed over (they take the reference's virtual triangles' gradients), increasing.
+  const std::vector<int>& bridged_faces() const;
+  /// The reference's openings that the source lacks (loops of reference vertex indices).
+  const std::vector<std::vector<int>>& closed_openings() const;
   /// The contacts found in the contact shapes (one per vertex, the closest over all shapes), on
   /// the SOURCE (vertex and triangle indices of the source; carried over through a
   /// correspondence).
