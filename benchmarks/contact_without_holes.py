@@ -4,12 +4,15 @@ Sources made from the sample data with their eye and mouth loops filled by trian
 like the virtual triangles, or fanned from one corner), beside the same source with its holes:
   * ict:       the reference neutral itself, through the vertex-to-vertex correspondence;
   * sample:    data/sample/source_face.obj (the reference's topology, another identity);
-  * new_head:  data/sample/new_head.obj (another topology) through bc.fit_correspondence.
+  * new_head:  data/sample/new_head.obj (another topology) through bc.fit_correspondence;
+  * sockets:   ict and sample with each eye loop running on into a socket (MakeHuman-like, the
+               socket uncovered) and the mouth zipped.
 Measured per source (the reference's own value in the first row):
   lid      upper-to-lower lid distance on eyeBlink_L/R as a fraction of neutral (mean of both eyes);
   lips     inner-lip distance (mm) on jawOpen + mouthClose;
   nose     nose-tip motion (mm) on jawOpen;
-  flips    most triangles flipped against the source neutral over the five shapes;
+  flips    most triangles flipped against the source neutral over the five shapes (of the
+           mesh's own triangles; the added ones, filling or socket, counted apart);
   rough    the displacement's roughness, RMS |L d| / RMS |d| (uniform Laplacian), worst shape.
 Run: python benchmarks/contact_without_holes.py  (prints a markdown table).
 """
@@ -65,6 +68,44 @@ def orient_like(T, loop):
             if nxt.get(b) == a:
                 break
     return out
+
+
+def with_sockets(V, F):
+    """MakeHuman-like watertight source: every eye loop (the two shorter openings) runs on into a
+    socket (two rings shrinking and receding along -z, 2.5 and 6 mm deep, closed by a fan at the
+    back, 8 mm deep), the mouth is zipped shut. Returns (V2, F2): the original vertices first."""
+    openings = sorted(bc.find_openings(V, F), key=len)
+    V2, F2 = [V], [F]
+    count = len(V)
+    for loop in openings[:2]:
+        loop = list(loop)
+        c = V[loop].mean(axis=0)
+        ring = loop
+        for shrink, depth in ((0.75, 0.25), (0.45, 0.6)):
+            new = list(range(count, count + len(loop)))
+            V2.append(c + shrink * (V[loop] - c) - [0.0, 0.0, depth])
+            count += len(loop)
+            k = len(loop)
+            F2.append(np.array([t for i in range(k) for t in (
+                (ring[(i + 1) % k], ring[i], new[i]), (ring[(i + 1) % k], new[i], new[(i + 1) % k]))]))
+            ring = new
+        V2.append((c - [0.0, 0.0, 0.8])[None])
+        back = count
+        count += 1
+        F2.append(np.array([(ring[(i + 1) % len(ring)], ring[i], back) for i in range(len(ring))]))
+    mouth = list(openings[2])
+    F2.append(orient_like(np.asarray(bc.span_opening(V, mouth), np.int64), mouth))
+    return np.vstack(V2), np.vstack(F2)
+
+
+def socket_correspondence(V2, n_vertices, RF, n_ref):
+    """Vertex-to-vertex for the first n_vertices, closest points (uncovered) for the socket."""
+    base = identity_correspondence(V2[:n_vertices], RF, n_ref)
+    face, bary, _, _ = bc.closest_points(n_ref, RF, V2[n_vertices:])
+    tri = np.concatenate([base.reference_triangles, face])
+    bar = np.vstack([base.barycentric, bary])
+    covered = np.concatenate([np.ones(n_vertices, bool), np.zeros(len(V2) - n_vertices, bool)])
+    return bc.Correspondence(tri, bar, covered, 1.0, np.eye(3), np.zeros(3), n_ref, RF)
 
 
 def identity_correspondence(V, RF, n_ref):
@@ -127,6 +168,7 @@ def measure(S, F, out, pairs_src, nose_src, scale=1.0, real=None):
     nose = np.linalg.norm(out[2][nose_src] - S[nose_src])
     return dict(lid=float(np.mean(eyes)), lid_max=float(np.max(eyes)), lips=10 * lips / scale,
                 nose=10 * nose / scale, flips=max(flips(S, o, F[:real]) for o in out),
+                added_flips=max(flips(S, o, F[real:]) for o in out) if real < len(F) else 0,
                 rough=max(laplacian_rms(o - S, F[:real]) for o in out))
 
 
@@ -161,6 +203,8 @@ def main(argv=None):
         run(label, "holes", S, F, identity_correspondence(S, RF, n), len(F))
         for how in ("zip", "fan"):
             run(label, f"filled ({how})", S, fill_holes(S, F, how), identity_correspondence(S, RF, n), len(F))
+        V2, F2 = with_sockets(S, F)
+        run(label, "sockets + zipped mouth", V2, F2, socket_correspondence(V2, len(S), RF, n), len(F))
     V, F = bc.read_mesh(str(SAMPLE / "new_head.obj"))
     F = np.asarray(F, np.int64)
     # the lid and lip vertices are chosen once, through the fit of the mesh with its holes (on a
@@ -170,11 +214,11 @@ def main(argv=None):
         corr = bc.fit_correspondence(V, FF, n, RF)
         run("new_head", variant, V, FF, corr, len(F), pair_corr=with_holes)
 
-    print("| source | variant | lid (blink / neutral) | worst eye | lips (mm) | nose (mm) | flips | roughness | bridged |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| source | variant | lid (blink / neutral) | worst eye | lips (mm) | nose (mm) | flips | roughness | flips of the added triangles | bridged |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for label, variant, m in rows:
         print(f"| {label} | {variant} | {m['lid']:.2f} | {m['lid_max']:.2f} | {m['lips']:.2f} | "
-              f"{m['nose']:.2f} | {m['flips']} | {m['rough']:.3f} | {m.get('bridged', '-')} |")
+              f"{m['nose']:.2f} | {m['flips']} | {m['rough']:.3f} | {m['added_flips']} | {m.get('bridged', '-')} |")
     return rows
 
 

@@ -96,8 +96,9 @@ def test_filled_sources_close_lids_and_lips_like_the_reference(rig, source):
     n, RF, shapes = rig
     S, filled = source
     s = solver(S, filled, rig)
-    assert len(s.openings) == 0 and len(s.virtual_faces) == 0          # no holes of its own
     assert sorted(len(o) for o in s.closed_openings) == [42, 42, 74]   # the reference's, bridged
+    # no holes of its own: its openings are the reference's loops carried onto its vertices
+    assert sorted(len(o) for o in s.openings) == [42, 42, 74] and len(s.virtual_faces) > 100
     fill = set(range(len(RF), len(filled)))
     assert set(s.bridged_faces) <= fill and len(s.bridged_faces) > 0.5 * len(fill)
     # no contact lands on a bridging triangle: each lid's contact is on the other lid; as many
@@ -142,6 +143,56 @@ def test_zipped_reference_reproduces_the_reference(rig):
     out = s.transfer_many(shapes)
     assert np.linalg.norm(out - shapes) / np.linalg.norm(shapes - n) < 3e-3
     assert np.linalg.norm(out - shapes, axis=2).max() < 0.08
+
+
+def with_sockets(V, F):
+    """MakeHuman-like: each eye loop runs on into a socket (rings 2.5 and 6 mm deep, a fan at
+    8 mm), the mouth is zipped shut. The original vertices first."""
+    openings = sorted(bc.find_openings(V, F), key=len)
+    V2, F2, count = [V], [F], len(V)
+    for loop in openings[:2]:
+        loop, c, ring, k = list(loop), V[loop].mean(axis=0), list(loop), len(loop)
+        for shrink, depth in ((0.75, 0.25), (0.45, 0.6)):
+            new = list(range(count, count + k))
+            V2.append(c + shrink * (V[loop] - c) - [0.0, 0.0, depth])
+            count += k
+            F2.append(np.array([t for i in range(k) for t in (
+                (ring[(i + 1) % k], ring[i], new[i]), (ring[(i + 1) % k], new[i], new[(i + 1) % k]))]))
+            ring = new
+        V2.append((c - [0.0, 0.0, 0.8])[None])
+        F2.append(np.array([(ring[(i + 1) % k], ring[i], count) for i in range(k)]))
+        count += 1
+    F2.append(np.asarray(bc.span_opening(V, openings[2]))[:, ::-1])
+    return np.vstack(V2), np.vstack(F2)
+
+
+def test_lids_that_run_into_a_socket_close_and_the_socket_follows(rig):
+    n, RF, shapes = rig
+    S = bc.read_mesh(str(SAMPLE / "source_face.obj"))[0]
+    V2, F2 = with_sockets(S, RF)
+    m = len(S)
+    base = vertex_correspondence(S, RF, n)
+    face, bary, _, _ = bc.closest_points(n, RF, V2[m:])  # the socket: uncovered
+    corr = bc.Correspondence(np.concatenate([base.reference_triangles, face]),
+                             np.vstack([base.barycentric, bary]),
+                             np.arange(len(V2)) < m, 1.0, np.eye(3), np.zeros(3), n, RF)
+    eyes = lid_and_lip_pairs(n, RF, shapes)[:2]
+    socket = F2[len(RF):len(F2) - (len(bc.find_openings(S, RF)[0]) - 2)]
+    results = {}
+    for bridge in (False, True):
+        s = bc.ContactAwareTransfer(V2, F2, n, RF, contact_shapes=shapes[[0, 1, 3]],
+                                    correspondence=corr, bridge_openings=bridge)
+        out = s.transfer_many(shapes[:2])
+        results[bridge] = [gap(out[k], eyes[k]) / gap(S, eyes[k]) for k in range(2)], out
+    holes = solver(S, RF, rig).transfer_many(shapes[:2])
+    holes_ratio = [gap(holes[k], eyes[k]) / gap(S, eyes[k]) for k in range(2)]
+    # measured: with holes 0.20, socket without bridging 0.26, with 0.19 (both eyes)
+    for k in range(2):
+        assert results[True][0][k] <= holes_ratio[k] + 0.01 < results[False][0][k]
+        # the socket follows without crumpling: measured 2 of its 420 triangles flip
+        out = results[True][1][k]
+        assert flipped(V2, out, socket) <= 3
+        assert flipped(S, out[:m], RF) <= flipped(S, holes[k], RF) + 2
 
 
 def test_sources_with_holes_are_unchanged(rig):

@@ -4,6 +4,7 @@
 #include <Eigen/LU>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <numeric>
@@ -55,9 +56,17 @@ struct ContactAwareTransfer::Impl {
   /// Uncovered source vertices inside a closed-over opening: they sample the reference on its
   /// virtual triangle and count as covered.
   std::vector<InteriorPoint> interior;
+  /// Uncovered source triangles near a closed-over opening (a socket behind the lid margin):
+  /// they take the gradient from the rest to the Laplacian's goal s + w ⊙ sample(r − n), so they
+  /// follow the lids as the falloff fades, instead of keeping their shape (Q = I) against them.
+  std::vector<int> socket;
+  std::vector<Eigen::Matrix3d> socket_inverse;
   std::vector<std::uint8_t> covered;  // the correspondence's coverage, plus `interior`
   /// Per source vertex: 1 covered ... 0 far from the covered region.
   Eigen::VectorXd falloff;
+  /// The weight of the reference's motion in the Laplacian's goal: the falloff, times the
+  /// socket's depth factor behind a closed-over opening (see opening_interior).
+  Eigen::VectorXd motion_weight;
   std::vector<int> anchors;
   std::shared_ptr<const Correspondence> through;
   ContactAwareOptions options;
@@ -266,6 +275,36 @@ std::vector<std::pair<int, int>> bridging_triangles(const Correspondence& corres
   return out;
 }
 
+/// A closed-over reference loop carried onto the source's vertices: each loop vertex to the
+/// covered source vertex whose point on the reference (`sampled`) is nearest to it, within one
+/// mean reference edge; repeats of the previous vertex are dropped (a coarser source). Empty
+/// when fewer than 3 distinct vertices remain or a vertex would come back out of turn (the loop
+/// would cross itself).
+std::vector<int> carry_loop(const std::vector<int>& loop, const Vertices& neutral,
+                            const Vertices& sampled, const std::vector<std::uint8_t>& covered,
+                            double reference_edge) {
+  std::vector<int> out;
+  for (int v : loop) {
+    int nearest = -1;
+    double best = reference_edge;
+    for (Index i = 0; i < sampled.rows(); ++i) {
+      if (!covered[static_cast<size_t>(i)]) continue;
+      const double d = (sampled.row(i) - neutral.row(v)).norm();
+      if (d < best) {
+        best = d;
+        nearest = static_cast<int>(i);
+      }
+    }
+    if (nearest < 0) continue;
+    if (!out.empty() && out.back() == nearest) continue;
+    out.push_back(nearest);
+  }
+  while (out.size() > 1 && out.back() == out.front()) out.pop_back();
+  std::set<int> distinct(out.begin(), out.end());
+  if (distinct.size() != out.size() || out.size() < 3) return {};
+  return out;
+}
+
 /// The virtual triangles (on the reference) of the closed-over openings, those of quality at
 /// least min_quality on the neutral.
 Faces closed_opening_triangles(const Vertices& neutral,
@@ -291,8 +330,12 @@ Faces closed_opening_triangles(const Vertices& neutral,
 /// than a quarter edge farther than the real surface (a socket surface deeper behind the lid stays uncovered and
 /// follows through the falloff). The fit leaves the source's lid and lip margins uncovered
 /// where they meet the reference's loops; inside a closed-over opening they are its interior.
+/// `depth` (n) is set, on the uncovered vertices within four fitted edges of the virtual
+/// triangles (a socket behind the lid margin), to 1 − distance / (4 edges), and to −1 elsewhere.
 std::vector<InteriorPoint> opening_interior(
-    const Correspondence& correspondence, const VerticesRef& source, const Faces& bridge_F) {
+    const Correspondence& correspondence, const VerticesRef& source, const Faces& bridge_F,
+    Eigen::VectorXd& depth) {
+  depth = Eigen::VectorXd::Constant(source.rows(), -1.0);
   std::vector<InteriorPoint> out;
   const Vertices& fitted = correspondence.fitted_reference();
   const Faces& RF = correspondence.reference_faces();
@@ -304,6 +347,7 @@ std::vector<InteriorPoint> opening_interior(
     const Eigen::Vector3d p = source.row(i).transpose();
     const SurfacePoint on_bridge = bridge.closest_point(p);
     const double to_bridge = std::sqrt(on_bridge.squared_distance);
+    if (to_bridge < 4.0 * reach) depth(i) = 1.0 - to_bridge / (4.0 * reach);
     if (to_bridge > reach) continue;
     // At the margin the real surface may be a hair closer (the fit puts the source's margin on
     // the reference's loop): within a quarter edge of it counts as the opening's rim.
@@ -437,14 +481,24 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
     // their virtual triangles, spanned on the reference, are what the source triangles across
     // them take, and uncovered source vertices inside them are their interior (see the header).
     Faces bridge_F(0, 3);
+    Eigen::VectorXd depth;
     if (options.bridge_openings) {
       d.closed_openings = find_closed_openings(d.neutral, d.reference_F, d.openings, d.sampled_neutral);
       bridge_F = closed_opening_triangles(d.neutral, d.closed_openings, options.min_virtual_quality);
     }
     if (bridge_F.rows() > 0) {
-      d.interior = opening_interior(*d.through, source_V, bridge_F);
+      d.interior = opening_interior(*d.through, source_V, bridge_F, depth);
       for (const auto& p : d.interior) d.covered[static_cast<size_t>(p.vertex)] = 1;
       d.sampled_neutral = d.at_source(d.neutral);
+      // The closed-over loops carried onto the source's vertices are openings too: their
+      // virtual triangles (below) close the lids whether the source joins them by triangles
+      // or runs them on into a socket.
+      const double reference_edge = mean_edge_length(d.neutral, d.reference_F);
+      for (const auto& loop : d.closed_openings) {
+        std::vector<int> carried =
+            carry_loop(loop, d.neutral, d.sampled_neutral, d.covered, reference_edge);
+        if (!carried.empty()) d.openings.push_back(std::move(carried));
+      }
     }
     detail::CorrespondenceMapping mapping =
         detail::map_through(*correspondence, source_V, source_F, reference_neutral,
@@ -453,8 +507,13 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
     d.triangle_map = std::move(mapping.triangle_map);
     d.falloff = std::move(mapping.falloff);
     d.anchors = std::move(mapping.anchors);
+    d.motion_weight = d.falloff;
     d.target_F = d.reference_F;
     if (bridge_F.rows() > 0) {
+      // the socket follows the lid margin less the deeper it lies behind the opening
+      for (Index i = 0; i < n; ++i) {
+        if (depth(i) >= 0.0 && !d.covered[static_cast<size_t>(i)]) d.motion_weight(i) *= depth(i);
+      }
       const Index m_r = d.reference_F.rows();
       for (const auto& [f, t] : bridging_triangles(*d.through, d.F, d.sampled_neutral, d.covered,
                                                    d.neutral, d.reference_F, bridge_F)) {
@@ -474,24 +533,46 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
       }
       d.target_F.resize(m_r + bridge_F.rows(), 3);
       d.target_F << d.reference_F, bridge_F;
+      for (Index f = 0; f < d.F.rows(); ++f) {
+        if (d.triangle_map[static_cast<size_t>(f)] >= 0) continue;
+        const Eigen::RowVector3i tri = d.F.row(f);
+        if (depth(tri(0)) < 0.0 && depth(tri(1)) < 0.0 && depth(tri(2)) < 0.0) continue;
+        d.socket.push_back(static_cast<int>(f));
+        d.socket_inverse.push_back(
+            detail::triangle_frame(d.rest.row(tri(0)), d.rest.row(tri(1)), d.rest.row(tri(2)))
+                .inverse());
+      }
     }
   } else {
     d.rest = d.source;
     d.triangle_map.resize(static_cast<size_t>(source_F.rows()));
     std::iota(d.triangle_map.begin(), d.triangle_map.end(), 0);
     d.falloff = Eigen::VectorXd::Ones(n);
+    d.motion_weight = d.falloff;
     d.sampled_neutral = d.neutral;
     d.target_F = d.reference_F;
   }
   d.edge_length = mean_edge_length(d.rest, d.F);
 
-  // Virtual triangles of the source's own openings.
+  // Virtual triangles of the source's own openings (and of the carried loops: not those that
+  // a bridging triangle already is, which would count that triangle twice).
+  std::set<std::array<int, 3>> bridging;
+  for (int f : d.bridged) {
+    std::array<int, 3> key{d.F(f, 0), d.F(f, 1), d.F(f, 2)};
+    std::sort(key.begin(), key.end());
+    bridging.insert(key);
+  }
   std::vector<Eigen::RowVector3i> kept;
   for (size_t o = 0; o < d.openings.size(); ++o) {
     const auto& loop = d.openings[o];
     const Faces spanned = span_opening(d.source, loop);
     for (Index t = 0; t < spanned.rows(); ++t) {
       const auto f = spanned.row(t);
+      if (!bridging.empty()) {
+        std::array<int, 3> key{f(0), f(1), f(2)};
+        std::sort(key.begin(), key.end());
+        if (bridging.count(key)) continue;
+      }
       if (detail::triangle_quality(d.rest.row(f(0)), d.rest.row(f(1)), d.rest.row(f(2))) <
               options.min_virtual_quality ||
           detail::triangle_quality(d.sampled_neutral.row(f(0)), d.sampled_neutral.row(f(1)),
@@ -643,7 +724,12 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
           (d.contact_map[c] * offset).transpose() / d.edge_length;
     }
     // Laplacian of s + w ⊙ (r − n) (at the source's vertices): L x = L s + L (w ⊙ (r − n)).
-    const Vertices goal = d.rest + d.falloff.asDiagonal() * (rs - d.sampled_neutral);
+    const Vertices goal = d.rest + d.motion_weight.asDiagonal() * (rs - d.sampled_neutral);
+    for (size_t j = 0; j < d.socket.size(); ++j) {
+      const Index f = d.socket[j];
+      targets.block(3 * f, 3 * k, 3, 3) =
+          detail::deformation_gradient(d.socket_inverse[j], goal, d.F.row(f)).transpose();
+    }
     const Index laplacian_count = d.system.row_count() - d.laplacian_row;
     d.laplacian_targets(goal, targets.block(d.laplacian_row, 3 * k, laplacian_count, 3));
     for (size_t a = 0; a < d.anchors.size(); ++a) {

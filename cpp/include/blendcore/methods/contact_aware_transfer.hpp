@@ -41,20 +41,27 @@
 // Sources without holes (issue 20: lids and lips joined by triangles, MediaPipe; lids that run
 // into the socket, MakeHuman). The reference's own openings (find_openings on the reference)
 // are known; those that no opening of the source matches (no source loop whose points on the
-// reference are centred on it) are closed over on the source, so they are zipped into the
-// REFERENCE's virtual triangles (span_opening on the neutral, min_virtual_quality applies):
+// reference are centred within half the loop's radius of it) are closed over on the source.
+// They are zipped into the REFERENCE's virtual triangles (span_opening on the neutral, those
+// of quality >= min_virtual_quality), and then:
+//   * uncovered source vertices within one fitted edge of those virtual triangles (and no more
+//     than a quarter edge farther from them than from the real surface) are the opening's
+//     interior: they sample the reference on the virtual triangle and count as covered (the
+//     fit leaves the source's lid and lip margins uncovered where they meet the reference's
+//     loops); a socket surface deeper behind the lid stays uncovered and follows through the
+//     coverage falloff and the Laplacian term;
 //   * a covered source triangle whose corners do not share a reference triangle and whose
-//     centroid on the reference (the mean of its corners' points there) is closer to such a
-//     virtual triangle than to every real one "bridges" the opening: it takes that virtual
-//     triangle's deformation gradient, so it collapses as the reference's opening closes
+//     centroid on the reference is closer, by a tenth of a reference edge, to a virtual
+//     triangle than to the real surface "bridges" the opening: it takes the deformation
+//     gradient of its own corners' points on the reference, sample(n_r) -> sample(r), as a
+//     virtual triangle of the source's own openings does (the virtual triangle's gradient
+//     where that triangle is a sliver), so it collapses as the reference's opening closes
 //     instead of holding the lids apart with some lid triangle's gradient (or Q = I);
 //   * contacts are carried onto real (non-bridging) source triangles only, so a lid's contact
-//     lands on the other lid, not on the triangles joining the two;
-//   * parts of the source the reference does not cover (the socket behind a lid margin that
-//     folds inward) keep following through the coverage falloff and the Laplacian term.
+//     lands on the other lid, not on the triangles joining the two.
 // A source that has all the reference's openings is transferred exactly as before (nothing is
-// bridged); bridge_openings = false turns bridging off. bridged_faces() lists the bridging
-// source triangles.
+// bridged, bit for bit); bridge_openings = false turns bridging off. bridged_faces() and
+// closed_openings() say what was bridged. docs/contact_without_holes.md has the measurements.
 #pragma once
 
 #include <memory>
