@@ -139,6 +139,68 @@ TEST(TransferThroughCorrespondence, UncoveredVerticesFarAwayStayExactlyAtRest) {
   }
 }
 
+TEST(ContactAwareTransfer, ClosesASlitThatTheSourceJoinsWithTriangles) {
+  // The reference: a 12 x 12 grid with a slit (row 5, columns 2..8 removed), closed by its
+  // blendshape (the upper lid, row 6, comes down onto the lower one). The source: the same
+  // vertices with a taller slit, but the slit filled by the grid's own triangles (the lids
+  // joined, as MediaPipe's), through the exact vertex-to-vertex correspondence.
+  const int rows = 12, cols = 12;
+  const Mesh grid_mesh = grid(rows, cols, 1.0, 1.0, 0.0);
+  auto id = [cols](int i, int j) { return i * (cols + 1) + j; };
+  Faces slit(grid_mesh.F.rows() - 2 * 7, 3);
+  std::vector<int> joining;  // the source triangles inside the slit
+  Index row = 0;
+  for (Index f = 0; f < grid_mesh.F.rows(); ++f) {
+    const Index square = f / 2, i = square / cols, j = square % cols;
+    if (i == 5 && j >= 2 && j <= 8) {
+      joining.push_back(static_cast<int>(f));
+      continue;
+    }
+    slit.row(row++) = grid_mesh.F.row(f);
+  }
+  const Mesh reference{grid_mesh.V, slit};
+  const double h = 1.0 / rows;
+  Vertices closed = reference.V;
+  for (int i = 6; i <= rows; ++i) {
+    for (int j = 3; j <= 8; ++j) closed(id(i, j), 1) -= h * std::exp(-0.7 * (i - 6));
+  }
+  Vertices S = reference.V;
+  for (int i = 6; i <= rows; ++i) {
+    for (int j = 0; j <= cols; ++j) S(id(i, j), 1) += 0.5 * h;
+  }
+  const Correspondence corr = self_correspondence(
+      reference, Similarity{}, std::vector<std::uint8_t>(static_cast<size_t>(S.rows()), 1));
+  auto lid_gap = [&](const Vertices& X) {
+    double sum = 0.0;
+    for (int j = 3; j <= 8; ++j) sum += (X.row(id(6, j)) - X.row(id(5, j))).norm();
+    return sum / 6.0;
+  };
+  const ContactAwareTransfer joined(S, grid_mesh.F, reference.V, reference.F, closed, 1, corr);
+  ASSERT_EQ(joined.closed_openings().size(), 1u);
+  EXPECT_TRUE(joined.openings().size() == 1u);  // the slit, carried onto the source's vertices
+  const std::vector<int>& bridged = joined.bridged_faces();
+  EXPECT_GE(bridged.size(), 10u);
+  for (int f : bridged) EXPECT_NE(std::find(joining.begin(), joining.end(), f), joining.end());
+  for (int f : joined.contacts().face) {
+    EXPECT_EQ(std::find(bridged.begin(), bridged.end(), f), bridged.end());
+  }
+  ContactAwareOptions off;
+  off.bridge_openings = false;
+  const ContactAwareTransfer plain(S, grid_mesh.F, reference.V, reference.F, closed, 1, corr, off);
+  EXPECT_TRUE(plain.bridged_faces().empty());
+  const double neutral_gap = lid_gap(S);
+  // measured: bridged 0.008 of the neutral gap, without bridging 0.14
+  EXPECT_LT(lid_gap(joined.transfer(closed)), 0.05 * neutral_gap);
+  EXPECT_GT(lid_gap(plain.transfer(closed)), 0.1 * neutral_gap);
+  EXPECT_LT((joined.transfer(reference.V) - S).cwiseAbs().maxCoeff(), 1e-10);  // neutral -> source
+  // With the slit open on the source too, nothing is bridged and the result is unchanged.
+  const ContactAwareTransfer holed(S, slit, reference.V, reference.F, closed, 1, corr);
+  const ContactAwareTransfer holed_off(S, slit, reference.V, reference.F, closed, 1, corr, off);
+  EXPECT_TRUE(holed.closed_openings().empty());
+  EXPECT_TRUE(holed.bridged_faces().empty());
+  EXPECT_EQ(holed.transfer(closed), holed_off.transfer(closed));
+}
+
 TEST(TransferThroughCorrespondence, CorrespondenceForAnotherMeshIsRefused) {
   const Mesh reference = grid(4, 4);
   const Mesh other = grid(5, 5);
