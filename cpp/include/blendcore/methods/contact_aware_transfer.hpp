@@ -48,20 +48,28 @@
 //     than a quarter edge farther from them than from the real surface) are the opening's
 //     interior: they sample the reference on the virtual triangle and count as covered (the
 //     fit leaves the source's lid and lip margins uncovered where they meet the reference's
-//     loops); a socket surface deeper behind the lid stays uncovered and follows through the
-//     coverage falloff and the Laplacian term;
+//     loops);
+//   * each closed-over loop is carried onto the source's vertices (each loop vertex to the
+//     covered source vertex whose point on the reference is nearest) and becomes an opening of
+//     the source like its own loops: its virtual triangles close the lids whether the source
+//     joins them or runs them on into a socket (openings() lists it after the source's own);
 //   * a covered source triangle whose corners do not share a reference triangle and whose
 //     centroid on the reference is closer, by a tenth of a reference edge, to a virtual
 //     triangle than to the real surface "bridges" the opening: it takes the deformation
 //     gradient of its own corners' points on the reference, sample(n_r) -> sample(r), as a
-//     virtual triangle of the source's own openings does (the virtual triangle's gradient
-//     where that triangle is a sliver), so it collapses as the reference's opening closes
-//     instead of holding the lids apart with some lid triangle's gradient (or Q = I);
+//     virtual triangle does (the reference virtual triangle's gradient where that triangle is a
+//     sliver), so it collapses as the reference's opening closes instead of holding the lids
+//     apart with some lid triangle's gradient (or Q = I); a carried virtual triangle that is a
+//     bridging triangle is not added twice;
+//   * uncovered source triangles near a closed-over opening (a socket behind the lid margin,
+//     within four fitted edges) take the gradient from the rest to the Laplacian's goal
+//     s + w' ⊙ sample(r − n), w' the falloff times 1 − depth / (4 edges): the socket follows the
+//     lid margin, less the deeper it lies, instead of keeping its shape (Q = I) against it;
 //   * contacts are carried onto real (non-bridging) source triangles only, so a lid's contact
 //     lands on the other lid, not on the triangles joining the two.
 // A source that has all the reference's openings is transferred exactly as before (nothing is
-// bridged, bit for bit); bridge_openings = false turns bridging off. bridged_faces() and
-// closed_openings() say what was bridged. docs/contact_without_holes.md has the measurements.
+// closed over, bit for bit); bridge_openings = false turns all of this off. closed_openings()
+// and bridged_faces() say what was bridged. docs/contact_without_holes.md has the measurements.
 #pragma once
 
 #include <memory>
@@ -75,7 +83,8 @@
 namespace blendcore {
 
 struct ContactAwareOptions {
-  /// Opening loops (vertex indices); nullopt: find_openings(source_V, source_F).
+  /// Opening loops (vertex indices); nullopt: find_openings(source_V, source_F). Through a
+  /// correspondence, the reference's closed-over openings are carried and appended (see above).
   std::optional<std::vector<std::vector<int>>> openings;
   double virtual_weight = 1.0;
   double contact_weight = 10.0;
