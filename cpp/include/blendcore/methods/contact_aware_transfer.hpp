@@ -37,6 +37,39 @@
 //     (normal-compatible, so a lid maps to the same lid); their targets use sample(r);
 //   * the Laplacian target is L(s + w ⊙ sample(r − n_r)), w the coverage falloff;
 //   * source vertices farther than falloff_band from the covered region are anchored at rest.
+//
+// Sources without holes (issue 20: lids and lips joined by triangles, MediaPipe; lids that run
+// into the socket, MakeHuman). The reference's own openings (find_openings on the reference)
+// are known; those that no opening of the source matches (no source loop whose points on the
+// reference are centred within half the loop's radius of it) are closed over on the source.
+// They are zipped into the REFERENCE's virtual triangles (span_opening on the neutral, those
+// of quality >= min_virtual_quality), and then:
+//   * uncovered source vertices within one fitted edge of those virtual triangles (and no more
+//     than a quarter edge farther from them than from the real surface) are the opening's
+//     interior: they sample the reference on the virtual triangle and count as covered (the
+//     fit leaves the source's lid and lip margins uncovered where they meet the reference's
+//     loops);
+//   * each closed-over loop is carried onto the source's vertices (each loop vertex to the
+//     covered source vertex whose point on the reference is nearest) and becomes an opening of
+//     the source like its own loops: its virtual triangles close the lids whether the source
+//     joins them or runs them on into a socket (openings() lists it after the source's own);
+//   * a covered source triangle whose corners do not share a reference triangle and whose
+//     centroid on the reference is closer, by a tenth of a reference edge, to a virtual
+//     triangle than to the real surface "bridges" the opening: it takes the deformation
+//     gradient of its own corners' points on the reference, sample(n_r) -> sample(r), as a
+//     virtual triangle does (the reference virtual triangle's gradient where that triangle is a
+//     sliver), so it collapses as the reference's opening closes instead of holding the lids
+//     apart with some lid triangle's gradient (or Q = I); a carried virtual triangle that is a
+//     bridging triangle is not added twice;
+//   * uncovered source triangles near a closed-over opening (a socket behind the lid margin,
+//     within four fitted edges) take the gradient from the rest to the Laplacian's goal
+//     s + w' ⊙ sample(r − n), w' the falloff times 1 − depth / (4 edges): the socket follows the
+//     lid margin, less the deeper it lies, instead of keeping its shape (Q = I) against it;
+//   * contacts are carried onto real (non-bridging) source triangles only, so a lid's contact
+//     lands on the other lid, not on the triangles joining the two.
+// A source that has all the reference's openings is transferred exactly as before (nothing is
+// closed over, bit for bit); bridge_openings = false turns all of this off. closed_openings()
+// and bridged_faces() say what was bridged. docs/contact_without_holes.md has the measurements.
 #pragma once
 
 #include <memory>
@@ -50,7 +83,8 @@
 namespace blendcore {
 
 struct ContactAwareOptions {
-  /// Opening loops (vertex indices); nullopt: find_openings(source_V, source_F).
+  /// Opening loops (vertex indices); nullopt: find_openings(source_V, source_F). Through a
+  /// correspondence, the reference's closed-over openings are carried and appended (see above).
   std::optional<std::vector<std::vector<int>>> openings;
   double virtual_weight = 1.0;
   double contact_weight = 10.0;
@@ -64,6 +98,9 @@ struct ContactAwareOptions {
   /// Through a correspondence only: the distance (source units) over which motion fades to zero
   /// beyond the covered region; 0 picks a tenth of the fitted reference's bounding-box diagonal.
   double falloff_band = 0.0;
+  /// Through a correspondence only: bridge the reference's openings that the source has closed
+  /// over (see above). Has no effect where the source has every opening the reference has.
+  bool bridge_openings = true;
 };
 
 class ContactAwareTransfer {
@@ -102,6 +139,11 @@ class ContactAwareTransfer {
   const std::vector<std::vector<int>>& openings() const;
   /// The virtual triangles kept (k by 3).
   const Faces& virtual_faces() const;
+  /// Through a correspondence: the source triangles that bridge a reference opening the source
+  /// has closed over (they take the reference's virtual triangles' gradients), increasing.
+  const std::vector<int>& bridged_faces() const;
+  /// The reference's openings that the source lacks (loops of reference vertex indices).
+  const std::vector<std::vector<int>>& closed_openings() const;
   /// The contacts found in the contact shapes (one per vertex, the closest over all shapes), on
   /// the SOURCE (vertex and triangle indices of the source; carried over through a
   /// correspondence).
