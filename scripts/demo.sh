@@ -1,8 +1,11 @@
 #!/usr/bin/env bash
 # The main job, the way a user runs it: set up blendcore (scripts/setup.sh), then transfer the
-# sample rig (data/sample/reference: the ICT-FaceKit face region, 5 blendshapes) onto a head of
-# its own topology (data/sample/new_head.obj: another face, remeshed) with `blendcore transfer`,
-# which fits the correspondence itself. Writes to out/demo/ (BLENDCORE_DEMO_OUT overrides):
+# sample rig (data/sample/reference: the ICT-FaceKit face region, 5 blendshapes) onto a real
+# MakeHuman head (data/realheads, CC0) and onto a head of its own topology
+# (data/sample/new_head.obj: another face, remeshed) with `blendcore transfer`, which fits the
+# correspondence itself. Writes to out/demo/ (BLENDCORE_DEMO_OUT overrides):
+#   makehuman_head.obj, makehuman_head_rig.glb, makehuman_head_corr.npz,
+#   makehuman_head_preview.png, makehuman_head_fit.png   the same for MakeHuman's head
 #   new_head_rig.glb      the new rig: the head's neutral and its 5 morph targets
 #   new_head_corr.npz     the correspondence, reusable with --correspondence
 #   new_head_preview.png  the new rig's shapes
@@ -22,11 +25,21 @@ fi
 out="${BLENDCORE_DEMO_OUT:-out/demo}"
 head=data/sample/new_head.obj
 mkdir -p "$out"
+# A real head of other origin first: MakeHuman's (CC0; skull, ears and neck, decimetres, no eye
+# or mouth holes), written from the committed base mesh (data/realheads). The fit finds its face
+# and its unit by itself; no landmarks, no options.
+python data/realheads/realheads.py mh-head "$out/makehuman_head.obj"
+blendcore transfer data/sample/reference "$out/makehuman_head.obj" -o "$out/makehuman_head_rig.glb" \
+  --save-correspondence "$out/makehuman_head_corr.npz" "$@"
+blendcore preview "$out/makehuman_head_rig.glb" -o "$out/makehuman_head_preview.png"
+blendcore preview "$out/makehuman_head.obj" --correspondence "$out/makehuman_head_corr.npz" \
+  -o "$out/makehuman_head_fit.png"
+# Then an ICT identity remeshed to a topology of its own, which the demo also animates.
 blendcore transfer data/sample/reference "$head" -o "$out/new_head_rig.glb" \
   --save-correspondence "$out/new_head_corr.npz" "$@"
 blendcore preview "$out/new_head_rig.glb" -o "$out/new_head_preview.png"
 blendcore preview "$head" --correspondence "$out/new_head_corr.npz" -o "$out/new_head_fit.png"
 blendcore animate "$out/new_head_rig.glb" --weights data/sample/motion/live_link_face.csv \
   -o "$out/new_head_animated.glb" --preview "$out/new_head_animation.png"
-echo "demo: open $out/new_head_rig.glb in Blender (File > Import > glTF) or any glTF viewer; shape keys are the morph targets"
+echo "demo: open $out/makehuman_head_rig.glb and $out/new_head_rig.glb in Blender (File > Import > glTF) or any glTF viewer; shape keys are the morph targets"
 echo "demo: $out/new_head_animated.glb plays the take (60 fps: set the scene's frame rate to 60 before importing into Blender)"

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import lzma
+import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -490,3 +491,22 @@ def build(name: str) -> Head:
 def reference_points() -> Tuple[Dict[str, np.ndarray], np.ndarray, int]:
     """(lids, lips, nose_tip) on the reference neutral, like a Head's."""
     return _points(REFERENCE_POINTS)
+
+
+def write_obj(name: str, path: Path) -> None:
+    """Writes the head called ``name`` as an OBJ (its own unit and frame; a comment names its
+    source and licence), atomically: the demo's MakeHuman head is made this way."""
+    head = build(name)
+    path = Path(path)
+    lines = [f"# {head.name}: {head.description}", f"# from {head.source} ({head.licence}); unit: {head.mm_per_unit:g} mm"]
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in head.vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in head.triangles]
+    partial = path.with_name(path.name + ".partial")
+    partial.write_text("\n".join(lines) + "\n")
+    partial.replace(path)
+
+
+if __name__ == "__main__":  # python data/realheads/realheads.py NAME OUT.obj
+    if len(sys.argv) != 3:
+        raise SystemExit("usage: python data/realheads/realheads.py NAME OUT.obj (NAME one of " + ", ".join(HEAD_NAMES) + ")")
+    write_obj(sys.argv[1], Path(sys.argv[2]))

@@ -32,7 +32,14 @@ def test_demo_script_transfers_onto_a_head_of_another_topology_and_closes_its_ey
     np.testing.assert_allclose(rig.neutral, head.neutral, atol=1e-5)
     assert "fit quality" in result.stderr and "(contact-aware, correspondence fitted)" in result.stdout
     assert bc.load_correspondence(out / "new_head_corr.npz").source_vertex_count == head.vertex_count
-    for png in ("new_head_preview.png", "new_head_fit.png", "new_head_animation.png"):
+    # the real head of other origin: MakeHuman's, fitted with no input, its unit found (dm)
+    makehuman = bc.read_blendshapes(out / "makehuman_head.obj")
+    mh_rig = bc.read_blendshapes(out / "makehuman_head_rig.glb")
+    assert mh_rig.names == reference.names and mh_rig.vertex_count == makehuman.vertex_count
+    np.testing.assert_allclose(mh_rig.neutral * mh_rig.meters_per_unit, makehuman.neutral * 0.1, atol=1e-6)
+    assert bc.load_correspondence(out / "makehuman_head_corr.npz").report["accepted"]
+    for png in ("makehuman_head_preview.png", "makehuman_head_fit.png", "new_head_preview.png", "new_head_fit.png",
+                "new_head_animation.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # the new rig, animated by the sample take's ARKit curves, matched to its shapes by alias
     animation = bc.read_animation(out / "new_head_animated.glb")

@@ -226,12 +226,15 @@ def test_named_landmarks_fit_a_stylized_face_when_forced(reference, head, head_l
     assert max(miss) < 0.1 and corr.report["residual_p95"] < 0.1, (miss, corr.report["residual_p95"])
 
 
-@pytest.mark.xfail(strict=True, reason="issue 20, the C++ fit's part: with landmarks given, the deformation gate "
-                                       "(max_deformation 0.1 of the reference's radius) still refuses a stylized "
-                                       "face the landmarks fit well (deformation 0.22 here)")
 def test_named_landmarks_fit_a_stylized_face_without_force(reference, head, head_landmarks):
+    """The landmarks vouch for a face that bends the reference further than a real one does (the
+    deformation gate is wider with landmarks: FitOptions::landmark_deformation_factor)."""
     V = stylized(head.neutral, head_landmarks)
-    bc.fit_correspondence(V, head.triangles, reference.neutral, reference.triangles, landmarks=head_landmarks)
+    corr = bc.fit_correspondence(V, head.triangles, reference.neutral, reference.triangles, landmarks=head_landmarks)
+    assert corr.report["accepted"]
+    ict = nl.ict_reference_landmarks()
+    miss = [np.linalg.norm(corr.fitted_reference[ict[n]] - V[head_landmarks[n]]) for n in nl.LANDMARK_NAMES]
+    assert max(miss) < 0.1, miss
 
 
 def test_a_mirrored_face_is_fitted_by_its_anatomy(reference, head, head_landmarks):

@@ -238,12 +238,11 @@ std::vector<int> connected_components(const FacesRef& F, Index vertex_count, Ind
 namespace {
 
 /// One fit with the source as oriented; fills the report, never refuses (the caller does).
-Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
-                        const VerticesRef& reference_V, const FacesRef& reference_F,
-                        const std::vector<int>& source_landmarks,
-                        const std::vector<int>& reference_landmarks, const FitOptions& options,
-                        FitReport* report) {
-  const auto start = std::chrono::steady_clock::now();
+/// Every check of the fit's input and options (std::invalid_argument naming the argument), before
+/// any numerics.
+void validate_fit_input(const VerticesRef& source_V, const FacesRef& source_F, const VerticesRef& reference_V,
+                        const FacesRef& reference_F, const std::vector<int>& source_landmarks,
+                        const std::vector<int>& reference_landmarks, const FitOptions& options) {
   validate_vertices(source_V, "source_V");
   validate_faces(source_F, source_V.rows(), "source_F");
   validate_mesh(reference_V, reference_F, "reference_V", "reference_F");
@@ -279,6 +278,98 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   if (!(options.coverage_factor > 0.0) || !(options.min_coverage_distance >= 0.0)) {
     throw std::invalid_argument("coverage_factor must be > 0 and min_coverage_distance >= 0");
   }
+  if (options.profile_starts < 0) throw std::invalid_argument("profile_starts must be >= 0 (0: none)");
+  if (options.alignment_fine_candidates < 1) throw std::invalid_argument("alignment_fine_candidates must be >= 1");
+  if (options.alignment_reverse_samples < 0) throw std::invalid_argument("alignment_reverse_samples must be >= 0");
+  if (!(options.alignment_past_rim_share >= 0.0 && options.alignment_past_rim_share <= 1.0)) {
+    throw std::invalid_argument("alignment_past_rim_share must be in [0, 1]");
+  }
+  if (!(options.landmark_deformation_factor >= 1.0) || !std::isfinite(options.landmark_deformation_factor)) {
+    throw std::invalid_argument("landmark_deformation_factor must be finite and >= 1");
+  }
+}
+
+/// Two starts put the reference in the same place when its vertices lie within this fraction of
+/// its RMS radius of each other, RMS.
+constexpr double kSamePlacement = 0.05;
+
+/// Stage 1, the similarity. geometric = false: the principal-axis candidates ranked one way (the
+/// reference onto the source), as for a source shaped like the reference; true: also the
+/// placements of the face found from the source's own mirror plane and midline profile
+/// (profile_start.hpp, for heads and bodies), ranked both ways with a point past the source's
+/// rim at a quarter of the cap (similarity_alignment.hpp). With landmarks, their similarity.
+AlignmentResult align_for_fit(const VerticesRef& source_V, const FacesRef& source_F,
+                              const VerticesRef& reference_V, const FacesRef& reference_F,
+                              const std::vector<int>& source_landmarks,
+                              const std::vector<int>& reference_landmarks, const FitOptions& options,
+                              bool geometric) {
+  const int threads = options.threads;
+  const MatchSurface source(source_V, source_F);
+  MeshMoments source_moments;
+  try {
+    source_moments = mesh_moments(source_V, source_F);
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument("source_F: the source has zero area; nothing to fit onto");
+  }
+  AlignmentOptions align;
+  align.threads = threads;
+  align.reverse_samples = 0;
+  align.past_rim_share = 1.0;
+  Similarity initial;
+  const bool use_landmarks = source_landmarks.size() >= 3;
+  if (use_landmarks) {
+    RowMatrixXd from(static_cast<Index>(reference_landmarks.size()), 3), to(from.rows(), 3);
+    for (size_t k = 0; k < reference_landmarks.size(); ++k) {
+      from.row(static_cast<Index>(k)) = reference_V.row(reference_landmarks[k]);
+      to.row(static_cast<Index>(k)) = source_V.row(source_landmarks[k]);
+    }
+    try {
+      initial = similarity_from_points(from, to);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("source_landmarks / reference_landmarks: ") + e.what());
+    }
+  }
+  std::vector<Similarity> starts;
+  if (geometric && !use_landmarks) {
+    SymmetryOptions symmetry;
+    symmetry.threads = threads;
+    const SymmetryPlane source_plane = find_symmetry_plane(source_V, source_F, symmetry);
+    const SymmetryPlane reference_plane = find_symmetry_plane(reference_V, reference_F, symmetry);
+    ProfileStartOptions profile;
+    profile.count = options.profile_starts;
+    profile.threads = threads;
+    starts = profile_start_candidates(reference_V, reference_F, reference_plane, source_V, source_F, source_plane,
+                                      profile);
+    align.fine_candidates = options.alignment_fine_candidates;
+    align.reverse_samples = options.alignment_reverse_samples;
+    align.past_rim_share = options.alignment_past_rim_share;
+  }
+  return align_similarity(reference_V, reference_F, source, source_moments, align,
+                          use_landmarks ? &initial : nullptr, starts);
+}
+
+/// Whether two similarities put the reference in the same place: the RMS distance between the
+/// reference's vertices under each, over the reference's RMS radius there, below `tolerance`.
+bool same_placement(const Similarity& a, const Similarity& b, const VerticesRef& reference_V, double rms_radius,
+                    double tolerance) {
+  const Vertices A = a.to_source(reference_V), B = b.to_source(reference_V);
+  const double rms = std::sqrt((A - B).rowwise().squaredNorm().mean());
+  return rms < tolerance * rms_radius * std::min(a.scale, b.scale);
+}
+
+/// How far a fit is from its gates, summed as fractions of each limit (the lower the better).
+double gate_load(const FitReport& r, const FitOptions& options, Index reference_faces) {
+  const double flipped = static_cast<double>(r.flipped_triangles) / static_cast<double>(std::max<Index>(reference_faces, 1));
+  return flipped / options.max_flipped_fraction + r.deformation / options.max_deformation +
+         r.residual_p95 / (r.scale * options.max_residual_p95 * r.reference_edge_length);
+}
+
+Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
+                        const VerticesRef& reference_V, const FacesRef& reference_F,
+                        const std::vector<int>& source_landmarks,
+                        const std::vector<int>& reference_landmarks, const FitOptions& options,
+                        const AlignmentResult& start_alignment, FitReport* report) {
+  const auto start = std::chrono::steady_clock::now();
   const int threads = options.threads;
   FitReport local;
   FitReport& r = report ? *report : local;
@@ -294,41 +385,9 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   const double h = mean_edge_length(reference_V, reference_F);
   r.reference_edge_length = h;
 
-  // 1. Similarity.
-  AlignmentOptions align;
-  align.threads = threads;
-  Similarity initial;
+  // 1. Similarity (align_for_fit, chosen by the caller).
+  const AlignmentResult& aligned = start_alignment;
   const bool use_landmarks = source_landmarks.size() >= 3;
-  if (use_landmarks) {
-    RowMatrixXd from(static_cast<Index>(reference_landmarks.size()), 3), to(from.rows(), 3);
-    for (size_t k = 0; k < reference_landmarks.size(); ++k) {
-      from.row(static_cast<Index>(k)) = reference_V.row(reference_landmarks[k]);
-      to.row(static_cast<Index>(k)) = source_V.row(source_landmarks[k]);
-    }
-    try {
-      initial = similarity_from_points(from, to);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(std::string("source_landmarks / reference_landmarks: ") + e.what());
-    }
-  }
-  // Without landmarks, besides the principal-axis candidates (which assume the source is shaped
-  // like the reference, a face region), placements of the face found from the source's own
-  // geometry: its mirror plane and midline profile (profile_start.hpp), for heads and bodies.
-  std::vector<Similarity> starts;
-  if (!use_landmarks && options.profile_starts > 0) {
-    SymmetryOptions symmetry;
-    symmetry.threads = threads;
-    const SymmetryPlane source_plane = find_symmetry_plane(source_V, source_F, symmetry);
-    const SymmetryPlane reference_plane = find_symmetry_plane(reference_V, reference_F, symmetry);
-    ProfileStartOptions profile;
-    profile.count = options.profile_starts;
-    profile.threads = threads;
-    starts = profile_start_candidates(reference_V, reference_F, reference_plane, source_V, source_F, source_plane,
-                                      profile);
-  }
-  align.fine_candidates = options.alignment_fine_candidates;
-  const AlignmentResult aligned = align_similarity(reference_V, reference_F, source, source_moments, align,
-                                                   use_landmarks ? &initial : nullptr, starts);
   const Similarity& sim = aligned.similarity;
 
   r.iterations += aligned.iterations;
@@ -574,6 +633,55 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
                         std::move(projection.covered), sim, sim.to_source(X), Faces(reference_F));
 }
 
+/// The fit from the better of the two starts (align_for_fit): the principal axes alone, and with
+/// the placements found from the source's own geometry. Where both put the reference in the
+/// same place (a source shaped like the reference) the fit runs once, as before the geometric
+/// start existed; where they differ (a head or a body, whose principal axes are not a face
+/// region's; a cropped face the profile tilts) both run and the one that passes its gates, with
+/// the lighter load on them, is kept.
+Correspondence fit_best(const VerticesRef& source_V, const FacesRef& source_F,
+                        const VerticesRef& reference_V, const FacesRef& reference_F,
+                        const std::vector<int>& source_landmarks,
+                        const std::vector<int>& reference_landmarks, const FitOptions& options,
+                        FitReport* report) {
+  const auto start = std::chrono::steady_clock::now();
+  validate_fit_input(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks, options);
+  FitReport local;
+  if (!report) report = &local;
+  // the report's seconds: the whole fit, alignments included
+  struct Clock {
+    std::chrono::steady_clock::time_point start;
+    FitReport* report;
+    ~Clock() { report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
+  } clock{start, report};
+  const AlignmentResult axes = align_for_fit(source_V, source_F, reference_V, reference_F, source_landmarks,
+                                             reference_landmarks, options, false);
+  if (source_landmarks.size() >= 3 || options.profile_starts <= 0) {
+    return fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks, options,
+                    axes, report);
+  }
+  const AlignmentResult geometric = align_for_fit(source_V, source_F, reference_V, reference_F, source_landmarks,
+                                                  reference_landmarks, options, true);
+  const double radius = mesh_moments(reference_V, reference_F).rms_radius;
+  if (same_placement(axes.similarity, geometric.similarity, reference_V, radius, kSamePlacement)) {
+    return fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks, options,
+                    axes, report);
+  }
+  FitReport from_axes, from_geometry;
+  Correspondence a = fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks,
+                              options, axes, &from_axes);
+  Correspondence b = fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks,
+                              options, geometric, &from_geometry);
+  const bool take_geometry =
+      from_geometry.accepted != from_axes.accepted
+          ? from_geometry.accepted
+          : gate_load(from_geometry, options, reference_F.rows()) < gate_load(from_axes, options, reference_F.rows());
+  FitReport& kept = take_geometry ? from_geometry : from_axes;
+  kept.iterations = from_axes.iterations + from_geometry.iterations;
+  *report = kept;
+  return take_geometry ? std::move(b) : std::move(a);
+}
+
 /// Interior edges whose two triangles run through them the same way (inconsistent winding).
 Index inconsistent_edges(const FacesRef& F) {
   std::vector<std::pair<std::int64_t, int>> directed;  // key a·2³² + b (a < b), +1 for a→b, −1 for b→a
@@ -609,7 +717,7 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
   validate_faces(source_F, source_V.rows(), "source_F");
   const detail::CanonicalPose canonical = detail::canonical_pose(source_V, source_F);
   FitReport first;
-  Correspondence result = fit_once(canonical.vertices, source_F, reference_V, reference_F, source_landmarks,
+  Correspondence result = fit_best(canonical.vertices, source_F, reference_V, reference_F, source_landmarks,
                                    reference_landmarks, options, &first);
   if (!first.accepted) {
     // A source whose triangles all wind the other way (normals inward) fails every normal
@@ -620,7 +728,7 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
     flipped.col(1) = source_F.col(2);
     flipped.col(2) = source_F.col(1);
     FitReport second;
-    Correspondence turned = fit_once(canonical.vertices, flipped, reference_V, reference_F, source_landmarks,
+    Correspondence turned = fit_best(canonical.vertices, flipped, reference_V, reference_F, source_landmarks,
                                      reference_landmarks, options, &second);
     second.seconds += first.seconds;
     second.iterations += first.iterations;

@@ -56,9 +56,23 @@ struct Evaluation {
   double matched = 0.0;
 };
 
-/// The ranking residual of a similarity on the samples.
+/// The other way: source points, matched onto the reference, where the reference reaches.
+struct ReverseCheck {
+  const MatchSurface* reference = nullptr;
+  Sampled source;                      // source frame
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  // the reference's (reference frame)
+  double reach = 0.0;                  // reference units
+};
+
+/// The ranking residual of a similarity on the samples: the reference's samples matched onto
+/// the source (truncated, a point past the source's rim at a quarter of the cap) and, where
+/// `reverse` is given, the mean with the source's samples within the reference's reach matched
+/// onto the reference (truncated; one past the reference's rim costs the cap: a part of the
+/// face that this placement leaves out), so a placement that slides the face along itself
+/// (the brows on the eyes of a cropped face) does not score as well as the right one.
 Evaluation evaluate(const Similarity& sim, const Sampled& ref, const MatchSurface& source,
-                    double radius, double min_cosine, int threads, const std::vector<Index>& hints) {
+                    double radius, double min_cosine, int threads, const std::vector<Index>& hints,
+                    double past_rim_share, const ReverseCheck* reverse) {
   const Vertices P = sim.to_source(ref.points);
   const Vertices N = ref.normals * sim.rotation.transpose();
   const auto matches = source.match_all(P, N, min_cosine, threads, hints);
@@ -66,7 +80,10 @@ Evaluation evaluate(const Similarity& sim, const Sampled& ref, const MatchSurfac
   std::vector<double> valid;
   double total = 0.0;
   for (const auto& m : matches) {
-    double r = kScoreCap;
+    // A point whose closest source point is on the source's rim hangs past it (a source
+    // narrower than the reference: a face mask): it costs a quarter of the cap, so a reference
+    // of the right size, part of it past the rim, is not beaten by one shrunk to fit inside.
+    double r = m.boundary && m.normal_compatible ? past_rim_share * kScoreCap : kScoreCap;
     if (m.valid) {
       const double d = m.distance / sim.scale;
       valid.push_back(d);
@@ -75,6 +92,27 @@ Evaluation evaluate(const Similarity& sim, const Sampled& ref, const MatchSurfac
     total += r;
   }
   e.score = total / static_cast<double>(matches.size());
+  if (reverse && reverse->reference && reverse->source.points.rows() > 0) {
+    const Vertices Q = sim.to_reference(reverse->source.points);
+    const Vertices QN = reverse->source.normals * sim.rotation;  // Rᵀ n, row by row
+    std::vector<Index> near;
+    for (Index i = 0; i < Q.rows(); ++i) {
+      if ((Q.row(i).transpose() - reverse->centroid).norm() < reverse->reach) near.push_back(i);
+    }
+    double back = kScoreCap;
+    if (!near.empty()) {
+      Vertices P2(static_cast<Index>(near.size()), 3), N2(P2.rows(), 3);
+      for (size_t k = 0; k < near.size(); ++k) {
+        P2.row(static_cast<Index>(k)) = Q.row(near[k]);
+        N2.row(static_cast<Index>(k)) = QN.row(near[k]);
+      }
+      const auto back_matches = reverse->reference->match_all(P2, N2, min_cosine, threads);
+      double sum = 0.0;
+      for (const auto& m : back_matches) sum += m.valid ? std::min(m.distance / radius, kScoreCap) : kScoreCap;
+      back = sum / static_cast<double>(back_matches.size());
+    }
+    e.score = 0.5 * (e.score + back);
+  }
   e.matched = static_cast<double>(valid.size()) / static_cast<double>(matches.size());
   if (!valid.empty()) {
     auto mid = valid.begin() + static_cast<std::ptrdiff_t>(valid.size() / 2);
@@ -303,6 +341,16 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
   // queries inside on one thread: a coarse round's 150 samples are a single chunk anyway), and
   // ranked afterwards in their own order: the result does not depend on the thread count.
   const int threads = detail::resolve_thread_count(options.threads);
+  // the two-way ranking (evaluate): the reference as a surface, source vertices spread evenly
+  const MatchSurface reference_surface(reference_V, reference_F);
+  ReverseCheck reverse;
+  if (options.reverse_samples > 0) {
+    reverse.reference = &reference_surface;
+    reverse.source = sample_reference(source.vertices(), source.normals(),
+                                      spread_samples(source.vertices().rows(), options.reverse_samples));
+    reverse.centroid = ref.centroid;
+    reverse.reach = options.reverse_reach * ref.rms_radius;
+  }
   std::vector<int> coarse_steps(candidates.size(), 0);
   std::vector<double> coarse_score(candidates.size(), 0.0);
   detail::parallel_tasks(static_cast<Index>(candidates.size()), threads, [&](Index c, int) {
@@ -312,7 +360,8 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
                options.min_normal_cosine, 1, scale_bounds[static_cast<size_t>(c)].first,
                scale_bounds[static_cast<size_t>(c)].second, hints);
     coarse_score[static_cast<size_t>(c)] =
-        evaluate(candidates[static_cast<size_t>(c)], coarse, source, radius, options.min_normal_cosine, 1, hints)
+        evaluate(candidates[static_cast<size_t>(c)], coarse, source, radius, options.min_normal_cosine, 1, hints,
+                 options.past_rim_share, options.reverse_samples > 0 ? &reverse : nullptr)
             .score;
   });
   std::vector<std::pair<double, int>> ranked;
@@ -335,7 +384,8 @@ AlignmentResult align_similarity(const VerticesRef& reference_V, const FacesRef&
     fine_steps[static_cast<size_t>(k)] = refine(s, fine, source, options.fine_iterations, options.trim,
                                                 options.min_normal_cosine, inner, scale_bounds[c].first,
                                                 scale_bounds[c].second, hints);
-    fine_evaluation[static_cast<size_t>(k)] = evaluate(s, fine, source, radius, options.min_normal_cosine, inner, hints);
+    fine_evaluation[static_cast<size_t>(k)] = evaluate(s, fine, source, radius, options.min_normal_cosine, inner, hints,
+                                                       options.past_rim_share, options.reverse_samples > 0 ? &reverse : nullptr);
     refined[static_cast<size_t>(k)] = s;
   });
   for (int k = 0; k < fine_count; ++k) {

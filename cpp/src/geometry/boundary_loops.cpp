@@ -66,6 +66,10 @@ std::vector<std::vector<int>> find_openings(const VerticesRef& V, const FacesRef
     if (perimeter(V, loops[i]) > perimeter(V, loops[rim])) rim = i;
   }
   loops.erase(loops.begin() + static_cast<std::ptrdiff_t>(rim));
+  // A "loop" of one or two vertices is no opening: the boundary of a non-manifold bit (a
+  // triangle dangling off an edge, as scans have) walked back on itself.
+  loops.erase(std::remove_if(loops.begin(), loops.end(), [](const std::vector<int>& loop) { return loop.size() < 3; }),
+              loops.end());
   return loops;
 }
 

@@ -59,15 +59,15 @@ TEST(SymmetryPlane, AMeshWithoutAMirrorScoresWorse) {
   EXPECT_GT(find_symmetry_plane(face.V, face.F).score, exact + 0.01);
 }
 
-/// Whether one of the first `within` starts is the true placement (10°, 10 % scale, and the
-/// translation within a tenth of the face's size).
+/// Whether one of the first `within` starts is the true placement: within 10°, the scale within
+/// the search's step (×0.75: the alignment refines it), the nose tip within 5 % of the face's size.
 bool finds(const std::vector<Similarity>& starts, const Similarity& truth, size_t within, double size) {
   for (size_t k = 0; k < std::min(within, starts.size()); ++k) {
     const Similarity& s = starts[k];
     const Eigen::Vector3d tip = Eigen::Vector3d(0.0, 0.0, 13.0);  // about the nose tip (cm)
-    if (angle_between(s.rotation, truth.rotation) < 10.0 && std::abs(std::log(s.scale / truth.scale)) < 0.1 &&
+    if (angle_between(s.rotation, truth.rotation) < 10.0 && std::abs(std::log(s.scale / truth.scale)) < 0.36 &&
         (s.scale * s.rotation * tip + s.translation - truth.scale * truth.rotation * tip - truth.translation).norm() <
-            0.1 * truth.scale * size) {
+            0.05 * truth.scale * size) {
       return true;
     }
   }

@@ -217,6 +217,27 @@ TEST(BoundaryLoops, GridHasOneLoopAndAHoleIsAnOpening) {
   EXPECT_EQ(used, std::set<int>(openings[0].begin(), openings[0].end()));
 }
 
+TEST(BoundaryLoops, ADanglingTriangleIsNoOpening) {
+  // a grid with a hole, and a triangle dangling off an interior edge (a non-manifold edge, as
+  // scans have): the hole is still the one opening, and no opening has fewer than 3 vertices
+  const Mesh mesh = grid(4, 6);
+  Vertices V(mesh.V.rows() + 1, 3);
+  V.topRows(mesh.V.rows()) = mesh.V;
+  V.row(mesh.V.rows()) = Eigen::RowVector3d(0.5, 0.5, 0.3);
+  Faces F(mesh.F.rows() - 1, 3);
+  Index row = 0;
+  for (Index f = 0; f < mesh.F.rows(); ++f) {
+    if (f / 2 == 2 * 6 + 3) continue;
+    F.row(row++) = mesh.F.row(f);
+  }
+  F.row(row) << mesh.F(0, 0), mesh.F(0, 1), static_cast<int>(mesh.V.rows());
+  const auto loops = boundary_loops(F, V.rows());
+  const auto openings = find_openings(V, F);
+  ASSERT_EQ(openings.size(), 1u) << loops.size() << " loops";
+  EXPECT_EQ(openings[0].size(), 4u);
+  for (const auto& opening : openings) EXPECT_GE(opening.size(), 3u);
+}
+
 TEST(ContactAwareTransfer, SelfTransferAndNeutralOnAHoledGrid) {
   const Mesh mesh = grid(6, 6, 1.0, 1.0, 0.2);
   Faces holed(mesh.F.rows() - 2, 3);

@@ -2,11 +2,14 @@
 // neutral (any topology) fitted onto a source mesh (any other topology, pose and units) with
 // no input beyond the two meshes.
 //
-//   1. similarity_alignment.hpp: scale, rotation and translation, from the principal axes with
-//      every proper sign/permutation choice and from the placements of the face that the
-//      source's own mirror plane and midline profile give (symmetry_plane.hpp,
-//      profile_start.hpp: a head or a body, whose axes are not a face region's), each refined
-//      by a scaled trimmed ICP (or from landmark pairs when given);
+//   1. similarity_alignment.hpp: scale, rotation and translation, found twice (or from
+//      landmark pairs when given): from the principal axes with every proper sign/permutation
+//      choice, as suits a source shaped like the reference; and from those together with the
+//      placements of the face that the source's own mirror plane and midline profile give
+//      (symmetry_plane.hpp, profile_start.hpp: a head or a body, whose axes are not a face
+//      region's), ranked both ways. Where the two agree the fit goes on once; where they
+//      differ it goes on from both and keeps the fit that passes its gates with the lighter
+//      load on them (a cropped face that the profile tilts, a head the axes turn upside down);
 //   2. deformation_graph.hpp: a coarse non-rigid fit, an embedded deformation graph of a few
 //      hundred nodes (Sumner et al. 2007), stiffness annealed from high to low, each level's
 //      steps extrapolated while they keep pointing the same way (an accelerated ICP, Besl &
@@ -47,8 +50,13 @@ struct FitOptions {
   /// profile (profile_start.hpp), ranked with the principal-axis ones (0: none; not used with
   /// landmarks).
   int profile_starts = 24;
-  /// How many of the alignment's best coarse candidates are refined further.
+  /// The geometric start's alignment: how many of its best coarse candidates are refined
+  /// further, how many source vertices its two-way ranking matches back onto the reference,
+  /// and what a reference point past the source's rim costs there (of the cap;
+  /// similarity_alignment.hpp). The principal-axis start keeps 2, 0 and 1.
   int alignment_fine_candidates = 4;
+  int alignment_reverse_samples = 400;
+  double alignment_past_rim_share = 0.25;
   /// Deformation graph nodes (farthest-point samples of the reference).
   int node_count = 200;
   /// Graph stage: smoothness weights per level (Sumner's E_reg, relative to the data term)

@@ -35,7 +35,7 @@ struct ProfileStartOptions {
   int count = 24;                 ///< distinct placements returned
   double angle_step = 12.0;       ///< degrees
   /// Scales tried, as the reference profile core's size over the source section's size.
-  std::vector<double> scales = {1.4, 1.0, 0.75, 0.56, 0.42, 0.32, 0.24, 0.18, 0.13, 0.1, 0.075, 0.056};
+  std::vector<double> scales = {2.5, 1.9, 1.4, 1.0, 0.75, 0.56, 0.42, 0.32, 0.24, 0.18, 0.13, 0.1, 0.075, 0.056};
   double profile_radius = 0.4;    ///< the core: within this fraction of the reference section's size of the nose tip
   int profile_points = 64;        ///< points of the core used by the search
   int threads = 0;                ///< 0: all cores (the result does not depend on it)

@@ -19,7 +19,14 @@
 // 4. The candidates are ranked by a truncated residual in reference units (distance / scale,
 //    unmatched points count as the cap, so shrinking the reference is not rewarded and a
 //    partial overlap costs every candidate the same); the best few are refined further on
-//    more points and the best of those is returned.
+//    more points and the best of those is returned. Two options change the ranking (the fit's
+//    geometric start uses both, fit.hpp): a reference point whose closest source point is on
+//    the source's rim (past a narrower source) may cost only a share of the cap
+//    (past_rim_share), and source vertices within the reference's reach may be matched back
+//    onto the reference, the two directions averaged (reverse_samples), so a placement that
+//    slides the face along itself or leaves part of it out does not win.
+// Further candidates can be passed in (profile_start.hpp: the face placed from the source's
+// own mirror plane and midline profile), each refined within start_scale_range of its scale.
 // With landmark pairs, the start is their least-squares similarity (Umeyama 1991) instead.
 //
 // References: Besl & McKay 1992 (ICP), Chen & Medioni 1992 (point-to-plane), Chetverikov et
@@ -49,6 +56,14 @@ struct AlignmentOptions {
   /// Largest/second variance below which the ±45° candidates are added.
   double round_ratio = 1.3;
   double min_normal_cosine = 0.3;
+  /// The ranking also matches this many source vertices (spread evenly) onto the reference,
+  /// those within reverse_reach · the reference's RMS radius of its centroid (0: one-way; the
+  /// fit's geometric start takes FitOptions::alignment_reverse_samples).
+  int reverse_samples = 0;
+  double reverse_reach = 1.0;
+  /// What a reference sample whose closest source point is on the source's rim (it hangs past
+  /// a narrower source) costs in the ranking, as a share of the cap (1: as if unmatched).
+  double past_rim_share = 1.0;
   int threads = 0;               ///< 0: all cores (the candidates are refined one a thread; results do not depend on it)
 };
 

@@ -16,7 +16,9 @@ namespace blendcore {
 std::vector<std::vector<int>> boundary_loops(const FacesRef& F, Index vertex_count);
 
 /// The openings of a face mesh: every boundary loop but the one with the longest Euclidean
-/// perimeter on V (the outer rim). For the ICT face region: both eyes and the mouth.
+/// perimeter on V (the outer rim), and but loops of fewer than 3 vertices (the boundary of a
+/// non-manifold bit walked back on itself: a triangle dangling off an edge, as scans have).
+/// For the ICT face region: both eyes and the mouth.
 std::vector<std::vector<int>> find_openings(const VerticesRef& V, const FacesRef& F);
 
 /// Virtual triangles spanning one opening (a loop of vertex indices): the loop is cut at its
