@@ -375,13 +375,7 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   FitReport& r = report ? *report : local;
   r = FitReport();
 
-  const MatchSurface source(source_V, source_F);
-  MeshMoments source_moments;
-  try {
-    source_moments = mesh_moments(source_V, source_F);
-  } catch (const std::invalid_argument&) {
-    throw std::invalid_argument("source_F: the source has zero area; nothing to fit onto");
-  }
+  const MatchSurface source(source_V, source_F);  // a zero-area source was refused by align_for_fit
   const double h = mean_edge_length(reference_V, reference_F);
   r.reference_edge_length = h;
 
