@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <unordered_map>
 
@@ -68,6 +69,11 @@ void plane_frame(const Eigen::Vector3d& n, const Eigen::Vector3d& hint, Eigen::V
   e2 = n.cross(e1);
 }
 
+/// A grid cell's key: its two coordinates' 32 bits side by side (shifted as unsigned).
+std::uint64_t cell_key(int x, int y) {
+  return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(x)) << 32) | static_cast<std::uint32_t>(y);
+}
+
 /// The source section's points bucketed on a square grid of cell `cell`, for the truncated
 /// nearest-point queries of one scale.
 class SectionGrid {
@@ -96,12 +102,10 @@ class SectionGrid {
   Eigen::Vector2i cell_of(const Eigen::Vector2d& p) const {
     return Eigen::Vector2i(static_cast<int>(std::floor(p.x() / cell_)), static_cast<int>(std::floor(p.y() / cell_)));
   }
-  static std::int64_t key(const Eigen::Vector2i& c) {
-    return (static_cast<std::int64_t>(c.x()) << 32) ^ static_cast<std::int64_t>(static_cast<std::uint32_t>(c.y()));
-  }
+  static std::uint64_t key(const Eigen::Vector2i& c) { return cell_key(c.x(), c.y()); }
   const Section& s_;
   double cell_;
-  std::unordered_map<std::int64_t, std::vector<int>> cells_;
+  std::unordered_map<std::uint64_t, std::vector<int>> cells_;
 };
 
 struct Placement {
@@ -218,10 +222,9 @@ std::vector<Similarity> profile_start_candidates(const VerticesRef& reference_V,
     std::vector<Eigen::Vector2d> positions;
     {
       const double apart = 0.1 * scale * profile_size;
-      std::unordered_map<std::int64_t, std::vector<Eigen::Vector2d>> taken;
+      std::unordered_map<std::uint64_t, std::vector<Eigen::Vector2d>> taken;
       auto key = [apart](const Eigen::Vector2d& p, int dx, int dy) {
-        return (static_cast<std::int64_t>(static_cast<int>(std::floor(p.x() / apart)) + dx) << 32) ^
-               static_cast<std::int64_t>(static_cast<std::uint32_t>(static_cast<int>(std::floor(p.y() / apart)) + dy));
+        return cell_key(static_cast<int>(std::floor(p.x() / apart)) + dx, static_cast<int>(std::floor(p.y() / apart)) + dy);
       };
       for (const auto& p : source.points) {
         bool near = false;
