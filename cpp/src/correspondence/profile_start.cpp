@@ -151,7 +151,6 @@ std::vector<Similarity> profile_start_candidates(const VerticesRef& reference_V,
   // The reference's frame: its plane's normal, and in the plane "forward" (its mean normal: a
   // face region looks one way) and "up" completing the right-handed frame (n_r, u_r, f_r).
   const Eigen::Vector3d n_r = reference_plane.normal;
-  const Vertices reference_normals = face_normals(reference_V, reference_F);
   Eigen::Vector3d forward = Eigen::Vector3d::Zero();
   for (Index f = 0; f < reference_F.rows(); ++f) {
     const Eigen::Vector3d a = reference_V.row(reference_F(f, 0)).transpose(),
