@@ -126,3 +126,13 @@ __all__ += ["MarkerTake", "ShapeAnimation", "WeightCurves", "read_animation", "r
 from .animation.retargeting import MarkerRetargeter, MarkerSolution, propose_marker_layout
 
 __all__ += ["MarkerRetargeter", "MarkerSolution", "propose_marker_layout"]
+
+# Characters and the one pipeline of a rig transfer (issue 21): a character is a rig of parts
+# (character.py); bc.transfer_rig (rig_transfer.py) is what the command line, the Blender add-on
+# and the batch command run; the reference rigs shipped by name ("ict": reference_rigs.py).
+from .character import PART_KINDS, Character, Part
+from .reference_rigs import REFERENCE_RIGS, reference_rig
+from .rig_transfer import TransferReport, TransferRigError, transfer_rig
+
+__all__ += ["PART_KINDS", "Character", "Part", "REFERENCE_RIGS", "TransferReport", "TransferRigError", "reference_rig",
+            "transfer_rig"]

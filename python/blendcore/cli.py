@@ -15,7 +15,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -186,7 +186,8 @@ UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from . import methods as registry
-    from .formats.rig_io import read_blendshapes, rig_format, write_blendshapes
+    from .formats.rig_io import rig_format
+    from .rig_transfer import TransferRigError, transfer_rig
 
     available = registry.available_methods()
     if args.method not in available:  # the choices list is built at import; re-check for safety
@@ -200,54 +201,6 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     if out_kind == "usd":
         from .formats.usd import _pxr
         _pxr()  # MissingExtraError naming blendcore[usd] before the work, not after
-
-    from . import correspondence_steps as steps
-
-    start = time.perf_counter()
-    whole_rig = read_blendshapes(args.reference_rig, neutral=args.neutral)
-    source = _read_source(args.source_mesh)
-    read_time = time.perf_counter() - start
-    # Units: a file that says (glTF: metres, USD: metersPerUnit) keeps its unit. A source whose
-    # file does not (OBJ, PLY …) is in --units, or else in the unit the correspondence fit's scale
-    # implies (a face is about the reference's size: units.unit_from_scale), or, for a method with
-    # no correspondence, the one its size implies. A reference whose file does not say is in
-    # --reference-units or the unit its size implies (ICT-FaceKit: cm). The reference is brought to
-    # the source's unit when that is known before the transfer, so the meshes the methods compare
-    # are in one unit; when it is found by the fit, the reference stays in its own and the fit's
-    # similarity relates the two. The new rig is in the source's unit. (The whole rig is converted:
-    # its contact shapes are used beside the selected targets.)
-    from .units import FoundUnit, describe_unit, unit_from_scale, unit_from_size
-
-    method = available[args.method]
-    if whole_rig.meters_per_unit is not None:
-        reference_unit = FoundUnit(whole_rig.meters_per_unit, "file")
-    elif args.reference_units is not None:
-        reference_unit = FoundUnit(args.reference_units, "--units", option="--reference-units")
-    else:
-        reference_unit = dataclasses.replace(unit_from_size(whole_rig.neutral), option="--reference-units")
-    source_found: Optional[FoundUnit] = None
-    if source.meters_per_unit is not None:
-        source_found = FoundUnit(source.meters_per_unit, "file")
-    elif args.units is not None:
-        source_found = FoundUnit(args.units, "--units")
-    elif not method.uses_correspondence:
-        source_found = unit_from_size(source.neutral)
-    elif args.correspondence is None and registry.same_topology(source, whole_rig):
-        # the reference's mesh: the similarity between the two neutrals says the unit (and the
-        # reference is then converted, so a source of the reference's size and pose is transferred
-        # directly, not through a correspondence)
-        source_found = unit_from_scale(steps.similarity(whole_rig.neutral, source.neutral)[0],
-                                       reference_unit.meters_per_unit, origin="similarity")
-    # until the fit says, the source is taken in the reference's unit (nothing is converted)
-    source = source._replace(meters_per_unit=(source_found or reference_unit).meters_per_unit)
-    whole_rig = whole_rig._replace(meters_per_unit=reference_unit.meters_per_unit).in_units(source.meters_per_unit)
-    try:
-        reference = whole_rig.select(args.shapes) if args.shapes is not None else whole_rig
-    except KeyError as err:  # --shapes names a target the rig does not have
-        raise CliError(f"{args.reference_rig}: {_message(err)}") from err
-    if len(reference) == 0:
-        raise CliError(f"{args.reference_rig}: the reference rig has no blendshapes")
-
     paper_only = [flag for flag, given in (("--lam", args.lam is not None), ("--weighting", args.weighting is not None),
                                            ("--ordering", args.ordering is not None), ("--absolute", args.absolute))
                   if given]
@@ -256,76 +209,19 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
                        f"not of {args.method}")
     if args.contact_shapes is not None and args.method != "contact-aware":
         raise CliError(f"--contact-shapes: an option of --method contact-aware, not of {args.method}")
-    args.lam = 1.0 if args.lam is None else args.lam
-    args.weighting = args.weighting or "uniform"
-    args.ordering = args.ordering or "auto"
-    options = registry.TransferOptions(lam=args.lam, weighting=args.weighting, absolute=args.absolute,
-                                       ordering=args.ordering)
-    options.source_landmarks, options.reference_landmarks = _landmarks(args, source.vertex_count, reference.neutral)
-    fit_time = 0.0
-    how = ""
-    if args.correspondence is not None and not method.uses_correspondence:
+    if args.correspondence is not None and not available[args.method].uses_correspondence:
         raise CliError(f"--method {args.method} takes no correspondence (the ones that do: "
                        f"{', '.join(m.name for m in available.values() if m.uses_correspondence)})")
-    if method.uses_correspondence:
-        try:
-            if args.correspondence is not None:
-                options.correspondence = steps.load(args.correspondence, source, reference,
-                                                    whole_rig.meters_per_unit)
-                how = f", correspondence {args.correspondence}"
-            elif registry.same_topology(source, reference):
-                options.correspondence = steps.same_topology_correspondence(source, reference)
-                if options.correspondence is not None:
-                    c = options.correspondence
-                    angle = np.degrees(np.arccos(np.clip((np.trace(c.rotation) - 1) / 2, -1, 1)))
-                    print(f"the source has the reference's topology but another pose or unit (scale "
-                          f"{c.scale:.4g}, rotated {angle:.1f} deg): transferring in the reference's frame",
-                          file=sys.stderr)
-                    how = ", in the reference's frame"
-            else:
-                start = time.perf_counter()
-                options.correspondence = steps.fit(reference, source, options.source_landmarks,
-                                                   options.reference_landmarks, force=args.force,
-                                                   label=str(args.source_mesh))
-                fit_time = time.perf_counter() - start
-                print(steps.describe_fit(options.correspondence, source.neutral, source_found,
-                                         reference_unit.meters_per_unit), file=sys.stderr)
-                how = ", correspondence fitted"
-                if args.save_correspondence is not None:
-                    steps.with_reference_unit(options.correspondence, whole_rig.meters_per_unit).save(
-                        args.save_correspondence)
-                    print(f"  saved the correspondence to {args.save_correspondence} (reuse it with "
-                          f"--correspondence)", file=sys.stderr)
-        except steps.CorrespondenceError as err:
-            raise CliError(f"{args.source_mesh}: {err}") from err
-    if source_found is None:  # the correspondence's scale says the source's unit
-        if options.correspondence is not None:
-            source_found = steps.source_unit(options.correspondence, reference_unit.meters_per_unit)
-        else:  # the reference's topology, pose and size: its unit too
-            source_found = FoundUnit(reference_unit.meters_per_unit, "reference")
-        source = source._replace(meters_per_unit=source_found.meters_per_unit)
-    contact_names: List[str] = []
-    if args.method == "contact-aware":
-        contact_names = _contact_shapes(args, whole_rig)
-        if contact_names:
-            options.contact_shapes = whole_rig.select(contact_names).targets
-    if args.source_keys is not None:
-        keys = read_blendshapes(args.source_keys)
-        # keys sculpted for the source are in its unit unless their file says otherwise
-        keys = keys._replace(meters_per_unit=keys.meters_per_unit or source.meters_per_unit).in_units(
-            source.meters_per_unit)
-        common = [n for n in keys.names if n in reference.names]
-        if not common:
-            raise CliError(f"{args.source_keys}: no key shape is named like a reference target")
-        options.extra["source_keys"] = keys.select(common).targets
-        options.extra["reference_keys"] = reference.select(common).targets
-
-    start = time.perf_counter()
-    try:
-        transfer = registry.build_transfer(args.method, source, reference, options)
-    except ValueError as err:
-        raise CliError(f"{args.source_mesh}: {err}") from err
-    setup_time = time.perf_counter() - start
+    if args.correspondence is not None and not args.correspondence.is_file():
+        raise FileNotFoundError(f"{args.correspondence}: no such file")
+    reference = _reference_argument(args.reference_rig)
+    sources = list(args.source_mesh)
+    for path in sources:
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such file or folder")
+    source = sources[0] if len(sources) == 1 else sources
+    landmarks, reference_landmarks = _landmark_arguments(args)
+    contact = None if args.contact_shapes is None else ([] if args.contact_shapes == ["none"] else args.contact_shapes)
 
     from tqdm import tqdm
 
@@ -335,62 +231,188 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         columns, lines = size.columns or 80, size.lines or 24
     except (OSError, ValueError):
         columns, lines = 80, 24
-    # USD inbetweens are shapes too: transferred after the targets, then put back on their target.
-    inbetween_of = [(name, b) for name in reference.names for b in reference.inbetweens.get(name, [])]
-    shapes = reference.targets
-    if inbetween_of:
-        shapes = np.concatenate([shapes, np.stack([b.positions for _, b in inbetween_of])])
-    outputs = np.empty((len(shapes), source.vertex_count, 3))
-    start = time.perf_counter()
-    with tqdm(total=len(shapes), disable=not show, file=sys.stderr, unit="shape", desc="transfer",
-              ncols=columns, nrows=lines) as bar:
-        for first in range(0, len(shapes), args.batch):
-            block = slice(first, min(first + args.batch, len(shapes)))
-            outputs[block] = transfer(shapes[block])
-            bar.update(block.stop - block.start)
-    transfer_time = time.perf_counter() - start
-    if not np.isfinite(outputs).all():
-        raise CliError(f"{args.source_mesh}: the transfer produced non-finite vertices")
+    bars: Dict[str, Any] = {}
+
+    def progress(stage: str, done: int, total: int) -> None:
+        if stage != "transfer" or not show:
+            return
+        if "bar" not in bars:
+            bars["bar"] = tqdm(total=total, file=sys.stderr, unit="shape", desc="transfer", ncols=columns,
+                               nrows=lines)
+        bar = bars["bar"]
+        bar.update(done - bar.n)
+        if done >= total:
+            bar.close()
+
+    def log(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    try:
+        result, report = transfer_rig(
+            reference, source, method=args.method, shapes=args.shapes, correspondence=args.correspondence,
+            landmarks=landmarks, reference_landmarks=reference_landmarks, units=args.units,
+            reference_units=args.reference_units, force=args.force, contact_shapes=contact,
+            contact_unit_mm=args.units_mm if args.method == "contact-aware" else None, lam=args.lam,
+            weighting=args.weighting, ordering=args.ordering, absolute=args.absolute,
+            source_keys=args.source_keys, parts=_parts_argument(args), neutral=args.neutral, batch=args.batch,
+            progress=progress, log=log)
+    except KeyError as err:  # --shapes names a target the rig does not have
+        raise CliError(_message(err)) from err
+    except ValueError as err:
+        text = " ".join(str(err).split())
+        text = _as_flags(text)
+        if "reference_landmarks:" in text and args.reference_landmarks is None:
+            text += " (give the reference's with --reference-landmarks FILE of 'name index' lines)"
+        label = ", ".join(str(p) for p in sources)
+        raise CliError(text if text.startswith(label) or text.startswith(str(args.reference_rig))
+                       else f"{label}: {text}") from err
+    finally:
+        if "bar" in bars:
+            bars["bar"].close()
+    if report.correspondence_origin == "fitted" and args.save_correspondence is not None:
+        from . import correspondence_steps as steps
+
+        steps.with_reference_unit(report.correspondence, report.reference_unit.meters_per_unit).save(
+            args.save_correspondence)
+        print(f"  saved the correspondence to {args.save_correspondence} (reuse it with --correspondence)",
+              file=sys.stderr)
+    for warning in report.warnings:
+        print(f"blendcore transfer: warning: {warning}", file=sys.stderr)
 
     start = time.perf_counter()
-    from .rig import Inbetween
-    inbetweens: Dict[str, List[Inbetween]] = {}
-    for (name, b), positions in zip(inbetween_of, outputs[len(reference):]):
-        inbetweens.setdefault(name, []).append(Inbetween(b.name, b.weight, positions))
-    result = source.with_targets(reference.names, outputs[:len(reference)], inbetweens)
-    if inbetweens and out_kind != "usd":
-        print(f"blendcore transfer: warning: {args.output}: {len(inbetween_of)} inbetween shape(s) were transferred, "
+    if report.inbetweens and out_kind != "usd":
+        print(f"blendcore transfer: warning: {args.output}: {report.inbetweens} inbetween shape(s) were transferred, "
               "but only USD can hold them; they are left out", file=sys.stderr)
     sparse_modes: Dict[str, Union[bool, str]] = {"auto": "auto", "on": True, "off": False}
-    write_blendshapes(args.output, result, sparse=sparse_modes[args.sparse])
+    _write_rig(args.output, result, sparse_modes[args.sparse])
     write_time = time.perf_counter() - start
 
+    skin = result.skin.mesh
     if out_kind == "obj-folder":
         stale = sorted(p.name for p in Path(args.output).glob("*.obj")
-                       if p.stem not in result.names and p.stem != "neutral")
+                       if p.stem not in skin.names and p.stem != "neutral")
         if stale:
             print(f"note: {args.output} also holds {', '.join(stale[:5])}{' …' if len(stale) > 5 else ''}, "
                   "which this rig does not (left as they were)", file=sys.stderr)
-    mode = how
+    how = {"loaded": f", correspondence {args.correspondence}", "reference frame": ", in the reference's frame",
+           "fitted": ", correspondence fitted"}.get(report.correspondence_origin, "")
     if args.method == "structure-aware":
-        mode = f", {'absolute' if args.absolute else 'relative'}, lam={args.lam:g}, {args.weighting} weighting"
-    k = len(reference)
-    print(f"wrote {k} shape{'s' if k != 1 else ''} to {args.output} ({args.method}{mode})")
-    print(f"  source {source.vertex_count} vertices, {len(source.triangles)} triangles; "
-          f"reference {reference.vertex_count} vertices")
+        how = f", {'absolute' if args.absolute else 'relative'}, lam={args.lam or 1.0:g}, " \
+              f"{args.weighting or 'uniform'} weighting"
+    k = len(report.shapes)
+    print(f"wrote {k} shape{'s' if k != 1 else ''} to {args.output} ({args.method}{how})")
+    print(f"  source {report.source_vertices} vertices, {report.source_triangles} triangles; "
+          f"reference {report.reference_vertices} vertices")
+    if len(result) > 1:
+        kinds = ", ".join(f"{name} ({kind or 'unkeyed'})" for name, kind in report.parts.items())
+        print(f"  parts: {kinds}")
     if args.method == "contact-aware":
         origin = "given" if args.contact_shapes is not None else "found in the rig"
-        print(f"  contact shapes ({origin}): {', '.join(contact_names) if contact_names else 'none'}")
-    if fit_time:
-        print(f"  correspondence fit {fit_time:.2f} s")
-    line = f"  units: source {source_found.sentence()}, reference {reference_unit.sentence()}"
-    if not np.isclose(reference_unit.meters_per_unit, source_found.meters_per_unit, rtol=1e-12) and \
-            np.isclose(whole_rig.meters_per_unit, source_found.meters_per_unit, rtol=1e-12):
-        line += f", brought to {describe_unit(source_found.meters_per_unit)}"
+        print(f"  contact shapes ({origin}): {', '.join(report.contact_shapes) if report.contact_shapes else 'none'}")
+    seconds = report.seconds
+    if seconds.get("fit"):
+        print(f"  correspondence fit {seconds['fit']:.2f} s")
+    from .units import describe_unit
+
+    source_unit, reference_unit = report.source_unit, report.reference_unit
+    line = f"  units: source {source_unit.sentence()}, reference {reference_unit.sentence()}"
+    if report.converted_reference:
+        line += f", brought to {describe_unit(source_unit.meters_per_unit)}"
     print(line)
-    print(f"  set-up {setup_time:.3f} s; transfer {transfer_time / k * 1e3:.2f} ms per shape "
-          f"({transfer_time:.3f} s in all); reading {read_time:.3f} s, writing {write_time:.3f} s")
+    parts_time = f", parts {seconds['parts']:.3f} s" if seconds.get("parts") else ""
+    print(f"  set-up {seconds['setup']:.3f} s; transfer {seconds['transfer'] / k * 1e3:.2f} ms per shape "
+          f"({seconds['transfer']:.3f} s in all){parts_time}; reading {seconds['read']:.3f} s, "
+          f"writing {write_time:.3f} s")
     return EXIT_OK
+
+
+#: transfer_rig's argument names as the command line's options, for its error messages
+_FLAGS = {"contact_shapes": "--contact-shapes", "source_keys": "--source-keys", "reference_units": "--reference-units",
+          "units": "--units", "parts": "--parts"}
+
+
+def _as_flags(text: str) -> str:
+    import re
+
+    return re.sub(r"(?<![\w-])(" + "|".join(_FLAGS) + r")(?=[: ])", lambda m: _FLAGS[m.group(1)], text)
+
+
+def _reference_argument(path: Path):
+    """REFERENCE_RIG: a path, or the name of a reference rig shipped with blendcore (``ict``)."""
+    from .reference_rigs import REFERENCE_RIGS
+
+    if not path.exists() and str(path) in REFERENCE_RIGS:
+        return str(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such file or folder (or give a shipped reference rig by name: "
+                                f"{', '.join(REFERENCE_RIGS)})")
+    return path
+
+
+def _landmark_arguments(args: argparse.Namespace):
+    """(landmarks, reference_landmarks) for transfer_rig from --landmarks, --source-landmarks,
+    --reference-landmarks: named (dicts) or bare indices, checked like the command line does."""
+    source = reference = None
+    text = None if args.landmarks is None else str(args.landmarks)
+    from .named_landmarks import parse_landmarks
+
+    if text is not None:
+        if "=" in text and not Path(text).is_file():
+            try:
+                source = parse_landmarks(text, where="--landmarks")
+            except ValueError as err:
+                raise CliError(str(err)) from None
+        elif ":" in text and not Path(text).is_file():
+            first, second = text.split(":", 1)
+            source, reference = _read_landmark_file(Path(first)), _read_landmark_file(Path(second))
+        else:
+            source = _read_landmark_file(Path(text))
+            reference = None if isinstance(source, dict) else source
+    if getattr(args, "source_landmarks", None) is not None:
+        source = _read_landmark_file(args.source_landmarks)
+    if getattr(args, "reference_landmarks", None) is not None:
+        reference = _read_landmark_file(args.reference_landmarks)
+    if reference is not None and source is None:
+        raise CliError("--reference-landmarks needs --source-landmarks (or --landmarks SRC_FILE:REF_FILE)")
+    named = [isinstance(x, dict) for x in (source, reference) if x is not None]
+    if any(named) and not all(named):
+        raise CliError("landmarks: one side is named (name index lines) and the other is bare indices; "
+                       "name both or neither")
+    return source, reference
+
+
+def _parts_argument(args: argparse.Namespace) -> Optional[Dict[str, str]]:
+    """--parts NAME=KIND,…: the classification of the source's parts, overridden by name."""
+    text = getattr(args, "parts", None)
+    if not text:
+        return None
+    from .character import check_kind
+
+    out: Dict[str, str] = {}
+    for item in str(text).split(","):
+        if not item.strip():
+            continue
+        if "=" not in item:
+            raise CliError(f"--parts: {item!r} is not NAME=KIND (kinds: skin, surface, jaw, skull, eye_left, "
+                           "eye_right, static)")
+        name, kind = (x.strip() for x in item.split("=", 1))
+        try:
+            out[name] = check_kind(kind, f"--parts {name}")
+        except ValueError as err:
+            raise CliError(str(err)) from None
+    return out
+
+
+def _write_rig(path: Path, character, sparse) -> None:
+    """The new rig: one part as write_blendshapes writes it, several through write_character."""
+    if len(character) == 1:
+        from .formats.rig_io import write_blendshapes
+
+        write_blendshapes(path, character.skin.mesh, sparse=sparse)
+        return
+    from .formats.character_io import write_character
+
+    write_character(path, character, sparse=sparse)
 
 
 def _size_unit(V) -> str:
@@ -544,9 +566,14 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Transfer every blendshape of REFERENCE_RIG onto SOURCE_MESH and write the new "
                                    f"rig to OUTPUT, in the format its extension names ({formats}). The output has "
                                    "the source's topology (an OBJ source's UVs, normals and groups are kept).")
-    p.add_argument("reference_rig", type=Path, metavar="REFERENCE_RIG", help="the reference rig (neutral + targets)")
-    p.add_argument("source_mesh", type=Path, metavar="SOURCE_MESH",
-                   help="the new character's neutral (.obj/.ply/.off/.stl, or a rig whose neutral is used)")
+    p.add_argument("reference_rig", type=Path, metavar="REFERENCE_RIG", help="the reference rig (neutral + targets), or `ict`: the one shipped with blendcore (ICT-FaceKit with its parts)")
+    p.add_argument("source_mesh", type=Path, metavar="SOURCE_MESH", nargs="+",
+                   help="the new character: a mesh (.obj/.ply/.off/.stl, or a rig whose neutral is used), a "
+                        "multi-part character (an OBJ with groups, a glTF/USD with several meshes), or several "
+                        "files whose parts go together")
+    p.add_argument("--parts", metavar="NAME=KIND,…",
+                   help="override the classification of the character's parts (kinds: skin, surface, jaw, skull, "
+                        "eye_left, eye_right, static; see `blendcore parts`)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="OUTPUT", help="where to write the new rig")
     default = DEFAULT_METHOD if DEFAULT_METHOD in methods else "structure-aware"
     p.add_argument("--method", choices=methods, default=default,

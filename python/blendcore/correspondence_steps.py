@@ -10,12 +10,11 @@ says which.
 
 from __future__ import annotations
 
-import inspect
 import math
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Optional, TextIO
+from typing import Any, Optional, TextIO
 
 import numpy as np
 
@@ -25,14 +24,6 @@ from .units import FoundUnit, describe_unit, unit_from_scale
 
 class CorrespondenceError(ValueError):
     """The correspondence could not be fitted, or a saved one does not fit these meshes."""
-
-
-def _accepts(function: Callable[..., Any], keyword: str) -> bool:
-    try:
-        parameters = inspect.signature(function).parameters
-    except (TypeError, ValueError):  # a pybind11 function: look at its docstring
-        return f"{keyword}:" in (getattr(function, "__doc__", "") or "")
-    return keyword in parameters  # a named parameter: **options go to the C++ fit, which knows no callbacks
 
 
 def _figure(report: dict, key: str) -> float:
@@ -96,9 +87,6 @@ def fit(reference: BlendshapeSet, source: BlendshapeSet, source_landmarks: Optio
 
     stream = sys.stderr if stream is None else stream
 
-    if not hasattr(bc, "fit_correspondence"):
-        raise CorrespondenceError("this build of blendcore has no fit_correspondence: the source's topology "
-                                  "differs from the reference's, so a correspondence is needed")
     kwargs: dict = {}
     if source_landmarks is not None or reference_landmarks is not None:
         kwargs["source_landmarks"] = source_landmarks
@@ -106,16 +94,6 @@ def fit(reference: BlendshapeSet, source: BlendshapeSet, source_landmarks: Optio
     if force:
         kwargs["force"] = True
     start = time.perf_counter()
-    if _accepts(bc.fit_correspondence, "progress"):
-        last = [""]
-
-        def progress(*args: Any, **_: Any) -> None:
-            text = " ".join(str(a) for a in args if isinstance(a, str)) or " ".join(f"{a:.0%}" if isinstance(
-                a, float) else str(a) for a in args)
-            if text and text != last[0]:
-                last[0] = text
-                print(f"  … {text} ({time.perf_counter() - start:.1f} s)", file=stream, flush=True)
-        kwargs["progress"] = progress
     landmarks = "" if "source_landmarks" not in kwargs else f", {len(kwargs['source_landmarks'])} landmarks"
     print(f"fitting a correspondence: the reference ({reference.vertex_count} vertices) onto the {label} "
           f"({source.vertex_count} vertices{landmarks}) …", file=stream, flush=True)

@@ -429,14 +429,17 @@ def cropped(rig: bc.BlendshapeSet, drop: int = 200):
     return bc.BlendshapeSet(rig.neutral[used], counts, remap[indices]), used
 
 
-def test_a_method_that_needs_one_topology_on_another_topology_is_reported(scene, rigs, monkeypatch):
+def test_a_fit_that_fails_on_another_topology_is_reported(scene, rigs):
     reference_rig, target_rig = rigs
     reference, target = scene
-    smaller = make_mesh_object("smaller", cropped(target_rig)[0])
+    # a sphere has another topology and no face: the correspondence fit refuses it, and the
+    # operator reports the fit's reason the way Blender reports errors, adding no key
+    import trimesh
+
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=9.0)
+    smaller = make_mesh_object("smaller", bc.BlendshapeSet.from_triangles(ball.vertices, ball.faces))
     select(smaller, reference)
-    monkeypatch.delattr(bc, "fit_correspondence", raising=False)
-    with pytest.raises(RuntimeError, match=r"^Error: blendcore: method delta needs the target and the reference "
-                                           r"to share one topology \(target \d+ vertices, reference 9409\)"):
+    with pytest.raises(RuntimeError, match=r"^Error: blendcore: the correspondence fit failed: .*"):
         bpy.ops.blendcore.transfer_shape_keys(method="DELTA")
     assert key_names(smaller) is None
     # structure-aware needs no correspondence: it works on the other topology.

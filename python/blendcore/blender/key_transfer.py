@@ -9,15 +9,14 @@ object space). Topology is given as polygons (``face_counts``, ``face_indices``)
 exactly as :func:`blendcore.read_mesh` and :class:`blendcore.BlendshapeSet` do, so a transfer
 here gives what the Python API gives on the same rig.
 
-Methods are the command line's (:mod:`blendcore.methods`). Those that need one topology on both
-meshes (delta, deformation, contact-aware) get a vertex correspondence from
-``blendcore.fit_correspondence`` when the meshes differ and this blendcore has it; otherwise
-they refuse with a ValueError naming the vertex counts.
+Methods are the command line's (:mod:`blendcore.methods`), run through the one pipeline
+:func:`blendcore.transfer_rig`: those that need one topology on both meshes (delta, deformation,
+contact-aware) get a vertex correspondence fitted when the meshes differ.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
@@ -58,12 +57,14 @@ class KeyTransferSettings:
         batch: keys solved together between two progress updates (>= 1).
         fit_landmarks: ``(target indices, reference indices)`` for the correspondence fit
             (:func:`named_landmark_pairs`), or None for the automatic fit alone.
+        source_keys: example-based: the target's own key shapes, named like reference keys.
     """
 
     method: str = registry.DEFAULT_METHOD
     options: registry.TransferOptions = field(default_factory=registry.TransferOptions)
     batch: int = 8
     fit_landmarks: Optional[Tuple[np.ndarray, np.ndarray]] = None
+    source_keys: Optional[BlendshapeSet] = None
 
 
 def needs_correspondence(method: str, target: BlendshapeSet, reference: BlendshapeSet) -> bool:
@@ -74,7 +75,8 @@ def needs_correspondence(method: str, target: BlendshapeSet, reference: Blendsha
 
 def transfer_keys(target: BlendshapeSet, reference: BlendshapeSet, settings: KeyTransferSettings,
                   progress: Optional[ProgressCallback] = None) -> KeyTransferResult:
-    """Transfer every target of ``reference`` (its neutral is the Basis) onto ``target``'s neutral.
+    """Transfer every target of ``reference`` (its neutral is the Basis) onto ``target``'s neutral,
+    through :func:`blendcore.transfer_rig`, the pipeline the command line uses.
 
     Args:
         target: the mesh receiving the keys; only its neutral and polygons are used.
@@ -87,62 +89,49 @@ def transfer_keys(target: BlendshapeSet, reference: BlendshapeSet, settings: Key
 
     Raises:
         KeyError: unknown method (the message lists the available ones).
-        ValueError: bad options, a method that cannot work on these meshes (e.g. different
-            topologies without ``blendcore.fit_correspondence``), or bad meshes (from the core).
-        RuntimeError: the transfer produced non-finite positions.
+        ValueError: bad options, a fit that fails, or bad meshes (from the core).
     """
-    if settings.batch < 1:
-        raise ValueError(f"batch must be at least 1, got {settings.batch}")
+    from ..rig_transfer import transfer_rig
+
     if len(reference) == 0:
         raise ValueError("the reference has no shape keys besides its Basis")
-    methods = registry.available_methods()
-    if settings.method not in methods:
-        raise KeyError(f"unknown method {settings.method!r} (available: {', '.join(methods)})")
-    source = target.with_targets([], np.zeros((0, target.vertex_count, 3)))
-    options = settings.options
-    if settings.method == "contact-aware" and options.contact_shapes is None:
-        # As the command line does: the keys that close the lids or the lips, found in the rig.
-        from ..contact_shapes import find_contact_shapes
+    # Blender's object space has no unit of its own: both meshes are taken in the reference's.
+    unit = reference.meters_per_unit or target.meters_per_unit or 0.01
+    reference = reference._replace(meters_per_unit=reference.meters_per_unit or unit)
+    target = target._replace(meters_per_unit=target.meters_per_unit or unit)
+    o = settings.options
+    paper = settings.method == "structure-aware"
+    landmarks, reference_landmarks = (settings.fit_landmarks if settings.fit_landmarks is not None
+                                      else (o.source_landmarks, o.reference_landmarks))
+    keys = settings.source_keys
+    if keys is not None:
+        keys = keys._replace(meters_per_unit=keys.meters_per_unit or unit)
+    calls = {"transfer": progress} if progress is not None else {}
 
-        found = find_contact_shapes(reference.neutral, reference.triangles, reference.targets, reference.names)
-        chosen = [reference.names.index(name) for name in found.names]
-        options = replace(options, contact_shapes=reference.targets[chosen])
-    correspondence = None
-    if needs_correspondence(settings.method, source, reference):
-        correspondence = _fit_correspondence(settings.method, source, reference, settings.fit_landmarks)
-        options = replace(options, correspondence=correspondence)
-        # build_transfer would refuse the different topologies; the correspondence bridges them.
-        transfer = methods[settings.method].build(source, reference, options)
-    else:
-        transfer = registry.build_transfer(settings.method, source, reference, options)
+    def stage_progress(stage: str, done: int, total: int) -> None:
+        if stage in calls:
+            calls[stage](done, total)
 
-    k = len(reference)
-    positions = np.empty((k, target.vertex_count, 3))
-    if progress is not None:
-        progress(0, k)
-    for first in range(0, k, settings.batch):
-        block = slice(first, min(first + settings.batch, k))
-        positions[block] = transfer(reference.targets[block])
-        if progress is not None:
-            progress(block.stop, k)
-    if not np.isfinite(positions).all():
-        raise RuntimeError(f"the {settings.method} transfer produced non-finite positions")
-    return KeyTransferResult(list(reference.names), positions, correspondence)
+    rig, report = transfer_rig(
+        reference, target, method=settings.method, landmarks=landmarks, reference_landmarks=reference_landmarks,
+        contact_shapes=None if o.contact_shapes is None else _contact_names(reference, o.contact_shapes),
+        lam=o.lam if paper else None, weighting=o.weighting if paper else None,
+        ordering=o.ordering if paper else None, absolute=o.absolute if paper else False, source_keys=keys,
+        align_same_topology=False, batch=settings.batch, progress=stage_progress)
+    origin = report.correspondence_origin
+    return KeyTransferResult(list(report.shapes), rig.skin.mesh.targets,
+                             report.correspondence if origin == "fitted" else None)
 
 
-def _fit_correspondence(method: str, source: BlendshapeSet, reference: BlendshapeSet,
-                        landmarks: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> object:
-    import blendcore
-
-    fit = getattr(blendcore, "fit_correspondence", None)
-    if fit is None:
-        raise ValueError(f"method {method} needs the target and the reference to share one topology (target "
-                         f"{source.vertex_count} vertices, reference {reference.vertex_count}); this blendcore "
-                         "has no fit_correspondence to bridge different topologies: use structure-aware")
-    if landmarks is not None:
-        return fit(source.neutral, source.triangles, reference.neutral, reference.triangles,
-                   source_landmarks=landmarks[0], reference_landmarks=landmarks[1])
-    return fit(source.neutral, source.triangles, reference.neutral, reference.triangles)
+def _contact_names(reference: BlendshapeSet, shapes: np.ndarray) -> List[str]:
+    """The names of the reference targets given as contact-shape positions."""
+    names = []
+    for shape in np.asarray(shapes):
+        matches = [n for n, t in zip(reference.names, reference.targets) if np.array_equal(t, shape)]
+        if not matches:
+            raise ValueError("contact_shapes: a contact shape is not one of the reference's keys")
+        names.append(matches[0])
+    return names
 
 
 def landmark_indices(target_group: Sequence[int], reference_group: Optional[Sequence[int]],

@@ -203,11 +203,13 @@ class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
             if not examples:
                 raise Refusal(f"example-based cloning needs key shapes sculpted on the target {target.name!r}, "
                               "named like reference keys; it has none")
-            options.extra["source_keys"] = target_rig.select(examples).targets
-            options.extra["reference_keys"] = reference_rig.select(examples).targets
+            source_keys = target_rig.select(examples)
+        else:
+            source_keys = None
         fit_landmarks = self._named_landmarks(target, reference, reference_rig, target_rig) if self.use_landmarks \
             else None
-        return KeyTransferSettings(method=name, options=options, batch=self.batch, fit_landmarks=fit_landmarks)
+        return KeyTransferSettings(method=name, options=options, batch=self.batch, fit_landmarks=fit_landmarks,
+                                   source_keys=source_keys)
 
     @staticmethod
     def _named_landmarks(target, reference, reference_rig, target_rig):
