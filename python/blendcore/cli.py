@@ -284,7 +284,9 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         print(f"blendcore transfer: warning: {args.output}: {report.inbetweens} inbetween shape(s) were transferred, "
               "but only USD can hold them; they are left out", file=sys.stderr)
     sparse_modes: Dict[str, Union[bool, str]] = {"auto": "auto", "on": True, "off": False}
-    _write_rig(args.output, result, sparse_modes[args.sparse])
+    from .formats.rig_io import write_rig
+
+    write_rig(args.output, result, sparse_modes[args.sparse])
     write_time = time.perf_counter() - start
 
     skin = result.skin.mesh
@@ -401,18 +403,6 @@ def _parts_argument(args: argparse.Namespace) -> Optional[Dict[str, str]]:
         except ValueError as err:
             raise CliError(str(err)) from None
     return out
-
-
-def _write_rig(path: Path, character, sparse) -> None:
-    """The new rig: one part as write_blendshapes writes it, several through write_character."""
-    if len(character) == 1:
-        from .formats.rig_io import write_blendshapes
-
-        write_blendshapes(path, character.skin.mesh, sparse=sparse)
-        return
-    from .formats.character_io import write_character
-
-    write_character(path, character, sparse=sparse)
 
 
 def _size_unit(V) -> str:

@@ -12,6 +12,7 @@ from ..rig import BlendshapeSet, RigFileError
 
 if TYPE_CHECKING:
     from ..animation.shape_animation import ShapeAnimation
+    from ..character import Character
 
 PathLike = Union[str, Path]
 
@@ -125,6 +126,28 @@ def write_blendshapes(path: PathLike, rig: BlendshapeSet, template: Optional[Pat
         else:
             from .. import _core
             _core.write_mesh(path, rig.neutral, rig.triangles)
+
+
+def write_rig(path: PathLike, rig: Union[BlendshapeSet, "Character"], sparse: Union[bool, str] = "auto",
+              animation: Optional["ShapeAnimation"] = None) -> None:
+    """Write a transferred rig, one part or several (:func:`blendcore.transfer_rig`'s result):
+    a character of one part, or a BlendshapeSet, exactly as :func:`write_blendshapes` writes
+    that mesh; a character of several parts through
+    :func:`blendcore.formats.character_io.write_character` (every part's mesh, one set of shape
+    weights driving all)."""
+    from ..character import Character
+
+    if isinstance(rig, BlendshapeSet):
+        write_blendshapes(path, rig, sparse=sparse, animation=animation)
+        return
+    if not isinstance(rig, Character):
+        raise TypeError(f"rig: expected a BlendshapeSet or a Character, got {type(rig).__name__}")
+    if len(rig) == 1:
+        write_blendshapes(path, rig.skin.mesh, sparse=sparse, animation=animation)
+        return
+    from .character_io import write_character
+
+    write_character(path, rig, sparse=sparse, animation=animation)
 
 
 def read_animation(path: PathLike) -> "ShapeAnimation":
