@@ -95,6 +95,9 @@ add_library(blendcore
   cpp/src/animation/marker_retargeter.cpp
   cpp/src/animation/symmetric_smoothing.cpp
   cpp/src/animation/marker_layout.cpp
+  # parts/: a character's parts moving with its face (riding the skin, following a rigid part)
+  cpp/src/parts/surface_binding.cpp
+  cpp/src/parts/rigid_part_motion.cpp
 )
 add_library(blendcore::blendcore ALIAS blendcore)
 target_compile_features(blendcore PUBLIC cxx_std_17)
@@ -155,6 +158,7 @@ if(BLENDCORE_BUILD_PYTHON)
     python/bindings/bind_deformation_transfer.cpp
     python/bindings/bind_correspondence.cpp
     python/bindings/bind_animation.cpp
+    python/bindings/bind_parts.cpp
   )
   target_link_libraries(_core PRIVATE blendcore::blendcore)
   target_compile_definitions(_core PRIVATE BLENDCORE_VERSION_INFO="${PROJECT_VERSION}")

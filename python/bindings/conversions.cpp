@@ -1,5 +1,8 @@
 #include "conversions.hpp"
 
+#include <blendcore/correspondence/correspondence.hpp>
+#include <blendcore/io/validation.hpp>
+
 #include <limits>
 #include <sstream>
 #include <stdexcept>
@@ -164,6 +167,35 @@ VerticesView as_real_matrix(const py::handle& obj, const char* name) {
     throw std::invalid_argument(std::string(name) + " must be a 2-D array, got shape " + shape_of(a));
   }
   return view_of(a, a.shape(0), a.shape(1), name);
+}
+
+Faces as_triangles(const py::handle& obj, const char* name) {
+  const RowMatrixXi f = as_faces(obj, name);
+  if (f.cols() != 3) {
+    throw std::invalid_argument(std::string(name) + " must have shape (m, 3), got " +
+                                shape_string(f.rows(), f.cols()));
+  }
+  return Faces(f);
+}
+
+Similarity as_similarity(double scale, const py::handle& rotation, const py::handle& translation) {
+  Similarity s;
+  s.scale = scale;
+  const VerticesView r = as_vertices(rotation, "rotation");
+  if (r.map.rows() != 3 || r.map.cols() != 3) {
+    throw std::invalid_argument("rotation must have shape (3, 3), got " +
+                                shape_string(r.map.rows(), r.map.cols()));
+  }
+  s.rotation = r.map;
+  py::array t = py::array::ensure(translation);
+  if (!t || t.ndim() != 1 || t.shape(0) != 3 ||
+      std::string("fiu").find(t.dtype().kind()) == std::string::npos) {
+    throw std::invalid_argument("translation must be a real array of shape (3,)");
+  }
+  auto td = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(t);
+  s.translation = Eigen::Vector3d(td.data()[0], td.data()[1], td.data()[2]);
+  validate_similarity(s, "similarity");
+  return s;
 }
 
 }  // namespace blendcore::python

@@ -5,6 +5,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <blendcore/correspondence/correspondence.hpp>
 #include <blendcore/types.hpp>
 #include <cstdint>
 #include <vector>
@@ -48,6 +49,13 @@ std::vector<std::uint8_t> as_flag_vector(const py::handle& obj, const char* name
 /// Any real 2-D array-like (rows, cols) as a float64 view (no copy when already C-contiguous
 /// float64); ValueError naming `name` for another dtype or ndim. Values are not checked.
 VerticesView as_real_matrix(const py::handle& obj, const char* name);
+
+/// An integer (m, 3) array of triangles; ValueError naming `name` for another shape.
+Faces as_triangles(const py::handle& obj, const char* name);
+
+/// A similarity (scale, rotation (3, 3), translation (3,)), checked (validate_similarity);
+/// ValueError naming the part that is wrong.
+Similarity as_similarity(double scale, const py::handle& rotation, const py::handle& translation);
 
 /// Hands a result to NumPy without copying: (n, 3) float64.
 py::array to_numpy(Vertices&& V);

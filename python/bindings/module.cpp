@@ -14,6 +14,7 @@ void bind_expression_cloning(py::module_& m);
 void bind_deformation_transfer(py::module_& m);
 void bind_correspondence(py::module_& m);
 void bind_animation(py::module_& m);
+void bind_parts(py::module_& m);
 }  // namespace blendcore::python
 
 PYBIND11_MODULE(_core, m) {
@@ -35,5 +36,6 @@ PYBIND11_MODULE(_core, m) {
   blendcore::python::bind_deformation_transfer(m);
   blendcore::python::bind_correspondence(m);
   blendcore::python::bind_animation(m);
+  blendcore::python::bind_parts(m);
   m.attr("__version__") = BLENDCORE_VERSION_INFO;
 }

@@ -133,6 +133,8 @@ __all__ += ["MarkerRetargeter", "MarkerSolution", "propose_marker_layout"]
 from .character import PART_KINDS, Character, Part
 from .reference_rigs import REFERENCE_RIGS, reference_rig
 from .rig_transfer import TransferReport, TransferRigError, transfer_rig
+from ._core import RigidPartMotion, SurfaceBinding
+from .parts import classify_parts
 
-__all__ += ["PART_KINDS", "Character", "Part", "REFERENCE_RIGS", "TransferReport", "TransferRigError", "reference_rig",
-            "transfer_rig"]
+__all__ += ["PART_KINDS", "Character", "Part", "REFERENCE_RIGS", "RigidPartMotion", "SurfaceBinding", "TransferReport",
+            "TransferRigError", "classify_parts", "reference_rig", "transfer_rig"]

@@ -59,3 +59,5 @@
 #include "blendcore/animation/rigid_head_motion.hpp"
 #include "blendcore/animation/stable_markers.hpp"
 #include "blendcore/animation/symmetric_smoothing.hpp"
+#include "blendcore/parts/rigid_part_motion.hpp"
+#include "blendcore/parts/surface_binding.hpp"

@@ -1,0 +1,73 @@
+// blendcore/parts/surface_binding.hpp — points of a part (lashes, brows, an eye-occlusion mesh,
+// hair cards) bound to the skin so that they ride it as it deforms.
+//
+// Every point p is bound to an anchor: a point c on the skin's neutral (triangle f, barycentric
+// coordinates b). A point without part triangles is its own anchor's point, its closest point on
+// the skin. A part with its own triangles (a lash card, a strand) is bound by its roots: in every
+// connected component, the vertices nearest the skin (within a tenth of the component's span of
+// distances above its nearest: the row of a lash card that sits on the lid) are anchored at their
+// closest points, and every other vertex at its nearest root's, so a card moves with the stretch
+// of skin it grows from (the upper lid), never with a surface its tip happens to be nearer (the
+// lower lid, the brow).
+//
+// On a deformed skin the anchor moves with the surface, c' = Σ b_k V'(F(f, k)), and the offset
+// p − c turns with the skin around it: p' = c' + R (p − c), where R is the weighted least-squares
+// rotation (Kabsch) of the skin vertices within a radius ρ of c onto their deformed positions,
+// Gaussian weights exp(−(d/ρ)²). ρ is the reach of the anchor's points (the longest |p − c| of a
+// point anchored there, a lash's length), at least three of the skin's mean edge lengths, so a
+// point on the skin turns with its own neighbourhood and a lash with the lid it grows from, not
+// with the shear of the one triangle under its root. A point on the skin (p = c) moves exactly as
+// the surface point under it. The binding is immutable; apply() is const and thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "blendcore/types.hpp"
+
+namespace blendcore {
+
+class SurfaceBinding {
+ public:
+  /// points  p by 3, finite; skin_V n by 3, skin_F m by 3 (a valid mesh). Every point is its own
+  /// anchor. std::invalid_argument names the bad argument.
+  SurfaceBinding(const VerticesRef& points, const VerticesRef& skin_V, const FacesRef& skin_F);
+  /// The same for a part mesh (points, part_F: m_p by 3 triangles of the points), bound by its
+  /// roots (header comment).
+  SurfaceBinding(const VerticesRef& points, const FacesRef& part_F, const VerticesRef& skin_V,
+                 const FacesRef& skin_F);
+
+  /// The bound points on the skin at deformed_skin_V (n by 3, the neutral's vertex order).
+  Vertices apply(const VerticesRef& deformed_skin_V) const;
+  /// apply() for k deformed skins stacked as (k·n) by 3; returns (k·p) by 3.
+  Vertices apply_many(const VerticesRef& deformed_skins) const;
+
+  Index point_count() const { return static_cast<Index>(anchor_of_.size()); }
+  Index skin_vertex_count() const { return skin_vertex_count_; }
+  /// The skin triangle each point is anchored on (p entries).
+  std::vector<Index> faces() const;
+  /// Each point's distance to its anchor's point on the neutral skin (p entries).
+  Eigen::VectorXd offsets() const;
+  /// Whether each point is its own anchor (a root, or every point without part triangles).
+  const std::vector<std::uint8_t>& roots() const { return roots_; }
+
+ private:
+  struct Anchor {
+    Index face = -1;
+    Eigen::Vector3d barycentric = Eigen::Vector3d::Zero();
+    Eigen::Vector3d point = Eigen::Vector3d::Zero();
+    std::vector<Index> neighbours;  ///< skin vertices within the anchor's radius
+    Eigen::VectorXd weights;        ///< their Gaussian weights
+  };
+  Faces skin_F_;
+  Vertices skin_V_;
+  Index skin_vertex_count_ = 0;
+  std::vector<Anchor> anchors_;
+  std::vector<Index> anchor_of_;   ///< the anchor of every point
+  Vertices offsets_;               ///< p − c of every point (the neutral's frame)
+  std::vector<std::uint8_t> roots_;
+
+  void bind(const VerticesRef& points, const std::vector<Index>& anchor_point);
+};
+
+}  // namespace blendcore

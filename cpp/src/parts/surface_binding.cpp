@@ -1,0 +1,195 @@
+// SurfaceBinding: see the header.
+#include "blendcore/parts/surface_binding.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "blendcore/animation/rigid_head_motion.hpp"
+#include "blendcore/geometry/closest_point.hpp"
+#include "blendcore/io/validation.hpp"
+
+namespace blendcore {
+namespace {
+
+/// The connected component (its smallest vertex) of every vertex of a part mesh.
+std::vector<Index> components(Index count, const FacesRef& F) {
+  std::vector<Index> parent(static_cast<size_t>(count));
+  for (Index i = 0; i < count; ++i) parent[static_cast<size_t>(i)] = i;
+  const auto find = [&](Index i) {
+    while (parent[static_cast<size_t>(i)] != i) {
+      parent[static_cast<size_t>(i)] = parent[static_cast<size_t>(parent[static_cast<size_t>(i)])];
+      i = parent[static_cast<size_t>(i)];
+    }
+    return i;
+  };
+  for (Index f = 0; f < F.rows(); ++f)
+    for (int k = 1; k < 3; ++k) {
+      const Index a = find(F(f, 0)), b = find(F(f, k));
+      if (a != b) parent[static_cast<size_t>(std::max(a, b))] = std::min(a, b);
+    }
+  std::vector<Index> out(static_cast<size_t>(count));
+  for (Index i = 0; i < count; ++i) out[static_cast<size_t>(i)] = find(i);
+  return out;
+}
+
+double mean_edge_length(const VerticesRef& V, const FacesRef& F) {
+  double sum = 0.0;
+  for (Index f = 0; f < F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) sum += (V.row(F(f, k)) - V.row(F(f, (k + 1) % 3))).norm();
+  return F.rows() > 0 ? sum / (3.0 * static_cast<double>(F.rows())) : 0.0;
+}
+
+}  // namespace
+
+SurfaceBinding::SurfaceBinding(const VerticesRef& points, const VerticesRef& skin_V, const FacesRef& skin_F) {
+  validate_vertices(points, "points");
+  validate_mesh(skin_V, skin_F, "skin_V", "skin_F");
+  skin_F_ = skin_F;
+  skin_V_ = skin_V;
+  std::vector<Index> anchor(static_cast<size_t>(points.rows()));
+  for (Index i = 0; i < points.rows(); ++i) anchor[static_cast<size_t>(i)] = i;
+  bind(points, anchor);
+}
+
+SurfaceBinding::SurfaceBinding(const VerticesRef& points, const FacesRef& part_F, const VerticesRef& skin_V,
+                               const FacesRef& skin_F) {
+  validate_vertices(points, "points");
+  validate_faces(part_F, points.rows(), "part_F");
+  validate_mesh(skin_V, skin_F, "skin_V", "skin_F");
+  skin_F_ = skin_F;
+  skin_V_ = skin_V;
+  const Index p = points.rows();
+  const std::vector<Index> component = components(p, part_F);
+  const TriangleTree tree(skin_V, skin_F);
+  Eigen::VectorXd distance(p);
+  for (Index i = 0; i < p; ++i)
+    distance(i) = std::sqrt(tree.closest_point(points.row(i).transpose()).squared_distance);
+  std::vector<double> nearest(static_cast<size_t>(p), std::numeric_limits<double>::infinity()),
+      farthest(static_cast<size_t>(p), 0.0);
+  for (Index i = 0; i < p; ++i) {
+    const size_t c = static_cast<size_t>(component[static_cast<size_t>(i)]);
+    nearest[c] = std::min(nearest[c], distance(i));
+    farthest[c] = std::max(farthest[c], distance(i));
+  }
+  std::vector<std::vector<Index>> roots_of(static_cast<size_t>(p));
+  for (Index i = 0; i < p; ++i) {
+    const size_t c = static_cast<size_t>(component[static_cast<size_t>(i)]);
+    if (distance(i) <= nearest[c] + 0.1 * (farthest[c] - nearest[c])) roots_of[c].push_back(i);
+  }
+  std::vector<Index> anchor(static_cast<size_t>(p));
+  for (Index i = 0; i < p; ++i) {
+    const std::vector<Index>& candidates = roots_of[static_cast<size_t>(component[static_cast<size_t>(i)])];
+    Index best = candidates.front();
+    double best_distance = std::numeric_limits<double>::infinity();
+    for (const Index r : candidates) {
+      const double d = (points.row(r) - points.row(i)).squaredNorm();
+      if (d < best_distance) {
+        best_distance = d;
+        best = r;
+      }
+    }
+    anchor[static_cast<size_t>(i)] = best;
+  }
+  bind(points, anchor);
+}
+
+void SurfaceBinding::bind(const VerticesRef& points, const std::vector<Index>& anchor_point) {
+  skin_vertex_count_ = skin_V_.rows();
+  const TriangleTree tree(skin_V_, skin_F_);
+  const Index p = points.rows();
+  std::vector<Index> slot(static_cast<size_t>(p), -1);  // the anchor of each root point
+  anchor_of_.resize(static_cast<size_t>(p));
+  roots_.assign(static_cast<size_t>(p), 0);
+  for (Index i = 0; i < p; ++i) {
+    if (anchor_point[static_cast<size_t>(i)] != i) continue;
+    const SurfacePoint s = tree.closest_point(points.row(i).transpose());
+    Anchor a;
+    a.face = s.face;
+    a.barycentric = s.barycentric;
+    a.point = s.point;
+    slot[static_cast<size_t>(i)] = static_cast<Index>(anchors_.size());
+    anchors_.push_back(std::move(a));
+    roots_[static_cast<size_t>(i)] = 1;
+  }
+  offsets_.resize(p, 3);
+  std::vector<double> reach(anchors_.size(), 0.0);
+  for (Index i = 0; i < p; ++i) {
+    const Index a = slot[static_cast<size_t>(anchor_point[static_cast<size_t>(i)])];
+    anchor_of_[static_cast<size_t>(i)] = a;
+    offsets_.row(i) = points.row(i) - anchors_[static_cast<size_t>(a)].point.transpose();
+    reach[static_cast<size_t>(a)] = std::max(reach[static_cast<size_t>(a)], offsets_.row(i).norm());
+  }
+  const double floor = 3.0 * mean_edge_length(skin_V_, skin_F_);
+  for (size_t a = 0; a < anchors_.size(); ++a) {
+    Anchor& anchor = anchors_[a];
+    const double radius = std::max(reach[a], floor);
+    std::vector<double> weights;
+    for (Index v = 0; v < skin_V_.rows(); ++v) {
+      const double d = (skin_V_.row(v).transpose() - anchor.point).norm();
+      if (d > radius) continue;
+      anchor.neighbours.push_back(v);
+      weights.push_back(std::exp(-(d / radius) * (d / radius)));
+    }
+    for (int k = 0; k < 3; ++k) {  // the triangle's own corners always count
+      const Index v = skin_F_(anchor.face, k);
+      if (std::find(anchor.neighbours.begin(), anchor.neighbours.end(), v) != anchor.neighbours.end()) continue;
+      anchor.neighbours.push_back(v);
+      weights.push_back(std::exp(-1.0));
+    }
+    anchor.weights = Eigen::Map<const Eigen::VectorXd>(weights.data(), static_cast<Index>(weights.size()));
+  }
+}
+
+std::vector<Index> SurfaceBinding::faces() const {
+  std::vector<Index> out(anchor_of_.size());
+  for (size_t i = 0; i < out.size(); ++i) out[i] = anchors_[static_cast<size_t>(anchor_of_[i])].face;
+  return out;
+}
+
+Eigen::VectorXd SurfaceBinding::offsets() const { return offsets_.rowwise().norm(); }
+
+Vertices SurfaceBinding::apply(const VerticesRef& deformed_skin_V) const {
+  if (deformed_skin_V.rows() != skin_vertex_count_ || deformed_skin_V.cols() != 3)
+    throw std::invalid_argument("deformed_skin_V must have shape (" + std::to_string(skin_vertex_count_) +
+                                ", 3), got " + shape_string(deformed_skin_V.rows(), deformed_skin_V.cols()));
+  validate_vertices(deformed_skin_V, "deformed_skin_V");
+  std::vector<Eigen::Matrix3d> turn(anchors_.size());
+  std::vector<Eigen::Vector3d> origin(anchors_.size());
+  for (size_t a = 0; a < anchors_.size(); ++a) {
+    const Anchor& anchor = anchors_[a];
+    origin[a] = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) origin[a] += anchor.barycentric(k) * deformed_skin_V.row(skin_F_(anchor.face, k)).transpose();
+    const Index q = static_cast<Index>(anchor.neighbours.size());
+    RowMatrixXd rest(q, 3), moved(q, 3);
+    for (Index j = 0; j < q; ++j) {
+      rest.row(j) = skin_V_.row(anchor.neighbours[static_cast<size_t>(j)]);
+      moved.row(j) = deformed_skin_V.row(anchor.neighbours[static_cast<size_t>(j)]);
+    }
+    turn[a] = weighted_rigid_fit(rest, moved, anchor.weights).rotation;
+  }
+  Vertices out(point_count(), 3);
+  for (Index i = 0; i < point_count(); ++i) {
+    const size_t a = static_cast<size_t>(anchor_of_[static_cast<size_t>(i)]);
+    out.row(i) = (origin[a] + turn[a] * offsets_.row(i).transpose()).transpose();
+  }
+  return out;
+}
+
+Vertices SurfaceBinding::apply_many(const VerticesRef& deformed_skins) const {
+  const Index n = skin_vertex_count_;
+  if (deformed_skins.cols() != 3 || deformed_skins.rows() % n != 0)
+    throw std::invalid_argument("deformed_skins must stack k skins of " + std::to_string(n) +
+                                " vertices as (k*" + std::to_string(n) + ", 3), got " +
+                                shape_string(deformed_skins.rows(), deformed_skins.cols()));
+  const Index k = deformed_skins.rows() / n;
+  Vertices out(k * point_count(), 3);
+  for (Index j = 0; j < k; ++j)
+    out.middleRows(j * point_count(), point_count()) = apply(deformed_skins.middleRows(j * n, n));
+  return out;
+}
+
+}  // namespace blendcore
