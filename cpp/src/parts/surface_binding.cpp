@@ -1,6 +1,7 @@
 // SurfaceBinding: see the header.
 #include "blendcore/parts/surface_binding.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -94,10 +95,11 @@ SurfaceBinding::SurfaceBinding(const VerticesRef& points, const FacesRef& part_F
     }
     anchor[static_cast<size_t>(i)] = best;
   }
-  bind(points, anchor);
+  bind(points, anchor, &component);
 }
 
-void SurfaceBinding::bind(const VerticesRef& points, const std::vector<Index>& anchor_point) {
+void SurfaceBinding::bind(const VerticesRef& points, const std::vector<Index>& anchor_point,
+                          const std::vector<Index>* component) {
   skin_vertex_count_ = skin_V_.rows();
   const TriangleTree tree(skin_V_, skin_F_);
   const Index p = points.rows();
@@ -124,21 +126,53 @@ void SurfaceBinding::bind(const VerticesRef& points, const std::vector<Index>& a
     reach[static_cast<size_t>(a)] = std::max(reach[static_cast<size_t>(a)], offsets_.row(i).norm());
   }
   const double floor = 3.0 * mean_edge_length(skin_V_, skin_F_);
+  std::vector<Index> root_point(anchors_.size());  // the point each anchor belongs to
+  for (Index i = 0; i < p; ++i)
+    if (slot[static_cast<size_t>(i)] >= 0) root_point[static_cast<size_t>(slot[static_cast<size_t>(i)])] = i;
   for (size_t a = 0; a < anchors_.size(); ++a) {
     Anchor& anchor = anchors_[a];
-    const double radius = std::max(reach[a], floor);
     std::vector<double> weights;
-    for (Index v = 0; v < skin_V_.rows(); ++v) {
-      const double d = (skin_V_.row(v).transpose() - anchor.point).norm();
-      if (d > radius) continue;
-      anchor.neighbours.push_back(v);
-      weights.push_back(std::exp(-(d / radius) * (d / radius)));
+    if (component != nullptr) {  // the roots of the same component within 4 reaches
+      const double radius = 4.0 * reach[a];
+      const Index own = (*component)[static_cast<size_t>(root_point[a])];
+      Eigen::Matrix3d spread = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (size_t b = 0; b < anchors_.size(); ++b) {
+        if ((*component)[static_cast<size_t>(root_point[b])] != own) continue;
+        const double d = (anchors_[b].point - anchor.point).norm();
+        if (!(d <= radius)) continue;
+        anchor.neighbours.push_back(static_cast<Index>(b));
+        weights.push_back(std::exp(-(d / radius) * (d / radius)));
+        mean += anchors_[b].point;
+      }
+      if (anchor.neighbours.size() >= 3) {
+        mean /= static_cast<double>(anchor.neighbours.size());
+        for (const Index b : anchor.neighbours) {
+          const Eigen::Vector3d x = anchors_[static_cast<size_t>(b)].point - mean;
+          spread += x * x.transpose();
+        }
+        const Eigen::Vector3d axes = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spread).eigenvalues();
+        anchor.by_roots = axes(1) > 1e-3 * axes(2);  // not on one line: they fix a rotation
+      }
+      if (!anchor.by_roots) {
+        anchor.neighbours.clear();
+        weights.clear();
+      }
     }
-    for (int k = 0; k < 3; ++k) {  // the triangle's own corners always count
-      const Index v = skin_F_(anchor.face, k);
-      if (std::find(anchor.neighbours.begin(), anchor.neighbours.end(), v) != anchor.neighbours.end()) continue;
-      anchor.neighbours.push_back(v);
-      weights.push_back(std::exp(-1.0));
+    if (!anchor.by_roots) {
+      const double radius = std::max(reach[a], floor);
+      for (Index v = 0; v < skin_V_.rows(); ++v) {
+        const double d = (skin_V_.row(v).transpose() - anchor.point).norm();
+        if (d > radius) continue;
+        anchor.neighbours.push_back(v);
+        weights.push_back(std::exp(-(d / radius) * (d / radius)));
+      }
+      for (int k = 0; k < 3; ++k) {  // the triangle's own corners always count
+        const Index v = skin_F_(anchor.face, k);
+        if (std::find(anchor.neighbours.begin(), anchor.neighbours.end(), v) != anchor.neighbours.end()) continue;
+        anchor.neighbours.push_back(v);
+        weights.push_back(std::exp(-1.0));
+      }
     }
     anchor.weights = Eigen::Map<const Eigen::VectorXd>(weights.data(), static_cast<Index>(weights.size()));
   }
@@ -163,11 +197,20 @@ Vertices SurfaceBinding::apply(const VerticesRef& deformed_skin_V) const {
     const Anchor& anchor = anchors_[a];
     origin[a] = Eigen::Vector3d::Zero();
     for (int k = 0; k < 3; ++k) origin[a] += anchor.barycentric(k) * deformed_skin_V.row(skin_F_(anchor.face, k)).transpose();
+  }
+  for (size_t a = 0; a < anchors_.size(); ++a) {
+    const Anchor& anchor = anchors_[a];
     const Index q = static_cast<Index>(anchor.neighbours.size());
     RowMatrixXd rest(q, 3), moved(q, 3);
     for (Index j = 0; j < q; ++j) {
-      rest.row(j) = skin_V_.row(anchor.neighbours[static_cast<size_t>(j)]);
-      moved.row(j) = deformed_skin_V.row(anchor.neighbours[static_cast<size_t>(j)]);
+      const Index b = anchor.neighbours[static_cast<size_t>(j)];
+      if (anchor.by_roots) {
+        rest.row(j) = anchors_[static_cast<size_t>(b)].point.transpose();
+        moved.row(j) = origin[static_cast<size_t>(b)].transpose();
+      } else {
+        rest.row(j) = skin_V_.row(b);
+        moved.row(j) = deformed_skin_V.row(b);
+      }
     }
     turn[a] = weighted_rigid_fit(rest, moved, anchor.weights).rotation;
   }

@@ -11,13 +11,16 @@
 // lower lid, the brow).
 //
 // On a deformed skin the anchor moves with the surface, c' = Σ b_k V'(F(f, k)), and the offset
-// p − c turns with the skin around it: p' = c' + R (p − c), where R is the weighted least-squares
-// rotation (Kabsch) of the skin vertices within a radius ρ of c onto their deformed positions,
-// Gaussian weights exp(−(d/ρ)²). ρ is the reach of the anchor's points (the longest |p − c| of a
-// point anchored there, a lash's length), at least three of the skin's mean edge lengths, so a
-// point on the skin turns with its own neighbourhood and a lash with the lid it grows from, not
-// with the shear of the one triangle under its root. A point on the skin (p = c) moves exactly as
-// the surface point under it. The binding is immutable; apply() is const and thread-safe.
+// p − c turns: p' = c' + R (p − c). For a part mesh, R is the weighted least-squares rotation
+// (Kabsch) of the anchors of its component's roots within ρ = 4 × the anchor's reach (the longest
+// |p − c| of a point anchored there: a lash's length) onto their deformed positions, Gaussian
+// weights exp(−(d/ρ)²): a lash card turns with the row of lid it grows from, as the lid slides
+// over the eye (on ICT-FaceKit's blink this follows its artist-made lashes to 2.7 mm where the
+// turn of the skin under each root misses by 8.7). Where those roots do not fix a rotation (fewer
+// than three, or on one line) and for points without part triangles, R is the rotation of the
+// skin vertices within ρ' = max(reach, 3 mean skin edges) of c. A point on the skin (p = c) moves
+// exactly as the surface point under it. The binding is immutable; apply() is const and
+// thread-safe.
 #pragma once
 
 #include <cstdint>
@@ -56,8 +59,11 @@ class SurfaceBinding {
     Index face = -1;
     Eigen::Vector3d barycentric = Eigen::Vector3d::Zero();
     Eigen::Vector3d point = Eigen::Vector3d::Zero();
-    std::vector<Index> neighbours;  ///< skin vertices within the anchor's radius
-    Eigen::VectorXd weights;        ///< their Gaussian weights
+    /// what turns the anchor's offsets: other anchors (its component's roots, when they fix a
+    /// rotation) or else skin vertices, within its radius, with their Gaussian weights
+    bool by_roots = false;
+    std::vector<Index> neighbours;
+    Eigen::VectorXd weights;
   };
   Faces skin_F_;
   Vertices skin_V_;
@@ -67,7 +73,8 @@ class SurfaceBinding {
   Vertices offsets_;               ///< p − c of every point (the neutral's frame)
   std::vector<std::uint8_t> roots_;
 
-  void bind(const VerticesRef& points, const std::vector<Index>& anchor_point);
+  void bind(const VerticesRef& points, const std::vector<Index>& anchor_point,
+            const std::vector<Index>* component = nullptr);
 };
 
 }  // namespace blendcore
