@@ -23,12 +23,13 @@ The part kinds say how a part moves when the character makes a shape (``PART_KIN
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass, field
-from typing import Dict, Iterator, List, Optional, Sequence
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .rig import BlendshapeSet
+from .rig import BlendshapeSet, RigFormatWarning
 
 #: how a part can move (see the module's table)
 PART_KINDS = ("skin", "surface", "jaw", "skull", "eye_left", "eye_right", "static")
@@ -65,6 +66,7 @@ class Part:
 
     @property
     def vertex_count(self) -> int:
+        """The part's vertex count."""
         return self.mesh.vertex_count
 
 
@@ -114,6 +116,7 @@ class Character:
 
     @property
     def part_names(self) -> List[str]:
+        """The parts' names, in order."""
         return [p.name for p in self.parts]
 
     def part(self, name: str) -> Part:
@@ -134,6 +137,7 @@ class Character:
 
     @property
     def skin(self) -> Part:
+        """The skin part (see :attr:`skin_index`)."""
         return self.parts[self.skin_index]
 
     @property
@@ -143,6 +147,7 @@ class Character:
 
     @property
     def vertex_count(self) -> int:
+        """The vertex count of all parts together."""
         return sum(p.vertex_count for p in self.parts)
 
     def kinds(self) -> Dict[str, Optional[str]]:
@@ -151,6 +156,7 @@ class Character:
 
     # -- derived characters -------------------------------------------------------------
     def with_parts(self, parts: Sequence[Part]) -> "Character":
+        """This character (its unit) with other parts."""
         return dataclasses.replace(self, parts=list(parts))
 
     def with_kinds(self, kinds: Dict[str, str]) -> "Character":
@@ -180,6 +186,45 @@ class Character:
     def __repr__(self) -> str:
         parts = ", ".join(f"{p.name}[{p.kind or '?'}]:{p.vertex_count}" for p in self.parts)
         return f"Character({parts}; {len(self.names)} shapes)"
+
+
+def unique_names(names: Sequence[str]) -> List[str]:
+    """``names`` with each repeat of a name made unique by a suffix ``_1``, ``_2`` … (never
+    one of the other names): what readers do with parts that share a name in one file."""
+    given = set(names)
+    used: set = set()
+    out = []
+    for name in names:
+        candidate, i = name, 1
+        while candidate in used or (candidate != name and candidate in given):
+            candidate, i = f"{name}_{i}", i + 1
+        used.add(candidate)
+        out.append(candidate)
+    return out
+
+
+def same_shapes(parts: Sequence[Tuple[str, BlendshapeSet]], where: str) -> List[Tuple[str, BlendshapeSet]]:
+    """The parts (name, mesh) with the same shape names, in order of first appearance over the
+    parts: a part without a shape gets its neutral for it (it does not move), with a
+    RigFormatWarning naming ``where`` and the part when the part has other shapes (a part with
+    none is common: the eyes and teeth of a head whose morph targets are on the skin only)."""
+    names: List[str] = []
+    for _, mesh in parts:
+        names += [n for n in mesh.names if n not in names]
+    out = []
+    for part_name, mesh in parts:
+        if mesh.names == names:
+            out.append((part_name, mesh))
+            continue
+        missing = [n for n in names if n not in mesh.names]
+        if missing and mesh.names:
+            warnings.warn(f"{where}: part {part_name!r} has no shape {', '.join(missing[:5])}"
+                          f"{' …' if len(missing) > 5 else ''}; it keeps its neutral for them", RigFormatWarning,
+                          stacklevel=3)
+        targets = np.stack([mesh[n] if n in mesh.names else mesh.neutral for n in names]) if names else \
+            np.zeros((0, mesh.vertex_count, 3))
+        out.append((part_name, mesh.with_targets(names, targets, mesh.inbetweens)))
+    return out
 
 
 def _area(mesh: BlendshapeSet) -> float:

@@ -387,6 +387,20 @@ class BlendshapeSet:
         new targets ``(k, n, 3)`` (and ``inbetweens``, none by default)."""
         return self._replace(names=list(names), targets=targets, inbetweens=dict(inbetweens or {}))
 
+    def with_used_materials(self) -> "BlendshapeSet":
+        """This rig with only the materials its polygons use, in their order (``face_materials``
+        renumbered; None when no polygon has a material)."""
+        if self.face_materials is None:
+            return self
+        used = np.unique(self.face_materials[self.face_materials >= 0])
+        if used.size == len(self.materials):
+            return self
+        remap = np.full(len(self.materials), -1, np.int32)
+        remap[used] = np.arange(used.size, dtype=np.int32)
+        own = self.face_materials
+        return self._replace(materials=[self.materials[i] for i in used],
+                             face_materials=np.where(own >= 0, remap[np.maximum(own, 0)], -1) if used.size else None)
+
     def in_units(self, meters_per_unit: float) -> "BlendshapeSet":
         """This rig with coordinates in another unit (``0.01``: centimetres, ``1``: metres): the
         neutral, targets and inbetweens scaled by ``self.meters_per_unit / meters_per_unit``

@@ -8,10 +8,12 @@ from pathlib import Path
 import pytest
 
 import blendcore as bc
-from blendcore import _atomic, cli, mesh_info, methods, preview, rig
-from blendcore.formats import gltf, obj_folder, rig_io, usd
+from blendcore import _atomic, character, cli, mesh_info, methods, preview, rig
+from blendcore.formats import (character_io, gltf, gltf_character, obj_folder, obj_groups, rig_io, usd,
+                               usd_character)
 
-MODULES = [rig, rig_io, obj_folder, gltf, usd, cli, methods, mesh_info, preview, _atomic]
+MODULES = [rig, rig_io, obj_folder, gltf, usd, cli, methods, mesh_info, preview, _atomic, character, character_io,
+           obj_groups, gltf_character, usd_character]
 PACKAGE = Path(bc.__file__).resolve().parent
 
 
@@ -31,7 +33,8 @@ def test_every_public_name_has_a_docstring(module):
 
 
 def test_rig_names_are_exported():
-    for name in ["BlendshapeSet", "RigFileError", "read_blendshapes", "write_blendshapes"]:
+    for name in ["BlendshapeSet", "RigFileError", "read_blendshapes", "write_blendshapes", "Character", "Part",
+                 "PART_KINDS", "read_character", "write_character"]:
         assert name in bc.__all__ and hasattr(bc, name)
 
 

@@ -151,6 +151,154 @@ def _primitive_groups(rig: BlendshapeSet) -> List[Tuple[Optional[int], np.ndarra
     return groups
 
 
+class DocumentBuilder:
+    """The accessors, buffer views, materials and meshes of a glTF document being written, with
+    its one binary buffer: :meth:`add_mesh` appends a rig as a mesh (see the module docstring
+    for the layout), :meth:`document` makes the pygltflib ``GLTF2`` with one node per mesh.
+    ``source`` names the output in warnings."""
+
+    def __init__(self, source: Optional[Path] = None) -> None:
+        self.g = _pygltflib()
+        self.where = str(source) if source is not None else "glTF"
+        self.blob = bytearray()
+        self.views: List[Any] = []
+        self.accessors: List[Any] = []
+        self.materials: List[Any] = []
+        self.textures: List[Any] = []
+        self.images: List[Any] = []
+        self.samplers: List[Any] = []
+        self.meshes: List[Any] = []
+        self.nodes: List[Any] = []
+
+    def add_view(self, data: np.ndarray, target: Optional[int]) -> int:
+        """Append ``data``'s bytes to the buffer (4-byte aligned) as a buffer view; its index."""
+        raw = np.ascontiguousarray(data).tobytes()
+        self.views.append(self.g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(raw), target=target))
+        self.blob.extend(raw)
+        self.blob.extend(b"\0" * (-len(self.blob) % 4))
+        return len(self.views) - 1
+
+    def add_accessor(self, data: np.ndarray, kind: str, target: Optional[int], bounds: bool = True,
+                     **extra: Any) -> int:
+        """Append ``data`` (float32 or uint32 rows) as an accessor of type ``kind`` over a new
+        view, with ``min``/``max`` when ``bounds``; its index."""
+        flat = np.ascontiguousarray(data)
+        component = UNSIGNED_INT if flat.dtype == np.uint32 else FLOAT
+        rows = flat.reshape(len(flat), -1)
+        lo = hi = None
+        if bounds:
+            cast = int if component == UNSIGNED_INT else float
+            lo, hi = [cast(x) for x in rows.min(axis=0)], [cast(x) for x in rows.max(axis=0)]
+        self.accessors.append(self.g.Accessor(bufferView=self.add_view(flat, target), componentType=component,
+                                              count=len(flat), type=kind, min=lo, max=hi, **extra))
+        return len(self.accessors) - 1
+
+    def add_mesh(self, rig: BlendshapeSet, name: str = "blendshapes", sparse: Union[bool, str] = "auto",
+                 normals: bool = True) -> int:
+        """Append ``rig`` as a mesh called ``name`` and a node of that name showing it; returns
+        the node's index. ``sparse`` and ``normals`` as in :func:`gltf_document`."""
+        g = self.g
+        if sparse not in (True, False, "auto"):
+            raise ValueError(f"sparse must be True, False or 'auto', got {sparse!r}")
+        add_view, add_accessor, accessors = self.add_view, self.add_accessor, self.accessors
+        scale = rig.unit_or_default
+        split = split_vertices(rig)
+        s = len(split.original)
+        neutral_m = (rig.neutral * scale).astype(np.float32)
+        # Deltas against the float32 neutral in metres, so neutral + delta gives back each target
+        # to float32 precision.
+        targets_m = (rig.targets * scale).astype(np.float32).astype(np.float64)
+        deltas32 = (targets_m - neutral_m.astype(np.float64)[None]).astype(np.float32)[:, split.original]
+        positions = neutral_m[split.original]
+
+        attributes: Dict[str, int] = {"POSITION": add_accessor(positions, "VEC3", ARRAY_BUFFER)}
+        if normals:
+            attributes["NORMAL"] = add_accessor(split.normals, "VEC3", ARRAY_BUFFER)
+        if split.uvs is not None:
+            gl_uv = np.column_stack([split.uvs[:, 0], 1.0 - split.uvs[:, 1]]).astype(np.float32)
+            attributes["TEXCOORD_0"] = add_accessor(gl_uv, "VEC2", ARRAY_BUFFER)
+
+        targets = []
+        for name_k, delta in zip(rig.names, deltas32):
+            moved = np.flatnonzero(np.any(delta != 0, axis=1))
+            # Sparse costs 16 bytes per moved vertex (index + value) against 12 per vertex dense.
+            use_sparse = moved.size > 0 and (sparse is True or (sparse == "auto" and moved.size < 0.75 * s))
+            lo, hi = [float(x) for x in delta.min(axis=0)], [float(x) for x in delta.max(axis=0)]
+            if moved.size == 0:
+                # No bufferView and no sparse: an accessor of zeros (allowed by the spec).
+                accessors.append(g.Accessor(componentType=FLOAT, count=s, type="VEC3", min=[0.0] * 3, max=[0.0] * 3,
+                                            name=name_k, byteOffset=None))
+            elif use_sparse:
+                idx_view = add_view(moved.astype(np.uint32), None)  # sparse views have no target
+                val_view = add_view(delta[moved], None)
+                # byteOffset must not be present without a bufferView (glTF 2.0 accessor rules).
+                accessors.append(g.Accessor(
+                    componentType=FLOAT, count=s, type="VEC3", min=lo, max=hi, name=name_k, byteOffset=None,
+                    sparse=g.Sparse(count=int(moved.size),
+                                    indices=g.AccessorSparseIndices(bufferView=idx_view, componentType=UNSIGNED_INT),
+                                    values=g.AccessorSparseValues(bufferView=val_view))))
+            else:
+                view = add_view(delta, ARRAY_BUFFER)
+                accessors.append(g.Accessor(bufferView=view, componentType=FLOAT, count=s, type="VEC3", min=lo,
+                                            max=hi, name=name_k))
+            targets.append(g.Attributes(POSITION=len(accessors) - 1))
+
+        first_material = len(self.materials)
+        for material in rig.materials:
+            pbr = g.PbrMetallicRoughness(baseColorFactor=list(material.base_color or (1.0, 1.0, 1.0, 1.0)),
+                                         metallicFactor=0.0, roughnessFactor=0.5)
+            if material.has_texture:
+                image = material.texture_bytes()
+                if image is None or image[1] not in _IMAGE_TYPES:
+                    what = material.texture_path or "embedded image"
+                    why = "is missing" if image is None else f"is {image[1]}, not PNG or JPEG"
+                    warnings.warn(f"{self.where}: the texture of material {material.name!r} ({what}) {why}; it is "
+                                  "left out", RigFormatWarning, stacklevel=5)
+                else:
+                    if not self.samplers:
+                        self.samplers.append(g.Sampler())
+                    self.images.append(g.Image(bufferView=add_view(np.frombuffer(image[0], np.uint8), None),
+                                               mimeType=image[1], name=material.name))
+                    self.textures.append(g.Texture(source=len(self.images) - 1, sampler=0))
+                    pbr.baseColorTexture = g.TextureInfo(index=len(self.textures) - 1)
+            self.materials.append(g.Material(name=material.name, pbrMetallicRoughness=pbr, doubleSided=False))
+
+        primitives = []
+        order = []
+        for material, polygons in _primitive_groups(rig):
+            counts = rig.face_counts[polygons]
+            corner_mask = np.repeat(np.isin(np.arange(rig.polygon_count), polygons), rig.face_counts)
+            triangles = fan_triangles(counts, split.corners[corner_mask]).astype(np.uint32)
+            extras: Dict[str, Any] = {POLYGON_SIZES_KEY: _run_lengths(counts)}
+            order.append(polygons)
+            primitives.append([triangles, None if material is None else first_material + material, extras, polygons])
+        reordered = not np.array_equal(np.concatenate(order), np.arange(rig.polygon_count))
+        prims = []
+        for triangles, material, extras, polygons in primitives:
+            indices = add_accessor(triangles.reshape(-1), "SCALAR", ELEMENT_ARRAY_BUFFER)
+            if reordered:
+                extras[POLYGONS_KEY] = add_accessor(polygons.astype(np.uint32), "SCALAR", None, bounds=False)
+            prims.append(g.Primitive(attributes=g.Attributes(**attributes), indices=indices, mode=4, targets=targets,
+                                     material=material, extras=extras))
+        mesh_extras: Dict[str, Any] = {"targetNames": list(rig.names)} if rig.names else {}
+        mesh_extras[UNITS_KEY] = scale
+        mesh_extras[VERTEX_IDS_KEY] = add_accessor(split.original.astype(np.uint32), "SCALAR", None, bounds=False)
+        self.meshes.append(g.Mesh(name=name, primitives=prims, weights=[0.0] * len(rig.names), extras=mesh_extras))
+        self.nodes.append(g.Node(mesh=len(self.meshes) - 1, name=name))
+        return len(self.nodes) - 1
+
+    def document(self):
+        """The pygltflib ``GLTF2`` (one scene of every node, in order) and the buffer's bytes."""
+        g = self.g
+        from .. import __version__
+        doc = g.GLTF2(asset=g.Asset(generator=f"blendcore {__version__}", version="2.0"),
+                      scene=0, scenes=[g.Scene(nodes=list(range(len(self.nodes))))], nodes=self.nodes,
+                      meshes=self.meshes, accessors=self.accessors, bufferViews=self.views,
+                      buffers=[g.Buffer(byteLength=len(self.blob))], materials=self.materials,
+                      textures=self.textures, images=self.images, samplers=self.samplers)
+        return doc, bytes(self.blob)
+
+
 def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: str = "blendshapes",
                   normals: bool = True, source: Optional[Path] = None):
     """The pygltflib ``GLTF2`` document and its binary buffer (bytes) for ``rig`` (see the module
@@ -161,122 +309,19 @@ def gltf_document(rig: BlendshapeSet, sparse: Union[bool, str] = "auto", name: s
     form is smaller (fewer than 3/4 of the split vertices move). ``normals`` writes NORMAL
     (without them glTF viewers must shade flat); targets carry no normal deltas. ``source``
     names the output in warnings."""
-    g = _pygltflib()
-    if sparse not in (True, False, "auto"):
-        raise ValueError(f"sparse must be True, False or 'auto', got {sparse!r}")
-    where = str(source) if source is not None else "glTF"
-    scale = rig.unit_or_default
-    split = split_vertices(rig)
-    s = len(split.original)
-    neutral_m = (rig.neutral * scale).astype(np.float32)
-    # Deltas against the float32 neutral in metres, so neutral + delta gives back each target
-    # to float32 precision.
-    targets_m = (rig.targets * scale).astype(np.float32).astype(np.float64)
-    deltas32 = (targets_m - neutral_m.astype(np.float64)[None]).astype(np.float32)[:, split.original]
-    positions = neutral_m[split.original]
+    builder = DocumentBuilder(source)
+    builder.add_mesh(rig, name=name, sparse=sparse, normals=normals)
+    return builder.document()
 
-    blob = bytearray()
-    views: List[Any] = []
-    accessors: List[Any] = []
 
-    def add_view(data: np.ndarray, target: Optional[int]) -> int:
-        raw = np.ascontiguousarray(data).tobytes()
-        views.append(g.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(raw), target=target))
-        blob.extend(raw)
-        blob.extend(b"\0" * (-len(blob) % 4))
-        return len(views) - 1
-
-    def add_accessor(data: np.ndarray, kind: str, target: Optional[int], bounds: bool = True, **extra: Any) -> int:
-        flat = np.ascontiguousarray(data)
-        component = UNSIGNED_INT if flat.dtype == np.uint32 else FLOAT
-        rows = flat.reshape(len(flat), -1)
-        lo = hi = None
-        if bounds:
-            cast = int if component == UNSIGNED_INT else float
-            lo, hi = [cast(x) for x in rows.min(axis=0)], [cast(x) for x in rows.max(axis=0)]
-        accessors.append(g.Accessor(bufferView=add_view(flat, target), componentType=component, count=len(flat),
-                                    type=kind, min=lo, max=hi, **extra))
-        return len(accessors) - 1
-
-    attributes: Dict[str, int] = {"POSITION": add_accessor(positions, "VEC3", ARRAY_BUFFER)}
-    if normals:
-        attributes["NORMAL"] = add_accessor(split.normals, "VEC3", ARRAY_BUFFER)
-    if split.uvs is not None:
-        gl_uv = np.column_stack([split.uvs[:, 0], 1.0 - split.uvs[:, 1]]).astype(np.float32)
-        attributes["TEXCOORD_0"] = add_accessor(gl_uv, "VEC2", ARRAY_BUFFER)
-
-    targets = []
-    for name_k, delta in zip(rig.names, deltas32):
-        moved = np.flatnonzero(np.any(delta != 0, axis=1))
-        # Sparse costs 16 bytes per moved vertex (index + value) against 12 per vertex dense.
-        use_sparse = moved.size > 0 and (sparse is True or (sparse == "auto" and moved.size < 0.75 * s))
-        lo, hi = [float(x) for x in delta.min(axis=0)], [float(x) for x in delta.max(axis=0)]
-        if moved.size == 0:
-            # No bufferView and no sparse: an accessor of zeros (allowed by the spec).
-            accessors.append(g.Accessor(componentType=FLOAT, count=s, type="VEC3", min=[0.0] * 3, max=[0.0] * 3,
-                                        name=name_k, byteOffset=None))
-        elif use_sparse:
-            idx_view = add_view(moved.astype(np.uint32), None)  # sparse views have no target
-            val_view = add_view(delta[moved], None)
-            # byteOffset must not be present without a bufferView (glTF 2.0 accessor rules).
-            accessors.append(g.Accessor(
-                componentType=FLOAT, count=s, type="VEC3", min=lo, max=hi, name=name_k, byteOffset=None,
-                sparse=g.Sparse(count=int(moved.size),
-                                indices=g.AccessorSparseIndices(bufferView=idx_view, componentType=UNSIGNED_INT),
-                                values=g.AccessorSparseValues(bufferView=val_view))))
-        else:
-            view = add_view(delta, ARRAY_BUFFER)
-            accessors.append(g.Accessor(bufferView=view, componentType=FLOAT, count=s, type="VEC3", min=lo, max=hi,
-                                        name=name_k))
-        targets.append(g.Attributes(POSITION=len(accessors) - 1))
-
-    materials, textures, images, samplers = [], [], [], []
-    for material in rig.materials:
-        pbr = g.PbrMetallicRoughness(baseColorFactor=list(material.base_color or (1.0, 1.0, 1.0, 1.0)),
-                                     metallicFactor=0.0, roughnessFactor=0.5)
-        if material.has_texture:
-            image = material.texture_bytes()
-            if image is None or image[1] not in _IMAGE_TYPES:
-                what = material.texture_path or "embedded image"
-                why = "is missing" if image is None else f"is {image[1]}, not PNG or JPEG"
-                warnings.warn(f"{where}: the texture of material {material.name!r} ({what}) {why}; it is left out",
-                              RigFormatWarning, stacklevel=4)
-            else:
-                if not samplers:
-                    samplers.append(g.Sampler())
-                images.append(g.Image(bufferView=add_view(np.frombuffer(image[0], np.uint8), None),
-                                      mimeType=image[1], name=material.name))
-                textures.append(g.Texture(source=len(images) - 1, sampler=0))
-                pbr.baseColorTexture = g.TextureInfo(index=len(textures) - 1)
-        materials.append(g.Material(name=material.name, pbrMetallicRoughness=pbr, doubleSided=False))
-
-    primitives = []
-    order = []
-    for material, polygons in _primitive_groups(rig):
-        counts = rig.face_counts[polygons]
-        corner_mask = np.repeat(np.isin(np.arange(rig.polygon_count), polygons), rig.face_counts)
-        triangles = fan_triangles(counts, split.corners[corner_mask]).astype(np.uint32)
-        extras: Dict[str, Any] = {POLYGON_SIZES_KEY: _run_lengths(counts)}
-        order.append(polygons)
-        primitives.append([triangles, material, extras, polygons])
-    reordered = not np.array_equal(np.concatenate(order), np.arange(rig.polygon_count))
-    prims = []
-    for triangles, material, extras, polygons in primitives:
-        indices = add_accessor(triangles.reshape(-1), "SCALAR", ELEMENT_ARRAY_BUFFER)
-        if reordered:
-            extras[POLYGONS_KEY] = add_accessor(polygons.astype(np.uint32), "SCALAR", None, bounds=False)
-        prims.append(g.Primitive(attributes=g.Attributes(**attributes), indices=indices, mode=4, targets=targets,
-                                 material=material, extras=extras))
-    mesh_extras: Dict[str, Any] = {"targetNames": list(rig.names)} if rig.names else {}
-    mesh_extras[UNITS_KEY] = scale
-    mesh_extras[VERTEX_IDS_KEY] = add_accessor(split.original.astype(np.uint32), "SCALAR", None, bounds=False)
-    mesh = g.Mesh(name=name, primitives=prims, weights=[0.0] * len(rig.names), extras=mesh_extras)
-    from .. import __version__
-    doc = g.GLTF2(asset=g.Asset(generator=f"blendcore {__version__}", version="2.0"),
-                  scene=0, scenes=[g.Scene(nodes=[0])], nodes=[g.Node(mesh=0, name=name)], meshes=[mesh],
-                  accessors=accessors, bufferViews=views, buffers=[g.Buffer(byteLength=len(blob))],
-                  materials=materials, textures=textures, images=images, samplers=samplers)
-    return doc, bytes(blob)
+def document_bytes(doc, blob: bytes, binary: bool) -> bytes:
+    """The bytes of a ``.glb`` (``binary=True``) or ``.gltf`` (the buffer embedded as a base64
+    data URI, so the file is self-contained) of the document ``doc`` with buffer ``blob``."""
+    if binary:
+        doc.set_binary_blob(blob)
+        return b"".join(doc.save_to_bytes())
+    doc.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
+    return doc.gltf_to_json().encode("utf-8")
 
 
 def gltf_bytes(rig: BlendshapeSet, binary: bool, sparse: Union[bool, str] = "auto",
@@ -291,11 +336,7 @@ def gltf_bytes(rig: BlendshapeSet, binary: bool, sparse: Union[bool, str] = "aut
         blob = bytearray(blob)
         add_weights_animation(doc, blob, rig.names, animation)
         blob = bytes(blob)
-    if binary:
-        doc.set_binary_blob(blob)
-        return b"".join(doc.save_to_bytes())
-    doc.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode("ascii")
-    return doc.gltf_to_json().encode("utf-8")
+    return document_bytes(doc, blob, binary)
 
 
 def write_gltf(path: PathLike, rig: BlendshapeSet, sparse: Union[bool, str] = "auto",
@@ -509,6 +550,12 @@ def _node_matrix(node) -> np.ndarray:
 def _mesh_instances(path: Path, doc, mesh_index: int) -> List[Tuple[int, np.ndarray]]:
     """(node index, world matrix) of every node of the default scene (else of every root node)
     that instances the mesh, in depth-first order."""
+    return [(node, world) for node, mesh, world in scene_instances(path, doc) if mesh == mesh_index]
+
+
+def scene_instances(path: Path, doc) -> List[Tuple[int, Any, np.ndarray]]:
+    """(node index, its ``mesh`` field, world matrix) of every node of the default scene (else
+    of every root node) that has a mesh, in depth-first order."""
     nodes = doc.nodes or []
     if doc.scenes:
         scene = doc.scenes[doc.scene if isinstance(doc.scene, int) and 0 <= doc.scene < len(doc.scenes) else 0]
@@ -516,7 +563,7 @@ def _mesh_instances(path: Path, doc, mesh_index: int) -> List[Tuple[int, np.ndar
     else:
         children = {c for n in nodes for c in (n.children or [])}
         roots = [i for i in range(len(nodes)) if i not in children]
-    found: List[Tuple[int, np.ndarray]] = []
+    found: List[Tuple[int, Any, np.ndarray]] = []
     stack = [(r, np.eye(4), 0) for r in reversed(roots)]
     while stack:
         index, parent, depth = stack.pop()
@@ -526,8 +573,8 @@ def _mesh_instances(path: Path, doc, mesh_index: int) -> List[Tuple[int, np.ndar
         world = parent @ _node_matrix(node)
         if not np.isfinite(world).all():
             raise RigFileError(path, f"node {index} has a non-finite transform")
-        if node.mesh == mesh_index:
-            found.append((index, world))
+        if node.mesh is not None:
+            found.append((index, node.mesh, world))
         stack.extend((c, world, depth + 1) for c in reversed(node.children or []))
     return found
 
@@ -774,7 +821,10 @@ def read_gltf(path: PathLike, mesh: Union[None, int, str] = None, allow_outside_
 
 
 def _read_document(path: Path, doc, mesh: Union[None, int, str], allow_outside_files: bool,
-                   weld_tolerance: float, weld: str = "auto") -> BlendshapeSet:
+                   weld_tolerance: float, weld: str = "auto",
+                   instance: Optional[Tuple[int, np.ndarray]] = None) -> BlendshapeSet:
+    """The rig of mesh ``mesh`` of ``doc`` (see :func:`read_gltf`), placed by the world matrix of
+    the first node that shows it, or by ``instance`` (node index, 4x4 world matrix) when given."""
     required = [e for e in (doc.extensionsRequired or []) if e not in SUPPORTED_EXTENSIONS]
     if required:
         raise RigFileError(path, f"needs glTF extension(s) {', '.join(required)}, which blendcore cannot read "
@@ -889,7 +939,7 @@ def _read_document(path: Path, doc, mesh: Union[None, int, str], allow_outside_f
             face_counts, face_materials = face_counts[rank], face_materials[rank]
 
     # World transform of the node that shows the mesh.
-    instances = _mesh_instances(path, doc, mesh_index)
+    instances = [instance] if instance is not None else _mesh_instances(path, doc, mesh_index)
     world = np.eye(4)
     if instances:
         node_index, world = instances[0]

@@ -34,10 +34,13 @@ FLOAT = 5126
 
 
 def add_weights_animation(doc: Any, blob: bytearray, target_names: Sequence[str], animation: ShapeAnimation,
-                          node: int = 0, name: str = "blendshapes") -> None:
+                          node: int = 0, name: str = "blendshapes", nodes: Optional[Sequence[int]] = None) -> None:
     """Append to the pygltflib document ``doc`` (and its binary buffer ``blob``, extended in
     place) an animation of the morph-target weights of node ``node``'s mesh, whose targets are
-    ``target_names`` (see the module docstring)."""
+    ``target_names`` (see the module docstring). ``nodes``: several nodes whose meshes all have
+    the targets ``target_names`` in that order (a character's parts): one channel per node, each
+    with its own sampler, every sampler reading the same key times and weights accessors, so
+    one weight curve drives every part."""
     import pygltflib as g
 
     if not isinstance(animation, ShapeAnimation):
@@ -65,10 +68,13 @@ def add_weights_animation(doc: Any, blob: bytearray, target_names: Sequence[str]
     output_index = len(doc.accessors) - 1
     blob.extend(b"\0" * (-len(blob) % 4))
     doc.buffers[0].byteLength = len(blob)
+    targets = [node] if nodes is None else list(nodes)
     doc.animations.append(g.Animation(
         name=name,
-        samplers=[g.AnimationSampler(input=input_index, output=output_index, interpolation="LINEAR")],
-        channels=[g.AnimationChannel(sampler=0, target=g.AnimationChannelTarget(node=node, path="weights"))],
+        samplers=[g.AnimationSampler(input=input_index, output=output_index, interpolation="LINEAR")
+                  for _ in targets],
+        channels=[g.AnimationChannel(sampler=i, target=g.AnimationChannelTarget(node=n, path="weights"))
+                  for i, n in enumerate(targets)],
         extras={FPS_KEY: animation.fps, START_FRAME_KEY: animation.start_frame}))
 
 

@@ -214,11 +214,18 @@ def _face_materials(path: Path, data: bytes, face_count: int):
     for name in names:
         order.setdefault(name, len(order))
     use_index = np.array([order[name] for name in names], np.int32)
-    f_starts = np.array([m.start() for m in _F_ROW.finditer(data)])
-    last = np.searchsorted(np.array([m.start() for m in uses]), f_starts) - 1  # the usemtl before each face
+    last = statement_before_faces(data, [m.start() for m in uses])  # the usemtl before each face
     face_materials = np.where(last >= 0, use_index[np.maximum(last, 0)], -1).astype(np.int32)
     assert face_materials.size == face_count
     return list(order), face_materials
+
+
+def statement_before_faces(data: bytes, starts: Sequence[int]) -> np.ndarray:
+    """For every ``f`` line of ``data``, in order, the index into ``starts`` (ascending byte
+    offsets of statements such as ``usemtl`` or ``g`` lines) of the last statement before it,
+    -1 for a face before all of them."""
+    f_starts = np.array([m.start() for m in _F_ROW.finditer(data)])
+    return np.searchsorted(np.asarray(starts, dtype=np.int64), f_starts) - 1
 
 
 def _line_matches(pattern: "re.Pattern[bytes]", data: bytes, word: bytes) -> List["re.Match[bytes]"]:
@@ -377,12 +384,15 @@ def _fill_template(parts: List[bytes], vertices: np.ndarray) -> bytes:
 
 def obj_bytes(vertices: np.ndarray, face_counts: np.ndarray, face_indices: np.ndarray,
               template: Optional[PathLike] = None, comment: Optional[str] = None,
-              rig: Optional[BlendshapeSet] = None, mtllib: Optional[str] = None) -> bytes:
+              rig: Optional[BlendshapeSet] = None, mtllib: Optional[str] = None,
+              groups: Optional[Sequence[Tuple[int, str]]] = None) -> bytes:
     """The text of an OBJ file with these vertices. With ``template`` (an OBJ file of the same
     topology) the template's bytes are kept except its ``v`` lines, which are replaced in order;
     without one, ``v`` and ``f`` lines are written, with the ``rig``'s UVs (``vt``), normals
-    (``vn``) and materials (``usemtl``, and ``mtllib`` naming ``mtllib``) when given. Raises
-    RigFileError naming the template when its vertex count or polygons differ."""
+    (``vn``) and materials (``usemtl``, and ``mtllib`` naming ``mtllib``) when given, and a
+    ``g <name>`` line before polygon ``first`` for every ``(first, name)`` of ``groups`` (a
+    character's parts). Raises RigFileError naming the template when its vertex count or
+    polygons differ."""
     if template is not None:
         return _fill_template(_template_parts(template, len(vertices), face_counts, face_indices), vertices)
     lines: List[bytes] = []
@@ -408,7 +418,11 @@ def obj_bytes(vertices: np.ndarray, face_counts: np.ndarray, face_indices: np.nd
     starts = np.cumsum(face_counts) - face_counts
     materials = rig.face_materials if rig is not None and rig.materials and mtllib else None
     current = -2
+    group_at = dict(groups or ())
     for face, (start, count) in enumerate(zip(starts.tolist(), np.asarray(face_counts).tolist())):
+        if face in group_at:
+            lines.append(f"g {group_at[face]}".encode())
+            current = -2  # each group names its material again
         if materials is not None and materials[face] != current:
             current = int(materials[face])
             if current >= 0:
@@ -582,14 +596,16 @@ _BAD_NAME = re.compile(r"[\\/:*?\"<>|\x00-\x1f]")
 
 
 def write_obj_folder(folder: PathLike, rig: BlendshapeSet, template: Optional[PathLike] = None,
-                     neutral: Optional[str] = None, allow_outside_files: bool = False) -> None:
+                     neutral: Optional[str] = None, allow_outside_files: bool = False,
+                     groups: Optional[Sequence[Tuple[int, str]]] = None) -> None:
     """Write a rig as a folder: ``neutral.obj`` (or ``<neutral>.obj``) and one ``<name>.obj``
     per target. ``template`` (default: ``rig.template`` when it still exists) is an OBJ of the
     rig's topology whose non-``v`` lines are copied into every file; its ``.mtl`` files and
     their textures are copied into the folder (missing ones: the line is dropped with a
     RigFormatWarning). Without a template the rig's UVs, normals and materials are written
-    (``materials.mtl`` and the textures beside it). The files are written into a temporary
-    folder first and moved in only when all are complete."""
+    (``materials.mtl`` and the textures beside it), with the ``g`` lines of ``groups`` (see
+    :func:`obj_bytes`; not with a template, whose own lines are kept). The files are written
+    into a temporary folder first and moved in only when all are complete."""
     folder = Path(folder)
     neutral_name = Path(neutral or NEUTRAL_NAME).stem
     for name in rig.names:
@@ -597,7 +613,9 @@ def write_obj_folder(folder: PathLike, rig: BlendshapeSet, template: Optional[Pa
             raise RigFileError(folder, f"target name {name!r} cannot be a file name")
     if neutral_name in rig.names:
         raise RigFileError(folder, f"a target is called {neutral_name!r}, the neutral's name")
-    if template is None and rig.template is not None and Path(rig.template).is_file():
+    if groups is not None and template is not None:
+        raise ValueError("write_obj_folder: groups are written without a template only")
+    if template is None and groups is None and rig.template is not None and Path(rig.template).is_file():
         template = rig.template
     # Validate the template once (vertex count and polygons), then reuse its pieces for every file.
     parts = None if template is None else _template_parts(template, rig.vertex_count, rig.face_counts,
@@ -615,5 +633,5 @@ def write_obj_folder(folder: PathLike, rig: BlendshapeSet, template: Optional[Pa
                 data = _fill_template(parts, vertices)
             else:
                 data = obj_bytes(vertices, rig.face_counts, rig.face_indices,
-                                 comment=f"{name} (written by blendcore)", rig=rig, mtllib=mtllib)
+                                 comment=f"{name} (written by blendcore)", rig=rig, mtllib=mtllib, groups=groups)
             (tmp / f"{name}.obj").write_bytes(data)

@@ -85,14 +85,20 @@ def _unit_normals(rig: BlendshapeSet) -> np.ndarray:
     return vertex_normals(rig.neutral, rig.triangles)
 
 
-def _author_materials(stage, path: Path, rig: BlendshapeSet, mesh, Tf, Sdf, UsdGeom, Vt, taken: set) -> None:
+def _author_materials(stage, path: Path, rig: BlendshapeSet, mesh, Tf, Sdf, UsdGeom, Vt, taken: set,
+                      shared: Optional[Dict[str, object]] = None) -> List[str]:
+    """GeomSubsets of ``mesh`` and Material prims under /Rig for the rig's materials, named
+    apart from ``taken``; returns the Material prim names made. ``shared`` (material name →
+    Material prim path, extended here) binds a material of a name already written (by another
+    mesh of the stage) to that prim instead of making another."""
     from pxr import UsdShade
 
     if rig.face_materials is None or not rig.materials:
-        return
+        return []
     used = sorted(int(m) for m in np.unique(rig.face_materials) if m >= 0)
     prim_names = _prim_names(Tf, [rig.materials[i].name for i in used], taken | {"Rig"})
     family_type = UsdGeom.Tokens.partition if (rig.face_materials >= 0).all() else UsdGeom.Tokens.nonOverlapping
+    made = []
     for material_index, prim_name in zip(used, prim_names):
         material = rig.materials[material_index]
         faces = np.flatnonzero(rig.face_materials == material_index).astype(np.int32)
@@ -100,7 +106,13 @@ def _author_materials(stage, path: Path, rig: BlendshapeSet, mesh, Tf, Sdf, UsdG
         subset.CreateElementTypeAttr(UsdGeom.Tokens.face)
         subset.CreateFamilyNameAttr("materialBind")
         subset.CreateIndicesAttr(Vt.IntArray.FromNumpy(faces))
+        if shared is not None and material.name in shared:
+            UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(UsdShade.Material.Get(stage, shared[material.name]))
+            continue
+        made.append(prim_name)
         look = UsdShade.Material.Define(stage, Sdf.Path("/Rig").AppendChild(prim_name))
+        if shared is not None:
+            shared[material.name] = look.GetPath()
         shader = UsdShade.Shader.Define(stage, look.GetPath().AppendChild("PreviewSurface"))
         shader.CreateIdAttr("UsdPreviewSurface")
         color = material.base_color or (0.8, 0.8, 0.8, 1.0)
@@ -134,6 +146,7 @@ def _author_materials(stage, path: Path, rig: BlendshapeSet, mesh, Tf, Sdf, UsdG
         look.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
         UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(look)
     UsdGeom.Subset.SetFamilyType(mesh, "materialBind", family_type)
+    return made
 
 
 def write_usd(path: PathLike, rig: BlendshapeSet, animation: Optional["ShapeAnimation"] = None) -> None:
@@ -142,17 +155,53 @@ def write_usd(path: PathLike, rig: BlendshapeSet, animation: Optional["ShapeAnim
     (a ShapeAnimation: a Skeleton and a SkelAnimation, :mod:`blendcore.formats.usd_animation`)
     when given. Raises MissingExtraError (an ImportError) naming ``blendcore[usd]`` without
     usd-core."""
-    Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
+    path = usd_file_name(path)
+    stage = new_stage(rig.unit_or_default)
+    mesh, _ = author_mesh(stage, path, rig, "/Rig/Mesh")
+    if animation is not None:
+        from .usd_animation import author_animation
+        author_animation(stage, mesh.GetPrim(), rig.names, animation)
+    export_stage(stage, path)
+
+
+def usd_file_name(path: PathLike) -> Path:
+    """``path`` as a Path, RigFileError unless it ends in .usd, .usda or .usdc."""
+    _pxr()
     path = Path(path)
     if path.suffix.lower() not in (".usd", ".usda", ".usdc"):
         raise RigFileError(path, f"not a USD file name (extension {path.suffix or 'none'})")
+    return path
+
+
+def new_stage(meters_per_unit: float):
+    """An in-memory stage, y up, in ``meters_per_unit``, with the SkelRoot ``/Rig`` as its
+    default prim."""
+    Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, rig.unit_or_default)
+    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
     root = UsdSkel.Root.Define(stage, "/Rig")
     stage.SetDefaultPrim(root.GetPrim())
+    return stage
+
+
+def export_stage(stage, path: Path) -> None:
+    """Write ``stage``'s root layer to ``path`` atomically."""
+    with atomic_path(path) as tmp:
+        if not stage.GetRootLayer().Export(str(tmp)):
+            raise RigFileError(path, "USD could not write the file")
+
+
+def author_mesh(stage, path: Path, rig: BlendshapeSet, mesh_path: str, taken: Optional[set] = None,
+                shared_materials: Optional[Dict[str, object]] = None):
+    """Author ``rig`` as the Mesh ``mesh_path`` with its BlendShape children and materials (see
+    the module docstring); Material prims under /Rig are named apart from ``taken`` (names
+    already used there), and a material named in ``shared_materials`` (name → Material prim
+    path, extended here) is bound to that prim. Returns (the UsdGeom.Mesh, the Material prim
+    names made)."""
+    Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     neutral32 = np.ascontiguousarray(rig.neutral, dtype=np.float32)
-    mesh = UsdGeom.Mesh.Define(stage, "/Rig/Mesh")
+    mesh = UsdGeom.Mesh.Define(stage, mesh_path)
     points = Vt.Vec3fArray.FromNumpy(neutral32)
     mesh.CreatePointsAttr(points)
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(rig.face_counts, np.int32)))
@@ -200,13 +249,9 @@ def write_usd(path: PathLike, rig: BlendshapeSet, animation: Optional["ShapeAnim
             inbetween.SetOffsets(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pick(b_delta))))
         shape_paths.append(shape.GetPath())
     binding.CreateBlendShapeTargetsRel().SetTargets(shape_paths)
-    _author_materials(stage, path, rig, mesh, Tf, Sdf, UsdGeom, Vt, set(shape_prims))
-    if animation is not None:
-        from .usd_animation import author_animation
-        author_animation(stage, mesh.GetPrim(), rig.names, animation)
-    with atomic_path(path) as tmp:
-        if not stage.GetRootLayer().Export(str(tmp)):
-            raise RigFileError(path, "USD could not write the file")
+    materials = _author_materials(stage, path, rig, mesh, Tf, Sdf, UsdGeom, Vt, set(shape_prims) | set(taken or ()),
+                                  shared_materials)
+    return mesh, materials
 
 
 def _value(Usd, attr):
@@ -312,7 +357,13 @@ def read_usd(path: PathLike) -> BlendshapeSet:
         listed = ", ".join(str(p.GetPath()) for p in with_shapes[:5])
         raise RigFileError(path, f"the file has {len(with_shapes)} meshes with blend shapes ({listed}); blendcore "
                                  "reads one rig: join them into one mesh first")
-    prim = (with_shapes or meshes)[0]
+    return read_mesh_prim(path, stage, (with_shapes or meshes)[0])
+
+
+def read_mesh_prim(path: Path, stage, prim) -> BlendshapeSet:
+    """The rig of one Mesh prim of ``stage`` (opened from ``path``), as :func:`read_usd` reads
+    it: world space, y up, the stage's unit."""
+    Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt = _pxr()
     mesh = UsdGeom.Mesh(prim)
     neutral = _points(path, Usd, mesh.GetPointsAttr())
     counts = np.array(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.int32)

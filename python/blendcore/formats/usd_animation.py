@@ -22,7 +22,7 @@ the weights as shape-key F-curves (see docs/animation.md).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Sequence, Union
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
@@ -36,27 +36,42 @@ ANIMATION_PATH = "/Rig/Animation"
 
 def author_animation(stage: Any, mesh_prim: Any, target_names: Sequence[str], animation: ShapeAnimation) -> None:
     """Author the Skeleton, the SkelAnimation and the bindings of ``animation`` on ``stage``,
-    whose ``mesh_prim`` carries the blend shapes ``target_names`` (see the module docstring)."""
-    from pxr import Sdf, UsdSkel, Vt
-
+    whose ``mesh_prim`` (or every prim of a sequence of them, a character's parts) carries the
+    blend shapes ``target_names`` (see the module docstring)."""
     if not isinstance(animation, ShapeAnimation):
         raise ValueError(f"animation must be a ShapeAnimation, got {type(animation).__name__}")
+    author_weights(stage, mesh_prim, target_names, animation)
+
+
+def author_weights(stage: Any, mesh_prims: Any, target_names: Sequence[str],
+                   animation: Optional[ShapeAnimation] = None) -> None:
+    """The Skeleton and SkelAnimation of :func:`author_animation`, bound to ``mesh_prims`` (a
+    prim or a sequence of prims): with ``animation``, its weights as time samples; without,
+    ``blendShapeWeights`` all 0 as the default value (no time samples), so a tool has one set of
+    weights to drive every mesh bound to the Skeleton."""
+    from pxr import Sdf, UsdSkel, Vt
+
     if not target_names:
         raise ValueError("animation: the rig has no blendshapes to animate")
-    weights = animation.weights_for(target_names).astype(np.float32)
-    stage.SetTimeCodesPerSecond(animation.fps)
-    stage.SetFramesPerSecond(animation.fps)
-    stage.SetStartTimeCode(float(animation.start_frame))
-    stage.SetEndTimeCode(float(animation.end_frame))
+    prims = list(mesh_prims) if isinstance(mesh_prims, (list, tuple)) else [mesh_prims]
     skeleton = UsdSkel.Skeleton.Define(stage, SKELETON_PATH)
     skeleton.CreateJointsAttr(Vt.TokenArray([]))
     skel_anim = UsdSkel.Animation.Define(stage, ANIMATION_PATH)
     skel_anim.CreateBlendShapesAttr(Vt.TokenArray(list(target_names)))
     attr = skel_anim.CreateBlendShapeWeightsAttr()
-    for frame, row in zip(animation.frames.tolist(), weights):
-        attr.Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(row)), float(frame))
+    if animation is None:
+        attr.Set(Vt.FloatArray.FromNumpy(np.zeros(len(target_names), np.float32)))
+    else:
+        weights = animation.weights_for(target_names).astype(np.float32)
+        stage.SetTimeCodesPerSecond(animation.fps)
+        stage.SetFramesPerSecond(animation.fps)
+        stage.SetStartTimeCode(float(animation.start_frame))
+        stage.SetEndTimeCode(float(animation.end_frame))
+        for frame, row in zip(animation.frames.tolist(), weights):
+            attr.Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(row)), float(frame))
     UsdSkel.BindingAPI.Apply(skeleton.GetPrim()).CreateAnimationSourceRel().SetTargets([Sdf.Path(ANIMATION_PATH)])
-    UsdSkel.BindingAPI(mesh_prim).CreateSkeletonRel().SetTargets([Sdf.Path(SKELETON_PATH)])
+    for prim in prims:
+        UsdSkel.BindingAPI(prim).CreateSkeletonRel().SetTargets([Sdf.Path(SKELETON_PATH)])
 
 
 def read_usd_animation(path: PathLike) -> ShapeAnimation:
