@@ -60,13 +60,13 @@ from .formats.rig_io import read_blendshapes, write_blendshapes
 __all__ += ["BlendshapeSet", "Inbetween", "Material", "RigFileError", "RigFormatWarning", "read_blendshapes",
             "write_blendshapes"]
 
-# Whole characters in files (issue 21): a rig of several meshes (skin, eyes, teeth, tongue, lashes),
-# one part per OBJ group, glTF mesh node or USD Mesh prim (character.py, formats/character_io.py
-# over obj_groups.py, gltf_character.py, usd_character.py); one weight drives every part.
-from .character import PART_KINDS, Character, Part
+# Whole characters in files (issue 21): a rig of several meshes (skin, eyes, teeth, tongue, lashes;
+# bc.Character, exported below), one part per OBJ group, glTF mesh node or USD Mesh prim
+# (formats/character_io.py over obj_groups.py, gltf_character.py, usd_character.py); one weight
+# drives every part.
 from .formats.character_io import read_character, write_character
 
-__all__ += ["Character", "PART_KINDS", "Part", "read_character", "write_character"]
+__all__ += ["read_character", "write_character"]
 
 # Baselines of the paper's comparison (section 4): Noh & Neumann 2001 expression cloning and
 # Pyun et al. 2003 example-based cloning, with their building blocks (RBF warp, closest points).

@@ -362,8 +362,8 @@ def test_bad_arguments(tmp_path, character):
         bc.read_character([])
     with pytest.raises(FileNotFoundError):
         bc.read_character(tmp_path / "missing.glb")
-    with pytest.raises(ValueError, match="neutral: only OBJ folders"):
-        bc.read_character(SAMPLE / "reference" / "neutral.obj", neutral="x")
+    # neutral= names an OBJ folder's neutral and is ignored elsewhere, as by read_blendshapes
+    assert bc.read_character(SAMPLE / "reference" / "neutral.obj", neutral="x").part_names == ["neutral"]
     with pytest.raises(ValueError, match="character must be a Character"):
         bc.write_character(tmp_path / "c.glb", character.parts[0].mesh)
     with pytest.raises(RigFileError, match="holds one mesh"):

@@ -68,7 +68,8 @@ def read_character(paths: Union[PathLike, Sequence[PathLike]], neutral: Optional
         paths: a path (an OBJ, OBJ folder, ``.gltf``/``.glb``, ``.usd``/``.usda``/``.usdc``, or a
             single ``.ply``/``.off``/``.stl`` mesh), or a sequence of them. A part name that
             another file already gave is prefixed with its file's stem (``<stem>_<name>``).
-        neutral: OBJ folders only: the neutral's file name (default ``neutral.obj``).
+        neutral: OBJ folders only: the neutral's file name (default ``neutral.obj``); ignored
+            for other paths, as :func:`blendcore.read_blendshapes` ignores it.
         allow_outside_files: as for :func:`blendcore.read_blendshapes`.
 
     Every part gets the shape names of all parts (a part without a shape keeps its neutral for
@@ -76,16 +77,13 @@ def read_character(paths: Union[PathLike, Sequence[PathLike]], neutral: Optional
     (centimetres assumed for an OBJ beside a glTF or USD file). Part kinds are None.
 
     Raises FileNotFoundError for a missing path, RigFileError (a ValueError) naming the file and
-    the problem (an OBJ group with no faces names the group), ValueError for no paths or a
-    ``neutral`` with no OBJ folder among them.
+    the problem (an OBJ group with no faces names the group), ValueError for no paths.
     """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     files = [Path(p) for p in paths]
     if not files:
         raise ValueError("paths: no file given")
-    if neutral is not None and not any(rig_format(p) == "obj-folder" for p in files if p.exists()):
-        raise ValueError("neutral: only OBJ folders have a neutral file, and no path is a folder")
     parts: List[Named] = []
     for path in files:
         taken = {name for name, _ in parts}
