@@ -6,7 +6,7 @@ faces are integer (m, 3) triangles; sparse results are scipy.sparse.csc_matrix.
 """
 
 import os
-from typing import Any, Iterator, Literal, Optional, Tuple, Union
+from typing import Any, Iterator, List, Literal, Optional, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -385,3 +385,46 @@ class _MarkerRetargeterBase:
 def _propose_marker_layout(neutral: _Array, faces: _Array, targets: _Array,
                            count: int = 60, noise: float = 0.1, spacing: float = 0.8) -> npt.NDArray[np.int64]:
     """(count,) marker vertex indices (see blendcore.propose_marker_layout)."""
+
+# --- parts/ (a character's parts moving with its face) ---------------------------------------
+class SurfaceBinding:
+    """Points of a part (lashes, brows, an eye-occlusion mesh) bound to a skin so that they ride it:
+    each anchored on the skin (a part mesh by its roots), offsets turned with the skin around it."""
+
+    @overload
+    def __init__(self, points: _Array, skin_V: _Array, skin_F: _Array) -> None: ...
+    @overload
+    def __init__(self, points: _Array, part_F: _Array, skin_V: _Array, skin_F: _Array) -> None: ...
+    def apply(self, deformed_skin_V: _Array) -> npt.NDArray[np.float64]:
+        """The bound points (p, 3) on the skin at deformed_skin_V (n, 3)."""
+    def apply_many(self, deformed_skins: _Array) -> npt.NDArray[np.float64]:
+        """apply() for k skins (k, n, 3) -> (k, p, 3)."""
+    @property
+    def point_count(self) -> int: ...
+    @property
+    def faces(self) -> List[int]:
+        """The skin triangle each point is anchored on (p,)."""
+    @property
+    def roots(self) -> List[int]:
+        """Whether each point is its own anchor (p,)."""
+    @property
+    def offsets(self) -> npt.NDArray[np.float64]:
+        """Each point's distance to its anchor on the neutral skin (p,)."""
+
+class RigidPartMotion:
+    """The reference part's rigid motion in every shape (Kabsch), carried onto a character's part."""
+
+    def __init__(self, rest: _Array, shapes: _Array) -> None: ...
+    @property
+    def shape_count(self) -> int: ...
+    def rotation(self, j: int) -> npt.NDArray[np.float64]:
+        """Shape j's rotation (3, 3), in the reference's frame."""
+    def translation(self, j: int) -> npt.NDArray[np.float64]:
+        """Shape j's translation (3,)."""
+    def residual(self, j: int) -> float:
+        """The RMS distance of the reference part's shape j from its rigid fit."""
+    def rotation_degrees(self, j: int) -> float: ...
+    def apply_many(self, points: _Array, scale: float, rotation: _Array,
+                   translation: _Array) -> npt.NDArray[np.float64]:
+        """The character's part (p, 3) moved by every shape's motion, conjugated by the placement
+        x = scale · rotation · x_reference + translation: (k, p, 3)."""

@@ -415,6 +415,56 @@ def _size_unit(V) -> str:
 
 
 # --- info --------------------------------------------------------------------------------
+def _cmd_parts(args: argparse.Namespace) -> int:
+    """The classification of a character's parts against the reference (fitted on its skin)."""
+    from .rig_transfer import transfer_rig
+
+    reference = _reference_argument(args.reference)
+    sources = list(args.character)
+    for path in sources:
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such file or folder")
+    landmarks, reference_landmarks = _landmark_arguments(args)
+    from .formats.character_io import read_character
+
+    character = read_character(sources if len(sources) > 1 else sources[0])
+    rig = _reference_rig_object(reference)
+    try:
+        _, report = transfer_rig(rig, character, shapes=rig.names[:1], landmarks=landmarks,
+                                 reference_landmarks=reference_landmarks, units=args.units, force=args.force,
+                                 parts=_parts_argument(args), log=lambda line: print(line, file=sys.stderr))
+    except ValueError as err:
+        raise CliError(f"{', '.join(str(p) for p in sources)}: {' '.join(str(err).split())}") from err
+    counts = {p.name: p.vertex_count for p in character.parts}
+    rows = [{"part": name, "vertices": counts[name], "kind": kind, "found_by": report.part_sources.get(name, ""),
+             "nearest": report.part_nearest.get(name, (None, None))[0],
+             "nearest_share": report.part_nearest.get(name, (None, None))[1]}
+            for name, kind in report.parts.items()]
+    if args.json:
+        print(json.dumps({"parts": rows, "warnings": report.warnings}, indent=2))
+        return EXIT_OK
+    width = max(len(r["part"]) for r in rows)
+    print(f"{'part':{width}}  {'vertices':>8}  {'kind':10}  {'found by':18}  nearest reference part")
+    for r in rows:
+        nearest = f"{r['nearest']} ({r['nearest_share']:.1%} of the face)" if r["nearest"] else "–"
+        print(f"{r['part']:{width}}  {r['vertices']:>8}  {r['kind'] or 'unkeyed':10}  {r['found_by']:18}  {nearest}")
+    for warning in report.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    print("override a kind with --parts NAME=KIND (in transfer too)")
+    return EXIT_OK
+
+
+def _reference_rig_object(reference):
+    """A reference argument (a path or a shipped name) as a Character."""
+    from .reference_rigs import REFERENCE_RIGS, reference_rig
+
+    if isinstance(reference, str) and reference in REFERENCE_RIGS:
+        return reference_rig(reference)
+    from .formats.character_io import read_character
+
+    return read_character(reference)
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     from .mesh_info import mesh_info
     from .formats.rig_io import read_blendshapes, rig_format
@@ -622,6 +672,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--neutral", metavar="NAME", help="OBJ-folder reference: the neutral's file (default neutral.obj)")
     _correspondence_options(p)
     p.set_defaults(run=_cmd_correspond)
+
+    p = sub.add_parser("parts", help="how each part of a character moves (skin, lashes, jaw, skull, eyes)",
+                       description="Fit the reference's face onto the character's skin and classify every other "
+                                   "part (a glTF mesh, a USD prim, an OBJ group) by where it sits against the "
+                                   "fitted face, its name a hint: surface (rides the skin: lashes, brows), jaw "
+                                   "(lower teeth, tongue), skull (upper teeth), eye_left/eye_right, static. "
+                                   "`blendcore transfer` does the same; --parts overrides it in both.")
+    p.add_argument("character", type=Path, nargs="+", metavar="CHARACTER",
+                   help="the character: a multi-part file, or several files whose parts go together")
+    p.add_argument("--reference", type=Path, default=Path("ict"), metavar="REFERENCE_RIG",
+                   help="the reference rig with its parts (default: ict, the one shipped with blendcore)")
+    p.add_argument("--parts", metavar="NAME=KIND,…", help="override kinds (see above)")
+    p.add_argument("--units", type=_units, default=None, metavar="UNIT",
+                   help="the character's unit when its file does not say (m, cm, mm, um or a factor in metres)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    _correspondence_options(p)
+    p.set_defaults(run=_cmd_parts)
 
     p = sub.add_parser("info", help="what a mesh or rig holds",
                        description="Print what a mesh or rig holds: vertices, polygons, connected components, "

@@ -73,6 +73,8 @@ class TransferReport:
         parts: ``{part name: kind}`` of the new character (:data:`blendcore.character.PART_KINDS`);
             kind None: left unkeyed (see ``warnings``).
         part_sources: ``{part name: how its kind was found}`` (``"given"``, ``"name"``, ``"place"`` …).
+        part_nearest: ``{part name: (the nearest reference part, its median distance as a share of
+            the reference face's size)}`` for the parts placed against the reference's.
         warnings: what a user should know (a part that could not be placed …).
         seconds: ``{"read", "fit", "setup", "transfer", "parts"}`` wall times.
         source_vertices / source_triangles / reference_vertices: the skins' sizes.
@@ -90,6 +92,7 @@ class TransferReport:
     contact_shapes: List[str] = field(default_factory=list)
     parts: Dict[str, Optional[str]] = field(default_factory=dict)
     part_sources: Dict[str, str] = field(default_factory=dict)
+    part_nearest: Dict[str, Tuple[str, float]] = field(default_factory=dict)
     warnings: List[str] = field(default_factory=list)
     seconds: Dict[str, float] = field(default_factory=dict)
     source_vertices: int = 0
@@ -107,7 +110,9 @@ class TransferReport:
             "source_unit_origin": None if self.source_unit is None else self.source_unit.origin,
             "reference_meters_per_unit": None if self.reference_unit is None else self.reference_unit.meters_per_unit,
             "contact_shapes": list(self.contact_shapes), "parts": dict(self.parts),
-            "part_sources": dict(self.part_sources), "warnings": list(self.warnings),
+            "part_sources": dict(self.part_sources),
+            "part_nearest": {k: [v[0], float(v[1])] for k, v in self.part_nearest.items()},
+            "warnings": list(self.warnings),
             "seconds": dict(self.seconds), "source_vertices": self.source_vertices,
             "source_triangles": self.source_triangles, "reference_vertices": self.reference_vertices,
         }
@@ -251,6 +256,13 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
     source_character = _as_character(source, "source", neutral).without_targets()
     seconds["read"] = time.perf_counter() - start
     if parts:
+        from .character import check_kind
+
+        for name, kind in dict(parts).items():
+            check_kind(kind, f"parts[{name!r}]")
+            if name not in source_character.part_names:
+                raise TransferRigError(f"parts: the character has no part called {name!r} (it has "
+                                       f"{', '.join(source_character.part_names)})")
         source_character = source_character.with_kinds(dict(parts))
     source_skin_index = source_character.skin_index
     source_mesh = source_character.parts[source_skin_index].mesh

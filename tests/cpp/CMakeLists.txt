@@ -24,6 +24,8 @@ set(BLENDCORE_CPP_TESTS
   animation/test_marker_retargeter
   animation/test_marker_layout
   animation/test_symmetric_smoothing
+  parts/test_surface_binding
+  parts/test_rigid_part_motion
   test_robustness
   test_concurrency
 )

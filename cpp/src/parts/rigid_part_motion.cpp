@@ -42,8 +42,10 @@ const RigidMotion& RigidPartMotion::motion(Index j) const {
 }
 
 double RigidPartMotion::rotation_degrees(Index j) const {
-  const double c = std::clamp((motion(j).rotation.trace() - 1.0) / 2.0, -1.0, 1.0);
-  return std::acos(c) * 180.0 / M_PI;
+  // atan2 of the sine (the axis vector of R's skew part) and the cosine: accurate near 0 and π
+  const Eigen::Matrix3d& R = motion(j).rotation;
+  const Eigen::Vector3d axis(R(2, 1) - R(1, 2), R(0, 2) - R(2, 0), R(1, 0) - R(0, 1));
+  return std::atan2(0.5 * axis.norm(), 0.5 * (R.trace() - 1.0)) * 180.0 / M_PI;
 }
 
 Vertices RigidPartMotion::apply_many(const VerticesRef& points, const Similarity& placement) const {

@@ -10,7 +10,9 @@ the kind of the nearest, among the kinds its name allows:
 * ``teeth``/``tooth``/``gum``: ``jaw`` or ``skull`` (``upper``/``lower`` in the name decide it,
   else where it sits); ``tongue``: ``jaw``;
 * ``eye``/``eyeball``/``iris``/``pupil``/``cornea``/``sclera``: an eye (the side where it sits);
-* ``lash``/``brow``/``hair``/``beard``/``occlusion``/``lacrimal``/``tear``: ``surface``.
+* ``lash``/``brow``/``hair``/``beard``/``occlusion``/``lacrimal``/``tear``: ``surface``;
+* ``joint``/``bone``/``locator``/``null`` (a skeleton's markers, as MakeHuman's ``joint-*``
+  helpers): ``static``.
 
 A part no reference part explains (nearer none than :data:`PLACE_LIMIT` of the reference face's
 size) is ``surface`` when it lies on the skin, ``static`` when it is away from the face (the
@@ -54,6 +56,8 @@ def name_hint(name: str) -> Tuple[str, ...]:
     """The kinds a part's name allows (empty: the name says nothing)."""
     words = _words(name)
     joined = "".join(words)
+    if any(w in ("joint", "bone", "locator", "null") for w in words):
+        return ("static",)  # a skeleton's markers: they do not deform with the face
     if any(w in joined for w in _SURFACE_WORDS):
         return ("surface",)
     if "tongue" in joined:
@@ -191,6 +195,10 @@ def classify_parts(reference: Optional[Character], character: Character, corresp
         hint = tuple(k for k in name_hint(part.name) if k != "skin")
         placement = PartPlacement(part.name, None, "not placed", distances=distances[index],
                                   points=points.get(index), samples=samples[index])
+        if hint == ("static",):
+            placement.kind, placement.how = "static", "name"
+            out.append(placement)
+            continue
         if placed:
             allowed = [p for p in ref_parts if not hint or p.kind in hint]
             if allowed:

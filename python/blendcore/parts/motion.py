@@ -85,6 +85,7 @@ def move_parts(reference: Optional[Character], character: Character, skin_index:
         kinds[part.name] = kind
     report.parts = kinds
     report.part_sources = sources
+    report.part_nearest = {p.name: p.nearest for p in placements if p.nearest is not None}
     return out
 
 
