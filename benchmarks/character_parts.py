@@ -249,6 +249,32 @@ def render(name: str, rig, path: Path) -> None:
     render_preview(path, merged, shapes=list(PICTURED), dpi=110)
 
 
+def render_closeups(rig, report, path: Path) -> None:
+    """Close front views: the left eye on neutral and eyeBlink_L (the lashes), the mouth on
+    neutral and jawOpen (the teeth and tongue): every part's triangles near there."""
+    import blendcore as bc
+    from blendcore.preview import render_preview
+
+    reference = bc.reference_rig("ict")
+    corr = report.correspondence
+    offsets = np.cumsum([0] + [p.vertex_count for p in rig.parts])
+    V = np.concatenate([p.mesh.neutral for p in rig.parts])
+    F = np.concatenate([p.mesh.triangles + o for p, o in zip(rig.parts, offsets[:-1])])
+
+    def place(x):
+        return float(corr.scale) * np.asarray(corr.rotation) @ x + np.asarray(corr.translation)
+
+    eye = place(reference.part("eyeball_left").mesh.neutral.mean(axis=0))
+    mouth = place(reference.part("lower_teeth").mesh.neutral.mean(axis=0))
+    radius = 3.0 * float(corr.scale)  # 3 cm of the reference
+    for label, centre, shape in (("eye", eye, "eyeBlink_L"), ("mouth", mouth, "jawOpen")):
+        keep = np.linalg.norm(V[F].mean(axis=1) - centre, axis=1) < radius
+        used, local = np.unique(F[keep], return_inverse=True)
+        moved = np.concatenate([p.mesh[shape] if len(p.mesh.names) else p.mesh.neutral for p in rig.parts])
+        crop = bc.BlendshapeSet.from_triangles(V[used], local.reshape(-1, 3), [shape], moved[used][None])
+        render_preview(path.with_name(f"{path.stem}_{label}.png"), crop, shapes=[shape], dpi=110)
+
+
 def markdown(results: Sequence[Dict], machine: str) -> str:
     own = reference_through_lid()
     lines = ["# Whole characters: the parts moving with the face (issue 21)", "",
@@ -306,8 +332,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         results.append(result)
         print(f"{name}: parts {result['seconds']['parts']:.2f} s, fit {result['seconds']['fit']:.2f} s", flush=True)
         character = characters.build(name)
-        rig, _ = bc.transfer_rig("ict", character, shapes=[s for s in ("jawOpen", "eyeBlink_L", "mouthClose")])
+        rig, report = bc.transfer_rig("ict", character, shapes=[s for s in ("jawOpen", "eyeBlink_L", "mouthClose")])
         render(name, rig, args.images / f"{name}.png")
+        render_closeups(rig, report, args.images / f"{name}.png")
     machine = f"{platform.machine()}, {platform.python_version()}, 2 shared cores"
     text = markdown(results, machine)
     args.out.mkdir(parents=True, exist_ok=True)
