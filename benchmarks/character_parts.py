@@ -9,8 +9,8 @@ Per character:
   motion (mm), and its angle against the reference's lower teeth's (degrees);
 * **upper teeth** (``skull``): the most they move on any shape (mm);
 * **eyeballs**: the most they move on any shape where the reference's do not move (mm);
-* **lashes** (``surface``): how far their roots' distance to the skin changes on any shape
-  (mm), and on each blink how many lash vertices that were outside the skin end up inside it
+* **lashes** (``surface``): how far their roots' distance to the lid they are bound to (its
+  triangle) changes on any shape (mm), and on each blink how many lash vertices that were outside the skin end up inside it
   (a lash passing through a lid);
 * **mouth**: on mouthClose and on jawOpen + mouthClose, how many tooth or tongue vertices that
   were behind the lips come out in front of them (a ray from the vertex straight forward no
@@ -134,15 +134,25 @@ def _surface_figures(part, skin, names: List[str], mm: float, eyes: Dict[str, np
     binding = bc.SurfaceBinding(part.mesh.neutral, part.mesh.triangles, skin.neutral, skin.triangles)
     roots = np.flatnonzero(np.asarray(binding.roots, bool))
     F = skin.triangles
-    rest = np.abs(_signed_distance(part.mesh.neutral[roots], skin.neutral, F))
+    faces = np.asarray(binding.faces)[roots]
+    # a root's distance to the lid it is bound to (its triangle), at rest and in every shape: the
+    # nearest surface would be the other lid where the lids meet
+    rest = _distance_to_own_triangle(part.mesh.neutral[roots], skin.neutral, F[faces])
     drift = 0.0
     for j in range(len(names)):
-        now = np.abs(_signed_distance(part.mesh.targets[j][roots], skin.targets[j], F))
+        now = _distance_to_own_triangle(part.mesh.targets[j][roots], skin.targets[j], F[faces])
         drift = max(drift, float(np.abs(now - rest).max()) * mm)
     through = {blink: through_other_lid(part.mesh.neutral, part.mesh.triangles, part.mesh[blink], skin.neutral,
                                         skin[blink], F, eyes, up, mm)
                for blink in BLINKS if blink in names}
     return {"root_drift_mm": drift, "vertices_through_lid": through}
+
+
+def _distance_to_own_triangle(points: np.ndarray, V: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """The distance of each point to its own triangle (row i of ``triangles``)."""
+    import blendcore as bc
+
+    return np.array([bc.closest_points(V, t[None], p[None])[3][0] for p, t in zip(points, triangles)])
 
 
 def through_other_lid(rest: np.ndarray, part_F: np.ndarray, moved: np.ndarray, skin_rest: np.ndarray,

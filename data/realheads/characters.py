@@ -52,7 +52,7 @@ def makehuman_head_parts():
     V, groups = realheads.makehuman_base()
     parts = [_part("head", V, realheads.head_triangles())]
     parts += [_part(g, V, groups[g]) for g in realheads.HELPER_GROUPS]
-    return bc.Character(parts)
+    return bc.Character(parts, realheads.MAKEHUMAN_MM_PER_UNIT / 1000.0)
 
 
 def ict_character():
@@ -84,3 +84,23 @@ def build(name: str):
     if name not in BUILDERS:
         raise KeyError(f"no character {name!r} (known: {', '.join(BUILDERS)})")
     return BUILDERS[name]()
+
+
+def main(argv=None) -> int:
+    """``python data/realheads/characters.py NAME OUT``: write a character (any rig format)."""
+    import argparse
+
+    import blendcore as bc
+
+    parser = argparse.ArgumentParser(description="write a multi-part character of the development set")
+    parser.add_argument("name", choices=sorted(BUILDERS))
+    parser.add_argument("output", type=Path, help="a .glb/.gltf, .usda/.usdc, .obj (groups) or a folder")
+    args = parser.parse_args(argv)
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    bc.write_character(args.output, build(args.name))
+    print(f"wrote {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

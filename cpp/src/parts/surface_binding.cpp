@@ -159,22 +159,26 @@ void SurfaceBinding::bind(const VerticesRef& points, const std::vector<Index>& a
         weights.clear();
       }
     }
-    if (!anchor.by_roots) {
-      const double radius = std::max(reach[a], floor);
-      for (Index v = 0; v < skin_V_.rows(); ++v) {
-        const double d = (skin_V_.row(v).transpose() - anchor.point).norm();
-        if (d > radius) continue;
-        anchor.neighbours.push_back(v);
-        weights.push_back(std::exp(-(d / radius) * (d / radius)));
-      }
-      for (int k = 0; k < 3; ++k) {  // the triangle's own corners always count
-        const Index v = skin_F_(anchor.face, k);
-        if (std::find(anchor.neighbours.begin(), anchor.neighbours.end(), v) != anchor.neighbours.end()) continue;
-        anchor.neighbours.push_back(v);
-        weights.push_back(std::exp(-1.0));
-      }
-    }
     anchor.weights = Eigen::Map<const Eigen::VectorXd>(weights.data(), static_cast<Index>(weights.size()));
+    // the skin around the anchor: what turns its root's own offset (and every offset when the
+    // roots fix no rotation)
+    const double radius = anchor.by_roots ? floor : std::max(reach[a], floor);
+    std::vector<double> skin_weights;
+    for (Index v = 0; v < skin_V_.rows(); ++v) {
+      const double d = (skin_V_.row(v).transpose() - anchor.point).norm();
+      if (d > radius) continue;
+      anchor.skin_neighbours.push_back(v);
+      skin_weights.push_back(std::exp(-(d / radius) * (d / radius)));
+    }
+    for (int k = 0; k < 3; ++k) {  // the triangle's own corners always count
+      const Index v = skin_F_(anchor.face, k);
+      if (std::find(anchor.skin_neighbours.begin(), anchor.skin_neighbours.end(), v) != anchor.skin_neighbours.end())
+        continue;
+      anchor.skin_neighbours.push_back(v);
+      skin_weights.push_back(std::exp(-1.0));
+    }
+    anchor.skin_weights =
+        Eigen::Map<const Eigen::VectorXd>(skin_weights.data(), static_cast<Index>(skin_weights.size()));
   }
 }
 
@@ -198,26 +202,34 @@ Vertices SurfaceBinding::apply(const VerticesRef& deformed_skin_V) const {
     origin[a] = Eigen::Vector3d::Zero();
     for (int k = 0; k < 3; ++k) origin[a] += anchor.barycentric(k) * deformed_skin_V.row(skin_F_(anchor.face, k)).transpose();
   }
+  std::vector<Eigen::Matrix3d> own_turn(anchors_.size());  // the skin's, for the root's own offset
   for (size_t a = 0; a < anchors_.size(); ++a) {
     const Anchor& anchor = anchors_[a];
-    const Index q = static_cast<Index>(anchor.neighbours.size());
+    const Index q = static_cast<Index>(anchor.skin_neighbours.size());
     RowMatrixXd rest(q, 3), moved(q, 3);
     for (Index j = 0; j < q; ++j) {
-      const Index b = anchor.neighbours[static_cast<size_t>(j)];
-      if (anchor.by_roots) {
-        rest.row(j) = anchors_[static_cast<size_t>(b)].point.transpose();
-        moved.row(j) = origin[static_cast<size_t>(b)].transpose();
-      } else {
-        rest.row(j) = skin_V_.row(b);
-        moved.row(j) = deformed_skin_V.row(b);
-      }
+      rest.row(j) = skin_V_.row(anchor.skin_neighbours[static_cast<size_t>(j)]);
+      moved.row(j) = deformed_skin_V.row(anchor.skin_neighbours[static_cast<size_t>(j)]);
     }
-    turn[a] = weighted_rigid_fit(rest, moved, anchor.weights).rotation;
+    own_turn[a] = weighted_rigid_fit(rest, moved, anchor.skin_weights).rotation;
+    if (!anchor.by_roots) {
+      turn[a] = own_turn[a];
+      continue;
+    }
+    const Index r = static_cast<Index>(anchor.neighbours.size());
+    RowMatrixXd rows_rest(r, 3), rows_moved(r, 3);
+    for (Index j = 0; j < r; ++j) {
+      const size_t b = static_cast<size_t>(anchor.neighbours[static_cast<size_t>(j)]);
+      rows_rest.row(j) = anchors_[b].point.transpose();
+      rows_moved.row(j) = origin[b].transpose();
+    }
+    turn[a] = weighted_rigid_fit(rows_rest, rows_moved, anchor.weights).rotation;
   }
   Vertices out(point_count(), 3);
   for (Index i = 0; i < point_count(); ++i) {
     const size_t a = static_cast<size_t>(anchor_of_[static_cast<size_t>(i)]);
-    out.row(i) = (origin[a] + turn[a] * offsets_.row(i).transpose()).transpose();
+    const Eigen::Matrix3d& R = roots_[static_cast<size_t>(i)] ? own_turn[a] : turn[a];
+    out.row(i) = (origin[a] + R * offsets_.row(i).transpose()).transpose();
   }
   return out;
 }

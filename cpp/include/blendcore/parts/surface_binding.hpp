@@ -17,8 +17,10 @@
 // weights exp(−(d/ρ)²): a lash card turns with the row of lid it grows from, as the lid slides
 // over the eye (on ICT-FaceKit's blink this follows its artist-made lashes to 2.7 mm where the
 // turn of the skin under each root misses by 8.7). Where those roots do not fix a rotation (fewer
-// than three, or on one line) and for points without part triangles, R is the rotation of the
-// skin vertices within ρ' = max(reach, 3 mean skin edges) of c. A point on the skin (p = c) moves
+// than three, or on one line), for points without part triangles and for the roots themselves
+// (whose offsets are short: their distance to the lid is kept by the lid's own turn), R is the
+// rotation of the skin vertices within ρ' = max(reach, 3 mean skin edges) of c (the roots: 3 mean
+// skin edges). A point on the skin (p = c) moves
 // exactly as the surface point under it. The binding is immutable; apply() is const and
 // thread-safe.
 #pragma once
@@ -64,6 +66,9 @@ class SurfaceBinding {
     bool by_roots = false;
     std::vector<Index> neighbours;
     Eigen::VectorXd weights;
+    /// the skin vertices that turn the anchor's own point's offset, and their weights
+    std::vector<Index> skin_neighbours;
+    Eigen::VectorXd skin_weights;
   };
   Faces skin_F_;
   Vertices skin_V_;
