@@ -82,7 +82,8 @@ def measure(name: str, shapes: Optional[Sequence[str]] = None) -> Dict:
     start = time.perf_counter()
     rig, report = bc.transfer_rig("ict", character, shapes=shapes)
     total = time.perf_counter() - start
-    reference = bc.reference_rig("ict")
+    # the reference in the unit the transfer used it in (the correspondence's scale is per that unit)
+    reference = bc.reference_rig("ict").in_units(report.reference_meters_per_unit)
     mm = report.source_unit.meters_per_unit * 1e3
     names = list(rig.names)
     skin = rig.skin.mesh
@@ -265,7 +266,7 @@ def render_closeups(rig, report, path: Path) -> None:
     import blendcore as bc
     from blendcore.preview import render_preview
 
-    reference = bc.reference_rig("ict")
+    reference = bc.reference_rig("ict").in_units(report.reference_meters_per_unit)
     corr = report.correspondence
     offsets = np.cumsum([0] + [p.vertex_count for p in rig.parts])
     V = np.concatenate([p.mesh.neutral for p in rig.parts])
@@ -276,7 +277,7 @@ def render_closeups(rig, report, path: Path) -> None:
 
     eye = place(reference.part("eyeball_left").mesh.neutral.mean(axis=0))
     mouth = place(reference.part("lower_teeth").mesh.neutral.mean(axis=0))
-    radius = 3.0 * float(corr.scale)  # 3 cm of the reference
+    radius = 0.03 / report.reference_meters_per_unit * float(corr.scale)  # 3 cm of the reference
     for label, centre, shape in (("eye", eye, "eyeBlink_L"), ("mouth", mouth, "jawOpen")):
         keep = np.linalg.norm(V[F].mean(axis=1) - centre, axis=1) < radius
         used, local = np.unique(F[keep], return_inverse=True)

@@ -69,6 +69,8 @@ class TransferReport:
             empty when nothing was fitted.
         source_unit / reference_unit: the units and how each was found.
         converted_reference: the reference was brought to the source's unit.
+        reference_meters_per_unit: the unit the reference was in for the transfer and the
+            correspondence (the correspondence's scale is source units per this unit).
         contact_shapes: the contact-aware method's contact shapes.
         parts: ``{part name: kind}`` of the new character (:data:`blendcore.character.PART_KINDS`);
             kind None: left unkeyed (see ``warnings``).
@@ -89,6 +91,7 @@ class TransferReport:
     source_unit: Optional[FoundUnit] = None
     reference_unit: Optional[FoundUnit] = None
     converted_reference: bool = False
+    reference_meters_per_unit: Optional[float] = None
     contact_shapes: List[str] = field(default_factory=list)
     parts: Dict[str, Optional[str]] = field(default_factory=dict)
     part_sources: Dict[str, str] = field(default_factory=dict)
@@ -391,6 +394,7 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
                             reference_unit=reference_unit,
                             converted_reference=not math.isclose(reference_unit.meters_per_unit,
                                                                  whole_rig.meters_per_unit, rel_tol=1e-12),
+                            reference_meters_per_unit=whole_rig.meters_per_unit,
                             contact_shapes=contact_names, seconds=seconds,
                             source_vertices=source_mesh.vertex_count, source_triangles=len(source_mesh.triangles),
                             reference_vertices=rig.vertex_count, inbetweens=len(inbetween_of))
