@@ -1,5 +1,11 @@
-"""blendcore's Blender add-on: ``bpy.ops.blendcore.transfer_shape_keys`` and
-``bpy.ops.blendcore.animate_shape_keys``.
+"""blendcore's Blender add-on: ``bpy.ops.blendcore.add_arkit_shape_keys``,
+``bpy.ops.blendcore.transfer_shape_keys`` and ``bpy.ops.blendcore.animate_shape_keys``.
+
+"Add ARKit Shape Keys (blendcore)" puts the 53 ARKit shape keys on the active character in one
+step, from the reference rig shipped with blendcore (no reference object needed): the active
+mesh is the skin, the other selected meshes and the active object's child meshes are its eyes,
+teeth, tongue and lashes; every part gets the keys and the skin's keys drive the others'
+(:mod:`blendcore.blender.arkit_operator`).
 
 Transfers the shape keys of a reference mesh onto another mesh with blendcore, following
 Blender's own convention (as ``object.shape_key_transfer``): select the reference (which has a
@@ -22,14 +28,16 @@ from __future__ import annotations
 import bpy
 
 from .animate_operator import BLENDCORE_OT_animate_shape_keys
+from .arkit_operator import BLENDCORE_OT_add_arkit_shape_keys
 from .operator import BLENDCORE_OT_transfer_shape_keys
 from .ui import BLENDCORE_PT_shape_key_transfer, draw_menu_entry
 
-CLASSES = (BLENDCORE_OT_transfer_shape_keys, BLENDCORE_OT_animate_shape_keys, BLENDCORE_PT_shape_key_transfer)
+CLASSES = (BLENDCORE_OT_add_arkit_shape_keys, BLENDCORE_OT_transfer_shape_keys, BLENDCORE_OT_animate_shape_keys,
+           BLENDCORE_PT_shape_key_transfer)
 
 
 def register() -> None:
-    """Register the operator, the sidebar panel and the Shape Keys specials menu entry."""
+    """Register the operators, the sidebar panel and the Shape Keys specials menu entries."""
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.MESH_MT_shape_key_context_menu.append(draw_menu_entry)

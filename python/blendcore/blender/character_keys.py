@@ -86,13 +86,16 @@ def apply_character_keys(objects_by_part: Mapping[str, object], character: Chara
     in world space, as :func:`character_from_objects` gives them, and are written in each
     object's own space. Keys of the shape names are replaced; an object without keys gets a Basis
     (its mesh as it is). Then every part other than the skin (``skin``, default the character's skin part)
-    has its keys driven by the skin's (see the module docstring). Returns the shape names.
-    ValueError naming a missing part, a part whose vertex count differs from its object's, or
-    a part whose shape names differ from the skin's."""
+    has its keys driven by the skin's (see the module docstring). A part with no shapes at all (one
+    :func:`blendcore.transfer_rig` left unkeyed: a static part, or one it could not place) is
+    left alone, its object need not be given. Returns the shape names. Everything is checked
+    before any object is changed: ValueError naming a missing part, a part whose vertex count
+    differs from its object's, or a part whose shape names differ from the skin's."""
     names = character.names
     control_name = character.skin.name if skin is None else skin
     character.part(control_name)
-    for part in character.parts:
+    keyed = [part for part in character.parts if len(part.mesh) or part.name == control_name]
+    for part in keyed:
         if part.name not in objects_by_part:
             raise ValueError(f"objects_by_part: no object for part {part.name!r}")
         obj = objects_by_part[part.name]
@@ -102,13 +105,13 @@ def apply_character_keys(objects_by_part: Mapping[str, object], character: Chara
         if sorted(part.mesh.names) != sorted(names):
             raise ValueError(f"part {part.name!r}: its shapes differ from the skin's; every part needs the same "
                              "shape names")
-    for part in character.parts:
+    for part in keyed:
         obj = objects_by_part[part.name]
         to_local = np.linalg.inv(np.array(obj.matrix_world, dtype=np.float64))
         mesh = part.mesh.select(names)
         write_shape_keys(obj, list(names), apply_matrix(to_local, mesh.targets), {}, replace_existing=True)
     control = objects_by_part[control_name]
-    for part in character.parts:
+    for part in keyed:
         if part.name != control_name:
             drive_keys(objects_by_part[part.name], control, names)
     return list(names)

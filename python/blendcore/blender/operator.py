@@ -45,8 +45,9 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 from .. import methods as registry
 from . import mesh_data
 from ..named_landmarks import LANDMARK_NAMES
-from .key_transfer import (KeyTransferSettings, landmark_indices, landmarks_from_groups, landmarks_from_selection,
-                           named_landmark_pairs, transfer_keys)
+from .key_transfer import (KeyTransferSettings, landmark_indices, landmarks_from_groups, named_landmark_pairs,
+                           transfer_keys)
+from .operator_common import Refusal, named_landmarks_of, run_reported
 
 
 def method_identifier(name: str) -> str:
@@ -68,10 +69,6 @@ METHOD_LABELS = {"structure-aware": "Structure-Aware (paper)", "delta": "Delta",
 def _method_items():
     return [(method_identifier(m.name), METHOD_LABELS.get(m.name, m.name.replace("-", " ").title()), m.description)
             for m in registry.available_methods().values()]
-
-
-class Refusal(Exception):
-    """A reason not to run, reported to the user as one line."""
 
 
 class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
@@ -141,22 +138,7 @@ class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
         layout.prop(self, "replace_existing")
 
     def execute(self, context):
-        wm = context.window_manager
-        try:
-            return self._run(context, wm)
-        except Refusal as why:
-            self.report({"ERROR"}, str(why))
-        except KeyError as err:
-            self.report({"ERROR"}, f"blendcore: {err.args[0] if err.args else err}")
-        except (ValueError, RuntimeError, MemoryError) as err:
-            self.report({"ERROR"}, f"blendcore: {' '.join(str(err).split()) or type(err).__name__}")
-        except Exception as err:  # anything else still becomes a report, never a traceback
-            self.report({"ERROR"}, f"blendcore: unexpected {type(err).__name__}: {err}")
-        finally:
-            wm.progress_end()
-            if context.workspace is not None:
-                context.workspace.status_text_set(None)
-        return {"CANCELLED"}
+        return run_reported(self, context, lambda: self._run(context, context.window_manager))
 
     # -- the work ---------------------------------------------------------------------------
     def _selection(self, context):
@@ -215,16 +197,7 @@ class BLENDCORE_OT_transfer_shape_keys(bpy.types.Operator):
     def _named_landmarks(target, reference, reference_rig, target_rig):
         """(target indices, reference indices) of the named landmarks: the target's vertex groups
         of those names, else its selection history; the reference's groups, else ICT's own."""
-        groups = mesh_data.vertex_groups_named(target, LANDMARK_NAMES)
-        if groups:
-            named = landmarks_from_groups(groups, target_rig.neutral, f"the target {target.name!r}")
-        else:
-            history = mesh_data.selection_history(target)
-            if not history:
-                raise Refusal(f"named landmarks: the target {target.name!r} has no vertex group named "
-                              f"{', '.join(LANDMARK_NAMES)} and no vertices selected one by one in Edit Mode "
-                              "(select its 8 landmark vertices in that order, or make the groups)")
-            named = landmarks_from_selection(history, f"the target {target.name!r}")
+        named = named_landmarks_of(target, target_rig.neutral, f"the target {target.name!r}")
         reference_groups = mesh_data.vertex_groups_named(reference, LANDMARK_NAMES)
         reference_named = (landmarks_from_groups(reference_groups, reference_rig.neutral,
                                                  f"the reference {reference.name!r}") if reference_groups else None)
