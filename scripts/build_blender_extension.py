@@ -10,7 +10,8 @@ The zip (``DIR/blendcore-<version>-linux_x64.zip``, default DIR build/blender_ex
   ``unregister`` to :mod:`blendcore.blender`;
 * ``blender_manifest.toml`` (written here, fields documented in docs/user_guide.md);
 * ``wheels/``: the self-contained blendcore wheel (scripts/build_wheel.sh, run here unless
-  ``--wheel`` names one: OpenMesh and METIS are inside it) and the wheels of blendcore's
+  ``--wheel`` names one: OpenMesh and METIS are inside it, and the shipped reference rig
+  ``blendcore/data/ict_reference.npz`` that "Add ARKit Shape Keys" uses, checked here) and the wheels of blendcore's
   run-time dependencies that Blender lacks (those of pyproject.toml's ``dependencies``, and
   theirs, downloaded from PyPI by pip for CPython 3.11 on manylinux x86-64). NumPy is left
   out: Blender bundles it, and a second copy would shadow Blender's. SciPy is held below 1.16
@@ -41,6 +42,9 @@ PLATFORMS = ["manylinux_2_34_x86_64", "manylinux_2_28_x86_64", "manylinux_2_17_x
 BLENDER_PROVIDES = {"numpy"}
 #: Extra bounds on dependencies inside Blender (name -> requirement replacing pyproject's).
 BLENDER_BOUNDS = {"scipy": "scipy>=1.11,<1.16"}
+#: Package data the add-on needs inside the blendcore wheel: the shipped reference rig
+#: (``bc.reference_rig("ict")``, what "Add ARKit Shape Keys" transfers) and ICT's named landmarks.
+SHIPPED_DATA = ("blendcore/data/ict_reference.npz", "blendcore/ict_landmarks.txt")
 #: The NumPy the dependencies are resolved against (bpy 4.2 to 4.5's; it is not bundled).
 RESOLVE_WITH = "numpy==1.26.4"
 
@@ -119,6 +123,10 @@ def main(argv=None) -> int:
         raise SystemExit(f"build_blender_extension: {wheel}: expected the repaired blendcore "
                          f"{project['version']} wheel for CPython 3.11 (blendcore-{project['version']}-cp311-cp311-"
                          "manylinux_*.whl from scripts/build_wheel.sh)")
+    missing = [name for name in SHIPPED_DATA if name not in zipfile.ZipFile(wheel).namelist()]
+    if missing:
+        raise SystemExit(f"build_blender_extension: {wheel.name} lacks {', '.join(missing)} (package data the "
+                         "add-on needs): rebuild the wheel")
     requirements = [BLENDER_BOUNDS.get(requirement_name(r), r) for r in project["dependencies"]
                     if requirement_name(r) not in BLENDER_PROVIDES]
     dependencies = download_dependencies(requirements, args.output_dir / "dependency-wheels")

@@ -13,6 +13,7 @@ cannot see this environment's blendcore, where it registers and runs.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import subprocess
@@ -690,7 +691,11 @@ result = bpy.ops.extensions.package_install_files(filepath=sys.argv[1], repo="us
 import blendcore
 out = {"install": sorted(result), "blendcore_file": blendcore.__file__,
        "addons": sorted(bpy.context.preferences.addons.keys()),
-       "registered": hasattr(bpy.types, "BLENDCORE_OT_transfer_shape_keys")}
+       "registered": hasattr(bpy.types, "BLENDCORE_OT_transfer_shape_keys"),
+       "arkit_registered": hasattr(bpy.types, "BLENDCORE_OT_add_arkit_shape_keys")}
+# the shipped reference rig loads from the installed wheel (what Add ARKit Shape Keys transfers)
+ict = blendcore.reference_rig("ict")
+out["ict"] = [len(ict.parts), len(ict.names), blendcore.reference_rigs.__file__]
 
 # A small grid with one key on the reference, and the same grid as target.
 n = 6
@@ -750,6 +755,10 @@ def test_the_extension_zip_holds_a_valid_manifest_and_every_wheel(extension_zip)
     assert "numpy" not in projects  # Blender's own NumPy is used
     assert all("-cp311-" in w or w.endswith("-none-any.whl") for w in wheels), wheels
     assert "__init__.py" in names
+    # the blendcore wheel inside carries the shipped reference rig that Add ARKit Shape Keys uses
+    (blendcore_wheel,) = [n for n in names if Path(n).name.startswith("blendcore-")]
+    with zipfile.ZipFile(io.BytesIO(archive.read(blendcore_wheel))) as wheel:
+        assert "blendcore/data/ict_reference.npz" in wheel.namelist()
     # Blender's own validator (bl_pkg's command-line tool, as `blender --command extension validate`).
     done = subprocess.run([sys.executable, str(BLENDER_EXT), "validate", str(extension_zip)],
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -771,5 +780,7 @@ def test_the_extension_installs_registers_and_runs_in_a_blender_without_blendcor
     site = tmp_path / "blender-user" / "extensions" / ".local"
     assert Path(result["blendcore_file"]).resolve().is_relative_to(site.resolve()), result["blendcore_file"]
     assert "bl_ext.user_default.blendcore" in result["addons"]
-    assert result["registered"] and result["run"] == ["FINISHED"]
+    assert result["registered"] and result["arkit_registered"] and result["run"] == ["FINISHED"]
+    parts, shapes, module = result["ict"]
+    assert (parts, shapes) == (18, 53) and Path(module).resolve().is_relative_to(site.resolve())
     assert result["keys"] == ["Basis", "lift"] and result["max_error"] < 1e-6

@@ -49,6 +49,7 @@ def test_the_wheel_is_manylinux_and_bundles_openmesh_and_metis(wheel):
     assert sum(n.startswith("blendcore/_core") and n.endswith(".so") for n in names) == 1
     assert "blendcore/blender/operator.py" in names  # the Blender add-on travels in the wheel
     assert "blendcore/ict_landmarks.txt" in names  # package data: ICT's named landmarks
+    assert "blendcore/data/ict_reference.npz" in names  # package data: the shipped reference rig ("ict")
     # The bundled libraries' notices (BSD-3-Clause, Apache-2.0) travel with them.
     notices = {Path(n).name: zipfile.ZipFile(wheel).read(n).decode() for n in names if n.endswith(".copyright")}
     assert "BSD" in notices["libopenmesh.copyright"] and "RWTH" in notices["libopenmesh.copyright"]
