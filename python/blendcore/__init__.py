@@ -132,7 +132,13 @@ __all__ += ["MarkerRetargeter", "MarkerSolution", "propose_marker_layout"]
 # and the batch command run; the reference rigs shipped by name ("ict": reference_rigs.py).
 from .character import PART_KINDS, Character, Part
 from .reference_rigs import REFERENCE_RIGS, reference_rig
-from .rig_transfer import TransferReport, TransferRigError, transfer_rig
+from .rig_transfer import PreparedReference, TransferReport, TransferRigError, transfer_rig
 
-__all__ += ["PART_KINDS", "Character", "Part", "REFERENCE_RIGS", "TransferReport", "TransferRigError", "reference_rig",
-            "transfer_rig"]
+__all__ += ["PART_KINDS", "Character", "Part", "PreparedReference", "REFERENCE_RIGS", "TransferReport",
+            "TransferRigError", "reference_rig", "transfer_rig"]
+
+# The rig factory (issue 22): transfer_rig over a folder, glob or manifest of heads, on a local
+# process pool or Dask (batch/). bc.batch is the function; its modules: blendcore.batch.manifest …
+from .batch import BatchReport, batch
+
+__all__ += ["BatchReport", "batch"]

@@ -1,5 +1,6 @@
 """The ``blendcore`` command line: ``transfer``, ``correspond``, ``info``, ``preview`` and ``evaluate``
-(here), ``animate`` and ``markers`` (cli_animate.py).
+(here), ``animate`` and ``markers`` (cli_animate.py), ``batch`` (cli_batch.py: exit code 3 when
+some heads failed).
 
 Exit codes: 0 success; 2 bad usage (argparse); 1 bad input, with one line on stderr naming
 the file and the problem (a Python traceback only with ``--debug``).
@@ -666,6 +667,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .cli_animate import add_parsers as add_animation_parsers
     add_animation_parsers(sub, formats)
+    from .cli_batch import add_parser as add_batch_parser
+    add_batch_parser(sub, formats)
     return parser
 
 

@@ -45,7 +45,7 @@ Progress = Callable[[str, int, int], None]
 #: ``log(line)``: a line of what the pipeline is doing (the command line prints them).
 Log = Callable[[str], None]
 
-RigLike = Union[str, Path, BlendshapeSet, Character]
+RigLike = Union[str, Path, BlendshapeSet, Character, "PreparedReference"]
 SourceLike = Union[str, Path, Sequence[Union[str, Path]], BlendshapeSet, Character]
 Landmarks = Union[None, Mapping[str, int], Sequence[int], np.ndarray]
 
@@ -170,6 +170,41 @@ def _found(unit: Optional[float], origin: str, option: str = "--units") -> Optio
     return FoundUnit(unit, origin, option=option)
 
 
+# --- a reference read once, for many transfers ------------------------------------------------
+class PreparedReference:
+    """A reference rig read once for many :func:`transfer_rig` calls (the batch's workers keep
+    one per process): the character, and the contact shapes found in it, remembered for each
+    unit the reference was brought to. Passing it as ``reference`` gives exactly the result the
+    reference itself gives: the same arrays, the same contact-shape search, only not repeated.
+
+    What is kept: the reference read (and parsed) and its contact shapes. What is not: the
+    correspondence fit's reference-side work (it is inside the fit) and the source's
+    factorization (it depends on the source).
+
+    Attributes:
+        label: the reference's path or name, for messages.
+        character: the reference as read.
+        contact_searches: how many times contact shapes were searched (once per unit and
+            ``contact_unit_mm`` asked for; the batch's tests count it).
+    """
+
+    def __init__(self, reference: Union[str, Path, BlendshapeSet, Character], neutral: Optional[str] = None) -> None:
+        self.label = _label(reference, "the reference")
+        self.character = _as_character(reference, "reference", neutral)
+        self.contact_searches = 0
+        self._contact: Dict[Tuple[float, float, Optional[float]], List[str]] = {}
+
+    def _contact_shapes(self, rig: BlendshapeSet, key: Tuple[float, float, Optional[float]],
+                        unit_mm: Optional[float]) -> List[str]:
+        if key not in self._contact:
+            self.contact_searches += 1
+            self._contact[key] = _contact_shapes(rig, None, unit_mm, self.label)
+        return list(self._contact[key])
+
+    def __repr__(self) -> str:
+        return f"PreparedReference({self.label!r}, {self.character!r})"
+
+
 # --- the pipeline ----------------------------------------------------------------------------
 def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = registry.DEFAULT_METHOD,
                  shapes: Optional[Sequence[str]] = None, correspondence: Union[None, str, Path, Any] = None,
@@ -185,8 +220,9 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
 
     Args:
         reference: the reference rig: a path (any rig format, or an OBJ folder), a shipped
-            reference by name (``"ict"``: :func:`blendcore.reference_rig`), a BlendshapeSet or a
-            Character (with its parts).
+            reference by name (``"ict"``: :func:`blendcore.reference_rig`), a BlendshapeSet, a
+            Character (with its parts), or a :class:`PreparedReference` (read once for many
+            calls).
         source: the new character: a path, several paths (their parts together), a
             BlendshapeSet or a Character. Its targets, if any, are ignored.
         method: a name of :func:`blendcore.methods.available_methods` (default contact-aware).
@@ -234,6 +270,8 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
         raise KeyError(f"unknown method {method!r} (available: {', '.join(available)})")
     entry = available[method]
     source_label = _label(source, "the source")
+    prepared = reference if isinstance(reference, PreparedReference) else None
+    reference_label = prepared.label if prepared is not None else _label(reference, "the reference")
     paper_only = [name for name, given in (("lam", lam is not None), ("weighting", weighting is not None),
                                            ("ordering", ordering is not None), ("absolute", absolute)) if given]
     if paper_only and method != "structure-aware":
@@ -247,7 +285,8 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
 
     seconds: Dict[str, float] = {"read": 0.0, "fit": 0.0, "setup": 0.0, "transfer": 0.0, "parts": 0.0}
     start = time.perf_counter()
-    reference_character = _as_character(reference, "reference", neutral)
+    reference_character = prepared.character if prepared is not None else _as_character(reference, "reference",
+                                                                                         neutral)
     source_character = _as_character(source, "source", neutral).without_targets()
     seconds["read"] = time.perf_counter() - start
     if parts:
@@ -288,9 +327,9 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
     try:
         rig = whole_rig.select(list(shapes)) if shapes is not None else whole_rig
     except KeyError as err:
-        raise KeyError(f"{_label(reference, 'the reference')}: {err.args[0]}") from None
+        raise KeyError(f"{reference_label}: {err.args[0]}") from None
     if len(rig) == 0:
-        raise TransferRigError(f"{_label(reference, 'the reference')}: the reference rig has no blendshapes")
+        raise TransferRigError(f"{reference_label}: the reference rig has no blendshapes")
 
     # 2. options and the correspondence
     options = registry.TransferOptions(lam=1.0 if lam is None else float(lam), weighting=weighting or "uniform",
@@ -333,7 +372,11 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
     # 3. contact shapes
     contact_names: List[str] = []
     if method == "contact-aware":
-        contact_names = _contact_shapes(whole_rig, contact_shapes, contact_unit_mm, _label(reference, "reference"))
+        if prepared is not None and contact_shapes is None:  # the same search, once per unit
+            key = (reference_unit.meters_per_unit, float(whole_rig.meters_per_unit), contact_unit_mm)
+            contact_names = prepared._contact_shapes(whole_rig, key, contact_unit_mm)
+        else:
+            contact_names = _contact_shapes(whole_rig, contact_shapes, contact_unit_mm, reference_label)
         if contact_names:
             options.contact_shapes = whole_rig.select(contact_names).targets
     if source_keys is not None:

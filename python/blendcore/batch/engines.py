@@ -1,0 +1,264 @@
+"""Where a batch's heads run. Every engine has one interface, ``run(jobs, settings)``: it takes a
+stream of :class:`~blendcore.batch.manifest.HeadJob`, keeps at most ``max_in_flight`` of them
+submitted at once (the rest of the stream is not read yet: memory stays bounded), and yields
+each head's row as it finishes, in the order they finish. The function each head runs is
+:func:`blendcore.batch.worker.run_head`, which never raises.
+
+* :class:`InlineEngine` (``workers=0``): in this process, one head after another (debugging,
+  dry runs).
+* :class:`LocalEngine` (the default): a ``concurrent.futures.ProcessPoolExecutor`` over the
+  machine's cores; no server, no extra install. A worker that dies (killed, out of memory)
+  breaks the pool: the pool is rebuilt and every head that was in flight is submitted again,
+  each at most ``retries`` more times (the one that killed it cannot be told from the others
+  that were running beside it).
+* :class:`DaskEngine` (``scheduler="tcp://HOST:PORT"`` or ``"local:N"``): Dask distributed
+  (``pip install blendcore[dask]``), the same code on a LocalCluster, on SLURM/PBS through
+  dask-jobqueue, or on Kubernetes. A worker that dies is the scheduler's to handle: it runs the
+  head again elsewhere (``distributed.scheduler.allowed-failures``, 3 by default).
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Callable, Deque, Dict, Iterable, Iterator, Optional, Tuple
+
+from .manifest import HeadJob
+from .settings import BatchSettings
+from .worker import failed_row, run_head
+
+Row = Dict[str, Any]
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover (macOS, Windows)
+        return max(1, os.cpu_count() or 1)
+
+
+class InlineEngine:
+    """Every head in this process, in turn."""
+
+    workers = 0
+    description = "this process (inline)"
+
+    def run(self, jobs: Iterable[HeadJob], settings: BatchSettings) -> Iterator[Row]:
+        for job in jobs:
+            yield run_head(job, settings)
+
+    def close(self) -> None:
+        pass
+
+
+class LocalEngine:
+    """A process pool on this machine (see the module's docstring).
+
+    Args:
+        workers: worker processes (default: the cores).
+        max_in_flight: heads submitted at once (default 2 x workers).
+        retries: how many more times a head whose worker died is tried.
+    """
+
+    def __init__(self, workers: Optional[int] = None, max_in_flight: Optional[int] = None, retries: int = 2) -> None:
+        self.workers = int(workers or default_workers())
+        if self.workers < 1:
+            raise ValueError(f"workers must be at least 1, got {workers}")
+        self.max_in_flight = int(max_in_flight or 2 * self.workers)
+        if self.max_in_flight < 1:
+            raise ValueError(f"max_in_flight must be at least 1, got {max_in_flight}")
+        self.retries = int(retries)
+        self.description = f"a local process pool of {self.workers} worker{'s' if self.workers != 1 else ''}"
+        self.restarts = 0
+        self._pool: Optional[ProcessPoolExecutor] = None
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        import multiprocessing
+
+        # spawn: a fresh interpreter per worker (no threads or locks inherited from the driver)
+        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def run(self, jobs: Iterable[HeadJob], settings: BatchSettings) -> Iterator[Row]:
+        stream = iter(jobs)
+        retry: Deque[Tuple[HeadJob, int]] = collections.deque()
+        pending: Dict[Any, Tuple[HeadJob, int]] = {}
+        exhausted = False
+        self._pool = self._new_pool()
+        try:
+            while True:
+                broken = False
+                while len(pending) < self.max_in_flight and not broken:
+                    if retry:
+                        job, attempt = retry.popleft()
+                    elif not exhausted:
+                        job = next(stream, None)
+                        if job is None:
+                            exhausted = True
+                            continue
+                        attempt = 1
+                    else:
+                        break
+                    try:
+                        pending[self._pool.submit(run_head, job, settings, attempt)] = (job, attempt)
+                    except BrokenProcessPool:
+                        retry.appendleft((job, attempt))
+                        broken = True
+                if not pending and not broken:
+                    return
+                if pending:
+                    done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                    for future in done:
+                        job, attempt = pending.pop(future)
+                        try:
+                            yield future.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            yield from self._again(job, attempt, retry, settings)
+                        except Exception as err:  # noqa: BLE001 (a job that could not be sent or returned)
+                            yield failed_row(job, settings, f"{job.head}: the worker could not run it ({err})", attempt)
+                if broken:
+                    # the pool is gone with every head in it; those that finished first keep their rows
+                    for future, (job, attempt) in list(pending.items()):
+                        if future.done() and not future.cancelled() and future.exception() is None:
+                            yield future.result()
+                        else:
+                            yield from self._again(job, attempt, retry, settings)
+                    pending.clear()
+                    self._pool.shutdown(wait=True, cancel_futures=True)
+                    self.restarts += 1
+                    self._pool = self._new_pool()
+        finally:
+            self.close()
+
+    def _again(self, job: HeadJob, attempt: int, retry: Deque[Tuple[HeadJob, int]],
+               settings: BatchSettings) -> Iterator[Row]:
+        if attempt > self.retries:
+            yield failed_row(job, settings, f"{job.head}: its worker process died {attempt} times while doing it "
+                                            "(out of memory? a crash in the core?)", attempt)
+        else:
+            retry.append((job, attempt + 1))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class DaskEngine:
+    """Dask distributed (see the module's docstring).
+
+    Args:
+        scheduler: ``"tcp://HOST:PORT"`` (a running scheduler: dask-jobqueue's, a Kubernetes
+            one, ``dask scheduler``'s), ``"local:N"`` (a LocalCluster of N worker processes,
+            one thread each), or a ``distributed.Client``.
+        max_in_flight: heads submitted at once (default 2 x the workers, at least 4).
+        retries: Dask's retries of a head whose function raised (``run_head`` does not; a
+            head whose worker died is rescheduled by the scheduler itself).
+        log: where the dashboard's address is said.
+    """
+
+    def __init__(self, scheduler: Any, max_in_flight: Optional[int] = None, retries: int = 2,
+                 log: Optional[Callable[[str], None]] = None) -> None:
+        try:
+            import distributed
+        except ImportError as err:
+            raise ImportError("the Dask engine needs dask[distributed]: pip install 'blendcore[dask]'") from err
+        say = log or (lambda line: None)
+        self._cluster = None
+        if isinstance(scheduler, distributed.Client):
+            self.client = scheduler
+            self._own_client = False
+        else:
+            text = str(scheduler)
+            if text.startswith("local:"):
+                try:
+                    n = int(text.split(":", 1)[1])
+                except ValueError:
+                    raise ValueError(f"scheduler: local:N names a LocalCluster of N workers, got {text!r}") from None
+                if n < 1:
+                    raise ValueError(f"scheduler: local:N needs N >= 1, got {text!r}")
+                import logging
+
+                self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                         dashboard_address=_dashboard_address(),
+                                                         silence_logs=logging.ERROR)
+                self.client = distributed.Client(self._cluster)
+            else:
+                self.client = distributed.Client(text, timeout="30s")
+            self._own_client = True
+        info = self.client.scheduler_info()
+        self.workers = len(info.get("workers", {}))
+        self.max_in_flight = int(max_in_flight or max(4, 2 * max(self.workers, 1)))
+        self.retries = int(retries)
+        where = "a Dask LocalCluster" if self._cluster is not None else f"Dask at {info.get('address', scheduler)}"
+        self.description = f"{where} of {self.workers} worker{'s' if self.workers != 1 else ''}"
+        link = getattr(self.client, "dashboard_link", None) if _dashboard_address() is not None else None
+        if link:
+            say(f"Dask dashboard: {link}")
+
+    def run(self, jobs: Iterable[HeadJob], settings: BatchSettings) -> Iterator[Row]:
+        import uuid
+
+        from distributed import as_completed
+
+        stream = iter(jobs)
+        token = uuid.uuid4().hex[:8]
+        settings_future = self.client.scatter(settings, broadcast=True)
+        which: Dict[str, HeadJob] = {}
+        completed = as_completed()
+
+        def submit() -> bool:
+            job = next(stream, None)
+            if job is None:
+                return False
+            future = self.client.submit(run_head, job, settings_future, 1, key=f"head-{token}-{job.index}",
+                                        pure=False, retries=self.retries)
+            which[future.key] = job
+            completed.add(future)
+            return True
+
+        for _ in range(self.max_in_flight):
+            if not submit():
+                break
+        for future in completed:
+            job = which.pop(future.key)
+            try:
+                row = future.result()
+            except Exception as err:  # noqa: BLE001 (KilledWorker: the scheduler gave up on it)
+                row = failed_row(job, settings, f"{job.head}: {type(err).__name__}: {' '.join(str(err).split())}")
+            future.release()
+            yield row
+            submit()
+
+    def close(self) -> None:
+        if self._own_client:
+            self.client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self._own_client = False
+        self._cluster = None
+
+
+def _dashboard_address() -> Optional[str]:
+    """":0" (any free port) when the dashboard can be served (bokeh is installed), else None."""
+    try:
+        import bokeh  # noqa: F401
+    except ImportError:
+        return None
+    return ":0"
+
+
+def make_engine(scheduler: Any = None, workers: Optional[int] = None, max_in_flight: Optional[int] = None,
+                retries: int = 2, log: Optional[Callable[[str], None]] = None):
+    """The engine a batch asks for: Dask when ``scheduler`` is given, else in this process for
+    ``workers=0``, else the local process pool."""
+    if scheduler is not None:
+        if workers is not None:
+            raise ValueError("workers: a Dask scheduler has its own workers (local:N for a LocalCluster of N)")
+        return DaskEngine(scheduler, max_in_flight=max_in_flight, retries=retries, log=log)
+    if workers == 0:
+        return InlineEngine()
+    return LocalEngine(workers, max_in_flight=max_in_flight, retries=retries)
