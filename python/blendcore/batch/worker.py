@@ -13,8 +13,8 @@ user can check it.
 Test-only hook: with ``BLENDCORE_BATCH_TEST_KILL=ID:MARKER`` in a worker's environment, the head
 ``ID``, when the file ``MARKER`` does not exist yet, creates it and kills its own process with
 SIGKILL after the rig is written and before the correspondence is saved and its row returned:
-a worker that dies in the middle of a head (tests/python/test_batch_engines.py). Nothing else
-reads it.
+a worker that dies in the middle of a head (tests/python/test_batch_engines.py); with an empty
+MARKER (``ID:``) it does so every time. Nothing else reads it.
 """
 
 from __future__ import annotations
@@ -179,8 +179,9 @@ def _test_kill(job: HeadJob) -> None:
     if not spec or ":" not in spec:
         return
     head_id, marker = spec.split(":", 1)
-    if head_id != job.id or os.path.exists(marker):
+    if head_id != job.id or (marker and os.path.exists(marker)):
         return
-    with open(marker, "w") as f:
-        f.write(f"{worker_name()}\n")
+    if marker:
+        with open(marker, "w") as f:
+            f.write(f"{worker_name()}\n")
     os.kill(os.getpid(), signal.SIGKILL)
