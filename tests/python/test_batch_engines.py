@@ -46,7 +46,8 @@ def test_a_killed_pool_worker_loses_nothing(heads, pool_run, tmp_path, monkeypat
     assert marker.is_file()  # the worker did die in the middle of id2 (its rig written, its row not returned)
     assert_each_head_once(report, out, ["id1", "id2", "id3"])
     assert report.summary["restarts"] >= 1
-    assert {r["id"]: r["attempts"] for r in report.rows}["id2"] == 2
+    # run again alone after the crash (charged only if it was alone when its worker died)
+    assert {r["id"]: r["attempts"] for r in report.rows}["id2"] in (1, 2)
     pool_out, pool_report = pool_run
     for row in report.rows:
         assert (out / f"{row['id']}.glb").read_bytes() == (pool_out / f"{row['id']}.glb").read_bytes()

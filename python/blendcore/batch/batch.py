@@ -174,6 +174,15 @@ def _reference(reference: PathLike) -> str:
 
 
 def _peak_rss_mb() -> float:
-    """This process's peak resident memory, MB (Linux reports KiB, macOS bytes)."""
+    """This process's peak resident memory, MB: Linux's VmHWM (of this program only; getrusage's
+    ru_maxrss also keeps the high-water mark of the process it was forked from before exec),
+    else getrusage (macOS reports bytes, others KiB)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak / (1 << 20) if sys.platform == "darwin" else peak / 1024.0

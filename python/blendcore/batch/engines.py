@@ -8,9 +8,9 @@ each head's row as it finishes, in the order they finish. The function each head
   dry runs).
 * :class:`LocalEngine` (the default): a ``concurrent.futures.ProcessPoolExecutor`` over the
   machine's cores; no server, no extra install. A worker that dies (killed, out of memory)
-  breaks the pool: the pool is rebuilt and every head that was in flight is submitted again,
-  each at most ``retries`` more times (the one that killed it cannot be told from the others
-  that were running beside it).
+  breaks the pool: the pool is rebuilt and the heads that were in flight are run again, one at
+  a time, so the head that kills its worker is the one charged with it; it is given up after
+  ``retries`` more tries, and the heads that ran beside it are not.
 * :class:`DaskEngine` (``scheduler="tcp://HOST:PORT"`` or ``"local:N"``): Dask distributed
   (``pip install blendcore[dask]``), the same code on a LocalCluster, on SLURM/PBS through
   dask-jobqueue, or on Kubernetes. A worker that dies is the scheduler's to handle: it runs the
@@ -83,31 +83,36 @@ class LocalEngine:
 
     def run(self, jobs: Iterable[HeadJob], settings: BatchSettings) -> Iterator[Row]:
         stream = iter(jobs)
-        retry: Deque[Tuple[HeadJob, int]] = collections.deque()
+        # heads that were in flight when a worker died: run again one at a time, so the one that
+        # kills its worker is found and charged, and the others are not
+        suspects: Deque[Tuple[HeadJob, int]] = collections.deque()
         pending: Dict[Any, Tuple[HeadJob, int]] = {}
         exhausted = False
         self._pool = self._new_pool()
         try:
             while True:
                 broken = False
-                while len(pending) < self.max_in_flight and not broken:
-                    if retry:
-                        job, attempt = retry.popleft()
-                    elif not exhausted:
+                while not broken:
+                    if suspects:
+                        if pending:
+                            break
+                        job, attempt = suspects.popleft()
+                    elif len(pending) >= self.max_in_flight or exhausted:
+                        break
+                    else:
                         job = next(stream, None)
                         if job is None:
                             exhausted = True
                             continue
                         attempt = 1
-                    else:
-                        break
                     try:
                         pending[self._pool.submit(run_head, job, settings, attempt)] = (job, attempt)
                     except BrokenProcessPool:
-                        retry.appendleft((job, attempt))
+                        suspects.appendleft((job, attempt))
                         broken = True
                 if not pending and not broken:
                     return
+                lost = []
                 if pending:
                     done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
                     for future in done:
@@ -116,7 +121,7 @@ class LocalEngine:
                             yield future.result()
                         except BrokenProcessPool:
                             broken = True
-                            yield from self._again(job, attempt, retry, settings)
+                            lost.append((job, attempt))
                         except Exception as err:  # noqa: BLE001 (a job that could not be sent or returned)
                             yield failed_row(job, settings, f"{job.head}: the worker could not run it ({err})", attempt)
                 if broken:
@@ -125,21 +130,23 @@ class LocalEngine:
                         if future.done() and not future.cancelled() and future.exception() is None:
                             yield future.result()
                         else:
-                            yield from self._again(job, attempt, retry, settings)
+                            lost.append((job, attempt))
                     pending.clear()
+                    if len(lost) == 1:  # alone in the pool: this head killed its worker
+                        job, attempt = lost[0]
+                        if attempt > self.retries:
+                            yield failed_row(job, settings, f"{job.head}: its worker process died {attempt} times "
+                                                            "while doing it (out of memory? a crash in the core?)",
+                                             attempt)
+                        else:
+                            suspects.append((job, attempt + 1))
+                    else:  # one of them did: each runs alone next, uncharged
+                        suspects.extend(lost)
                     self._pool.shutdown(wait=True, cancel_futures=True)
                     self.restarts += 1
                     self._pool = self._new_pool()
         finally:
             self.close()
-
-    def _again(self, job: HeadJob, attempt: int, retry: Deque[Tuple[HeadJob, int]],
-               settings: BatchSettings) -> Iterator[Row]:
-        if attempt > self.retries:
-            yield failed_row(job, settings, f"{job.head}: its worker process died {attempt} times while doing it "
-                                            "(out of memory? a crash in the core?)", attempt)
-        else:
-            retry.append((job, attempt + 1))
 
     def close(self) -> None:
         if self._pool is not None:

@@ -14,7 +14,6 @@ same settings, and whose outputs still have the recorded checksums, is skipped.
 from __future__ import annotations
 
 import csv
-import io
 import json
 import os
 import time
@@ -22,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Iterable, List, Optional
 
-from .._atomic import write_text_atomic
+from .._atomic import atomic_path
 from .checksums import sha256
 from .settings import REPORT_NAME
 from .worker import FIT_FIELDS, TIME_FIELDS
@@ -74,6 +73,11 @@ def is_complete(row: Optional[Dict[str, Any]], settings_digest: str) -> bool:
     return True
 
 
+def _sync(f) -> None:
+    f.flush()
+    os.fsync(f.fileno())
+
+
 def _cell(value: Any) -> str:
     if value is None:
         return ""
@@ -105,19 +109,27 @@ class ReportWriter:
             self.write()
 
     def write(self, summary: Optional[Dict[str, Any]] = None) -> None:
-        """Rewrite the CSV and the JSON (atomically) with the rows so far, sorted by index."""
+        """Rewrite the CSV and the JSON (atomically) with the rows so far, sorted by index; each
+        streamed to its file row by row (never one string of the whole report)."""
+        started = time.monotonic()
         if summary is not None:
             self.summary.update(summary)
         rows = sorted(self.rows, key=lambda r: r.get("index", 0))
-        text = io.StringIO()
-        writer = csv.writer(text, lineterminator="\n")
-        writer.writerow(CSV_FIELDS)
-        for row in rows:
-            writer.writerow([_cell(row.get(k)) for k in CSV_FIELDS])
-        write_text_atomic(self.paths["csv"], text.getvalue())
-        write_text_atomic(self.paths["json"], json.dumps({"summary": self.summary, "rows": rows}, indent=1,
-                                                         default=str) + "\n")
+        with atomic_path(self.paths["csv"]) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
+            writer = csv.writer(f, lineterminator="\n")
+            writer.writerow(CSV_FIELDS)
+            for row in rows:
+                writer.writerow([_cell(row.get(k)) for k in CSV_FIELDS])
+            _sync(f)
+        with atomic_path(self.paths["json"]) as tmp, open(tmp, "w", encoding="utf-8") as f:
+            f.write('{"summary": ' + json.dumps(self.summary, default=str) + ',\n "rows": [')
+            for i, row in enumerate(rows):
+                f.write(("\n  " if i == 0 else ",\n  ") + json.dumps(row, default=str))
+            f.write("\n ]}\n")
+            _sync(f)
         self._last = time.monotonic()
+        # a report of many rows is rewritten less often: at most a tenth of the time goes to it
+        self._every = max(self._every, 10.0 * (self._last - started))
 
     def close(self, summary: Dict[str, Any]) -> None:
         """The final CSV and JSON; the journal compacted to one row per head (this run's, and the
@@ -126,8 +138,10 @@ class ReportWriter:
         self.write(summary)
         mine = {r["id"] for r in self.rows}
         keep = [r for i, r in self._earlier.items() if i not in mine] + sorted(self.rows, key=lambda r: r["index"])
-        write_text_atomic(self.paths["jsonl"], "".join(json.dumps(r, sort_keys=True, default=str) + "\n"
-                                                       for r in keep))
+        with atomic_path(self.paths["jsonl"]) as tmp, open(tmp, "w", encoding="utf-8") as f:
+            for row in keep:
+                f.write(json.dumps(row, sort_keys=True, default=str) + "\n")
+            _sync(f)
 
 
 @dataclass
