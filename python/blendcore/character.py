@@ -25,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 from dataclasses import dataclass, field
-from typing import Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple, Tuple
 
 import numpy as np
 
@@ -79,10 +79,15 @@ class Character:
             the character is a rig (:attr:`names`), or every part has none (a character
             before its transfer).
         meters_per_unit: the unit, or None when the file does not say.
+        linings: the names of the parts that continue the skin's surface (a reference's mouth
+            and eye sockets, its head and neck): where a character's solid parts sit (teeth in
+            the mouth, eyes in their sockets), never what one of its parts is
+            (:mod:`blendcore.parts.classification`).
     """
 
     parts: List[Part] = field(default_factory=list)
     meters_per_unit: Optional[float] = None
+    linings: Tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.parts = list(self.parts)
@@ -100,6 +105,10 @@ class Character:
             if not (np.isfinite(mpu) and mpu > 0):
                 raise ValueError(f"meters_per_unit must be a positive number, got {self.meters_per_unit!r}")
             self.meters_per_unit = mpu
+        self.linings = tuple(str(n) for n in self.linings)
+        unknown = [n for n in self.linings if n not in names]
+        if unknown:
+            raise ValueError(f"linings: no part called {', '.join(unknown)}")
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -172,7 +181,7 @@ class Character:
             mesh = p.mesh if p.mesh.meters_per_unit is not None or self.meters_per_unit is None else \
                 p.mesh._replace(meters_per_unit=self.meters_per_unit)
             parts.append(dataclasses.replace(p, mesh=mesh.in_units(meters_per_unit)))
-        return Character(parts, float(meters_per_unit))
+        return Character(parts, float(meters_per_unit), self.linings)
 
     def without_targets(self) -> "Character":
         """Every part with its neutral only (a character before its transfer)."""

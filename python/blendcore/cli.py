@@ -162,7 +162,26 @@ def _cmd_correspond(args: argparse.Namespace) -> int:
         raise CliError(f"{args.output}: a correspondence is saved as .npz")
     reference = read_blendshapes(args.reference_rig, neutral=args.neutral)
     source = _read_source(args.source_mesh)
-    source_landmarks, reference_landmarks = _landmarks(args, source.vertex_count, reference.neutral)
+    # as transfer does: a mesh with small separate components (eyes, teeth …) is fitted on its skin
+    from .character import Character
+    from .parts.components import split_components
+
+    pieces = split_components(Character.of_mesh(source))
+    skin_used = None
+    if pieces is not None:
+        whole = source.vertex_count
+        source, skin_used = pieces[0].skin.mesh, pieces[2]
+        print(f"fitting the skin: {source.vertex_count} of the mesh's {whole} vertices ({len(pieces[0]) - 1} small "
+              "separate components are parts; `blendcore transfer` treats them alike)", file=sys.stderr)
+    source_landmarks, reference_landmarks = _landmarks(args, whole if skin_used is not None else source.vertex_count,
+                                                       reference.neutral)
+    if skin_used is not None and source_landmarks is not None:  # the whole mesh's vertices, on its skin
+        from .parts.components import skin_indices
+
+        try:
+            source_landmarks = skin_indices(source_landmarks, skin_used, whole)
+        except ValueError as err:
+            raise CliError(f"{args.source_mesh}: {err}") from None
     try:
         corr = steps.fit(reference, source, source_landmarks, reference_landmarks, force=args.force,
                          label=str(args.source_mesh))

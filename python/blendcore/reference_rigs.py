@@ -39,6 +39,10 @@ def reference_rig(name: str = "ict") -> Character:
     return _ict()
 
 
+#: the parts of ``ict`` that continue its face's surface (one connected surface in ICT-FaceKit)
+ICT_LININGS = ("head_and_neck", "mouth_socket", "eye_sockets")
+
+
 @functools.lru_cache(maxsize=1)
 def _ict() -> Character:
     path = _DATA / "ict_reference.npz"
@@ -66,4 +70,4 @@ def _ict() -> Character:
                              expressions[:, vertices], uvs=uvs[used_uvs], uv_indices=uv_local.astype(np.int32),
                              meters_per_unit=meters_per_unit)
         parts.append(Part(str(part_name), mesh, str(kind)))
-    return Character(parts, meters_per_unit)
+    return Character(parts, meters_per_unit, linings=ICT_LININGS)

@@ -222,7 +222,7 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
                  lam: Optional[float] = None, weighting: Optional[str] = None, ordering: Optional[str] = None,
                  absolute: bool = False, source_keys: Optional[RigLike] = None,
                  parts: Optional[Mapping[str, str]] = None, neutral: Optional[str] = None,
-                 align_same_topology: bool = True, batch: int = 8,
+                 align_same_topology: bool = True, split_components: bool = True, batch: int = 8,
                  progress: Optional[Progress] = None, log: Optional[Log] = None) -> Tuple[Character, TransferReport]:
     """Transfer a reference rig's shapes onto a new character, every part of it.
 
@@ -252,6 +252,10 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
         parts: ``{part name: kind}`` overriding the classification of the source's parts
             (:data:`blendcore.character.PART_KINDS`).
         neutral: OBJ-folder inputs: the neutral's file name.
+        split_components: a source of one mesh with small separate components (eyeballs,
+            teeth, lashes in the head's mesh) is transferred as parts: the fit on its skin alone,
+            the components moved as parts, all joined back into the one mesh
+            (:mod:`blendcore.parts.components`). False fits and transfers the mesh whole.
         align_same_topology: a source with the reference's topology in another pose or unit is
             transferred in the reference's frame (the motion turns and scales with the source);
             False takes both meshes as given (the Blender add-on's world space).
@@ -297,6 +301,21 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
                                                                                          neutral)
     source_character = _as_character(source, "source", neutral).without_targets()
     seconds["read"] = time.perf_counter() - start
+    join = None
+    if split_components:
+        from .parts.components import split_components as split
+
+        pieces = split(source_character)
+        if pieces is not None and _matches_whole(correspondence, source_character):
+            pieces = None  # a correspondence of the whole mesh: transfer it whole, as it was fitted
+        if pieces is not None:
+            from .parts.components import skin_indices
+
+            whole_count = source_character.parts[0].vertex_count
+            source_character, join, skin_used = pieces
+            if landmarks is not None:  # the source's landmarks are the whole mesh's vertices
+                landmarks = skin_indices(dict(landmarks) if isinstance(landmarks, Mapping) else landmarks,
+                                         skin_used, whole_count)
     if parts:
         from .character import check_kind
 
@@ -459,7 +478,23 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
         new_parts = [dataclasses.replace(skin_part, mesh=skin_rig, kind="skin")]
         report.parts = {skin_part.name: "skin"}
         report.part_sources = {skin_part.name: "skin"}
-    return Character(new_parts, source_found.meters_per_unit), report
+    rig_out = Character(new_parts, source_found.meters_per_unit)
+    if join is not None:
+        rig_out = join(rig_out)
+    return rig_out, report
+
+
+def _matches_whole(correspondence: Any, character: Character) -> bool:
+    """Whether a given correspondence maps every vertex of the character's one mesh."""
+    if correspondence is None:
+        return False
+    if isinstance(correspondence, (str, Path)):
+        if not Path(correspondence).is_file():
+            return False
+        import blendcore as bc
+
+        correspondence = bc.load_correspondence(correspondence)
+    return len(np.asarray(correspondence.barycentric)) == character.parts[0].vertex_count
 
 
 class _LogStream:
@@ -486,7 +521,7 @@ def _reference_in(character: Character, reference_mpu: float, target_mpu: float)
     """The reference character in ``target_mpu``, its unit taken as ``reference_mpu``."""
     parts = [dataclasses.replace(p, mesh=p.mesh._replace(meters_per_unit=reference_mpu).in_units(target_mpu))
              for p in character.parts]
-    return Character(parts, target_mpu)
+    return Character(parts, target_mpu, character.linings)
 
 
 def _landmark_arrays(landmarks: Landmarks, reference_landmarks: Landmarks, source: BlendshapeSet,

@@ -169,3 +169,34 @@ def test_a_reference_without_parts_cannot_move_the_jaw_parts_and_says_so():
 ])
 def test_name_hints(name, kinds):
     assert bc.parts.name_hint(name) == kinds
+
+
+# --- one mesh holding the parts as separate components -------------------------------------------
+def test_a_mesh_with_parts_as_components_is_fitted_on_its_skin_and_its_parts_move_in_the_same_mesh(tmp_path):
+    character = characters.build("mh-head-parts")
+    offsets = np.cumsum([0] + [p.vertex_count for p in character.parts])
+    V = np.concatenate([p.mesh.neutral for p in character.parts])
+    F = np.concatenate([p.mesh.triangles + o for p, o in zip(character.parts, offsets[:-1])])
+    mesh = bc.BlendshapeSet.from_triangles(V, F)._replace(meters_per_unit=character.meters_per_unit)
+    rig, report = bc.transfer_rig("ict", mesh, shapes=["jawOpen", "eyeBlink_L"])
+    assert len(rig) == 1 and rig.skin.mesh.vertex_count == len(V)  # the mesh the user gave, whole
+    assert report.source_vertices == character.parts[0].vertex_count  # fitted on the skin alone
+    kinds = sorted(k for k in report.parts.values() if k != "skin")
+    assert kinds == sorted(k for n, k in EXPECTED_KINDS["mh-head-parts"].items() if n != "head")
+    # the lower teeth's component turns rigidly with the jaw, the upper teeth's stays
+    names = [p.name for p in character.parts]
+    lower = slice(offsets[names.index("helper-lower-teeth")], offsets[names.index("helper-lower-teeth") + 1])
+    upper = slice(offsets[names.index("helper-upper-teeth")], offsets[names.index("helper-upper-teeth") + 1])
+    jaw = rig.skin.mesh["jawOpen"]
+    motion = bc.RigidPartMotion(V[lower], jaw[lower][None])
+    assert motion.residual(0) < 1e-9 and abs(motion.rotation_degrees(0) - 25.33) < 1.0
+    np.testing.assert_array_equal(jaw[upper], V[upper])
+    # landmarks are the whole mesh's vertices, mapped onto the skin; one on an eye is refused by name
+    with pytest.raises(ValueError, match="landmarks: .*separate component"):
+        bc.transfer_rig("ict", mesh, shapes=["jawOpen"], landmarks={"nose_tip": int(offsets[1]), "chin": 0,
+                                                                     "mouth_corner_left": 1})
+    # its correspondence is the skin's: saved and given again, the same rig
+    again, _ = bc.transfer_rig("ict", mesh, shapes=["jawOpen", "eyeBlink_L"], correspondence=report.correspondence)
+    np.testing.assert_array_equal(again.skin.mesh.targets, rig.skin.mesh.targets)
+    whole, whole_report = bc.transfer_rig("ict", mesh, shapes=["jawOpen"], split_components=False)
+    assert whole_report.source_vertices == len(V) and whole_report.parts == {"skin": "skin"}

@@ -153,7 +153,8 @@ def write_character(path: PathLike, character: Character, sparse: Union[bool, st
     part name; RigFileError naming the path for a format that cannot hold the character.
     """
     path = Path(path)
-    if character.meters_per_unit is not None:  # a part that says no unit is in the character's
+    if isinstance(character, Character) and character.meters_per_unit is not None:
+        # a part that says no unit is in the character's
         character = character.with_parts([dataclasses.replace(p, mesh=p.mesh._replace(
             meters_per_unit=p.mesh.meters_per_unit or character.meters_per_unit)) for p in character.parts])
     parts = _checked_parts(character)

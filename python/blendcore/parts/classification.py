@@ -4,8 +4,10 @@ A part is placed in the reference's frame through the correspondence: each verte
 the fit's similarity and by the local offset between the fitted reference and the character's
 skin at its closest point there, so the teeth of a head whose mouth sits lower than the
 reference's land in the reference's mouth. There the part is compared with every part of the
-reference rig (the median distance of its vertices to each reference part's surface) and takes
-the kind of the nearest, among the kinds its name allows:
+reference rig (the median distance of its vertices to each reference part's surface, plus the
+distance between the two centroids) and takes the kind of the nearest, among the kinds its name allows (a reference part that continues the
+reference's skin, its mouth or eye sockets — ``Character.linings`` — is where solid parts sit, not a
+candidate):
 
 * ``teeth``/``tooth``/``gum``: ``jaw`` or ``skull`` (``upper``/``lower`` in the name decide it,
   else where it sits); ``tongue``: ``jaw``;
@@ -165,7 +167,8 @@ def classify_parts(reference: Optional[Character], character: Character, corresp
     if ref_skin is not None:
         lo, hi = ref_skin.neutral.min(axis=0), ref_skin.neutral.max(axis=0)
         size = float(np.linalg.norm(hi - lo))
-    ref_parts = [p for p in (reference.parts if reference is not None else []) if p.kind not in (None, "skin")]
+    ref_parts = [p for p in (reference.parts if reference is not None else []) if p.kind not in (None, "skin")
+                 and p.name not in reference.linings]
     others = [i for i in range(len(character.parts)) if i != skin_index and character.parts[i].name not in overrides]
     samples = {i: _samples(character.parts[i].vertex_count) for i in others}
     raw = [character.parts[i].mesh.neutral[samples[i]] for i in others]
@@ -184,6 +187,9 @@ def classify_parts(reference: Optional[Character], character: Character, corresp
             for i, d in zip(others, _median_distances(groups, p.mesh.neutral, p.mesh.triangles)):
                 distances[i][p.name] = d / size
         away = dict(zip(others, (d / size for d in _median_distances(groups, ref_skin.neutral, ref_skin.triangles))))
+        centres = {p.name: p.mesh.neutral.mean(axis=0) for p in ref_parts}
+        centroid_gap = {i: {name: float(np.linalg.norm(points[i].mean(axis=0) - c)) / size
+                            for name, c in centres.items()} for i in others}
     out: List[PartPlacement] = []
     for index, part in enumerate(character.parts):
         if index == skin_index:
@@ -202,7 +208,10 @@ def classify_parts(reference: Optional[Character], character: Character, corresp
         if placed:
             allowed = [p for p in ref_parts if not hint or p.kind in hint]
             if allowed:
-                best = min(allowed, key=lambda p: placement.distances[p.name])
+                # nearest by the median distance to the part's surface plus the distance between
+                # the two centroids: teeth that touch the other jaw's gums still sit where their
+                # own teeth are
+                best = min(allowed, key=lambda p: placement.distances[p.name] + centroid_gap[index][p.name])
                 placement.nearest = (best.name, placement.distances[best.name])
                 if placement.distances[best.name] <= PLACE_LIMIT:
                     placement.kind, placement.how = best.kind, "name and place" if hint else "place"
