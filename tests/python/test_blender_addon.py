@@ -457,6 +457,15 @@ def test_another_topology_goes_through_fit_correspondence(scene, rigs, monkeypat
     reference_rig, target_rig = rigs
     reference, target = scene
     small, used = cropped(target_rig)
+    # one piece: the crop's small separate bits would be parts, fitted apart (test_parts.py)
+    from blendcore.parts.components import face_components
+
+    keep = np.flatnonzero(face_components(small) == 0)
+    counts = small.face_counts[keep]
+    starts = np.concatenate([[0], np.cumsum(small.face_counts)[:-1]])
+    corners = np.concatenate([small.face_indices[starts[k]:starts[k] + small.face_counts[k]] for k in keep])
+    inner, local = np.unique(corners, return_inverse=True)
+    small, used = bc.BlendshapeSet(small.neutral[inner], counts, local), used[inner]
     smaller = make_mesh_object("smaller", small)
     select(smaller, reference)
     F_r = reference_rig.triangles
