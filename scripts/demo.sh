@@ -34,6 +34,12 @@ blendcore transfer data/sample/reference "$out/makehuman_head.obj" -o "$out/make
 blendcore preview "$out/makehuman_head_rig.glb" -o "$out/makehuman_head_preview.png"
 blendcore preview "$out/makehuman_head.obj" --correspondence "$out/makehuman_head_corr.npz" \
   -o "$out/makehuman_head_fit.png"
+# A whole character: MakeHuman's head with its eyes, teeth, tongue and lashes as parts (one glb,
+# a mesh per part), rigged in one step with the reference shipped in blendcore (`ict`: the 53
+# ARKit shapes); every part follows the face, one weight drives them all.
+python data/realheads/characters.py mh-head-parts "$out/makehuman_character.glb"
+blendcore parts "$out/makehuman_character.glb"
+blendcore transfer ict "$out/makehuman_character.glb" -o "$out/makehuman_character_rig.glb"
 # Then an ICT identity remeshed to a topology of its own, which the demo also animates.
 blendcore transfer data/sample/reference "$head" -o "$out/new_head_rig.glb" \
   --save-correspondence "$out/new_head_corr.npz" "$@"
@@ -41,5 +47,5 @@ blendcore preview "$out/new_head_rig.glb" -o "$out/new_head_preview.png"
 blendcore preview "$head" --correspondence "$out/new_head_corr.npz" -o "$out/new_head_fit.png"
 blendcore animate "$out/new_head_rig.glb" --weights data/sample/motion/live_link_face.csv \
   -o "$out/new_head_animated.glb" --preview "$out/new_head_animation.png"
-echo "demo: open $out/makehuman_head_rig.glb and $out/new_head_rig.glb in Blender (File > Import > glTF) or any glTF viewer; shape keys are the morph targets"
+echo "demo: open $out/makehuman_head_rig.glb, $out/makehuman_character_rig.glb and $out/new_head_rig.glb in Blender (File > Import > glTF) or any glTF viewer; shape keys are the morph targets"
 echo "demo: $out/new_head_animated.glb plays the take (60 fps: set the scene's frame rate to 60 before importing into Blender)"

@@ -72,6 +72,27 @@ skin moves exactly as the skin under it; one off it keeps its distance and turns
       .def_property_readonly("offsets", &SurfaceBinding::offsets,
                              "(p,): each point's distance to its anchor on the neutral skin");
 
+  m.def(
+      "keep_in_front",
+      [](const py::handle& rest, const py::handle& moved, const py::handle& skin_rest, const py::handle& skin_moved,
+         const py::handle& F, double margin) {
+        const VerticesView r = as_vertices(rest, "rest");
+        RowMatrixXd out = as_vertices(moved, "moved").map;
+        const VerticesView a = as_vertices(skin_rest, "skin_rest");
+        const VerticesView b = as_vertices(skin_moved, "skin_moved");
+        const RowMatrixXi f = as_faces(F, "F");
+        Index count = 0;
+        {
+          py::gil_scoped_release release;
+          count = keep_in_front(r.map, out, a.map, b.map, f, margin);
+        }
+        return py::make_tuple(to_numpy(Vertices(out)), count);
+      },
+      py::arg("rest"), py::arg("moved"), py::arg("skin_rest"), py::arg("skin_moved"), py::arg("F"),
+      py::arg("margin") = 0.0,
+      "The part's points in one shape (p, 3) with every point that went behind the moved skin although it "
+      "was in front of the rest skin put back onto it, margin in front: (points, how many were put back).");
+
   py::class_<RigidPartMotion>(m, "RigidPartMotion", R"doc(
 The motion of a rigid part of the reference (its lower teeth, an eyeball), shape by shape,
 carried onto the matching part of another character.

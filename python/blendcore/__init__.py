@@ -141,11 +141,12 @@ __all__ += ["MarkerRetargeter", "MarkerSolution", "propose_marker_layout"]
 from .character import PART_KINDS, Character, Part
 from .reference_rigs import REFERENCE_RIGS, reference_rig
 from .rig_transfer import PreparedReference, TransferReport, TransferRigError, transfer_rig
-from ._core import RigidPartMotion, SurfaceBinding
+from ._core import RigidPartMotion, SurfaceBinding, keep_in_front
 from .parts import classify_parts
 
 __all__ += ["PART_KINDS", "Character", "Part", "PreparedReference", "REFERENCE_RIGS", "RigidPartMotion",
-            "SurfaceBinding", "TransferReport", "TransferRigError", "classify_parts", "reference_rig", "transfer_rig"]
+            "SurfaceBinding", "TransferReport", "TransferRigError", "classify_parts", "keep_in_front", "reference_rig",
+            "transfer_rig"]
 
 # The rig factory (issue 22): transfer_rig over a folder, glob or manifest of heads, on a local
 # process pool or Dask (batch/). bc.batch is the function; its modules: blendcore.batch.manifest …

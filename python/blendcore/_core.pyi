@@ -411,6 +411,11 @@ class SurfaceBinding:
     def offsets(self) -> npt.NDArray[np.float64]:
         """Each point's distance to its anchor on the neutral skin (p,)."""
 
+def keep_in_front(rest: _Array, moved: _Array, skin_rest: _Array, skin_moved: _Array, F: _Array,
+                  margin: float = 0.0) -> Tuple[npt.NDArray[np.float64], int]:
+    """The part's points in one shape with those that went behind the moved skin (in front at rest)
+    put back onto it, ``margin`` in front: (points (p, 3), how many were put back)."""
+
 class RigidPartMotion:
     """The reference part's rigid motion in every shape (Kabsch), carried onto a character's part."""
 

@@ -38,6 +38,14 @@ def test_demo_script_transfers_onto_a_head_of_another_topology_and_closes_its_ey
     assert mh_rig.names == reference.names and mh_rig.vertex_count == makehuman.vertex_count
     np.testing.assert_allclose(mh_rig.neutral * mh_rig.meters_per_unit, makehuman.neutral * 0.1, atol=1e-6)
     assert bc.load_correspondence(out / "makehuman_head_corr.npz").report["accepted"]
+    # the whole character, rigged in one step with the shipped reference: every part keyed, the
+    # lower teeth following the jaw, the upper teeth still
+    character = bc.read_character(out / "makehuman_character_rig.glb")
+    assert len(character) == 10 and len(character.names) == 53
+    assert "helper-lower-teeth" in result.stdout and "jaw" in result.stdout
+    lower, upper = character.part("helper-lower-teeth").mesh, character.part("helper-upper-teeth").mesh
+    assert np.abs(lower["jawOpen"] - lower.neutral).max() > 0.01  # > 1 cm in metres
+    assert np.abs(upper["jawOpen"] - upper.neutral).max() < 1e-6
     for png in ("makehuman_head_preview.png", "makehuman_head_fit.png", "new_head_preview.png", "new_head_fit.png",
                 "new_head_animation.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -77,7 +77,7 @@ def test_no_tooth_or_tongue_vertex_comes_out_through_the_lips(measured):
     assert checked >= 2
 
 
-def test_lash_roots_stay_on_the_lids_and_no_lash_goes_through_the_other_lid_more_than_the_reference(
+def test_lash_roots_stay_on_the_lids_and_no_lash_goes_through_the_other_lid(
         measured, reference_lids):
     lashes = {n: r for n, r in measured["parts"].items() if "lash" in n.lower()}
     assert len(lashes) >= 2
@@ -86,7 +86,8 @@ def test_lash_roots_stay_on_the_lids_and_no_lash_goes_through_the_other_lid_more
         assert row["max_motion_mm"] > 2.0, name  # they ride the closing lid
         for blink, (count, depth) in row["vertices_through_lid"].items():
             own_count, own_depth = reference_lids[blink]
-            assert count <= own_count and depth <= own_depth, (name, blink, count, depth)
+            assert own_count > 0  # the measure is strict: ICT-FaceKit's own lashes fail it
+            assert count == 0, (name, blink, count, depth)
 
 
 def test_the_ict_identity_parts_against_their_exact_truth():

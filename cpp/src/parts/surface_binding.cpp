@@ -247,4 +247,49 @@ Vertices SurfaceBinding::apply_many(const VerticesRef& deformed_skins) const {
   return out;
 }
 
+namespace {
+
+/// The signed distance of p to the surface at its closest point s (negative behind the face).
+double signed_distance(const Eigen::Vector3d& p, const SurfacePoint& s, const VerticesRef& V, const FacesRef& F,
+                       Eigen::Vector3d* normal) {
+  const Eigen::Vector3d a = V.row(F(s.face, 0)).transpose(), b = V.row(F(s.face, 1)).transpose(),
+                        c = V.row(F(s.face, 2)).transpose();
+  Eigen::Vector3d n = (b - a).cross(c - a);
+  if (n.norm() > 0.0) n.normalize();
+  if (normal != nullptr) *normal = n;
+  const double d = std::sqrt(s.squared_distance);
+  return (p - s.point).dot(n) < 0.0 ? -d : d;
+}
+
+}  // namespace
+
+Index keep_in_front(const VerticesRef& rest, Eigen::Ref<RowMatrixXd> moved, const VerticesRef& skin_rest,
+                    const VerticesRef& skin_moved, const FacesRef& F, double margin) {
+  validate_vertices(rest, "rest");
+  validate_vertices(moved, "moved");
+  if (moved.rows() != rest.rows() || moved.cols() != 3)
+    throw std::invalid_argument("moved must have rest's shape (" + std::to_string(rest.rows()) + ", 3), got " +
+                                shape_string(moved.rows(), moved.cols()));
+  validate_mesh(skin_rest, F, "skin_rest", "F");
+  if (skin_moved.rows() != skin_rest.rows() || skin_moved.cols() != 3)
+    throw std::invalid_argument("skin_moved must have skin_rest's shape (" + std::to_string(skin_rest.rows()) +
+                                ", 3), got " + shape_string(skin_moved.rows(), skin_moved.cols()));
+  validate_vertices(skin_moved, "skin_moved");
+  if (!std::isfinite(margin) || margin < 0.0)
+    throw std::invalid_argument("margin must be a finite number >= 0, got " + std::to_string(margin));
+  const TriangleTree at_rest(skin_rest, F), in_shape(skin_moved, F);
+  Index count = 0;
+  for (Index i = 0; i < rest.rows(); ++i) {
+    const Eigen::Vector3d r = rest.row(i).transpose();
+    if (signed_distance(r, at_rest.closest_point(r), skin_rest, F, nullptr) < 0.0) continue;  // behind at rest
+    const Eigen::Vector3d m = moved.row(i).transpose();
+    const SurfacePoint s = in_shape.closest_point(m);
+    Eigen::Vector3d normal;
+    if (signed_distance(m, s, skin_moved, F, &normal) >= 0.0) continue;
+    moved.row(i) = (s.point + margin * normal).transpose();
+    ++count;
+  }
+  return count;
+}
+
 }  // namespace blendcore

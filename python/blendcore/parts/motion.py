@@ -1,7 +1,10 @@
 """How each kind of part moves with the transferred skin, shape by shape:
 
 * ``surface`` (lashes, brows, eye occlusion, hair cards): bound to the skin by
-  ``SurfaceBinding`` (the part mesh by its roots) and carried by the transferred skin's shapes;
+  ``SurfaceBinding`` (the part mesh by its roots) and carried by the transferred skin's shapes; in
+  the contact shapes (where lids or lips meet) a point that went behind the skin although it was
+  in front of it at rest is put back on it, 0.1 mm in front (``keep_in_front``; not the roots,
+  which go where their lid goes);
 * ``jaw`` (lower teeth, lower gums, tongue): the reference's lower teeth's rigid motion in every
   shape (``RigidPartMotion``), carried into the character's frame by the fit's similarity,
   shifted to where the character's part sits against the reference's;
@@ -66,6 +69,14 @@ def move_parts(reference: Optional[Character], character: Character, skin_index:
         elif kind == "surface":
             binding = bc.SurfaceBinding(part.mesh.neutral, part.mesh.triangles, skin_rig.neutral, skin_rig.triangles)
             positions = binding.apply_many(skin_rig.targets) if k else np.zeros((0, part.vertex_count, 3))
+            # where the lids (or lips) meet, what rides one must not pass behind the other
+            margin = 1e-4 / (report.source_unit.meters_per_unit if report.source_unit else 0.01)  # 0.1 mm
+            free = ~np.asarray(binding.roots, bool)  # the roots go where their lid goes
+            for j, name in enumerate(names):
+                if name in report.contact_shapes and free.any():
+                    positions[j][free], _ = bc.keep_in_front(part.mesh.neutral[free], positions[j][free],
+                                                             skin_rig.neutral, skin_rig.targets[j],
+                                                             skin_rig.triangles, margin)
             out.append(_keyed(part, kind, names, positions))
         elif kind in ("jaw", "eye_left", "eye_right"):
             moved = _rigid(reference, kind, part, placement, correspondence, reference_rig, names)

@@ -87,6 +87,25 @@ TEST(SurfaceBinding, ALashCardFollowsTheEdgeItGrowsFrom) {
   }
 }
 
+TEST(KeepInFront, PutsBackWhatWentBehindTheSkinAndLeavesTheRest) {
+  // a sheet at z = 0 facing +z (counter-clockwise seen from +z); three points in front at rest
+  const test_meshes::Mesh skin = test_meshes::grid(4, 4, 4.0, 4.0);
+  Vertices rest(3, 3), moved(3, 3);
+  rest << 1.0, 1.0, 0.5, 2.0, 2.0, 0.5, 3.0, 1.5, -0.2;  // the third is behind at rest
+  moved << 1.0, 1.0, -0.3, 2.0, 2.0, 0.2, 3.0, 1.5, -0.4;
+  RowMatrixXd out = moved;
+  const Index count = keep_in_front(rest, out, skin.V, skin.V, skin.F, 0.01);
+  EXPECT_EQ(count, 1);
+  EXPECT_NEAR(out(0, 2), 0.01, 1e-12);  // put back, 0.01 in front
+  EXPECT_NEAR(out(0, 0), 1.0, 1e-12);
+  EXPECT_EQ(out.row(1), moved.row(1));  // in front: untouched
+  EXPECT_EQ(out.row(2), moved.row(2));  // behind at rest already: untouched
+  RowMatrixXd short_moved = moved.topRows(2);
+  expect_invalid([&] { keep_in_front(rest, short_moved, skin.V, skin.V, skin.F, 0.0); }, "moved");
+  expect_invalid([&] { keep_in_front(rest, out, skin.V, skin.V.topRows(3), skin.F, 0.0); }, "skin_moved");
+  expect_invalid([&] { keep_in_front(rest, out, skin.V, skin.V, skin.F, -1.0); }, "margin");
+}
+
 TEST(SurfaceBinding, BadInputNamesTheArgument) {
   const test_meshes::Mesh skin = test_meshes::grid(3, 3);
   Vertices points(1, 3);

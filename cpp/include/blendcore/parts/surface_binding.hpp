@@ -82,4 +82,14 @@ class SurfaceBinding {
             const std::vector<Index>* component = nullptr);
 };
 
+/// Where lids or lips meet in a shape, a part that rides one of them (a lash) can pass behind the
+/// other. This puts back every point of `moved` (p by 3, the part in one shape) that is behind
+/// the moved skin (its closest point's face normal points away from it) although its rest position
+/// (`rest`, p by 3) is in front of the rest skin: onto its closest point on the moved skin, `margin`
+/// in front along that face's normal. skin_rest and skin_moved are the skin (n by 3, faces F) at rest
+/// and in the shape. Returns how many points were put back. std::invalid_argument names a bad
+/// argument.
+Index keep_in_front(const VerticesRef& rest, Eigen::Ref<RowMatrixXd> moved, const VerticesRef& skin_rest,
+                    const VerticesRef& skin_moved, const FacesRef& F, double margin);
+
 }  // namespace blendcore
