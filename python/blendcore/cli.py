@@ -89,33 +89,10 @@ def _landmarks(args: argparse.Namespace, source_vertex_count: Optional[int] = No
     the reference's are the shipped ICT ones when the reference is ICT's face), a FILE (bare
     indices for both meshes, or ``name index`` lines naming the source's), or SRC_FILE:REF_FILE.
     Each file may hold bare indices or named lines; named ones are paired by name."""
-    from .named_landmarks import landmark_pairs, parse_landmarks
+    from .named_landmarks import landmark_pairs
 
-    source = reference = None
-    text = None if args.landmarks is None else str(args.landmarks)
-    if text is not None:
-        if "=" in text and not Path(text).is_file():
-            try:
-                source = parse_landmarks(text, where="--landmarks")
-            except ValueError as err:
-                raise CliError(str(err)) from None
-        elif ":" in text and not Path(text).is_file():
-            first, second = text.split(":", 1)
-            source, reference = _read_landmark_file(Path(first)), _read_landmark_file(Path(second))
-        else:
-            source = _read_landmark_file(Path(text))
-            reference = None if isinstance(source, dict) else source
-    if getattr(args, "source_landmarks", None) is not None:
-        source = _read_landmark_file(args.source_landmarks)
-    if getattr(args, "reference_landmarks", None) is not None:
-        reference = _read_landmark_file(args.reference_landmarks)
-    if reference is not None and source is None:
-        raise CliError("--reference-landmarks needs --source-landmarks (or --landmarks SRC_FILE:REF_FILE)")
-    named = [isinstance(x, dict) for x in (source, reference) if x is not None]
-    if any(named):
-        if not all(named):
-            raise CliError("landmarks: one side is named (name index lines) and the other is bare indices; "
-                           "name both or neither")
+    source, reference = _landmark_arguments(args)
+    if isinstance(source, dict):
         if reference_V is None or source_vertex_count is None:  # pragma: no cover (callers pass both)
             raise CliError("named landmarks need the meshes")
         try:
