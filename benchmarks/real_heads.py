@@ -190,9 +190,16 @@ def render(head: realheads.Head, neutral: np.ndarray, shapes: np.ndarray, path: 
 def run_head(bc, name: str, ref_V, ref_F, ref: Figures, folder: Path, images: Optional[Path]) -> Row:
     head = realheads.build(name)
     row = Row(name, head.kind, head.vertex_count, head.mm_per_unit)
+    # what `blendcore transfer` fits: a mesh's skin, its small separate components (eyes, teeth,
+    # lashes) being parts (blendcore.parts.components)
+    from blendcore.parts.components import split_components
+
+    pieces = split_components(bc.Character.of_mesh(bc.BlendshapeSet.from_triangles(head.vertices, head.triangles)))
+    skin = pieces[0].skin.mesh if pieces is not None else None
+    fit_V, fit_F = (skin.neutral, skin.triangles) if skin is not None else (head.vertices, head.triangles)
     start = time.perf_counter()
     try:
-        corr = bc.fit_correspondence(head.vertices, head.triangles, ref_V, ref_F)
+        corr = bc.fit_correspondence(fit_V, fit_F, ref_V, ref_F)
         row.fit = "accepted"
         row.fit_s = time.perf_counter() - start
     except ValueError as err:
@@ -200,7 +207,7 @@ def run_head(bc, name: str, ref_V, ref_F, ref: Figures, folder: Path, images: Op
         row.fit, row.reason = "refused", first_line(err)
         start = time.perf_counter()
         try:
-            corr = bc.fit_correspondence(head.vertices, head.triangles, ref_V, ref_F, force=True)
+            corr = bc.fit_correspondence(fit_V, fit_F, ref_V, ref_F, force=True)
         except ValueError as err2:
             row.fit, row.reason = "failed", first_line(err2)
             return row
