@@ -137,7 +137,11 @@ def _cmd_correspond(args: argparse.Namespace) -> int:
 
     if args.output.suffix.lower() != ".npz":
         raise CliError(f"{args.output}: a correspondence is saved as .npz")
-    reference = read_blendshapes(args.reference_rig, neutral=args.neutral)
+    shipped = _reference_argument(args.reference_rig)
+    if isinstance(shipped, str):  # a reference shipped with blendcore (ict): its skin is what is fitted
+        reference = _reference_rig_object(shipped).skin.mesh
+    else:
+        reference = read_blendshapes(args.reference_rig, neutral=args.neutral)
     source = _read_source(args.source_mesh)
     # as transfer does: a mesh with small separate components (eyes, teeth …) is fitted on its skin
     from .character import Character
@@ -663,7 +667,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "translation; a face of any topology) and save the correspondence as .npz, "
                                    "to reuse with `blendcore transfer --correspondence` for every rig of the "
                                    "character. Prints the fit's quality; a poor fit exits 1 unless --force.")
-    p.add_argument("reference_rig", type=Path, metavar="REFERENCE_RIG", help="the reference rig or mesh")
+    p.add_argument("reference_rig", type=Path, metavar="REFERENCE_RIG", help="the reference rig or mesh, or `ict` (shipped with blendcore)")
     p.add_argument("source_mesh", type=Path, metavar="SOURCE_MESH", help="the new character's neutral")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="CORR.npz", help="where to save it")
     p.add_argument("--neutral", metavar="NAME", help="OBJ-folder reference: the neutral's file (default neutral.obj)")
