@@ -29,9 +29,16 @@
 
 namespace blendcore::detail {
 
-/// Threads to use when the caller asks for `requested` (0: all hardware threads).
+/// Threads to use when the caller asks for `requested` (0: all hardware threads, or as many as
+/// the environment variable BLENDCORE_THREADS says when it holds a positive integer: a batch of
+/// heads runs one head per core, each single-threaded). Results do not depend on it.
 inline int resolve_thread_count(int requested) {
   if (requested > 0) return requested;
+  if (const char* text = std::getenv("BLENDCORE_THREADS")) {
+    char* end = nullptr;
+    const long value = std::strtol(text, &end, 10);
+    if (end != text && *end == '\0' && value > 0 && value < 4096) return static_cast<int>(value);
+  }
   const unsigned hw = std::thread::hardware_concurrency();
   return hw == 0 ? 1 : static_cast<int>(hw);
 }

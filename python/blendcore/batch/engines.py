@@ -54,6 +54,13 @@ class InlineEngine:
         pass
 
 
+def one_thread_per_head() -> None:
+    """A worker's numerics on one thread (BLENDCORE_THREADS=1, unless the environment says
+    otherwise): a batch runs one head per core, which scales better than every head's threads
+    competing for the same cores. Results do not depend on the thread count."""
+    os.environ.setdefault("BLENDCORE_THREADS", "1")
+
+
 class LocalEngine:
     """A process pool on this machine (see the module's docstring).
 
@@ -78,8 +85,10 @@ class LocalEngine:
     def _new_pool(self) -> ProcessPoolExecutor:
         import multiprocessing
 
-        # spawn: a fresh interpreter per worker (no threads or locks inherited from the driver)
-        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+        # spawn: a fresh interpreter per worker (no threads or locks inherited from the driver);
+        # each worker's numerics single-threaded: the heads are what runs in parallel
+        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=one_thread_per_head)
 
     def run(self, jobs: Iterable[HeadJob], settings: BatchSettings) -> Iterator[Row]:
         stream = iter(jobs)
@@ -198,6 +207,7 @@ class DaskEngine:
             self._own_client = True
         info = self.client.scheduler_info()
         self.workers = len(info.get("workers", {}))
+        self.client.run(one_thread_per_head)  # (a cluster's later workers: set BLENDCORE_THREADS=1 in their environment)
         self.max_in_flight = int(max_in_flight or max(4, 2 * max(self.workers, 1)))
         self.retries = int(retries)
         where = "a Dask LocalCluster" if self._cluster is not None else f"Dask at {info.get('address', scheduler)}"
