@@ -198,9 +198,17 @@ class DaskEngine:
                     raise ValueError(f"scheduler: local:N needs N >= 1, got {text!r}")
                 import logging
 
-                self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                         dashboard_address=_dashboard_address(),
-                                                         silence_logs=logging.ERROR)
+                import dask
+
+                # Dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which hands freed
+                # memory back to the system at once: a head's large arrays are then paged in again
+                # and again (its transfer measured 1.9x slower than in the pool). Keep glibc's default.
+                environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+                           if k != "MALLOC_TRIM_THRESHOLD_"}
+                with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                    self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                             dashboard_address=_dashboard_address(),
+                                                             silence_logs=logging.ERROR)
                 self.client = distributed.Client(self._cluster)
             else:
                 self.client = distributed.Client(text, timeout="30s")
