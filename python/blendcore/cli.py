@@ -9,7 +9,6 @@ the file and the problem (a Python traceback only with ``--debug``).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import subprocess
@@ -188,7 +187,7 @@ UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from . import methods as registry
     from .formats.rig_io import rig_format
-    from .rig_transfer import TransferRigError, transfer_rig
+    from .rig_transfer import transfer_rig
 
     available = registry.available_methods()
     if args.method not in available:  # the choices list is built at import; re-check for safety

@@ -123,8 +123,6 @@ class TransferReport:
 
 # --- inputs ----------------------------------------------------------------------------------
 def _as_character(value: Any, what: str, neutral: Optional[str] = None) -> Character:
-    from .formats.rig_io import read_blendshapes
-
     if isinstance(value, Character):
         return value
     if isinstance(value, BlendshapeSet):
@@ -141,24 +139,15 @@ def _as_character(value: Any, what: str, neutral: Optional[str] = None) -> Chara
 
 
 def _reference_names() -> Sequence[str]:
-    try:
-        from .reference_rigs import REFERENCE_RIGS
-    except ImportError:  # pragma: no cover (always shipped)
-        return ()
+    from .reference_rigs import REFERENCE_RIGS
+
     return tuple(REFERENCE_RIGS)
 
 
 def _read_character(paths: Sequence[Path], neutral: Optional[str]) -> Character:
-    try:
-        from .formats.character_io import read_character
-    except ImportError:
-        read_character = None
-    if read_character is not None:
-        return read_character(paths if len(paths) > 1 else paths[0], neutral=neutral)
-    from .formats.rig_io import read_blendshapes  # pragma: no cover (before multi-part files)
-    if len(paths) != 1:
-        raise TypeError("several files need blendcore.formats.character_io")
-    return Character.of_mesh(read_blendshapes(paths[0], neutral=neutral))
+    from .formats.character_io import read_character
+
+    return read_character(paths if len(paths) > 1 else paths[0], neutral=neutral)
 
 
 def _label(value: Any, default: str) -> str:
@@ -420,7 +409,7 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
             source_mesh.meters_per_unit)
         common = [n for n in keys.names if n in rig.names]
         if not common:
-            raise TransferRigError(f"source_keys: no key shape is named like a reference shape")
+            raise TransferRigError("source_keys: no key shape is named like a reference shape")
         options.extra["source_keys"] = keys.select(common).targets
         options.extra["reference_keys"] = rig.select(common).targets
 

@@ -67,12 +67,6 @@ class KeyTransferSettings:
     source_keys: Optional[BlendshapeSet] = None
 
 
-def needs_correspondence(method: str, target: BlendshapeSet, reference: BlendshapeSet) -> bool:
-    """True when ``method`` needs one topology on both meshes and these two differ."""
-    entry = registry.available_methods().get(method)
-    return bool(entry is not None and entry.needs_same_topology and not target.same_topology(reference))
-
-
 def transfer_keys(target: BlendshapeSet, reference: BlendshapeSet, settings: KeyTransferSettings,
                   progress: Optional[ProgressCallback] = None) -> KeyTransferResult:
     """Transfer every target of ``reference`` (its neutral is the Basis) onto ``target``'s neutral,
