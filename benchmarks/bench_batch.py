@@ -20,7 +20,7 @@ workers would give (projected from the measured per-head cost, assuming perfect 
 driver's peak memory over a 10,000-row manifest (a dry run through the pool), and a check that
 batch outputs are byte-identical to single `blendcore transfer` runs.
 
-    python benchmarks/bench_batch.py            # 200 heads (~an hour on 2 shared cores)
+    python benchmarks/bench_batch.py            # 200 heads (~30 minutes on 2 shared cores)
     python benchmarks/bench_batch.py --quick    # 12 heads (CI-sized)
 
 Writes benchmarks/results/bench_batch.md (unless --no-write).

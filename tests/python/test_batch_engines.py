@@ -79,6 +79,29 @@ def test_dask_local_cluster_gives_the_same_bytes(heads, pool_run, tmp_path):
         assert (out / f"{row['id']}.glb").read_bytes() == (pool_out / f"{row['id']}.glb").read_bytes()
 
 
+def _worker_settings():
+    import os
+
+    import dask
+
+    return (os.environ.get("BLENDCORE_THREADS"), os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+            dask.config.get("distributed.worker.profile.enabled"))
+
+
+def test_local_cluster_workers_run_heads_as_the_pool_does():
+    # docs/performance.md: one thread of numerics per worker, glibc's own malloc trimming (Dask's
+    # nanny sets MALLOC_TRIM_THRESHOLD_=65536: a transfer ran 1.9x slower), and no statistical
+    # profiler taking its share of the cores (Dask's overhead at 2 workers +13.5 % with it)
+    _dask()
+    from blendcore.batch.engines import make_engine
+
+    engine = make_engine("local:1")
+    try:
+        assert list(engine.client.run(_worker_settings).values()) == [("1", None, False)]
+    finally:
+        engine.close()
+
+
 def test_a_killed_dask_worker_loses_nothing(heads, tmp_path, monkeypatch):
     _dask()
     marker = tmp_path / "killed"

@@ -205,7 +205,11 @@ class DaskEngine:
                 # and again (its transfer measured 1.9x slower than in the pool). Keep glibc's default.
                 environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
                            if k != "MALLOC_TRIM_THRESHOLD_"}
-                with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                # And the workers' statistical profiler (a thread sampling every 10 ms) stays off:
+                # on a machine whose cores all run heads it takes its share from them (Dask's
+                # overhead at 2 workers on 2 cores measured +13.5 % with it).
+                with dask.config.set({"distributed.nanny.pre-spawn-environ": environ,
+                                      "distributed.worker.profile.enabled": False}):
                     self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                              dashboard_address=_dashboard_address(),
                                                              silence_logs=logging.ERROR)
