@@ -10,6 +10,10 @@ import pytest
 import blendcore as bc
 from conftest import SAMPLE
 
+def _sigint_default():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 # Seconds before the signal; the last is long enough for the run to finish first.
 DELAYS = [0.05, 0.2, 0.4, 0.6, 0.9, 1.3, 60.0]
 
@@ -24,7 +28,10 @@ def test_sigint_leaves_complete_output_or_nothing(tmp_path, output_name):
         process = subprocess.Popen(
             [sys.executable, "-m", "blendcore.cli", "transfer", str(SAMPLE / "reference"),
              str(SAMPLE / "source_face.obj"), "-o", str(target)],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            # a runner that starts the tests in the background (`cmd &` in a script) hands them
+            # SIGINT ignored, and Python then installs no handler: give the CLI the default back
+            preexec_fn=_sigint_default)
         try:
             process.wait(timeout=delay)  # finished before the signal was due: none is sent
         except subprocess.TimeoutExpired:
