@@ -10,6 +10,7 @@ import pytest
 import blendcore as bc
 from conftest import SAMPLE
 
+
 def _sigint_default():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
