@@ -85,6 +85,7 @@ add_library(blendcore
   cpp/src/correspondence/vertex_fit.cpp
   cpp/src/correspondence/coverage.cpp
   cpp/src/correspondence/canonical_pose.cpp
+  cpp/src/correspondence/fit_reference.cpp
   cpp/src/correspondence/fit.cpp
   # animation/: marker capture to blendshape weights (rigid head motion, bounded least squares,
   # Deng et al. 2006's cross-mapping, marker layouts)

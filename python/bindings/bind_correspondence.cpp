@@ -5,6 +5,7 @@
 
 #include <blendcore/correspondence/correspondence.hpp>
 #include <blendcore/correspondence/fit.hpp>
+#include <blendcore/correspondence/fit_reference.hpp>
 #include <blendcore/io/validation.hpp>
 #include <cstdint>
 #include <limits>
@@ -158,7 +159,8 @@ void bind_correspondence(py::module_& m) {
          double coverage_factor, double min_coverage_distance, double min_component_coverage,
          bool force,
          double max_alignment_score, double min_matched_fraction, double max_residual_p95,
-         double max_flipped_fraction, double max_deformation, int profile_starts, int threads) {
+         double max_flipped_fraction, double max_deformation, int profile_starts, int threads,
+         const py::object& prepared) {
         const VerticesView s = as_vertices(source_V, "source_V");
         const RowMatrixXi sf = as_faces(source_F, "source_F");
         const VerticesView r = as_vertices(reference_V, "reference_V");
@@ -200,12 +202,28 @@ void bind_correspondence(py::module_& m) {
         if (profile_starts < 0) throw std::invalid_argument("profile_starts must be >= 0 (0: none)");
         o.profile_starts = profile_starts;
         o.threads = threads;
+        const FitReference* reference = nullptr;
+        if (!prepared.is_none()) {
+          if (!py::isinstance<FitReference>(prepared)) {
+            throw std::invalid_argument("prepared must be a FitReference (blendcore.prepare_fit_reference), got " +
+                                        std::string(py::str(py::type::of(prepared).attr("__name__"))));
+          }
+          reference = &prepared.cast<const FitReference&>();
+          const bool same_shape = reference->vertices().rows() == r.map.rows() &&
+                                  reference->vertices().cols() == r.map.cols() &&
+                                  reference->faces().rows() == rf.rows() && reference->faces().cols() == rf.cols();
+          if (!same_shape || reference->vertices() != r.map || reference->faces() != rf) {
+            throw std::invalid_argument(
+                "prepared: this FitReference was made from another reference mesh than reference_V / reference_F");
+          }
+        }
         FitReport report;
         std::unique_ptr<Correspondence> c;
         {
           py::gil_scoped_release release;
           c = std::make_unique<Correspondence>(
-              fit_correspondence(s.map, sf, r.map, rf, sl, rl, o, &report));
+              reference ? fit_correspondence(s.map, sf, *reference, sl, rl, o, &report)
+                        : fit_correspondence(s.map, sf, r.map, rf, sl, rl, o, &report));
         }
         return py::make_tuple(py::cast(std::move(c)), report_to_python(report));
       },
@@ -238,8 +256,32 @@ void bind_correspondence(py::module_& m) {
       py::arg("max_flipped_fraction") = defaults.max_flipped_fraction,
       py::arg("max_deformation") = defaults.max_deformation,
       py::arg("profile_starts") = defaults.profile_starts,
-      py::arg("threads") = defaults.threads,
+      py::arg("threads") = defaults.threads, py::arg("prepared") = py::none(),
       "fit_correspondence(...) -> (Correspondence, report dict): see blendcore.fit_correspondence.");
+
+  py::class_<FitReference>(m, "FitReference",
+                           "The reference's side of the correspondence fit, prepared once for many sources "
+                           "(blendcore.prepare_fit_reference; cpp/include/blendcore/correspondence/fit_reference.hpp).")
+      .def(py::init([](const py::handle& reference_V, const py::handle& reference_F, int node_count, int threads) {
+             const VerticesView r = as_vertices(reference_V, "reference_V");
+             const RowMatrixXi rf = as_faces(reference_F, "reference_F");
+             if (threads < 0) throw std::invalid_argument("threads must be >= 0 (0: all cores)");
+             FitOptions o;
+             o.node_count = node_count;
+             o.threads = threads;
+             py::gil_scoped_release release;
+             return std::make_unique<FitReference>(r.map, rf, o);
+           }),
+           py::arg("reference_V"), py::arg("reference_F"), py::arg("node_count") = defaults.node_count,
+           py::arg("threads") = defaults.threads)
+      .def_property_readonly("vertex_count", [](const FitReference& f) { return f.vertices().rows(); })
+      .def_property_readonly("face_count", [](const FitReference& f) { return f.faces().rows(); })
+      .def_property_readonly("node_count", &FitReference::node_count)
+      .def_property_readonly("mean_edge_length", &FitReference::mean_edge_length)
+      .def("__repr__", [](const FitReference& f) {
+        return "FitReference(" + std::to_string(f.vertices().rows()) + " vertices, " +
+               std::to_string(f.faces().rows()) + " triangles, " + std::to_string(f.node_count()) + " graph nodes)";
+      });
 }
 
 }  // namespace blendcore::python

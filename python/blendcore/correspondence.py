@@ -152,7 +152,8 @@ def load_correspondence(path: PathLike) -> Correspondence:
 
 def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference_F: Any,
                        source_landmarks: Any = None, reference_landmarks: Any = None, *,
-                       landmarks: Optional[Mapping[str, int]] = None, **options: Any) -> Correspondence:
+                       landmarks: Optional[Mapping[str, int]] = None, prepared: Any = None,
+                       **options: Any) -> Correspondence:
     """Fit the reference neutral (reference_V (n_r, 3), reference_F (m_r, 3)) onto a source mesh
     of any topology, pose and units (source_V (n, 3), source_F (m, 3)); no input beyond the two
     meshes is needed.
@@ -176,6 +177,11 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
     or pose); for another reference pass ``reference_landmarks`` as a dict of the same names.
     ValueError for an unknown name (listing the valid ones), an index out of range (naming the
     landmark), fewer than 3 names, or ``landmarks`` together with ``source_landmarks``.
+
+    ``prepared``: a :func:`prepare_fit_reference` of this very reference mesh (ValueError for
+    another's), for fitting one reference onto many sources: the reference's own work (its
+    mirror plane, moments, deformation graph) is then done once, not per source. The result is
+    bit-identical to the fit without it.
 
     ``**options``: the fields of
     the C++ FitOptions (cpp/include/blendcore/correspondence/fit.hpp): node_count,
@@ -212,5 +218,23 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
                          "{name: reference vertex} for a reference other than ICT's); source_landmarks and "
                          "reference_landmarks alone are index lists")
     core, report = _core._fit_correspondence(source_V, source_F, reference_V, reference_F,
-                                            source_landmarks, reference_landmarks, **options)
+                                            source_landmarks, reference_landmarks, prepared=prepared, **options)
     return Correspondence._from_core(core, report)
+
+
+def prepare_fit_reference(reference_V: Any, reference_F: Any, *, node_count: Optional[int] = None,
+                          threads: int = 0) -> Any:
+    """The reference's side of :func:`fit_correspondence`, prepared once for fitting it onto many
+    sources (``fit_correspondence(..., prepared=...)``; the batch's workers keep one each).
+
+    It holds the checked reference mesh (copied), its mean edge length and moments, its
+    deformation graph for ``node_count`` nodes (default: the fit's; a fit with another
+    ``node_count`` builds its own) and, from the first fit that needs it, its mirror plane (the
+    start found from the source's own geometry; about a fifth of a fit at 10k vertices). Raises
+    ValueError naming ``reference_V`` / ``reference_F`` for a bad mesh. Safe to share between
+    threads.
+    """
+    kwargs: dict = {"threads": threads}
+    if node_count is not None:
+        kwargs["node_count"] = node_count
+    return _core.FitReference(reference_V, reference_F, **kwargs)

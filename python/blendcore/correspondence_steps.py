@@ -78,11 +78,12 @@ def describe_fit(corr: Any, source_V: np.ndarray, unit: Optional[FoundUnit] = No
 
 def fit(reference: BlendshapeSet, source: BlendshapeSet, source_landmarks: Optional[np.ndarray] = None,
         reference_landmarks: Optional[np.ndarray] = None, force: bool = False, stream: Optional[TextIO] = None,
-        label: str = "source") -> Any:
+        label: str = "source", prepared: Any = None) -> Any:
     """``bc.fit_correspondence`` of the reference neutral onto the source neutral, with progress
     lines on ``stream``. Raises CorrespondenceError with the fit's reason (and its figures) when
     the fit fails or is poor and ``force`` is off. ``stream``: None for the sys.stderr of the call
-    (not of the import: a test's captured stream, a redirected one)."""
+    (not of the import: a test's captured stream, a redirected one). ``prepared``: the
+    reference's ``bc.prepare_fit_reference`` (a :class:`blendcore.PreparedReference` keeps one)."""
     import blendcore as bc
 
     stream = sys.stderr if stream is None else stream
@@ -93,6 +94,8 @@ def fit(reference: BlendshapeSet, source: BlendshapeSet, source_landmarks: Optio
         kwargs["reference_landmarks"] = reference_landmarks if reference_landmarks is not None else source_landmarks
     if force:
         kwargs["force"] = True
+    if prepared is not None:
+        kwargs["prepared"] = prepared
     start = time.perf_counter()
     landmarks = "" if "source_landmarks" not in kwargs else f", {len(kwargs['source_landmarks'])} landmarks"
     print(f"fitting a correspondence: the reference ({reference.vertex_count} vertices) onto the {label} "

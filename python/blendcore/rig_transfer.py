@@ -26,6 +26,7 @@ Everything a caller reports comes back in :class:`TransferReport`.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -174,22 +175,40 @@ class PreparedReference:
     unit the reference was brought to. Passing it as ``reference`` gives exactly the result the
     reference itself gives: the same arrays, the same contact-shape search, only not repeated.
 
-    What is kept: the reference read (and parsed) and its contact shapes. What is not: the
-    correspondence fit's reference-side work (it is inside the fit) and the source's
-    factorization (it depends on the source).
+    What is kept: the reference read (and parsed), its contact shapes, and the correspondence
+    fit's reference side (:func:`blendcore.prepare_fit_reference`: its checked mesh, moments,
+    deformation graph and mirror plane), once for each unit the reference was brought to. What
+    is not: the source's factorization (it depends on the source).
 
     Attributes:
         label: the reference's path or name, for messages.
         character: the reference as read.
         contact_searches: how many times contact shapes were searched (once per unit and
             ``contact_unit_mm`` asked for; the batch's tests count it).
+        fit_preparations: how many times the fit's reference side was prepared (once per
+            reference mesh the fit was given: per unit).
     """
 
     def __init__(self, reference: Union[str, Path, BlendshapeSet, Character], neutral: Optional[str] = None) -> None:
         self.label = _label(reference, "the reference")
         self.character = _as_character(reference, "reference", neutral)
         self.contact_searches = 0
+        self.fit_preparations = 0
         self._contact: Dict[Tuple[float, float, Optional[float]], List[str]] = {}
+        self._fit: Dict[bytes, Any] = {}
+
+    def _fit_reference(self, rig: BlendshapeSet) -> Any:
+        """The fit's reference side (a ``blendcore.FitReference``) of this rig's neutral, made
+        once per neutral (the reference in each unit asked for), keyed by its exact arrays."""
+        from .correspondence import prepare_fit_reference
+
+        vertices = np.ascontiguousarray(rig.neutral, dtype=np.float64)
+        faces = np.ascontiguousarray(rig.triangles, dtype=np.int64)
+        key = hashlib.blake2b(vertices.tobytes() + b"|" + faces.tobytes(), digest_size=16).digest()
+        if key not in self._fit:
+            self.fit_preparations += 1
+            self._fit[key] = prepare_fit_reference(vertices, faces)
+        return self._fit[key]
 
     def _contact_shapes(self, rig: BlendshapeSet, key: Tuple[float, float, Optional[float]],
                         unit_mm: Optional[float]) -> List[str]:
@@ -380,7 +399,8 @@ def transfer_rig(reference: RigLike, source: SourceLike, *, method: str = regist
             report_progress("fit", 0, 1)
             start = time.perf_counter()
             corr = steps.fit(rig, source_mesh, options.source_landmarks, options.reference_landmarks, force=force,
-                             label=source_label, stream=_LogStream(say))
+                             label=source_label, stream=_LogStream(say),
+                             prepared=prepared._fit_reference(rig) if prepared is not None else None)
             seconds["fit"] = time.perf_counter() - start
             fit_summary = steps.describe_fit(corr, source_mesh.neutral, source_found, reference_unit.meters_per_unit)
             say(fit_summary)

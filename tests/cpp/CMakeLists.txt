@@ -18,6 +18,7 @@ set(BLENDCORE_CPP_TESTS
   linalg/test_fill_ordering
   correspondence/test_correspondence
   correspondence/test_fit
+  correspondence/test_fit_reference
   correspondence/test_profile_start
   animation/test_bounded_least_squares
   animation/test_rigid_head_motion

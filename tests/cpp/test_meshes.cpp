@@ -27,6 +27,23 @@ Mesh grid(int rows, int cols, double width, double height, double wave) {
   return mesh;
 }
 
+double relief_height(double u, double v) {
+  return 0.35 * std::exp(-(u * u + v * v) / 0.05) + 0.15 * std::exp(-((u - 0.45) * (u - 0.45) + (v - 0.4) * (v - 0.4)) / 0.03) +
+         0.15 * std::exp(-((u + 0.45) * (u + 0.45) + (v - 0.4) * (v - 0.4)) / 0.03) +
+         0.2 * std::exp(-(u * u + (v + 0.7) * (v + 0.7)) / 0.04) - 0.3 * (u * u + 0.5 * v * v);
+}
+
+Mesh relief_patch(int rows, int cols, double bend, Eigen::MatrixXd* uv) {
+  Mesh m = grid(rows, cols, 2.0, 2.0);
+  if (uv) uv->resize(m.V.rows(), 2);
+  for (Index i = 0; i < m.V.rows(); ++i) {
+    const double u = m.V(i, 0) - 1.0, v = m.V(i, 1) - 1.0;
+    m.V.row(i) << u, v, relief_height(u, v) + bend * (0.2 * u * u - 0.1 * v);
+    if (uv) uv->row(i) << u, v;
+  }
+  return m;
+}
+
 Mesh tetrahedron() {
   Mesh mesh;
   mesh.V.resize(4, 3);

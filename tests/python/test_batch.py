@@ -84,6 +84,22 @@ def test_a_prepared_reference_gives_the_same_rig_and_searches_contact_shapes_onc
     assert prepared.contact_searches == 1
 
 
+def test_a_prepared_reference_prepares_the_fit_once_and_fits_as_the_reference_does(heads, tmp_path):
+    # two heads of another topology (the second turned and in other units): both fitted through
+    # the one FitReference, each rig the array-for-array rig of the plain reference
+    V, F = bc.read_mesh(heads / "remeshed.obj")
+    turned = tmp_path / "turned.obj"
+    c, s = np.cos(0.4), np.sin(0.4)
+    bc.write_mesh(turned, 10.0 * V @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]).T, F)
+    prepared = PreparedReference(REFERENCE)
+    for path in [heads / "remeshed.obj", turned]:
+        rig, report = bc.transfer_rig(prepared, path, shapes=SHAPES)
+        plain, plain_report = bc.transfer_rig(REFERENCE, path, shapes=SHAPES)
+        assert report.correspondence_origin == plain_report.correspondence_origin == "fitted"
+        np.testing.assert_array_equal(rig.skin.mesh.targets, plain.skin.mesh.targets)
+    assert prepared.fit_preparations == 1
+
+
 def test_a_saved_correspondence_is_reused_from_a_manifest(done, heads, tmp_path):
     out, _ = done
     manifest = tmp_path / "heads.csv"

@@ -331,6 +331,34 @@ def test_fit_is_bit_identical_across_runs_and_threads(sources, reference):
     assert a.scale == b.scale == c.scale
 
 
+def test_a_prepared_reference_gives_the_fit_of_its_arrays_to_the_bit(sources, fits, reference):
+    RV, RF = reference
+    prepared = bc.prepare_fit_reference(RV, RF)
+    assert prepared.vertex_count == len(RV) and prepared.face_count == len(RF) and prepared.node_count == 200
+    assert "9409 vertices" in repr(prepared)
+    # a head and a remeshed face: both starts run (the mirror plane held), and one start
+    for name in ["full head (56 parts)", "remeshed 0.8x"]:
+        s = sources[name]
+        through = bc.fit_correspondence(s.V, s.F, RV, RF, prepared=prepared)
+        for field in ["reference_triangles", "barycentric", "covered", "rotation", "translation", "fitted_reference"]:
+            np.testing.assert_array_equal(getattr(through, field), getattr(fits[name], field), err_msg=field)
+        assert through.scale == fits[name].scale
+        assert through.report["iterations"] == fits[name].report["iterations"]
+    s = sources["remeshed 0.8x"]
+    with pytest.raises(ValueError, match="prepared: this FitReference was made from another reference mesh"):
+        bc.fit_correspondence(s.V, s.F, RV * 2.0, RF, prepared=prepared)
+    with pytest.raises(ValueError, match="prepared: this FitReference was made from another reference mesh"):
+        bc.fit_correspondence(s.V, s.F, RV[:-1], RF[:-10], prepared=prepared)
+    with pytest.raises(ValueError, match="prepared must be a FitReference"):
+        bc.fit_correspondence(s.V, s.F, RV, RF, prepared="ict")
+    bad = RV.copy()
+    bad[3, 0] = np.nan
+    with pytest.raises(ValueError, match="reference_V"):
+        bc.prepare_fit_reference(bad, RF)
+    with pytest.raises(ValueError, match="node_count must be >= 4"):
+        bc.prepare_fit_reference(RV, RF, node_count=2)
+
+
 def test_fitted_correspondence_round_trips(tmp_path, fits, reference):
     RV, _ = reference
     corr = fits["remeshed 0.8x"]

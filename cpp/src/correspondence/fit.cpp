@@ -10,6 +10,7 @@
 
 #include "blendcore/correspondence/coverage.hpp"
 #include "blendcore/correspondence/deformation_graph.hpp"
+#include "blendcore/correspondence/fit_reference.hpp"
 #include "blendcore/correspondence/profile_start.hpp"
 #include "blendcore/correspondence/similarity_alignment.hpp"
 #include "blendcore/correspondence/symmetry_plane.hpp"
@@ -17,18 +18,11 @@
 #include "correspondence/step_extrapolation.hpp"
 #include "blendcore/correspondence/surface_matching.hpp"
 #include "blendcore/correspondence/vertex_fit.hpp"
+#include "blendcore/geometry/contact_detection.hpp"
 #include "blendcore/io/validation.hpp"
 
 namespace blendcore {
 namespace {
-
-double mean_edge_length(const VerticesRef& V, const FacesRef& F) {
-  double total = 0.0;
-  for (Index f = 0; f < F.rows(); ++f) {
-    for (int k = 0; k < 3; ++k) total += (V.row(F(f, k)) - V.row(F(f, (k + 1) % 3))).norm();
-  }
-  return total / static_cast<double>(3 * F.rows());
-}
 
 void validate_landmarks(const std::vector<int>& source, const std::vector<int>& reference,
                         Index source_count, Index reference_count) {
@@ -240,13 +234,13 @@ namespace {
 /// One fit with the source as oriented; fills the report, never refuses (the caller does).
 /// Every check of the fit's input and options (std::invalid_argument naming the argument), before
 /// any numerics.
-void validate_fit_input(const VerticesRef& source_V, const FacesRef& source_F, const VerticesRef& reference_V,
-                        const FacesRef& reference_F, const std::vector<int>& source_landmarks,
-                        const std::vector<int>& reference_landmarks, const FitOptions& options) {
+/// (The reference was checked when its FitReference was made.)
+void validate_fit_input(const VerticesRef& source_V, const FacesRef& source_F, const FitReference& reference,
+                        const std::vector<int>& source_landmarks, const std::vector<int>& reference_landmarks,
+                        const FitOptions& options) {
   validate_vertices(source_V, "source_V");
   validate_faces(source_F, source_V.rows(), "source_F");
-  validate_mesh(reference_V, reference_F, "reference_V", "reference_F");
-  validate_landmarks(source_landmarks, reference_landmarks, source_V.rows(), reference_V.rows());
+  validate_landmarks(source_landmarks, reference_landmarks, source_V.rows(), reference.vertices().rows());
   if (options.node_count < 4) throw std::invalid_argument("node_count must be >= 4");
   if (options.graph_smoothness.empty() || options.vertex_stiffness.empty()) {
     throw std::invalid_argument("graph_smoothness and vertex_stiffness must not be empty");
@@ -298,19 +292,14 @@ constexpr double kSamePlacement = 0.05;
 /// placements of the face found from the source's own mirror plane and midline profile
 /// (profile_start.hpp, for heads and bodies), ranked both ways with a point past the source's
 /// rim at a quarter of the cap (similarity_alignment.hpp). With landmarks, their similarity.
-AlignmentResult align_for_fit(const VerticesRef& source_V, const FacesRef& source_F,
-                              const VerticesRef& reference_V, const FacesRef& reference_F,
+AlignmentResult align_for_fit(const VerticesRef& source_V, const FacesRef& source_F, const MatchSurface& source,
+                              const MeshMoments& source_moments, const FitReference& reference,
                               const std::vector<int>& source_landmarks,
                               const std::vector<int>& reference_landmarks, const FitOptions& options,
                               bool geometric) {
   const int threads = options.threads;
-  const MatchSurface source(source_V, source_F);
-  MeshMoments source_moments;
-  try {
-    source_moments = mesh_moments(source_V, source_F);
-  } catch (const std::invalid_argument&) {
-    throw std::invalid_argument("source_F: the source has zero area; nothing to fit onto");
-  }
+  const Vertices& reference_V = reference.vertices();
+  const Faces& reference_F = reference.faces();
   AlignmentOptions align;
   align.threads = threads;
   align.reverse_samples = 0;
@@ -334,7 +323,7 @@ AlignmentResult align_for_fit(const VerticesRef& source_V, const FacesRef& sourc
     SymmetryOptions symmetry;
     symmetry.threads = threads;
     const SymmetryPlane source_plane = find_symmetry_plane(source_V, source_F, symmetry);
-    const SymmetryPlane reference_plane = find_symmetry_plane(reference_V, reference_F, symmetry);
+    const SymmetryPlane& reference_plane = reference.mirror_plane();
     ProfileStartOptions profile;
     profile.count = options.profile_starts;
     profile.threads = threads;
@@ -364,9 +353,8 @@ double gate_load(const FitReport& r, const FitOptions& options, Index reference_
          r.residual_p95 / (r.scale * options.max_residual_p95 * r.reference_edge_length);
 }
 
-Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
-                        const VerticesRef& reference_V, const FacesRef& reference_F,
-                        const std::vector<int>& source_landmarks,
+Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F, const MatchSurface& source,
+                        const FitReference& reference, const std::vector<int>& source_landmarks,
                         const std::vector<int>& reference_landmarks, const FitOptions& options,
                         const AlignmentResult& start_alignment, FitReport* report) {
   const auto start = std::chrono::steady_clock::now();
@@ -375,8 +363,9 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   FitReport& r = report ? *report : local;
   r = FitReport();
 
-  const MatchSurface source(source_V, source_F);  // a zero-area source was refused by align_for_fit
-  const double h = mean_edge_length(reference_V, reference_F);
+  const Vertices& reference_V = reference.vertices();
+  const Faces& reference_F = reference.faces();
+  const double h = reference.mean_edge_length();
   r.reference_edge_length = h;
 
   // 1. Similarity (align_for_fit, chosen by the caller).
@@ -424,7 +413,10 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
   Vertices targets;
   Vertices X = reference_V;
   {
-    DeformationGraphSolver graph(build_deformation_graph(reference_V, reference_F, options.node_count), reference_V);
+    DeformationGraphSolver graph(options.node_count == reference.node_count()
+                                     ? reference.graph()
+                                     : build_deformation_graph(reference_V, reference_F, options.node_count),
+                                 reference_V);
     detail::StepExtrapolation accelerate(kExtrapolationCosine, options.graph_extrapolation);
     for (size_t level = 0; level < options.graph_smoothness.size(); ++level) {
       const double smooth = options.graph_smoothness[level];
@@ -525,7 +517,7 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
     // of a reference fitted onto a cropped face) just follows the regularisation. And only
     // the bending: a scale or pose the alignment left slightly off (9 % on a cropped face)
     // is no sign of a poor fit.
-    const MeshMoments moments = mesh_moments(reference_V, reference_F);
+    const MeshMoments& moments = reference.moments();
     std::vector<Index> matched_rows;
     for (Index i = 0; i < X.rows(); ++i) {
       if (matches[static_cast<size_t>(i)].valid) matched_rows.push_back(i);
@@ -633,13 +625,12 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F,
 /// start existed; where they differ (a head or a body, whose principal axes are not a face
 /// region's; a cropped face the profile tilts) both run and the one that passes its gates, with
 /// the lighter load on them, is kept.
-Correspondence fit_best(const VerticesRef& source_V, const FacesRef& source_F,
-                        const VerticesRef& reference_V, const FacesRef& reference_F,
+Correspondence fit_best(const VerticesRef& source_V, const FacesRef& source_F, const FitReference& reference,
                         const std::vector<int>& source_landmarks,
                         const std::vector<int>& reference_landmarks, const FitOptions& options,
                         FitReport* report) {
   const auto start = std::chrono::steady_clock::now();
-  validate_fit_input(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks, options);
+  validate_fit_input(source_V, source_F, reference, source_landmarks, reference_landmarks, options);
   FitReport local;
   if (!report) report = &local;
   // the report's seconds: the whole fit, alignments included
@@ -648,28 +639,37 @@ Correspondence fit_best(const VerticesRef& source_V, const FacesRef& source_F,
     FitReport* report;
     ~Clock() { report->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
   } clock{start, report};
-  const AlignmentResult axes = align_for_fit(source_V, source_F, reference_V, reference_F, source_landmarks,
+  // the source's side, once for both starts and their fits
+  const MatchSurface source(source_V, source_F);
+  MeshMoments source_moments;
+  try {
+    source_moments = mesh_moments(source_V, source_F);
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument("source_F: the source has zero area; nothing to fit onto");
+  }
+  const AlignmentResult axes = align_for_fit(source_V, source_F, source, source_moments, reference, source_landmarks,
                                              reference_landmarks, options, false);
   if (source_landmarks.size() >= 3 || options.profile_starts <= 0) {
-    return fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks, options,
-                    axes, report);
+    return fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks, options, axes,
+                    report);
   }
-  const AlignmentResult geometric = align_for_fit(source_V, source_F, reference_V, reference_F, source_landmarks,
-                                                  reference_landmarks, options, true);
-  const double radius = mesh_moments(reference_V, reference_F).rms_radius;
-  if (same_placement(axes.similarity, geometric.similarity, reference_V, radius, kSamePlacement)) {
-    return fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks, options,
-                    axes, report);
+  const AlignmentResult geometric = align_for_fit(source_V, source_F, source, source_moments, reference,
+                                                  source_landmarks, reference_landmarks, options, true);
+  if (same_placement(axes.similarity, geometric.similarity, reference.vertices(), reference.moments().rms_radius,
+                     kSamePlacement)) {
+    return fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks, options, axes,
+                    report);
   }
   FitReport from_axes, from_geometry;
-  Correspondence a = fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks,
-                              options, axes, &from_axes);
-  Correspondence b = fit_once(source_V, source_F, reference_V, reference_F, source_landmarks, reference_landmarks,
-                              options, geometric, &from_geometry);
+  Correspondence a = fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks, options,
+                              axes, &from_axes);
+  Correspondence b = fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks, options,
+                              geometric, &from_geometry);
+  const Index reference_faces = reference.faces().rows();
   const bool take_geometry =
       from_geometry.accepted != from_axes.accepted
           ? from_geometry.accepted
-          : gate_load(from_geometry, options, reference_F.rows()) < gate_load(from_axes, options, reference_F.rows());
+          : gate_load(from_geometry, options, reference_faces) < gate_load(from_axes, options, reference_faces);
   FitReport& kept = take_geometry ? from_geometry : from_axes;
   kept.iterations = from_axes.iterations + from_geometry.iterations;
   *report = kept;
@@ -705,13 +705,24 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
                                   const std::vector<int>& source_landmarks,
                                   const std::vector<int>& reference_landmarks,
                                   const FitOptions& options, FitReport* report) {
+  validate_vertices(source_V, "source_V");
+  validate_faces(source_F, source_V.rows(), "source_F");
+  const FitReference reference(reference_V, reference_F, options);
+  return fit_correspondence(source_V, source_F, reference, source_landmarks, reference_landmarks, options, report);
+}
+
+Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& source_F, const FitReference& reference,
+                                  const std::vector<int>& source_landmarks,
+                                  const std::vector<int>& reference_landmarks,
+                                  const FitOptions& options, FitReport* report) {
+  const Faces& reference_F = reference.faces();
   // The fit runs on the source in its own canonical pose (canonical_pose.hpp), so a moved,
   // rotated or rescaled copy of a source gets the same fit, moved with it.
   validate_vertices(source_V, "source_V");
   validate_faces(source_F, source_V.rows(), "source_F");
   const detail::CanonicalPose canonical = detail::canonical_pose(source_V, source_F);
   FitReport first;
-  Correspondence result = fit_best(canonical.vertices, source_F, reference_V, reference_F, source_landmarks,
+  Correspondence result = fit_best(canonical.vertices, source_F, reference, source_landmarks,
                                    reference_landmarks, options, &first);
   if (!first.accepted) {
     // A source whose triangles all wind the other way (normals inward) fails every normal
@@ -722,7 +733,7 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
     flipped.col(1) = source_F.col(2);
     flipped.col(2) = source_F.col(1);
     FitReport second;
-    Correspondence turned = fit_best(canonical.vertices, flipped, reference_V, reference_F, source_landmarks,
+    Correspondence turned = fit_best(canonical.vertices, flipped, reference, source_landmarks,
                                      reference_landmarks, options, &second);
     second.seconds += first.seconds;
     second.iterations += first.iterations;

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "blendcore/animation/rigid_head_motion.hpp"
+#include "blendcore/geometry/contact_detection.hpp"
 #include "blendcore/geometry/closest_point.hpp"
 #include "blendcore/io/validation.hpp"
 
@@ -35,13 +36,6 @@ std::vector<Index> components(Index count, const FacesRef& F) {
   std::vector<Index> out(static_cast<size_t>(count));
   for (Index i = 0; i < count; ++i) out[static_cast<size_t>(i)] = find(i);
   return out;
-}
-
-double mean_edge_length(const VerticesRef& V, const FacesRef& F) {
-  double sum = 0.0;
-  for (Index f = 0; f < F.rows(); ++f)
-    for (int k = 0; k < 3; ++k) sum += (V.row(F(f, k)) - V.row(F(f, (k + 1) % 3))).norm();
-  return F.rows() > 0 ? sum / (3.0 * static_cast<double>(F.rows())) : 0.0;
 }
 
 }  // namespace

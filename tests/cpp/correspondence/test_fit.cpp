@@ -18,25 +18,10 @@ namespace {
 
 using test_support::expect_invalid;
 
-/// A face-like height field over [-1, 1]²: a "nose", two "brows", a "chin", and a bowl, so
-/// that no sliding leaves it unchanged.
-double height(double u, double v) {
-  return 0.35 * std::exp(-(u * u + v * v) / 0.05) + 0.15 * std::exp(-((u - 0.45) * (u - 0.45) + (v - 0.4) * (v - 0.4)) / 0.03) +
-         0.15 * std::exp(-((u + 0.45) * (u + 0.45) + (v - 0.4) * (v - 0.4)) / 0.03) +
-         0.2 * std::exp(-(u * u + (v + 0.7) * (v + 0.7)) / 0.04) - 0.3 * (u * u + 0.5 * v * v);
-}
+double height(double u, double v) { return test_meshes::relief_height(u, v); }
 
-/// The surface on a rows × cols grid of (u, v) in [-1, 1]²; `bend` adds a smooth change of
-/// shape (the "other identity"). uv returns the parameters of every vertex.
 test_meshes::Mesh patch(int rows, int cols, double bend, Eigen::MatrixXd* uv = nullptr) {
-  test_meshes::Mesh m = test_meshes::grid(rows, cols, 2.0, 2.0);
-  if (uv) uv->resize(m.V.rows(), 2);
-  for (Index i = 0; i < m.V.rows(); ++i) {
-    const double u = m.V(i, 0) - 1.0, v = m.V(i, 1) - 1.0;
-    m.V.row(i) << u, v, height(u, v) + bend * (0.2 * u * u - 0.1 * v);
-    if (uv) uv->row(i) << u, v;
-  }
-  return m;
+  return test_meshes::relief_patch(rows, cols, bend, uv);
 }
 
 Similarity some_similarity() {

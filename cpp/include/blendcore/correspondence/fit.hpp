@@ -173,6 +173,17 @@ Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& s
                                   const std::vector<int>& reference_landmarks,
                                   const FitOptions& options = FitOptions(), FitReport* report = nullptr);
 
+class FitReference;  // fit_reference.hpp
+
+/// The same fit through a reference prepared once (fit_reference.hpp): for many sources onto
+/// one reference (a batch, a crowd), its own work is not redone per source. The result is
+/// bit-identical to the overload above's with the reference's arrays. options.node_count other
+/// than the FitReference's builds that fit's graph anew.
+Correspondence fit_correspondence(const VerticesRef& source_V, const FacesRef& source_F, const FitReference& reference,
+                                  const std::vector<int>& source_landmarks,
+                                  const std::vector<int>& reference_landmarks,
+                                  const FitOptions& options = FitOptions(), FitReport* report = nullptr);
+
 /// The connected components of a mesh (through shared vertices): a label per vertex (vertices
 /// in no face get their own component), components numbered largest first (ties: lowest vertex).
 std::vector<int> connected_components(const FacesRef& F, Index vertex_count, Index* component_count);
