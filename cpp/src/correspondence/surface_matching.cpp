@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -146,6 +147,24 @@ SurfaceMatch MatchSurface::match(const Eigen::Vector3d& p, const Eigen::Vector3d
                                  double min_cosine, Index hint) const {
   const bool use_normal = n_p.squaredNorm() > 0.5 && min_cosine > -1.0;
   const SurfacePoint s = use_normal ? tree_.closest_point(p, n_p, min_cosine, hint) : tree_.closest_point(p, hint);
+  return matched(s, n_p, use_normal, min_cosine);
+}
+
+SurfaceMatch MatchSurface::match_within(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p, double min_cosine,
+                                        double max_distance) const {
+  const bool use_normal = n_p.squaredNorm() > 0.5 && min_cosine > -1.0;
+  const SurfacePoint s = tree_.closest_point_within(p, use_normal ? &n_p : nullptr, min_cosine, max_distance);
+  if (s.face < 0) {
+    SurfaceMatch none;
+    none.distance = std::numeric_limits<double>::infinity();
+    none.valid = false;
+    return none;
+  }
+  return matched(s, n_p, use_normal, min_cosine);
+}
+
+SurfaceMatch MatchSurface::matched(const SurfacePoint& s, const Eigen::Vector3d& n_p, bool use_normal,
+                                   double min_cosine) const {
   SurfaceMatch m;
   m.point = s.point;
   m.face = s.face;
@@ -177,6 +196,20 @@ std::vector<SurfaceMatch> MatchSurface::match_all(const VerticesRef& P, const Ve
       out[static_cast<size_t>(i)] =
           match(P.row(i).transpose(), N.row(i).transpose(), min_cosine,
                 hints.empty() ? Index(-1) : hints[static_cast<size_t>(i)]);
+    }
+  });
+  return out;
+}
+
+std::vector<SurfaceMatch> MatchSurface::match_all_within(const VerticesRef& P, const VerticesRef& N,
+                                                         double min_cosine, double max_distance, int threads) const {
+  std::vector<SurfaceMatch> out(static_cast<size_t>(P.rows()));
+  constexpr Index kChunk = 256;
+  const Index chunks = (P.rows() + kChunk - 1) / kChunk;
+  detail::parallel_tasks(chunks, detail::resolve_thread_count(threads), [&](Index c, int) {
+    const Index end = std::min(P.rows(), (c + 1) * kChunk);
+    for (Index i = c * kChunk; i < end; ++i) {
+      out[static_cast<size_t>(i)] = match_within(P.row(i).transpose(), N.row(i).transpose(), min_cosine, max_distance);
     }
   });
   return out;

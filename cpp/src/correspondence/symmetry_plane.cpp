@@ -50,8 +50,12 @@ struct Reflection {
   std::vector<SurfaceMatch> matches;
 };
 
+/// The reflection of the samples in the plane n·x = d and its score. ranking: only the score is
+/// wanted, and a sample whose reflection lands farther than the cap from the surface counts the
+/// cap whatever its match is, so the search stops there (the same score; the candidates far
+/// from any mirror plane, whose reflections land far off, are the costly queries otherwise).
 Reflection reflect(const Samples& s, const MatchSurface& surface, const Eigen::Vector3d& n, double d,
-                   double radius, int threads) {
+                   double radius, int threads, bool ranking = false) {
   Vertices P = s.points, N = s.normals;
   for (Index i = 0; i < P.rows(); ++i) {
     const Eigen::Vector3d p = s.points.row(i).transpose(), q = s.normals.row(i).transpose();
@@ -59,7 +63,10 @@ Reflection reflect(const Samples& s, const MatchSurface& surface, const Eigen::V
     N.row(i) = (q - 2.0 * n.dot(q) * n).transpose();
   }
   Reflection r;
-  r.matches = surface.match_all(P, N, 0.5, threads);
+  // (the search reaches a hair past the cap, so a match it leaves out is one whose term is
+  // the cap exactly, also after rounding: the ranking is the full search's to the bit)
+  r.matches = ranking ? surface.match_all_within(P, N, 0.5, kCap * radius * (1.0 + 1e-9), threads)
+                      : surface.match_all(P, N, 0.5, threads);
   double total = 0.0;
   for (const auto& m : r.matches) total += m.valid ? std::min(m.distance / radius, kCap) : kCap;
   r.score = total / static_cast<double>(r.matches.size());
@@ -84,7 +91,7 @@ SymmetryPlane find_symmetry_plane(const VerticesRef& V, const FacesRef& F, const
   std::vector<std::pair<double, size_t>> ranked;
   for (size_t k = 0; k < directions.size(); ++k) {
     const Eigen::Vector3d& n = directions[k];
-    ranked.emplace_back(reflect(s, surface, n, n.dot(moments.centroid), radius, options.threads).score, k);
+    ranked.emplace_back(reflect(s, surface, n, n.dot(moments.centroid), radius, options.threads, true).score, k);
   }
   std::sort(ranked.begin(), ranked.end());
   SymmetryPlane best;

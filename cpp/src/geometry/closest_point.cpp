@@ -263,19 +263,22 @@ int TriangleTree::build(int begin, int end) {
 }
 
 SurfacePoint TriangleTree::search(const Eigen::Vector3d& p, const Eigen::Vector3d* direction,
-                                  double min_cosine, Index hint) const {
+                                  double min_cosine, Index hint, double limit) const {
   // Depth first, the nearer child first, a box opened only while it may hold a nearer point
   // than the best so far: the answer is the first triangle in this order at the least
   // distance. A hint's distance `bound` stands in for "the best so far" until a triangle is
   // found (a box within it is opened, a triangle within it taken), which keeps that answer.
+  // `limit` (a squared distance) bounds it the same way, and nothing beyond it is an answer.
   SurfacePoint best;
   best.squared_distance = std::numeric_limits<double>::infinity();
-  double bound = std::numeric_limits<double>::infinity();
+  double bound = limit;
+  bool hinted = false;
   if (hint >= 0 && hint < F_.rows() &&
       !(direction != nullptr && normals_[static_cast<size_t>(hint)].dot(*direction) < min_cosine)) {
-    bound = closest_on_triangle(p, V_.row(F_(hint, 0)).transpose(), V_.row(F_(hint, 1)).transpose(),
-                                V_.row(F_(hint, 2)).transpose())
-                .squared_distance;
+    bound = std::min(bound, closest_on_triangle(p, V_.row(F_(hint, 0)).transpose(), V_.row(F_(hint, 1)).transpose(),
+                                                V_.row(F_(hint, 2)).transpose())
+                                .squared_distance);
+    hinted = true;
   }
   bool found = false;
   struct Entry {
@@ -320,18 +323,20 @@ SurfacePoint TriangleTree::search(const Eigen::Vector3d& p, const Eigen::Vector3
       if (right_open) stack[top++] = {node.right, d_right};
     }
   }
-  if (!found && bound < std::numeric_limits<double>::infinity()) {
+  if (!found && hinted) {
     // the hint's own triangle not reached (its box and its distance differing by a rounding):
     // the search without it, as it would have run
-    return search(p, direction, min_cosine, -1);
+    return search(p, direction, min_cosine, -1, limit);
   }
   return best;
 }
 
-SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p) const { return search(p, nullptr, 0.0, -1); }
+constexpr double kNoLimit = std::numeric_limits<double>::infinity();
+
+SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p) const { return search(p, nullptr, 0.0, -1, kNoLimit); }
 
 SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p, Index hint) const {
-  return search(p, nullptr, 0.0, hint);
+  return search(p, nullptr, 0.0, hint, kNoLimit);
 }
 
 SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
@@ -341,9 +346,15 @@ SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p, const Eigen::
 
 SurfacePoint TriangleTree::closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
                                          double min_cosine, Index hint) const {
-  const SurfacePoint best = search(p, &direction, min_cosine, hint);
+  const SurfacePoint best = search(p, &direction, min_cosine, hint, kNoLimit);
   // no triangle passes the filter: the plain closest point
-  return best.face >= 0 ? best : search(p, nullptr, 0.0, hint);
+  return best.face >= 0 ? best : search(p, nullptr, 0.0, hint, kNoLimit);
+}
+
+SurfacePoint TriangleTree::closest_point_within(const Eigen::Vector3d& p, const Eigen::Vector3d* direction,
+                                                double min_cosine, double max_distance) const {
+  if (!(max_distance >= 0.0)) throw std::invalid_argument("max_distance must be >= 0");
+  return search(p, direction, min_cosine, -1, max_distance * max_distance);
 }
 
 std::vector<SurfacePoint> TriangleTree::closest_points(const VerticesRef& P) const {

@@ -117,6 +117,49 @@ TEST(SurfaceMatching, HintsAndGivenNormalsChangeNoMatch) {
             boundary_vertex_flags(a.F, a.V.rows()));
 }
 
+TEST(SurfaceMatching, AMatchWithinADistanceIsTheMatchOrNone) {
+  // Points from on the surface to 2 units off it: within the limit the match is match()'s to
+  // the bit; beyond it, none (invalid, infinitely far), normal-filtered or not.
+  const test_meshes::Mesh a = patch(14, 14, 0.0);
+  const MatchSurface surface(a.V, a.F);
+  Vertices P(400, 3), N(400, 3);
+  for (Index k = 0; k < P.rows(); ++k) {
+    P.row(k) << std::sin(k * 1.3) * 1.5, std::cos(k * 0.7) * 1.5, 2.0 * std::sin(k * 0.3);
+    N.row(k) = Eigen::RowVector3d(std::sin(k * 0.9), std::cos(k * 1.1), 1.5).normalized();
+  }
+  for (double cosine : {0.5, -2.0}) {
+    for (double limit : {0.0, 0.05, 0.3, 1.0}) {
+      const auto plain = surface.match_all(P, N, cosine, 1);
+      const auto within = surface.match_all_within(P, N, cosine, limit, 2);
+      int inside = 0, outside = 0;
+      for (size_t k = 0; k < plain.size(); ++k) {
+        // the limit applies to the normal-compatible triangles (match() falls back to the
+        // plain closest point when none is compatible: then it is no valid match)
+        const bool near = plain[k].distance <= limit && plain[k].normal_compatible;
+        if (near) {
+          ++inside;
+          EXPECT_EQ(within[k].face, plain[k].face);
+          EXPECT_EQ(within[k].barycentric, plain[k].barycentric);
+          EXPECT_EQ(within[k].distance, plain[k].distance);
+          EXPECT_EQ(within[k].valid, plain[k].valid);
+          EXPECT_EQ(within[k].boundary, plain[k].boundary);
+        } else if (plain[k].distance > limit) {
+          ++outside;
+          EXPECT_FALSE(within[k].valid);
+          EXPECT_EQ(within[k].face, -1);
+          EXPECT_TRUE(std::isinf(within[k].distance));
+        }
+      }
+      if (limit >= 1.0) EXPECT_GT(inside, 100) << limit;
+      if (limit == 0.3) EXPECT_GT(inside, 0) << limit;
+      if (limit <= 0.3) EXPECT_GT(outside, 50) << limit;
+    }
+  }
+  const TriangleTree tree(a.V, a.F);
+  expect_invalid([&] { tree.closest_point_within(Eigen::Vector3d::Zero(), nullptr, 0.0, -1.0); },
+                 "max_distance must be >= 0");
+}
+
 TEST(SimilarityAlignment, UmeyamaRecoversASimilarity) {
   const test_meshes::Mesh p = patch(6, 6, 0.0);
   const Similarity truth = some_similarity();

@@ -95,6 +95,14 @@ class MatchSurface {
   std::vector<SurfaceMatch> match_all(const VerticesRef& P, const VerticesRef& N, double min_cosine,
                                       int threads, const std::vector<Index>& hints = {}) const;
 
+  /// match() limited to max_distance (≥ 0): a point with no compatible triangle that near gets
+  /// an invalid match at an infinite distance, and no time is spent on the surface beyond it.
+  /// Where a compatible triangle lies within it, the match is match()'s (without a hint).
+  SurfaceMatch match_within(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p, double min_cosine,
+                            double max_distance) const;
+  std::vector<SurfaceMatch> match_all_within(const VerticesRef& P, const VerticesRef& N, double min_cosine,
+                                             double max_distance, int threads) const;
+
   const Vertices& vertices() const { return V_; }
   const Faces& faces() const { return F_; }
   const Vertices& normals() const { return normals_; }
@@ -103,6 +111,8 @@ class MatchSurface {
   }
 
  private:
+  SurfaceMatch matched(const SurfacePoint& s, const Eigen::Vector3d& n_p, bool use_normal, double min_cosine) const;
+
   Vertices V_;
   Faces F_;
   Vertices normals_;

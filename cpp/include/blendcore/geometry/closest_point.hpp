@@ -69,6 +69,13 @@ class TriangleTree {
   SurfacePoint closest_point(const Eigen::Vector3d& p, Index hint) const;
   SurfacePoint closest_point(const Eigen::Vector3d& p, const Eigen::Vector3d& direction,
                              double min_cosine, Index hint) const;
+  /// The closest point to p no farther than max_distance (≥ 0), among the triangles that pass
+  /// the normal filter (direction: a unit vector, or null for every triangle); face = −1 when
+  /// none lies within it (and no fallback to the unfiltered point). When there is one, it is
+  /// exactly the answer of closest_point (it only saves the boxes beyond max_distance: the
+  /// query far from the surface is the cheap one).
+  SurfacePoint closest_point_within(const Eigen::Vector3d& p, const Eigen::Vector3d* direction, double min_cosine,
+                                    double max_distance) const;
   /// closest_point() for every row of P (q by 3).
   std::vector<SurfacePoint> closest_points(const VerticesRef& P) const;
 
@@ -93,7 +100,7 @@ class TriangleTree {
   int build(int begin, int end);
   void bound_normals();
   SurfacePoint search(const Eigen::Vector3d& p, const Eigen::Vector3d* direction, double min_cosine,
-                      Index hint) const;
+                      Index hint, double limit) const;
 
   Vertices V_;
   Faces F_;
