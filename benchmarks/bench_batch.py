@@ -22,6 +22,9 @@ batch outputs are byte-identical to single `blendcore transfer` runs.
 
     python benchmarks/bench_batch.py            # 200 heads (~30 minutes on 2 shared cores)
     python benchmarks/bench_batch.py --quick    # 12 heads (CI-sized)
+    python benchmarks/bench_batch.py --workers 2 --repeat 2 --results benchmarks/results/bench_batch_overhead.md
+                                                # pool, Dask, pool, Dask at 2 workers:
+                                                # the overhead from interleaved runs (their medians)
 
 Writes benchmarks/results/bench_batch.md (unless --no-write).
 """
@@ -146,11 +149,19 @@ def main() -> int:
     parser.add_argument("--heads", type=int, default=200)
     parser.add_argument("--quick", action="store_true", help="12 heads, 1,000 manifest rows for the memory figure")
     parser.add_argument("--engines", default="pool,dask")
+    parser.add_argument("--workers", default="1,2", help="worker counts, comma-separated (default 1,2)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="run every engine and worker count this many times, interleaved; the figures "
+                             "are the runs' medians (a shared machine drifts between runs)")
     parser.add_argument("--no-write", action="store_true")
+    parser.add_argument("--results", type=Path, default=RESULTS, help=f"where the table goes (default {RESULTS})")
     args = parser.parse_args()
     count = 12 if args.quick else args.heads
     memory_rows = 1_000 if args.quick else 10_000
     engines = [e for e in args.engines.split(",") if e]
+    worker_counts = [int(w) for w in args.workers.split(",") if w]
+    if args.repeat < 1 or not worker_counts or min(worker_counts) < 1:
+        parser.error("--repeat and every --workers count must be at least 1")
     if "dask" in engines:
         try:
             import distributed  # noqa: F401
@@ -167,38 +178,62 @@ def main() -> int:
         print(f"{count} heads made in {time.perf_counter() - start:.1f} s ({min(sizes)}-{max(sizes)} vertices)",
               flush=True)
         results = []
-        for engine in engines:
-            for workers in (1, 2):
-                r = run(manifest, folder / f"out-{engine}-{workers}", engine, workers, shapes)
-                results.append(r)
-                print(f"{engine:5s} {workers} worker(s): {r['done']}/{r['heads']} done in {r['wall']:.1f} s, "
-                      f"{r['heads_per_minute']:.1f} heads/min, preparations {r['preparations']}", flush=True)
+        for repeat in range(args.repeat):
+            for engine in engines:
+                for workers in worker_counts:
+                    r = run(manifest, folder / f"out-{engine}-{workers}-{repeat}", engine, workers, shapes)
+                    r["repeat"] = repeat
+                    results.append(r)
+                    print(f"{engine:5s} {workers} worker(s), run {repeat + 1}: {r['done']}/{r['heads']} done in "
+                          f"{r['wall']:.1f} s, {r['heads_per_minute']:.1f} heads/min, preparations "
+                          f"{r['preparations']}", flush=True)
         identical = identical_to_single_runs(folder, Path(results[0]["out"]), shapes)
         memory = driver_memory(folder, memory_rows)
     lines = report_lines(results, identical, memory, memory_rows, count, sizes)
     print("\n".join(lines))
     if not args.no_write:
-        RESULTS.write_text("\n".join(lines) + "\n")
-        print(f"wrote {RESULTS}")
+        args.results.parent.mkdir(parents=True, exist_ok=True)
+        args.results.write_text("\n".join(lines) + "\n")
+        print(f"wrote {args.results}")
     return 0
 
 
+def median_run(runs):
+    """The figures of several runs of one engine and worker count: each the runs' median."""
+    if len(runs) == 1:
+        return runs[0]
+    out = dict(runs[0])
+    for key in ("wall", "heads_per_minute"):
+        out[key] = float(np.median([r[key] for r in runs]))
+    out["mean"] = {k: float(np.median([r["mean"].get(k, 0.0) for r in runs])) for k in runs[0]["mean"]}
+    return out
+
+
 def report_lines(results, identical, memory, memory_rows, count, sizes):
-    by = {(r["engine"], r["workers"]): r for r in results}
+    grouped = {}
+    for r in results:
+        grouped.setdefault((r["engine"], r["workers"]), []).append(r)
+    by = {key: median_run(runs) for key, runs in grouped.items()}
+    repeats = max(len(runs) for runs in grouped.values())
     cpu = platform.processor() or platform.machine()
     lines = ["# Batch benchmark (benchmarks/bench_batch.py)", "",
              f"{count} heads ({min(sizes)}-{max(sizes)} vertices; half ICT identities on the reference topology, "
              "a quarter remeshed ICT identities, a quarter MakeHuman macro mixes), reference `ict`, all 53 shapes, "
              f"glb. Machine: {os.cpu_count()} CPUs ({cpu}), shared with other work: timings are noisy.", "",
-             "| engine | workers | heads done | wall s | heads/min | read s | fit s | transfer s | write s | "
-             "total s/head | reference preparations |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| engine | workers | run | heads done | wall s | heads/min | read s | fit s | transfer s | write s | "
+             "total s/head | reference preparations |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         m = r["mean"]
-        lines.append(f"| {r['engine']} | {r['workers']} | {r['done']}/{r['heads']} | {r['wall']:.1f} | "
+        lines.append(f"| {r['engine']} | {r['workers']} | {r.get('repeat', 0) + 1} | {r['done']}/{r['heads']} | "
+                     f"{r['wall']:.1f} | "
                      f"{r['heads_per_minute']:.1f} | {m.get('read', 0):.3f} | {m.get('fit', 0):.3f} | "
                      f"{m.get('transfer', 0):.3f} | {m.get('write', 0):.3f} | {m.get('total', 0):.3f} | "
                      f"{len(r['preparations'])} worker(s), {max(p for _, p in r['preparations'])} each |")
     lines.append("")
+    if repeats > 1:
+        lines.append(f"Each engine and worker count ran {repeats} times, interleaved; the figures below are the "
+                     "medians of its runs.")
+        lines.append("")
     for engine in ("pool", "dask"):
         if (engine, 1) in by and (engine, 2) in by:
             lines.append(f"- {engine}: {by[(engine, 2)]['heads_per_minute'] / by[(engine, 1)]['heads_per_minute']:.2f}x "
@@ -208,9 +243,10 @@ def report_lines(results, identical, memory, memory_rows, count, sizes):
             overhead = by[("dask", workers)]["wall"] / by[("pool", workers)]["wall"] - 1.0
             lines.append(f"- Dask overhead against the pool at {workers} worker(s): {100 * overhead:+.1f} % of the wall "
                          "time (target <= 5 %).")
-    base = by.get(("pool", 1)) or results[0]
+    base = by.get(("pool", 1)) or by[(results[0]["engine"], results[0]["workers"])]
     per_head = base["mean"].get("total") or (base["wall"] / max(base["done"], 1))
-    lines.append(f"- 100 workers, projected from the measured per-head cost ({per_head:.2f} s, 1 pool worker, "
+    lines.append(f"- 100 workers, projected from the measured per-head cost ({per_head:.2f} s, {base['engine']}, "
+                 f"{base['workers']} worker(s), "
                  f"perfect scaling): {100 * 3600 / per_head:,.0f} heads per hour.")
     lines.append(f"- Driver peak memory over a {memory_rows:,}-row manifest (dry run, pool of 2): {memory:.0f} MB "
                  "(target <= 200 MB for 10,000).")

@@ -207,9 +207,18 @@ class DaskEngine:
                            if k != "MALLOC_TRIM_THRESHOLD_"}
                 # And the workers' statistical profiler (a thread sampling every 10 ms) stays off:
                 # on a machine whose cores all run heads it takes its share from them (Dask's
-                # overhead at 2 workers on 2 cores measured +13.5 % with it).
+                # overhead at 2 workers on 2 cores measured +13.5 % with it). So do the other
+                # timers that wake a worker's event loop, which then takes the GIL from the head
+                # running in its task thread: the event-loop tick (every 20 ms), the system and
+                # memory monitors (500 ms, 100 ms), the GIL monitor (1 ms, where gilknocker is
+                # installed) and work stealing (heads are submitted a few at a time anyway).
                 with dask.config.set({"distributed.nanny.pre-spawn-environ": environ,
-                                      "distributed.worker.profile.enabled": False}):
+                                      "distributed.worker.profile.enabled": False,
+                                      "distributed.admin.tick.interval": "500ms",
+                                      "distributed.admin.system-monitor.interval": "2s",
+                                      "distributed.admin.system-monitor.gil.enabled": False,
+                                      "distributed.worker.memory.monitor-interval": "1s",
+                                      "distributed.scheduler.work-stealing": False}):
                     self._cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                                              dashboard_address=_dashboard_address(),
                                                              silence_logs=logging.ERROR)
