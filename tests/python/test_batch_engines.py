@@ -85,19 +85,25 @@ def _worker_settings():
     import dask
 
     return (os.environ.get("BLENDCORE_THREADS"), os.environ.get("MALLOC_TRIM_THRESHOLD_"),
-            dask.config.get("distributed.worker.profile.enabled"))
+            dask.config.get("distributed.worker.profile.enabled"),
+            [dask.config.get(key) for key in ("distributed.admin.tick.interval",
+                                              "distributed.admin.system-monitor.interval",
+                                              "distributed.admin.system-monitor.gil.enabled",
+                                              "distributed.worker.memory.monitor-interval")])
 
 
 def test_local_cluster_workers_run_heads_as_the_pool_does():
     # docs/performance.md: one thread of numerics per worker, glibc's own malloc trimming (Dask's
     # nanny sets MALLOC_TRIM_THRESHOLD_=65536: a transfer ran 1.9x slower), and no statistical
-    # profiler taking its share of the cores (Dask's overhead at 2 workers +13.5 % with it)
+    # profiler taking its share of the cores (Dask's overhead at 2 workers +13.5 % with it), and
+    # the timers that wake a worker's event loop (each wake-up takes the GIL from the head) slowed
     _dask()
     from blendcore.batch.engines import make_engine
 
     engine = make_engine("local:1")
     try:
-        assert list(engine.client.run(_worker_settings).values()) == [("1", None, False)]
+        assert list(engine.client.run(_worker_settings).values()) == [("1", None, False, ["500ms", "2s", False, "1s"])]
+        assert engine.client.run_on_scheduler(lambda dask_scheduler: "stealing" in dask_scheduler.extensions) is False
     finally:
         engine.close()
 
