@@ -319,7 +319,7 @@ def test_full_head_fits_the_face_and_leaves_the_other_parts(sources, fits):
     assert corr.covered[s.known].mean() > 0.97
 
 
-def test_fit_is_bit_identical_across_runs_and_threads(sources, reference):
+def test_fit_is_bit_identical_across_runs_and_threads(sources, fits, reference):
     RV, RF = reference
     s = sources["cropped (no chin, neck)"]
     a = bc.fit_correspondence(s.V, s.F, RV, RF, threads=1)
@@ -329,6 +329,11 @@ def test_fit_is_bit_identical_across_runs_and_threads(sources, reference):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
         np.testing.assert_array_equal(getattr(b, name), getattr(c, name), err_msg=name)
     assert a.scale == b.scale == c.scale
+    # a whole head: both starts are fitted, side by side from 2 threads, one after the other on 1
+    head = sources["full head (56 parts)"]
+    one = bc.fit_correspondence(head.V, head.F, RV, RF, threads=1)
+    for name in ["reference_triangles", "barycentric", "covered", "fitted_reference"]:
+        np.testing.assert_array_equal(getattr(one, name), getattr(fits["full head (56 parts)"], name), err_msg=name)
 
 
 def test_a_prepared_reference_gives_the_fit_of_its_arrays_to_the_bit(sources, fits, reference):

@@ -4,9 +4,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <numeric>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "blendcore/correspondence/coverage.hpp"
 #include "blendcore/correspondence/deformation_graph.hpp"
@@ -20,6 +23,7 @@
 #include "blendcore/correspondence/vertex_fit.hpp"
 #include "blendcore/geometry/contact_detection.hpp"
 #include "blendcore/io/validation.hpp"
+#include "utilities/parallel.hpp"
 
 namespace blendcore {
 namespace {
@@ -660,11 +664,42 @@ Correspondence fit_best(const VerticesRef& source_V, const FacesRef& source_F, c
     return fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks, options, axes,
                     report);
   }
+  // The two fits are independent: with two threads or more they run side by side, the threads
+  // shared between them (a fit's result does not depend on its thread count, so this changes no
+  // answer; its serial parts, the factorizations, then overlap). One thread: one after the other.
   FitReport from_axes, from_geometry;
-  Correspondence a = fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks, options,
-                              axes, &from_axes);
-  Correspondence b = fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks, options,
-                              geometric, &from_geometry);
+  std::optional<Correspondence> from_axes_fit, from_geometry_fit;
+  const int threads = detail::resolve_thread_count(options.threads);
+  if (threads >= 2) {
+    FitOptions first = options, second = options;
+    first.threads = threads / 2;
+    second.threads = threads - threads / 2;
+    std::exception_ptr failed_first, failed_second;
+    std::thread beside([&] {
+      try {
+        from_axes_fit.emplace(fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
+                                       first, axes, &from_axes));
+      } catch (...) {
+        failed_first = std::current_exception();
+      }
+    });
+    try {
+      from_geometry_fit.emplace(fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
+                                         second, geometric, &from_geometry));
+    } catch (...) {
+      failed_second = std::current_exception();
+    }
+    beside.join();
+    if (failed_first) std::rethrow_exception(failed_first);
+    if (failed_second) std::rethrow_exception(failed_second);
+  } else {
+    from_axes_fit.emplace(fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
+                                   options, axes, &from_axes));
+    from_geometry_fit.emplace(fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
+                                       options, geometric, &from_geometry));
+  }
+  Correspondence& a = *from_axes_fit;
+  Correspondence& b = *from_geometry_fit;
   const Index reference_faces = reference.faces().rows();
   const bool take_geometry =
       from_geometry.accepted != from_axes.accepted

@@ -8,7 +8,8 @@
 //      placements of the face that the source's own mirror plane and midline profile give
 //      (symmetry_plane.hpp, profile_start.hpp: a head or a body, whose axes are not a face
 //      region's), ranked both ways. Where the two agree the fit goes on once; where they
-//      differ it goes on from both and keeps the fit that passes its gates with the lighter
+//      differ it goes on from both (side by side, the threads shared between the two fits,
+//      when there are two or more) and keeps the fit that passes its gates with the lighter
 //      load on them (a cropped face that the profile tilts, a head the axes turn upside down);
 //   2. deformation_graph.hpp: a coarse non-rigid fit, an embedded deformation graph of a few
 //      hundred nodes (Sumner et al. 2007), stiffness annealed from high to low, each level's
@@ -33,8 +34,9 @@
 // listed in the report).
 //
 // Deterministic: the result is bit-identical across runs and thread counts (threads only
-// split the closest-point queries and the alignment's candidates, each written to its own
-// slot; every query's hint, its last match, changes only how fast it is answered).
+// split the closest-point queries, the alignment's candidates and the two starts' fits, each
+// written to its own slot; every query's hint, its last match, changes only how fast it is
+// answered).
 #pragma once
 
 #include <string>
