@@ -107,9 +107,10 @@ __all__ += [
 
 # Dense correspondence between meshes of any topology (correspondence.py over the C++
 # correspondence/ subsystem): the result type, its .npz files and the automatic fit.
-from .correspondence import Correspondence, fit_correspondence, load_correspondence, prepare_fit_reference
+from .correspondence import (Correspondence, FitReference, fit_correspondence, load_correspondence,
+                             prepare_fit_reference)
 
-__all__ += ["Correspondence", "fit_correspondence", "load_correspondence", "prepare_fit_reference"]
+__all__ += ["Correspondence", "FitReference", "fit_correspondence", "load_correspondence", "prepare_fit_reference"]
 
 # Named landmarks (named_landmarks.py): the eight points any face has (eye corners, nose tip, mouth
 # corners, chin) that fit_correspondence(landmarks={name: vertex}) takes, with ICT-FaceKit's shipped.

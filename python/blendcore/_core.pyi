@@ -331,6 +331,19 @@ class _CorrespondenceBase:
     def sample(self, X: _Array) -> npt.NDArray[np.float64]:
         """(n_r, 3) -> (n, 3) or (k, n_r, 3) -> (k, n, 3): reference data at the source points."""
 
+class FitReference:
+    """The reference's side of the correspondence fit, prepared once for many sources
+    (blendcore.prepare_fit_reference)."""
+    def __init__(self, reference_V: _Array, reference_F: _Array, node_count: int = 200, threads: int = 0) -> None: ...
+    @property
+    def vertex_count(self) -> int: ...
+    @property
+    def face_count(self) -> int: ...
+    @property
+    def node_count(self) -> int: ...
+    @property
+    def mean_edge_length(self) -> float: ...
+
 def _fit_correspondence(source_V: _Array, source_F: _Array, reference_V: _Array, reference_F: _Array,
                        source_landmarks: Optional[_Array] = None, reference_landmarks: Optional[_Array] = None,
                        **options: Any) -> Tuple[_CorrespondenceBase, dict]:

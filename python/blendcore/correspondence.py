@@ -222,6 +222,11 @@ def fit_correspondence(source_V: Any, source_F: Any, reference_V: Any, reference
     return Correspondence._from_core(core, report)
 
 
+#: The prepared reference side of the fit (C++ ``blendcore::FitReference``): made by
+#: :func:`prepare_fit_reference`, passed as ``fit_correspondence(..., prepared=)``.
+FitReference = _core.FitReference
+
+
 def prepare_fit_reference(reference_V: Any, reference_F: Any, *, node_count: Optional[int] = None,
                           threads: int = 0) -> Any:
     """The reference's side of :func:`fit_correspondence`, prepared once for fitting it onto many
