@@ -143,6 +143,24 @@ void MatchSurface::refit(const VerticesRef& V, const VerticesRef& N) {
   normals_ = N;
 }
 
+namespace {
+
+/// one(i) for every row i < rows, in chunks of 256 rows over up to `threads` threads, each
+/// written to its own slot (the result does not depend on the thread count).
+template <class OneRow>
+std::vector<SurfaceMatch> each_row(Index rows, int threads, const OneRow& one) {
+  std::vector<SurfaceMatch> out(static_cast<size_t>(rows));
+  constexpr Index kChunk = 256;
+  const Index chunks = (rows + kChunk - 1) / kChunk;
+  detail::parallel_tasks(chunks, detail::resolve_thread_count(threads), [&](Index c, int) {
+    const Index end = std::min(rows, (c + 1) * kChunk);
+    for (Index i = c * kChunk; i < end; ++i) out[static_cast<size_t>(i)] = one(i);
+  });
+  return out;
+}
+
+}  // namespace
+
 SurfaceMatch MatchSurface::match(const Eigen::Vector3d& p, const Eigen::Vector3d& n_p,
                                  double min_cosine, Index hint) const {
   const bool use_normal = n_p.squaredNorm() > 0.5 && min_cosine > -1.0;
@@ -187,32 +205,17 @@ std::vector<SurfaceMatch> MatchSurface::match_all(const VerticesRef& P, const Ve
     throw std::invalid_argument("hints must be empty or have one entry per row of P (" +
                                 std::to_string(P.rows()) + "), got " + std::to_string(hints.size()));
   }
-  std::vector<SurfaceMatch> out(static_cast<size_t>(P.rows()));
-  constexpr Index kChunk = 256;
-  const Index chunks = (P.rows() + kChunk - 1) / kChunk;
-  detail::parallel_tasks(chunks, detail::resolve_thread_count(threads), [&](Index c, int) {
-    const Index end = std::min(P.rows(), (c + 1) * kChunk);
-    for (Index i = c * kChunk; i < end; ++i) {
-      out[static_cast<size_t>(i)] =
-          match(P.row(i).transpose(), N.row(i).transpose(), min_cosine,
-                hints.empty() ? Index(-1) : hints[static_cast<size_t>(i)]);
-    }
+  return each_row(P.rows(), threads, [&](Index i) {
+    return match(P.row(i).transpose(), N.row(i).transpose(), min_cosine,
+                 hints.empty() ? Index(-1) : hints[static_cast<size_t>(i)]);
   });
-  return out;
 }
 
 std::vector<SurfaceMatch> MatchSurface::match_all_within(const VerticesRef& P, const VerticesRef& N,
                                                          double min_cosine, double max_distance, int threads) const {
-  std::vector<SurfaceMatch> out(static_cast<size_t>(P.rows()));
-  constexpr Index kChunk = 256;
-  const Index chunks = (P.rows() + kChunk - 1) / kChunk;
-  detail::parallel_tasks(chunks, detail::resolve_thread_count(threads), [&](Index c, int) {
-    const Index end = std::min(P.rows(), (c + 1) * kChunk);
-    for (Index i = c * kChunk; i < end; ++i) {
-      out[static_cast<size_t>(i)] = match_within(P.row(i).transpose(), N.row(i).transpose(), min_cosine, max_distance);
-    }
+  return each_row(P.rows(), threads, [&](Index i) {
+    return match_within(P.row(i).transpose(), N.row(i).transpose(), min_cosine, max_distance);
   });
-  return out;
 }
 
 std::vector<double> robust_weights(const std::vector<SurfaceMatch>& matches, double sigma_factor,
