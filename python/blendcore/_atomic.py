@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Iterator, Union
+from typing import AbstractSet, Iterator, Optional, Union
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -79,3 +80,36 @@ def atomic_folder(target: PathLike) -> Iterator[Path]:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+#: A temporary name of :func:`atomic_path` (``.{stem}.XXXXXXXX.tmp{suffix}``) or of
+#: :func:`atomic_folder` (``.{name}.XXXXXXXX.tmp``): ``tempfile``'s eight random characters.
+_TEMPORARY = re.compile(r"^\.(?P<stem>.+)\.[a-z0-9_]{8}\.tmp(?P<suffix>\.[^.]+)?$")
+
+
+def temporary_target(name: str) -> Optional[str]:
+    """The name of the file or folder that the temporary ``name`` (made by :func:`atomic_path`
+    or :func:`atomic_folder`) was to become, or None when ``name`` is no such temporary."""
+    match = _TEMPORARY.match(name)
+    if match is None:
+        return None
+    return match.group("stem") + (match.group("suffix") or "")
+
+
+def remove_temporaries(folder: PathLike, targets: AbstractSet[str]) -> int:
+    """Removes from ``folder`` the temporaries of writes to the names in ``targets`` that never
+    finished: a process killed in the middle of one (out of memory, a crash, a cluster taking a
+    worker back) cannot remove its own. Call it only when nothing is writing those targets any
+    more. Returns how many it removed."""
+    removed = 0
+    with os.scandir(folder) as entries:
+        for entry in entries:
+            if temporary_target(entry.name) not in targets:
+                continue
+            with contextlib.suppress(OSError):
+                if entry.is_dir(follow_symlinks=False):
+                    shutil.rmtree(entry.path)
+                else:
+                    os.unlink(entry.path)
+                removed += 1
+    return removed

@@ -13,7 +13,8 @@ from typing import Any, Callable, Dict, Iterator, Optional, Sequence, Union
 from .engines import make_engine
 from .manifest import HeadJob, count_heads, iter_heads
 from .report import BatchReport, ReportWriter, is_complete, mean_seconds, previous_rows, report_paths
-from .settings import FORMATS, BatchSettings
+from .._atomic import remove_temporaries
+from .settings import FORMATS, BatchSettings, output_paths
 from .worker import failed_row
 
 PathLike = Union[str, Path]
@@ -129,6 +130,10 @@ def batch(reference: PathLike, heads: Union[PathLike, Sequence[PathLike]], outpu
         if bar is not None:
             bar.close()
         rows = sorted(writer.rows, key=lambda r: r["index"])
+        if not interrupted:
+            # every worker is done: what a killed one was writing is left half-written beside
+            # its target (its head was run again); remove it
+            leftovers = remove_temporaries(output, _output_names(settings, rows))
         elapsed = time.perf_counter() - started
         done = sum(1 for r in rows if r["status"] == "done")
         summary.update(seconds=elapsed, done=done, skipped=sum(1 for r in rows if r["status"] == "skipped"),
@@ -136,9 +141,20 @@ def batch(reference: PathLike, heads: Union[PathLike, Sequence[PathLike]], outpu
                        failed=sum(1 for r in rows if r["status"] == "failed"),
                        heads_per_minute=60.0 * done / elapsed if done and elapsed > 0 else 0.0,
                        mean_seconds=mean_seconds(rows), restarts=getattr(engine, "restarts", 0),
-                       driver_peak_rss_mb=_peak_rss_mb(), interrupted=interrupted)
+                       driver_peak_rss_mb=_peak_rss_mb(), interrupted=interrupted,
+                       removed_temporaries=0 if interrupted else leftovers)
         writer.close(summary)
     return BatchReport(rows=rows, summary=summary, paths=report_paths(output))
+
+
+def _output_names(settings: BatchSettings, rows: Sequence[Dict[str, Any]]) -> set:
+    """The names of the files this batch writes for its heads (rigs, correspondences, previews)."""
+    names = set()
+    for row in rows:
+        for path in output_paths(settings, str(row["id"])).values():
+            if path is not None:
+                names.add(path.name)
+    return names
 
 
 def _flush_direct(direct: list, writer: ReportWriter, bar) -> None:
