@@ -78,7 +78,12 @@ Reflection reflect(const Samples& s, const MatchSurface& surface, const Eigen::V
 SymmetryPlane find_symmetry_plane(const VerticesRef& V, const FacesRef& F, const SymmetryOptions& options) {
   const MeshMoments moments = mesh_moments(V, F);
   const MatchSurface surface(V, F);
-  const Samples s = area_samples(V, F, std::max(options.samples, 16));
+  return find_symmetry_plane(surface, moments, options);
+}
+
+SymmetryPlane find_symmetry_plane(const MatchSurface& surface, const MeshMoments& moments,
+                                  const SymmetryOptions& options) {
+  const Samples s = area_samples(surface.vertices(), surface.faces(), std::max(options.samples, 16));
   const double radius = moments.rms_radius;
   std::vector<Eigen::Vector3d> directions;
   for (int k = 0; k < 3; ++k) directions.push_back(moments.axes.col(k));

@@ -5,6 +5,8 @@
 
 #include <Eigen/Geometry>
 #include <blendcore/correspondence/profile_start.hpp>
+#include <blendcore/correspondence/similarity_alignment.hpp>
+#include <blendcore/correspondence/surface_matching.hpp>
 #include <blendcore/correspondence/symmetry_plane.hpp>
 #include <cmath>
 
@@ -47,6 +49,20 @@ TEST(SymmetryPlane, MovesWithTheMesh) {
     if (std::abs(face.V(i, 0)) < 1e-9) worst = std::max(worst, std::abs(plane.normal.dot(moved.row(i).transpose()) - plane.offset));
   }
   EXPECT_LT(worst, 0.01 * 0.001 * 18.0);  // 1 % of the face's width
+}
+
+TEST(SymmetryPlane, ASurfaceMadeAlreadyGivesThePlaneToTheBit) {
+  // the fit hands its source's MatchSurface and moments in, so as not to build them twice
+  const auto face = test_meshes::sample_neutral();
+  const Similarity s = placement(3.0, 0.7, Eigen::Vector3d(1.0, 2.0, -0.5), Eigen::Vector3d(-1.0, 0.5, 2.0));
+  const Vertices moved = s.to_source(face.V);
+  const SymmetryPlane from_arrays = find_symmetry_plane(moved, face.F);
+  const MatchSurface surface(moved, face.F);
+  const SymmetryPlane from_surface = find_symmetry_plane(surface, mesh_moments(moved, face.F));
+  EXPECT_EQ(from_surface.normal, from_arrays.normal);
+  EXPECT_EQ(from_surface.offset, from_arrays.offset);
+  EXPECT_EQ(from_surface.score, from_arrays.score);
+  EXPECT_GT(std::abs(from_surface.normal.dot(s.rotation * Eigen::Vector3d::UnitX())), std::cos(1.0 * M_PI / 180.0));
 }
 
 TEST(SymmetryPlane, AMeshWithoutAMirrorScoresWorse) {

@@ -21,6 +21,9 @@
 
 namespace blendcore {
 
+class MatchSurface;
+struct MeshMoments;
+
 struct SymmetryPlane {
   Eigen::Vector3d normal = Eigen::Vector3d::UnitX();  ///< unit
   double offset = 0.0;   ///< the plane is normal · x = offset
@@ -39,6 +42,12 @@ struct SymmetryOptions {
 
 /// The mirror plane of (V, F) (V n by 3, F m by 3, validated by the caller; nonzero area).
 SymmetryPlane find_symmetry_plane(const VerticesRef& V, const FacesRef& F,
+                                  const SymmetryOptions& options = SymmetryOptions());
+
+/// The same, on a surface and its moments that the caller has already made (a MatchSurface of
+/// (V, F) built without a boundary restriction, and mesh_moments(V, F)): the same plane, to the
+/// bit, without building them again (a 500k-vertex scan's tree takes most of a second).
+SymmetryPlane find_symmetry_plane(const MatchSurface& surface, const MeshMoments& moments,
                                   const SymmetryOptions& options = SymmetryOptions());
 
 }  // namespace blendcore
