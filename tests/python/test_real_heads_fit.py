@@ -105,3 +105,23 @@ def test_what_is_no_face_is_refused(kind, reference):
     with pytest.raises(ValueError, match="could not be fitted onto this source") as info:
         bc.fit_correspondence(V, F, RV, RF)
     assert "residual p95" in str(info.value)
+
+
+def test_a_fit_that_covers_none_of_the_head_is_refused_naming_it(reference):
+    """A head fits from both of its starts, and only the better is projected onto (coverage)
+    unless it covers none of the source: then the other is projected too and the choice made
+    again (fit_best). With coverage made impossible neither covers anything: refused, with the
+    reason, and the fitted reference the default fit's (the choice made on the other gates)."""
+    RV, RF = reference
+    V, F = _mesh(realheads.build("mh-head"))
+    default = bc.fit_correspondence(V, F, RV, RF)
+    assert default.report["covered_fraction"] > 0.5
+    nothing = dict(coverage_factor=1e-12, min_coverage_distance=0.0)
+    corr = bc.fit_correspondence(V, F, RV, RF, force=True, **nothing)
+    report = corr.report
+    assert not report["accepted"] and report["covered_fraction"] == 0.0
+    assert "source covered 0 %" in report["quality"]
+    assert not np.asarray(corr.covered).any()
+    np.testing.assert_array_equal(corr.fitted_reference, default.fitted_reference)
+    with pytest.raises(ValueError, match="source covered 0 %"):
+        bc.fit_correspondence(V, F, RV, RF, **nothing)

@@ -326,7 +326,7 @@ AlignmentResult align_for_fit(const VerticesRef& source_V, const FacesRef& sourc
   if (geometric && !use_landmarks) {
     SymmetryOptions symmetry;
     symmetry.threads = threads;
-    const SymmetryPlane source_plane = find_symmetry_plane(source_V, source_F, symmetry);
+    const SymmetryPlane source_plane = find_symmetry_plane(source, source_moments, symmetry);
     const SymmetryPlane& reference_plane = reference.mirror_plane();
     ProfileStartOptions profile;
     profile.count = options.profile_starts;
@@ -357,15 +357,32 @@ double gate_load(const FitReport& r, const FitOptions& options, Index reference_
          r.residual_p95 / (r.scale * options.max_residual_p95 * r.reference_edge_length);
 }
 
-Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F, const MatchSurface& source,
-                        const FitReference& reference, const std::vector<int>& source_landmarks,
-                        const std::vector<int>& reference_landmarks, const FitOptions& options,
-                        const AlignmentResult& start_alignment, FitReport* report) {
-  const auto start = std::chrono::steady_clock::now();
+/// A fit with its surface stages done (the similarity, the graph and the vertex level, and
+/// every figure that needs no projection of the source): what finish_fit needs to project the
+/// source onto it. fit_best makes one per start and projects only the one it keeps.
+struct SurfaceFit {
+  std::chrono::steady_clock::time_point start;
+  Similarity sim;
+  Vertices S;                        ///< the source in the reference frame
+  Vertices source_normals;           ///< S's vertex normals
+  Vertices X;                        ///< the fitted reference
+  std::vector<Index> reverse_hints;  ///< per source vertex, its last reverse match (or −1)
+  double median = 0.0, p95 = 0.0;    ///< residuals, reference units
+  double alignment_score = 0.0;
+  double deformation_limit = 0.0;
+  /// A gate other than "the source is covered somewhere" fails already.
+  bool poor = false;
+  FitReport report;                  ///< all but the coverage, the components and the verdict
+};
+
+SurfaceFit fit_surface(const VerticesRef& source_V, const FacesRef& source_F, const MatchSurface& source,
+                       const FitReference& reference, const std::vector<int>& source_landmarks,
+                       const std::vector<int>& reference_landmarks, const FitOptions& options,
+                       const AlignmentResult& start_alignment) {
+  SurfaceFit fit;
+  fit.start = std::chrono::steady_clock::now();
   const int threads = options.threads;
-  FitReport local;
-  FitReport& r = report ? *report : local;
-  r = FitReport();
+  FitReport& r = fit.report;
 
   const Vertices& reference_V = reference.vertices();
   const Faces& reference_F = reference.faces();
@@ -547,15 +564,50 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F, c
   const Vertices N1 = face_normals(X, reference_F);
   for (Index f = 0; f < N0.rows(); ++f) r.flipped_triangles += N0.row(f).dot(N1.row(f)) < 0.0 ? 1 : 0;
 
+  // Landmarks vouch for the face: a stylized one (a cartoon 40 % wider, its nose pushed out)
+  // bends the reference further than any real face does, and the gate that tells a sphere or a
+  // plane from a face is then the user's (a sphere has no eye corners to click).
+  fit.deformation_limit = options.max_deformation * (use_landmarks ? options.landmark_deformation_factor : 1.0);
+  const double flipped_fraction =
+      static_cast<double>(r.flipped_triangles) / static_cast<double>(reference_F.rows());
+  fit.poor = !(aligned.score <= options.max_alignment_score) ||
+             !(r.matched_fraction >= options.min_matched_fraction) ||
+             !(p95 <= options.max_residual_p95 * h) ||
+             !(flipped_fraction <= options.max_flipped_fraction) ||
+             !(r.deformation <= fit.deformation_limit);
+  fit.sim = sim;
+  fit.S = S;
+  fit.source_normals = target.normals();
+  fit.X = std::move(X);
+  fit.reverse_hints = std::move(reverse_hints);
+  fit.median = median;
+  fit.p95 = p95;
+  fit.alignment_score = aligned.score;
+  return fit;
+}
+
+/// The source projected onto a surface fit (coverage), its components, the quality gates and
+/// their figures: the correspondence.
+Correspondence finish_fit(const SurfaceFit& fit, const FacesRef& source_F, const FitReference& reference,
+                          const FitOptions& options, FitReport* report) {
+  const int threads = options.threads;
+  FitReport local;
+  FitReport& r = report ? *report : local;
+  r = fit.report;
+  const Faces& reference_F = reference.faces();
+  const double h = reference.mean_edge_length();
+  const double p95 = fit.p95, median = fit.median;
+  const Vertices& X = fit.X;
+
   // 4. Projection and coverage.
   CoverageOptions cover;
   cover.max_distance = std::max(options.coverage_factor * p95, options.min_coverage_distance * h);
   cover.boundary_distance = std::max(p95, 0.1 * h);
-  cover.min_normal_cosine = cosine;
+  cover.min_normal_cosine = options.min_normal_cosine;
   cover.threads = threads;
   // the sampled source vertices' last reverse matches (onto X a step ago) as hints
-  SourceProjection projection = project_onto_fitted(X, reference_F, S, target.normals(), cover, reverse_hints);
-  const Index n = source_V.rows();
+  SourceProjection projection = project_onto_fitted(X, reference_F, fit.S, fit.source_normals, cover, fit.reverse_hints);
+  const Index n = fit.S.rows();
   Index covered = 0;
   for (auto c : projection.covered) covered += c;
   r.covered_fraction = static_cast<double>(covered) / static_cast<double>(n);
@@ -597,7 +649,7 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F, c
 
   // Quality gates.
   std::ostringstream figures;
-  figures << "alignment score " << aligned.score << " (limit " << options.max_alignment_score
+  figures << "alignment score " << fit.alignment_score << " (limit " << options.max_alignment_score
           << "), reference matched " << 100.0 * r.matched_fraction << " % (at least "
           << 100.0 * options.min_matched_fraction << " %), residual p95 " << p95 / h
           << " reference edge lengths (limit " << options.max_residual_p95 << "), median "
@@ -606,21 +658,19 @@ Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F, c
           << " %), deformation " << r.deformation << " of the reference's radius (limit "
           << options.max_deformation << ")";
   r.quality = figures.str();
-  // Landmarks vouch for the face: a stylized one (a cartoon 40 % wider, its nose pushed out)
-  // bends the reference further than any real face does, and the gate that tells a sphere or a
-  // plane from a face is then the user's (a sphere has no eye corners to click).
-  const double deformation_limit = options.max_deformation * (use_landmarks ? options.landmark_deformation_factor : 1.0);
-  const double flipped_fraction =
-      static_cast<double>(r.flipped_triangles) / static_cast<double>(reference_F.rows());
-  const bool poor = !(aligned.score <= options.max_alignment_score) ||
-                    !(r.matched_fraction >= options.min_matched_fraction) ||
-                    !(p95 <= options.max_residual_p95 * h) ||
-                    !(flipped_fraction <= options.max_flipped_fraction) ||
-                    !(r.deformation <= deformation_limit) || covered == 0;
-  r.accepted = !poor;
-  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  r.accepted = !(fit.poor || covered == 0);
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - fit.start).count();
   return Correspondence(std::move(projection.triangles), std::move(projection.barycentric),
-                        std::move(projection.covered), sim, sim.to_source(X), Faces(reference_F));
+                        std::move(projection.covered), fit.sim, fit.sim.to_source(X), Faces(reference_F));
+}
+
+Correspondence fit_once(const VerticesRef& source_V, const FacesRef& source_F, const MatchSurface& source,
+                        const FitReference& reference, const std::vector<int>& source_landmarks,
+                        const std::vector<int>& reference_landmarks, const FitOptions& options,
+                        const AlignmentResult& start_alignment, FitReport* report) {
+  return finish_fit(fit_surface(source_V, source_F, source, reference, source_landmarks, reference_landmarks, options,
+                                start_alignment),
+                    source_F, reference, options, report);
 }
 
 /// The fit from the better of the two starts (align_for_fit): the principal axes alone, and with
@@ -667,8 +717,9 @@ Correspondence fit_best(const VerticesRef& source_V, const FacesRef& source_F, c
   // The two fits are independent: with two threads or more they run side by side, the threads
   // shared between them (a fit's result does not depend on its thread count, so this changes no
   // answer; its serial parts, the factorizations, then overlap). One thread: one after the other.
-  FitReport from_axes, from_geometry;
-  std::optional<Correspondence> from_axes_fit, from_geometry_fit;
+  // Only the surface stages run for both: the source is projected (every vertex of it, most of
+  // a second at 500k) onto the one kept, with all the threads.
+  std::optional<SurfaceFit> from_axes, from_geometry;
   const int threads = detail::resolve_thread_count(options.threads);
   if (threads >= 2) {
     FitOptions first = options, second = options;
@@ -677,15 +728,15 @@ Correspondence fit_best(const VerticesRef& source_V, const FacesRef& source_F, c
     std::exception_ptr failed_first, failed_second;
     std::thread beside([&] {
       try {
-        from_axes_fit.emplace(fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
-                                       first, axes, &from_axes));
+        from_axes.emplace(fit_surface(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
+                                      first, axes));
       } catch (...) {
         failed_first = std::current_exception();
       }
     });
     try {
-      from_geometry_fit.emplace(fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
-                                         second, geometric, &from_geometry));
+      from_geometry.emplace(fit_surface(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
+                                        second, geometric));
     } catch (...) {
       failed_second = std::current_exception();
     }
@@ -693,22 +744,41 @@ Correspondence fit_best(const VerticesRef& source_V, const FacesRef& source_F, c
     if (failed_first) std::rethrow_exception(failed_first);
     if (failed_second) std::rethrow_exception(failed_second);
   } else {
-    from_axes_fit.emplace(fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
-                                   options, axes, &from_axes));
-    from_geometry_fit.emplace(fit_once(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
-                                       options, geometric, &from_geometry));
+    from_axes.emplace(fit_surface(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
+                                  options, axes));
+    from_geometry.emplace(fit_surface(source_V, source_F, source, reference, source_landmarks, reference_landmarks,
+                                      options, geometric));
   }
-  Correspondence& a = *from_axes_fit;
-  Correspondence& b = *from_geometry_fit;
+  const int iterations = from_axes->report.iterations + from_geometry->report.iterations;
   const Index reference_faces = reference.faces().rows();
-  const bool take_geometry =
-      from_geometry.accepted != from_axes.accepted
-          ? from_geometry.accepted
-          : gate_load(from_geometry, options, reference_faces) < gate_load(from_axes, options, reference_faces);
-  FitReport& kept = take_geometry ? from_geometry : from_axes;
-  kept.iterations = from_axes.iterations + from_geometry.iterations;
-  *report = kept;
-  return take_geometry ? std::move(b) : std::move(a);
+  // The one that passes its gates, else the lighter load on them. Chosen before the projection
+  // on the gates that need none: the same choice as after it unless the one chosen then turns
+  // out to cover none of the source (its last gate), and then both are projected and chosen again.
+  const double geometry_load = gate_load(from_geometry->report, options, reference_faces);
+  const double axes_load = gate_load(from_axes->report, options, reference_faces);
+  const auto geometry_wins = [&](bool geometry_accepted, bool axes_accepted) {
+    return geometry_accepted != axes_accepted ? geometry_accepted : geometry_load < axes_load;
+  };
+  const bool take_geometry = geometry_wins(!from_geometry->poor, !from_axes->poor);
+  const SurfaceFit& chosen = take_geometry ? *from_geometry : *from_axes;
+  const SurfaceFit& other = take_geometry ? *from_axes : *from_geometry;
+  FitReport chosen_report;
+  Correspondence kept = finish_fit(chosen, source_F, reference, options, &chosen_report);
+  if (!chosen.poor && !chosen_report.accepted && !other.poor) {
+    // the chosen fit covers none of the source: the other, projected too, may pass
+    FitReport other_report;
+    Correspondence second = finish_fit(other, source_F, reference, options, &other_report);
+    const bool geometry_accepted = take_geometry ? chosen_report.accepted : other_report.accepted;
+    const bool axes_accepted = take_geometry ? other_report.accepted : chosen_report.accepted;
+    if (geometry_wins(geometry_accepted, axes_accepted) != take_geometry) {
+      other_report.iterations = iterations;
+      *report = other_report;
+      return second;
+    }
+  }
+  chosen_report.iterations = iterations;
+  *report = chosen_report;
+  return kept;
 }
 
 /// Interior edges whose two triangles run through them the same way (inconsistent winding).
