@@ -19,7 +19,9 @@
 //      (Amberg et al. 2007);
 //   both with robust matching (surface_matching.hpp: closest points onto the source, Welsch
 //   weights, normal and boundary rejection; Li et al. 2008's point-to-plane/point-to-point mix);
-//   4. coverage.hpp: every source vertex projected onto the fitted reference.
+//   4. coverage.hpp: every source vertex projected onto the fitted reference. Where both starts
+//      went on, only the fit kept is projected (the gates other than coverage choose it; the
+//      other is projected too only if the one kept covers none of the source).
 // All work is done in the reference's frame (the source mapped by the inverse similarity),
 // so the fit is equivariant under rotating, scaling and moving the source, and every length
 // option is relative to the reference's mean edge length h.
