@@ -189,9 +189,11 @@ def test_lids_that_run_into_a_socket_close_and_the_socket_follows(rig):
     # measured: with holes 0.20, socket without bridging 0.26, with 0.19 (both eyes)
     for k in range(2):
         assert results[True][0][k] <= holes_ratio[k] + 0.01 < results[False][0][k]
-        # the socket follows without crumpling: measured 2 of its 420 triangles flip
+        # the socket follows without crumpling: measured 4 of its 420 triangles flip (2 while
+        # the socket's motion also faded with its depth, which made MakeHuman's mouth bag
+        # shear and flip: test_a_mouth_bag_follows_the_jaw_without_flipping)
         out = results[True][1][k]
-        assert flipped(V2, out, socket) <= 3
+        assert flipped(V2, out, socket) <= 5
         assert flipped(S, out[:m], RF) <= flipped(S, holes[k], RF) + 2
 
 
@@ -207,3 +209,33 @@ def test_bridging_can_be_turned_off(rig, source):
     S, filled = source
     off = solver(S, filled, rig, bridge_openings=False)
     assert len(off.closed_openings) == 0 and len(off.bridged_faces) == 0
+
+
+def test_a_mouth_bag_follows_the_jaw_without_flipping(rig):
+    """MakeHuman's head (data/realheads) has no mouth hole: its lips run on into a mouth bag that
+    the reference (a face region) has nothing of. The bag follows the lips it hangs from as the
+    uncovered surface around the face does. While its motion also faded with its depth behind
+    the closed-over mouth, the bag sheared against the opening jaw: 77 of its triangles flipped
+    on jawOpen and 35 on mouthSmile_L, against the reference's own 32 and 10. Measured now: 21
+    and 1, with the lids, the lips and the nose as before."""
+    import sys
+
+    sys.path.insert(0, str(SAMPLE.parents[0] / "realheads"))
+    import realheads
+
+    n, RF, shapes = rig
+    head = realheads.build("mh-head")
+    V, F = head.vertices, head.triangles
+    corr = bc.fit_correspondence(V, F, n, RF)
+    contact = np.stack([shapes[0], shapes[1], shapes[2] + shapes[3] - n])
+    s = bc.ContactAwareTransfer(V, F, n, RF, contact_shapes=contact, correspondence=corr)
+    assert len(s.closed_openings) == 3  # both eyes and the mouth are closed over
+    out = s.transfer_many(shapes)
+    reference_flips = [flipped(n, shapes[k], RF) for k in range(len(NAMES))]
+    for k, name in enumerate(NAMES):
+        if name in ("jawOpen", "mouthSmile_L"):
+            assert flipped(V, out[k], F) <= reference_flips[k], (name, flipped(V, out[k], F), reference_flips[k])
+    # and the jaw still opens: the inner lips on jawOpen measured 35 mm apart (the reference's 34.5)
+    lips = head.lips
+    gap_mm = np.linalg.norm(out[2][lips[:, 0]] - out[2][lips[:, 1]], axis=1).mean() * head.mm_per_unit
+    assert 28.0 < gap_mm < 42.0, gap_mm

@@ -62,11 +62,9 @@ struct ContactAwareTransfer::Impl {
   std::vector<int> socket;
   std::vector<Eigen::Matrix3d> socket_inverse;
   std::vector<std::uint8_t> covered;  // the correspondence's coverage, plus `interior`
-  /// Per source vertex: 1 covered ... 0 far from the covered region.
+  /// Per source vertex: 1 covered ... 0 far from the covered region; the weight of the
+  /// reference's motion in the Laplacian's goal.
   Eigen::VectorXd falloff;
-  /// The weight of the reference's motion in the Laplacian's goal: the falloff, times the
-  /// socket's depth factor behind a closed-over opening (see opening_interior).
-  Eigen::VectorXd motion_weight;
   std::vector<int> anchors;
   std::shared_ptr<const Correspondence> through;
   ContactAwareOptions options;
@@ -331,7 +329,8 @@ Faces closed_opening_triangles(const Vertices& neutral,
 /// follows through the falloff). The fit leaves the source's lid and lip margins uncovered
 /// where they meet the reference's loops; inside a closed-over opening they are its interior.
 /// `depth` (n) is set, on the uncovered vertices within four fitted edges of the virtual
-/// triangles (a socket behind the lid margin), to 1 − distance / (4 edges), and to −1 elsewhere.
+/// triangles (a socket behind the lid margin), to 1 − distance / (4 edges), and to −1 elsewhere:
+/// the triangles with a corner there are the socket.
 std::vector<InteriorPoint> opening_interior(
     const Correspondence& correspondence, const VerticesRef& source, const Faces& bridge_F,
     Eigen::VectorXd& depth) {
@@ -507,13 +506,8 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
     d.triangle_map = std::move(mapping.triangle_map);
     d.falloff = std::move(mapping.falloff);
     d.anchors = std::move(mapping.anchors);
-    d.motion_weight = d.falloff;
     d.target_F = d.reference_F;
     if (bridge_F.rows() > 0) {
-      // the socket follows the lid margin less the deeper it lies behind the opening
-      for (Index i = 0; i < n; ++i) {
-        if (depth(i) >= 0.0 && !d.covered[static_cast<size_t>(i)]) d.motion_weight(i) *= depth(i);
-      }
       const Index m_r = d.reference_F.rows();
       for (const auto& [f, t] : bridging_triangles(*d.through, d.F, d.sampled_neutral, d.covered,
                                                    d.neutral, d.reference_F, bridge_F)) {
@@ -548,7 +542,6 @@ void ContactAwareTransfer::build(const VerticesRef& source_V, const FacesRef& so
     d.triangle_map.resize(static_cast<size_t>(source_F.rows()));
     std::iota(d.triangle_map.begin(), d.triangle_map.end(), 0);
     d.falloff = Eigen::VectorXd::Ones(n);
-    d.motion_weight = d.falloff;
     d.sampled_neutral = d.neutral;
     d.target_F = d.reference_F;
   }
@@ -724,7 +717,7 @@ Vertices ContactAwareTransfer::transfer_many(const VerticesRef& references,
           (d.contact_map[c] * offset).transpose() / d.edge_length;
     }
     // Laplacian of s + w ⊙ (r − n) (at the source's vertices): L x = L s + L (w ⊙ (r − n)).
-    const Vertices goal = d.rest + d.motion_weight.asDiagonal() * (rs - d.sampled_neutral);
+    const Vertices goal = d.rest + d.falloff.asDiagonal() * (rs - d.sampled_neutral);
     for (size_t j = 0; j < d.socket.size(); ++j) {
       const Index f = d.socket[j];
       targets.block(3 * f, 3 * k, 3, 3) =

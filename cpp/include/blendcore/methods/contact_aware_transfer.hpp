@@ -61,10 +61,13 @@
 //     sliver), so it collapses as the reference's opening closes instead of holding the lids
 //     apart with some lid triangle's gradient (or Q = I); a carried virtual triangle that is a
 //     bridging triangle is not added twice;
-//   * uncovered source triangles near a closed-over opening (a socket behind the lid margin,
-//     within four fitted edges) take the gradient from the rest to the Laplacian's goal
-//     s + w' ⊙ sample(r − n), w' the falloff times 1 − depth / (4 edges): the socket follows the
-//     lid margin, less the deeper it lies, instead of keeping its shape (Q = I) against it;
+//   * uncovered source triangles near a closed-over opening (a socket behind the lid margin, a
+//     mouth bag behind the lips, within four fitted edges) take the gradient from the rest to
+//     the Laplacian's goal s + w ⊙ sample(r − n), w the falloff: the socket follows the margin
+//     it hangs from, as the uncovered surface around the face does, instead of keeping its
+//     shape (Q = I) against it. (Until 2026-12 the goal's motion also faded with the depth
+//     behind the opening: the mouth bag then sheared against the opening jaw and flipped 2–3x
+//     the reference's triangles on jawOpen and mouthSmile_L, docs/contact_without_holes.md);
 //   * contacts are carried onto real (non-bridging) source triangles only, so a lid's contact
 //     lands on the other lid, not on the triangles joining the two.
 // A source that has all the reference's openings is transferred exactly as before (nothing is
