@@ -369,7 +369,6 @@ struct SurfaceFit {
   std::vector<Index> reverse_hints;  ///< per source vertex, its last reverse match (or −1)
   double median = 0.0, p95 = 0.0;    ///< residuals, reference units
   double alignment_score = 0.0;
-  double deformation_limit = 0.0;
   /// A gate other than "the source is covered somewhere" fails already.
   bool poor = false;
   FitReport report;                  ///< all but the coverage, the components and the verdict
@@ -567,14 +566,14 @@ SurfaceFit fit_surface(const VerticesRef& source_V, const FacesRef& source_F, co
   // Landmarks vouch for the face: a stylized one (a cartoon 40 % wider, its nose pushed out)
   // bends the reference further than any real face does, and the gate that tells a sphere or a
   // plane from a face is then the user's (a sphere has no eye corners to click).
-  fit.deformation_limit = options.max_deformation * (use_landmarks ? options.landmark_deformation_factor : 1.0);
+  const double deformation_limit = options.max_deformation * (use_landmarks ? options.landmark_deformation_factor : 1.0);
   const double flipped_fraction =
       static_cast<double>(r.flipped_triangles) / static_cast<double>(reference_F.rows());
   fit.poor = !(aligned.score <= options.max_alignment_score) ||
              !(r.matched_fraction >= options.min_matched_fraction) ||
              !(p95 <= options.max_residual_p95 * h) ||
              !(flipped_fraction <= options.max_flipped_fraction) ||
-             !(r.deformation <= fit.deformation_limit);
+             !(r.deformation <= deformation_limit);
   fit.sim = sim;
   fit.S = S;
   fit.source_normals = target.normals();
