@@ -398,7 +398,7 @@ SurfaceFit fit_surface(const VerticesRef& source_V, const FacesRef& source_F, co
   r.scale = sim.scale;
 
   // Everything below in the reference frame.
-  const Vertices S = sim.to_reference(source_V);
+  Vertices S = sim.to_reference(source_V);  // moved into the SurfaceFit at the end
   const MatchSurface target(S, source_F, source.boundary_edges());
   std::vector<int> lm_ref = reference_landmarks;
   Vertices lm_pos(static_cast<Index>(source_landmarks.size()), 3);
@@ -575,7 +575,7 @@ SurfaceFit fit_surface(const VerticesRef& source_V, const FacesRef& source_F, co
              !(flipped_fraction <= options.max_flipped_fraction) ||
              !(r.deformation <= deformation_limit);
   fit.sim = sim;
-  fit.S = S;
+  fit.S = std::move(S);
   fit.source_normals = target.normals();
   fit.X = std::move(X);
   fit.reverse_hints = std::move(reverse_hints);

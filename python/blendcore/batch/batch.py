@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import resource
 import sys
@@ -130,10 +131,13 @@ def batch(reference: PathLike, heads: Union[PathLike, Sequence[PathLike]], outpu
         if bar is not None:
             bar.close()
         rows = sorted(writer.rows, key=lambda r: r["index"])
+        leftovers = 0
         if not interrupted:
             # every worker is done: what a killed one was writing is left half-written beside
-            # its target (its head was run again); remove it
-            leftovers = remove_temporaries(output, _output_names(settings, rows))
+            # its target (its head was run again); remove it (a folder gone meanwhile, or a file
+            # that cannot be removed, must not hide the batch's own result or error)
+            with contextlib.suppress(OSError):
+                leftovers = remove_temporaries(output, _output_names(settings, rows))
         elapsed = time.perf_counter() - started
         done = sum(1 for r in rows if r["status"] == "done")
         summary.update(seconds=elapsed, done=done, skipped=sum(1 for r in rows if r["status"] == "skipped"),
@@ -142,7 +146,7 @@ def batch(reference: PathLike, heads: Union[PathLike, Sequence[PathLike]], outpu
                        heads_per_minute=60.0 * done / elapsed if done and elapsed > 0 else 0.0,
                        mean_seconds=mean_seconds(rows), restarts=getattr(engine, "restarts", 0),
                        driver_peak_rss_mb=_peak_rss_mb(), interrupted=interrupted,
-                       removed_temporaries=0 if interrupted else leftovers)
+                       removed_temporaries=leftovers)
         writer.close(summary)
     return BatchReport(rows=rows, summary=summary, paths=report_paths(output))
 

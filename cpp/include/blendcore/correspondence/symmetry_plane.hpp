@@ -45,8 +45,8 @@ SymmetryPlane find_symmetry_plane(const VerticesRef& V, const FacesRef& F,
                                   const SymmetryOptions& options = SymmetryOptions());
 
 /// The same, on a surface and its moments that the caller has already made (a MatchSurface of
-/// (V, F) built without a boundary restriction, and mesh_moments(V, F)): the same plane, to the
-/// bit, without building them again (a 500k-vertex scan's tree takes most of a second).
+/// (V, F) and mesh_moments(V, F)): the same plane, to the bit, without building them again (a
+/// 500k-vertex scan's tree takes most of a second).
 SymmetryPlane find_symmetry_plane(const MatchSurface& surface, const MeshMoments& moments,
                                   const SymmetryOptions& options = SymmetryOptions());
 
